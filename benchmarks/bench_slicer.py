@@ -58,12 +58,13 @@ def measure(field, settings):
 def row(name, q, t_slice, t_raster, baseline):
     return (f"| {name} | {q['paths']} | {q['printed_length_mm']:.0f} | {100 * q['coverage']:.1f} | "
             f"{100 * q['overlap']:.1f} | {100 * q['spill']:.2f} | {q['angle_error_deg']:.2f} | "
+            f"{q['angle_error_floor_deg']:.2f} | "
             f"{q['min_path_mm']:.2f} | {q['travel_length_mm']:.0f} | {t_slice:.2f} | {t_slice / baseline:.1f} | "
             f"{t_raster:.2f} |")
 
 
-HEADER = ("| pattern | paths | length mm | coverage % | overlap % | spill % | error deg | shortest mm | "
-          "travel mm | slice s | x baseline | raster s |\n|---|---|---|---|---|---|---|---|---|---|---|---|")
+HEADER = ("| pattern | paths | length mm | coverage % | overlap % | spill % | error deg | floor deg | shortest mm | "
+          "travel mm | slice s | x baseline | raster s |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 
 
 def quality_tables(quick: bool, baseline: float):

@@ -7,7 +7,7 @@ import shapely
 from shapely.geometry import LineString
 
 from icfprint import director as D
-from icfprint.slicer.quality import PIXELS_PER_LINE, paint, raster_metrics, rasterise_polygon
+from icfprint.slicer.quality import PIXELS_PER_LINE, director_error_floor, paint, raster_metrics, rasterise_polygon
 
 W = 0.2
 PIXEL = W / PIXELS_PER_LINE
@@ -125,3 +125,62 @@ def test_coverage_and_overlap_agree_with_shapely_buffer_areas():
     assert m["coverage"] == pytest.approx(coverage, abs=0.01)
     assert m["overlap"] == pytest.approx(overlap, abs=0.01)
     assert m["spill"] == pytest.approx(union.difference(field.shape).area / union.area, abs=0.01)
+
+
+# --- the director-error floor (quality.director_error_floor) ---------------------------------------
+
+def _radial_floor_closed_form(radius, width):
+    """Mean over a disk of min(w / (4 r), pi/4): |dpsi/dn| = 1/r for psi = theta, capped inside r_c = w/pi."""
+    r_c = width / np.pi
+    return (0.25 * np.pi * r_c ** 2 + 0.5 * width * (radius - r_c)) / radius ** 2
+
+
+@pytest.mark.parametrize("radius", [2.0, 5.0, 20.0])
+def test_error_floor_radial_disk_matches_closed_form(radius):
+    field = D.radial(shape=D.disk(radius_mm=radius))
+    got = director_error_floor(field.shape, field.angle, line_width_mm=W)
+    # 0.5 %: cell-centre sampling of a smooth 1/r (the 256-gon's missing area is 1e-4)
+    assert got == pytest.approx(np.degrees(_radial_floor_closed_form(radius, W)), rel=5e-3)
+
+
+def test_error_floor_arc_strip_matches_quadrature():
+    from scipy.integrate import quad
+
+    w = 2.0
+    field = D.arc_strip(length_mm=10.0, width_mm=w)
+
+    def per_y(y):  # (W / 4) |dpsi/dn| = W / (8 w sin psi) for S22, capped at pi/4
+        psi = D.arc_strip_angle(y, w)
+        return min(W / (8.0 * w * np.sin(psi)), 0.25 * np.pi) if psi > 0 else 0.25 * np.pi
+
+    exact = np.degrees(quad(per_y, 0.0, w, points=[w * (1 - 1e-4)], limit=400)[0] / w)
+    assert exact == pytest.approx(np.degrees(W / (4 * w)), rel=0.01)  # the cap removes < 1 %
+    h = W / 3
+    got = director_error_floor(field.shape, field.angle, line_width_mm=W)
+    # Tolerance: near y = w the integrand is ~ (W / 8w) sqrt(w / (w - y)); cell centres sample the
+    # integrable singularity's last cell, whose integral 2 sqrt(h) they may under-count by at most
+    # (2 - sqrt 2) sqrt(h) (centre at h/2), i.e. by (W / 8w) sqrt(w h) (2 - sqrt 2) / w in the mean.
+    bound = np.degrees(W / (8 * w) * np.sqrt(w * h) * (2 - np.sqrt(2)) / w)
+    assert exact - bound - 0.005 * exact <= got <= exact + 0.005 * exact
+
+
+def test_error_floor_zero_for_fields_that_do_not_turn_across_themselves():
+    azimuthal = D.azimuthal(shape=D.disk(radius_mm=3.0))  # psi depends on theta only; n_perp is radial
+    uniform = D.uniform(shape=D.rect(size_mm=(4.0, 2.0)), angle_rad=0.3)
+    for field in (azimuthal, uniform):
+        assert director_error_floor(field.shape, field.angle, line_width_mm=W) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_lines_that_follow_the_director_exactly_score_the_floor_rate():
+    """The floor's premise, checked with the rasteriser: radial spokes (exact streamlines of psi = theta)
+    painted on an annulus score (w/4) x mean of 1/r along their length, i.e. (w/4) ln(R/r0) / (R - r0)."""
+    r0, R = 2.0, 5.0
+    field = D.radial(shape=D.disk(radius_mm=R).difference(D.disk(radius_mm=r0)))
+    spokes = [np.outer(np.linspace(r0, R, 60), [np.cos(a), np.sin(a)])
+              for a in np.linspace(0.0, 2 * np.pi, 24, endpoint=False)]  # 0.52 mm apart at r0: no overlap
+    m = _metrics(field, spokes)
+    assert m["overlap"] == 0.0
+    expected = np.degrees(0.25 * W * np.log(R / r0) / (R - r0))
+    # 1 %: the band's cross-section is sampled by about 9 pixel centres, whose mean |delta| differs from
+    # w/4 by O((pixel / w)^2) ~ 1 % (measured 0.3 %)
+    assert m["angle_error_deg"] == pytest.approx(expected, rel=0.01)

@@ -240,7 +240,7 @@ def test_report_section_fields():
     tp = slice_field(field, SliceSettings(layers=2))
     q = slice_quality(tp, field, layer=1)
     for key in ("layers", "paths", "paths_per_layer", "printed_length_mm", "travel_length_mm", "coverage",
-                "overlap", "spill", "angle_error_deg", "min_path_mm"):
+                "overlap", "spill", "angle_error_deg", "angle_error_floor_deg", "min_path_mm"):
         assert key in q
     assert q["layers"] == 2 and sum(q["paths_per_layer"]) == q["paths"]
     with pytest.raises(ValueError, match="layer"):

@@ -13,7 +13,7 @@ from .fill import fill_streamlines
 from .grid import sample_field
 from .layers import assemble, offset_seeds
 from .order import link_paths, order_paths
-from .quality import PIXELS_PER_LINE, paint, raster_metrics
+from .quality import PIXELS_PER_LINE, director_error_floor, paint, raster_metrics
 from .settings import CONSTANT_WIDTH_GAP_RATIO, SliceSettings
 from .spacing import relax, variable_widths
 
@@ -114,7 +114,9 @@ def slice_quality(toolpaths, field, *, layer: int = 0, line_width_mm: float | No
     """The report's ``slice`` section: counts and lengths over all layers, raster metrics of ``layer``.
 
     Keys: layers, paths, paths_per_layer, printed_length_mm, travel_length_mm (within layers, between
-    consecutive paths), coverage, overlap, spill, angle_error_deg, min_path_mm (shortest path printed).
+    consecutive paths), coverage, overlap, spill, angle_error_deg, angle_error_floor_deg (what paths that
+    follow the director exactly would score at this width: ``quality.director_error_floor``),
+    min_path_mm (shortest path printed).
     The raster uses pixels of ``line_width_mm / 9`` (default: the median path width).
     """
     _check_field(field)
@@ -148,5 +150,6 @@ def slice_quality(toolpaths, field, *, layer: int = 0, line_width_mm: float | No
         "overlap": metrics["overlap"],
         "spill": metrics["spill"],
         "angle_error_deg": metrics["angle_error_deg"],
+        "angle_error_floor_deg": director_error_floor(field.shape, field.angle, line_width_mm=width),
         "min_path_mm": float(lengths.min()),
     }

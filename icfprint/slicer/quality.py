@@ -259,3 +259,60 @@ def raster_metrics(raster: PaintedRaster) -> dict:
     else:
         error = 0.0
     return {"coverage": coverage, "overlap": overlap, "spill": spill, "angle_error_deg": error}
+
+
+MAX_FLOOR_SAMPLES = 4.0e6  # director samples for the error floor (x3 angle evaluations): ~0.5 s
+
+
+def director_error_floor(shape, angle_function, *, line_width_mm: float, sample_mm: float | None = None) -> float:
+    """The director error (deg) that paths following the director *exactly* still score with this metric.
+
+    A band of width w painted along the director at a point sees, across its width, directors that turn
+    at the rate g = |d psi / d n| (n: the in-plane normal to the director; splay and bend both count). A
+    straight segment's best angle is the director at its centre line, so the mean error over the band's
+    cross-section is at least g w / 4 (the mean of |g delta| for delta uniform in [-w/2, w/2]). It is
+    capped at pi/4, the mean of a uniformly random headless angle, where the band spans more than a
+    quarter turn (a defect core). Averaged over the shape this is the error an ideal print scores: no
+    slicer can beat it by following the director more closely (only by leaving the high-g parts
+    unpainted, which costs coverage). Closed forms for tests and the README: d / (4 w) rad on the
+    w-wide arc strip (S22), about d / (2 R) on a radial disk of radius R, 0 on the azimuthal disk.
+
+    g is a central difference of the headless angle across the director (one-sided next to the boundary,
+    where a fold's angle function may be undefined outside its regions), sampled at the centres of
+    square cells of ``sample_mm`` (default w / 3) inside the shape.
+    """
+    if not (np.isfinite(line_width_mm) and line_width_mm > 0):
+        raise ValueError(f"line_width_mm must be > 0, got {line_width_mm!r}")
+    xmin, ymin, xmax, ymax = shape.bounds
+    h = line_width_mm / 3.0 if sample_mm is None else float(sample_mm)
+    h = max(h, float(np.sqrt((xmax - xmin) * (ymax - ymin) / MAX_FLOOR_SAMPLES)))
+    origin = (xmin + 0.5 * h, ymin + 0.5 * h)
+    size = (max(int(np.ceil((xmax - xmin) / h)), 1), max(int(np.ceil((ymax - ymin) / h)), 1))
+    inside = rasterise_polygon(shape, origin, h, size)
+    i, j = np.nonzero(inside)
+    if i.size == 0:
+        return 0.0
+    x = origin[0] + i * h
+    y = origin[1] + j * h
+    psi = np.asarray(angle_function(x, y), dtype=float)
+    nx, ny = -np.sin(psi), np.cos(psi)
+    eps = 1e-3 * line_width_mm  # the angle functions are smooth: round-off ~1e-13 rad / eps is harmless
+
+    def turn(a, b):  # headless angle b - a in [-pi/2, pi/2)
+        return np.mod(b - a + 0.5 * np.pi, np.pi) - 0.5 * np.pi
+
+    import shapely
+
+    xp, yp, xm, ym = x + eps * nx, y + eps * ny, x - eps * nx, y - eps * ny
+    with np.errstate(invalid="ignore"):
+        plus = np.asarray(angle_function(xp, yp), dtype=float)
+        minus = np.asarray(angle_function(xm, ym), dtype=float)
+    # Outside the shape an angle function may be undefined (a fold's regions) or clamped (the arc strip's
+    # arccos argument), so a probe outside is not used: one-sided differences next to the boundary.
+    ok_p = np.isfinite(plus) & shapely.contains_xy(shape, xp, yp)
+    ok_m = np.isfinite(minus) & shapely.contains_xy(shape, xm, ym)
+    rate = np.where(ok_p & ok_m, turn(minus, plus) / (2 * eps),
+                    np.where(ok_p, turn(psi, plus) / eps, np.where(ok_m, turn(minus, psi) / eps, 0.0)))
+    rate = np.where(np.isfinite(rate), np.abs(rate), 0.0)
+    per_point = np.minimum(0.25 * line_width_mm * rate, 0.25 * np.pi)
+    return float(np.degrees(per_point.mean()))
