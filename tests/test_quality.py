@@ -157,11 +157,13 @@ def test_error_floor_arc_strip_matches_quadrature():
     assert exact == pytest.approx(np.degrees(W / (4 * w)), rel=0.01)  # the cap removes < 1 %
     h = W / 3
     got = director_error_floor(field.shape, field.angle, line_width_mm=W)
-    # Tolerance: near y = w the integrand is ~ (W / 8w) sqrt(w / (w - y)); cell centres sample the
-    # integrable singularity's last cell, whose integral 2 sqrt(h) they may under-count by at most
-    # (2 - sqrt 2) sqrt(h) (centre at h/2), i.e. by (W / 8w) sqrt(w h) (2 - sqrt 2) / w in the mean.
-    bound = np.degrees(W / (8 * w) * np.sqrt(w * h) * (2 - np.sqrt(2)) / w)
-    assert exact - bound - 0.005 * exact <= got <= exact + 0.005 * exact
+    # Tolerance: near y = w the integrand is ~ (W / 8w) sqrt(w / (w - y)); one sample per cell gives
+    # the integrable singularity's last cell (integral 2 sqrt(h) in s = w - y) h / sqrt(s_c), with the
+    # last sample s_c = 0.38 h from the edge here (in [h/4, h]): within sqrt(h) of 2 sqrt(h), i.e. within
+    # (W / 8w) sqrt(w h) / w in the mean;
+    # plus 0.5 % for the smooth part.
+    bound = np.degrees(W / (8 * w) * np.sqrt(w * h) / w)
+    assert got == pytest.approx(exact, abs=bound + 0.005 * exact)
 
 
 def test_error_floor_zero_for_fields_that_do_not_turn_across_themselves():

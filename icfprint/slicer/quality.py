@@ -277,17 +277,23 @@ def director_error_floor(shape, angle_function, *, line_width_mm: float, sample_
     unpainted, which costs coverage). Closed forms for tests and the README: d / (4 w) rad on the
     w-wide arc strip (S22), about d / (2 R) on a radial disk of radius R, 0 on the azimuthal disk.
 
-    g is a central difference of the headless angle across the director (one-sided next to the boundary,
-    where a fold's angle function may be undefined outside its regions), sampled at the centres of
-    square cells of ``sample_mm`` (default w / 3) inside the shape.
+    g is the smaller of the two one-sided differences of the headless angle across the director (one
+    side only next to the boundary, where a fold's angle function may be undefined outside its regions),
+    sampled at the centres of square cells of ``sample_mm`` (default w / 3) inside the shape. Taking the
+    smaller one leaves out jumps of the director (a fold's seam): the floor is that of the smooth turning;
+    a band straddling a jump scores more.
     """
     if not (np.isfinite(line_width_mm) and line_width_mm > 0):
         raise ValueError(f"line_width_mm must be > 0, got {line_width_mm!r}")
     xmin, ymin, xmax, ymax = shape.bounds
     h = line_width_mm / 3.0 if sample_mm is None else float(sample_mm)
     h = max(h, float(np.sqrt((xmax - xmin) * (ymax - ymin) / MAX_FLOOR_SAMPLES)))
-    origin = (xmin + 0.5 * h, ymin + 0.5 * h)
-    size = (max(int(np.ceil((xmax - xmin) / h)), 1), max(int(np.ceil((ymax - ymin) / h)), 1))
+    # Samples start a golden fraction of a cell inside the bounds, not half a cell: with half a cell a
+    # row lands exactly on a seam in the middle of a symmetric fold (S-: the director turns infinitely
+    # fast there), and the cap turns that one row into a sizable bias.
+    offset = 0.5 * (np.sqrt(5.0) - 1.0) * h
+    origin = (xmin + offset, ymin + offset)
+    size = (max(int(np.ceil((xmax - xmin - offset) / h)), 1), max(int(np.ceil((ymax - ymin - offset) / h)), 1))
     inside = rasterise_polygon(shape, origin, h, size)
     i, j = np.nonzero(inside)
     if i.size == 0:
@@ -311,8 +317,11 @@ def director_error_floor(shape, angle_function, *, line_width_mm: float, sample_
     # arccos argument), so a probe outside is not used: one-sided differences next to the boundary.
     ok_p = np.isfinite(plus) & shapely.contains_xy(shape, xp, yp)
     ok_m = np.isfinite(minus) & shapely.contains_xy(shape, xm, ym)
-    rate = np.where(ok_p & ok_m, turn(minus, plus) / (2 * eps),
-                    np.where(ok_p, turn(psi, plus) / eps, np.where(ok_m, turn(minus, psi) / eps, 0.0)))
-    rate = np.where(np.isfinite(rate), np.abs(rate), 0.0)
+    # The smaller of the two one-sided rates: equal (to O(eps)) where the field is smooth, and a jump
+    # (a fold's seam, where a sample may sit on the seam itself) shows on one side only.
+    forward = np.where(ok_p, np.abs(turn(psi, plus)) / eps, np.inf)
+    backward = np.where(ok_m, np.abs(turn(minus, psi)) / eps, np.inf)
+    rate = np.minimum(forward, backward)
+    rate = np.where(np.isfinite(rate), rate, 0.0)
     per_point = np.minimum(0.25 * line_width_mm * rate, 0.25 * np.pi)
     return float(np.degrees(per_point.mean()))
