@@ -79,7 +79,8 @@ def _event_lines(plan: MovePlan, profile: PrinterProfile) -> tuple[np.ndarray, n
     duration = np.where(plan.prime_time_s > 0, plan.prime_time_s, 1.0)  # e > 0 needs a finite feed
     # a prime of (nearly) zero duration would ask for an unbounded feed: cap it at 1e5 mm/min before
     # the integer cast (which overflows otherwise); firmware clamps feeds to its own limits anyway
-    feed = np.rint(np.minimum(e / duration * 60.0, 1e5) * 10 ** F_DECIMALS).astype(np.int64)
+    with np.errstate(over="ignore"):  # a denormal duration gives inf, which the cap turns into 1e5
+        feed = np.rint(np.minimum(e / duration * 60.0, 1e5) * 10 ** F_DECIMALS).astype(np.int64)
     feed = np.maximum(feed, 1)
     prime = "G1 E" + format_fixed(e, E_DECIMALS) + " F" + format_scaled(feed, F_DECIMALS) + " ; prime"
     prime[e <= 0] = "; prime: nothing to push"
