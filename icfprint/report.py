@@ -191,7 +191,7 @@ def summary(report: dict, files) -> str:
     if sl:
         rows += [("paths", f"{sl['paths']} in {sl['layers']} layers, {_fmt(sl['printed_length_mm'])} mm printed"),
                  ("coverage / overlap", f"{100 * sl['coverage']:.1f} % / {100 * sl['overlap']:.1f} %"),
-                 ("director error", f"{sl['angle_error_deg']:.2f} deg (floor of this pattern at this line width "
+                 ("director error", f"{sl['angle_error_deg']:.2f} deg (the pattern's floor at this width: "
                                      f"{sl['angle_error_floor_deg']:.2f} deg)")]
     if gc:
         rows.append(("print time", f"{gc['print_time_s'] / 60:.1f} min, ink {_fmt(gc['ink_volume_ul'])} uL"))

@@ -28,6 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 PIXELS_PER_LINE = 9  # Vector Slicer's raster: pixel = line width / 9
 MAX_PIXELS = 6.0e7  # int32 passes + int32 covers + float64 error sums: ~1 GB
@@ -306,8 +307,6 @@ def director_error_floor(shape, angle_function, *, line_width_mm: float, sample_
 
     def turn(a, b):  # headless angle b - a in [-pi/2, pi/2)
         return np.mod(b - a + 0.5 * np.pi, np.pi) - 0.5 * np.pi
-
-    import shapely
 
     xp, yp, xm, ym = x + eps * nx, y + eps * ny, x - eps * nx, y - eps * ny
     with np.errstate(invalid="ignore"):
