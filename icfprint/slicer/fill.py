@@ -448,7 +448,9 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
         return ok
 
     out = []
-    chunk = 6  # most ends stop at once: test the extension a few points at a time
+    # Most ends stop at once: test the extension's first point alone, then a few points at a time (every
+    # test is per point, so the chunks do not change the result, only how much is probed in vain).
+    chunks = (1, 6)
     for k, line in enumerate(lines):
         if len(line) < 3 or np.allclose(line[0], line[-1]):
             out.append(line)
@@ -478,7 +480,7 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
             ext = ext[1:]
             n_ok = 0
             while n_ok < len(ext):
-                sl = slice(n_ok, n_ok + chunk)
+                sl = slice(n_ok, n_ok + chunks[min(n_ok, 1)])
                 ok = allowed(k, at_end, ext[sl], normal[sl])
                 n_ok += int(np.argmin(ok)) if not ok.all() else len(ok)
                 if not ok.all():
@@ -639,25 +641,31 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
         return []
     line, normal, spread = line[select], normal[select], spread[select]
     probes = d_test + rasters.cell + np.arange(0.0, 2.0 * spacing, rasters.cell)
+    # Both sides at once (left: +normal, then right: -normal): every step is per point, and one call per
+    # lookup instead of two halves the per-call overhead that dominates on short lines.
+    n = len(line)
+    direction = np.concatenate([normal, -normal])
+    base = np.concatenate([line, line])
+    # distance to the next line's blocked zone along the normal (inf if none within 2 spacings)
+    pts = base[:, None, :] + probes[None, :, None] * direction[:, None, :]
+    hit = rasters.lookup(rasters.blocked, pts)
+    first = np.where(hit.any(axis=1), probes[np.argmax(hit, axis=1)], np.inf)
+    gap = first + d_test  # centre of the neighbour line
+    offset = np.where(gap < 2.0 * spacing, 0.5 * gap, spacing)
+    seeds = base + offset[:, None] * direction
+    g = grid.distance(seeds)
+    close = g < half_width  # the inset is at most a half width: only seeds that close need it
+    if close.any():
+        g[close] -= boundary_inset(grid, seeds[close], grid.director(seeds[close]), half_width)
+    pulled = seeds - np.maximum(-g, 0.0)[:, None] * direction
+    ok = (offset + np.minimum(g, 0.0) >= d_test * 1.05) & (offset >= insert_ratio * spacing - 1e-12)
+    seeds = np.where(ok[:, None], pulled, seeds)
+    ok &= ~rasters.lookup(rasters.near, seeds) & (grid.distance(seeds) > 0.0)
     out = []
-    for side in (1.0, -1.0):
-        direction = side * normal
-        # distance to the next line's blocked zone along the normal (inf if none within 2 spacings)
-        pts = line[:, None, :] + probes[None, :, None] * direction[:, None, :]
-        hit = rasters.lookup(rasters.blocked, pts)
-        first = np.where(hit.any(axis=1), probes[np.argmax(hit, axis=1)], np.inf)
-        gap = first + d_test  # centre of the neighbour line
-        offset = np.where(gap < 2.0 * spacing, 0.5 * gap, spacing)
-        seeds = line + offset[:, None] * direction
-        g = grid.distance(seeds)
-        close = g < half_width  # the inset is at most a half width: only seeds that close need it
-        if close.any():
-            g[close] -= boundary_inset(grid, seeds[close], grid.director(seeds[close]), half_width)
-        pulled = seeds - np.maximum(-g, 0.0)[:, None] * direction
-        ok = (offset + np.minimum(g, 0.0) >= d_test * 1.05) & (offset >= insert_ratio * spacing - 1e-12)
-        seeds = np.where(ok[:, None], pulled, seeds)
-        ok &= ~rasters.lookup(rasters.near, seeds) & (grid.distance(seeds) > 0.0)
-        out.append((spread[ok], np.full(int(ok.sum()), side), seeds[ok]))
+    for k, side in enumerate((1.0, -1.0)):
+        part = slice(k * n, (k + 1) * n)
+        ok_side = ok[part]
+        out.append((spread[ok_side], np.full(int(ok_side.sum()), side), seeds[part][ok_side]))
     # Most spread first: a neighbour seeded where the streamlines are farthest apart stays within one
     # spacing of this line everywhere else (it only converges), so it leaves no gap beside it.
     # Ties: left side first, then in order along the line (lexsort is stable).

@@ -135,14 +135,15 @@ def sample_field(field, *, cell_mm: float, margin_mm: float) -> FieldGrid:
                          "nothing to slice")
     c2 = np.where(inside, np.cos(2 * psi), 0.0)
     s2 = np.where(inside, np.sin(2 * psi), 0.0)
-    # Extend outside by the nearest inside value (indices of the nearest inside cell).
-    _, (ii, jj) = ndimage.distance_transform_edt(~inside, return_indices=True)
+    # Extend outside by the nearest inside value (indices of the nearest inside cell); the same transform
+    # gives the distance outside.
+    d_out, (ii, jj) = ndimage.distance_transform_edt(~inside, return_indices=True)
+    d_out *= cell_mm
     c2 = c2[ii, jj]
     s2 = s2[ii, jj]
     # Distance from a cell centre to the nearest centre on the other side is about distance to the boundary
     # plus half a cell; subtract it so the zero level sits on the boundary.
     d_in = ndimage.distance_transform_edt(inside) * cell_mm
-    d_out = ndimage.distance_transform_edt(~inside) * cell_mm
     signed = np.where(inside, d_in - 0.5 * cell_mm, -(d_out - 0.5 * cell_mm))
     # The transform is only good to half a cell; near the boundary (where paths end) use the exact
     # distance to the polygon boundary instead.
