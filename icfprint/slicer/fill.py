@@ -447,19 +447,24 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
         ok[point[mine][from_end > 2.0 * spacing]] = False
         return ok
 
+    # distance to the boundary of every line's two ends, in one lookup
+    end_distance = grid.distance(np.array([[l[0], l[-1]] for l in lines])) if lines else np.zeros((0, 2))
     out = []
     # Most ends stop at once: test the extension's first point alone, then a few points at a time (every
     # test is per point, so the chunks do not change the result, only how much is probed in vain).
     chunks = (1, 6)
     for k, line in enumerate(lines):
-        if len(line) < 3 or np.allclose(line[0], line[-1]):
+        # np.allclose's test (rtol 1e-5, atol 1e-8) on Python floats: per line, numpy's overhead was 0.2 s
+        # of the 100 mm radial pattern's slice
+        (x0, y0), (x1, y1) = line[0].tolist(), line[-1].tolist()
+        if len(line) < 3 or (abs(x0 - x1) <= 1e-8 + 1e-5 * abs(x1) and abs(y0 - y1) <= 1e-8 + 1e-5 * abs(y1)):
             out.append(line)
             continue
         pieces = {}
         for at_end in (False, True):
             end = line[-1] if at_end else line[0]
             prev = line[-2] if at_end else line[1]
-            if grid.distance(end[None, :])[0] < half_width + spacing:
+            if end_distance[k, int(at_end)] < half_width + spacing:
                 continue  # stopped by (or close to) the boundary: extend_to_boundary's job
             head = end - prev
             norm = np.hypot(head[0], head[1])
@@ -653,14 +658,19 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
     gap = first + d_test  # centre of the neighbour line
     offset = np.where(gap < 2.0 * spacing, 0.5 * gap, spacing)
     seeds = base + offset[:, None] * direction
-    g = grid.distance(seeds)
+    distance = grid.distance(seeds)
+    g = distance.copy()
     close = g < half_width  # the inset is at most a half width: only seeds that close need it
     if close.any():
         g[close] -= boundary_inset(grid, seeds[close], grid.director(seeds[close]), half_width)
-    pulled = seeds - np.maximum(-g, 0.0)[:, None] * direction
+    pull = np.maximum(-g, 0.0)
+    pulled = seeds - pull[:, None] * direction
     ok = (offset + np.minimum(g, 0.0) >= d_test * 1.05) & (offset >= insert_ratio * spacing - 1e-12)
     seeds = np.where(ok[:, None], pulled, seeds)
-    ok &= ~rasters.lookup(rasters.near, seeds) & (grid.distance(seeds) > 0.0)
+    moved = ok & (pull > 0.0)  # only these seeds moved: the others keep the distance looked up above
+    if moved.any():
+        distance[moved] = grid.distance(seeds[moved])
+    ok &= ~rasters.lookup(rasters.near, seeds) & (distance > 0.0)
     out = []
     for k, side in enumerate((1.0, -1.0)):
         part = slice(k * n, (k + 1) * n)

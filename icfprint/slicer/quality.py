@@ -262,7 +262,7 @@ def raster_metrics(raster: PaintedRaster) -> dict:
     return {"coverage": coverage, "overlap": overlap, "spill": spill, "angle_error_deg": error}
 
 
-MAX_FLOOR_SAMPLES = 4.0e6  # director samples for the error floor (x3 angle evaluations): ~0.5 s
+MAX_FLOOR_SAMPLES = 1.0e6  # director samples for the error floor (x3 angle evaluations, ~20 temporaries): 0.2 s, 0.2 GB
 
 
 def director_error_floor(shape, angle_function, *, line_width_mm: float, sample_mm: float | None = None) -> float:
