@@ -360,9 +360,14 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     for _ in range(HOLE_ROUNDS):
         before = len(accepted)
         holes = _hole_seeds(grid, rasters, d_test, hole_ratio * spacing, half_width)
-        # min_gap < d_test makes every free plateau cell a candidate: most are near a line by the time
-        # their turn comes, so the live raster lookup goes first (as in ``grow``)
-        for (x, y), k in zip(holes.tolist(), rasters.near_index(holes).tolist()):
+        # min_gap < d_test makes every plateau cell a candidate (about 1e6 on a 100 x 100 mm pattern):
+        # most are near a line already, and the near raster only grows, so those are dropped at once;
+        # the rest meet the live lookup (as in ``grow``)
+        index = rasters.near_index(holes)
+        free = index >= 0
+        free[free] = ~rasters.near.reshape(-1)[index[free]]
+        holes, index = holes[free], index[free]
+        for (x, y), k in zip(holes.tolist(), index.tolist()):
             if k < 0 or near_flat[k]:
                 continue
             try_seed(x, y, corner_ok=True)
@@ -571,14 +576,22 @@ def _hole_seeds(grid: FieldGrid, rasters: _Rasters, d_test: float, min_gap: floa
     if not candidate.any():
         return np.zeros((0, 2))
     peak = candidate & (room >= ndimage.maximum_filter(np.where(candidate, room, 0.0), size=5) - 1e-12)
-    i, j = np.nonzero(peak)
-    order = np.argsort(-room[i, j], kind="stable")
-    i, j = i[order], j[order]
-    # one seed per block of about min_gap (plateaus of equal distance have many maxima)
+    # One seed per block of about min_gap cells (plateaus of equal distance have many maxima): the block's
+    # largest room, ties to the first cell in row-major order; seeds ordered by room, ties likewise.
+    # Per-block maxima on a tiled view: sorting all peaks (4 M on a 100 x 100 mm pattern, where every
+    # blocked cell is a plateau maximum) cost a second per call.
     block = max(int(min_gap / grid.cell_mm), 1)
-    _, first = np.unique((i // block) * (grid.shape[1] // block + 1) + j // block, return_index=True)
-    first = np.sort(first)
-    i, j = i[first], j[first]
+    nx, ny = grid.shape
+    bx, by = -(-nx // block), -(-ny // block)
+    score = np.full((bx * block, by * block), -np.inf)
+    score[:nx, :ny] = np.where(peak, room, -np.inf)
+    tiles = score.reshape(bx, block, by, block).transpose(0, 2, 1, 3).reshape(bx, by, block * block)
+    best = tiles.argmax(axis=2)  # first maximum in the tile's row-major order
+    ti, tj = np.nonzero(np.isfinite(np.take_along_axis(tiles, best[..., None], axis=2)[..., 0]))
+    k = best[ti, tj]
+    i, j = ti * block + k // block, tj * block + k % block
+    order = np.lexsort((i * ny + j, -room[i, j]))
+    i, j = i[order], j[order]
     return np.stack([grid.origin[0] + i * grid.cell_mm, grid.origin[1] + j * grid.cell_mm], axis=1)
 
 
