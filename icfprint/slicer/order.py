@@ -192,20 +192,25 @@ def _two_opt(lines, order, flipped, *, passes: int, neighbours: int):
         for i in range(n - 1):
             # reverse tour[i+1 .. j]: edges (e_i -> s_{i+1}), (e_j -> s_{j+1}) become (e_i -> e_j), (s_{i+1} -> s_{j+1})
             _, cand = tree.query(e[i], k=min(neighbours, n))
-            old_i = np.linalg.norm(s[i + 1] - e[i])
-            for j in np.atleast_1d(cand):
-                j = int(j)
-                if j <= i:
-                    continue
-                nxt = s[j + 1] if j + 1 < n else None
-                old = old_i + (np.linalg.norm(nxt - e[j]) if nxt is not None else 0.0)
-                new = np.linalg.norm(e[j] - e[i]) + (np.linalg.norm(nxt - s[i + 1]) if nxt is not None else 0.0)
-                if new < old - 1e-9:
-                    order[i + 1:j + 1] = order[i + 1:j + 1][::-1]
-                    flipped[i + 1:j + 1] = ~flipped[i + 1:j + 1][::-1]
-                    s, e = _oriented_ends(lines, order, flipped)
-                    old_i = np.linalg.norm(s[i + 1] - e[i])
-                    improved = True
+            cand = np.atleast_1d(cand)
+            cand = cand[cand > i]
+            while cand.size:
+                # all remaining candidates at once; the first that shortens the tour is taken, as a loop
+                # over them would, and the ones after it are re-evaluated on the changed tour
+                has_next = cand + 1 < n
+                nxt = s[np.minimum(cand + 1, n - 1)]
+                old = (np.hypot(*(s[i + 1] - e[i]))
+                       + np.where(has_next, np.hypot(*(nxt - e[cand]).T), 0.0))
+                new = np.hypot(*(e[cand] - e[i]).T) + np.where(has_next, np.hypot(*(nxt - s[i + 1]).T), 0.0)
+                better = np.flatnonzero(new < old - 1e-9)
+                if not better.size:
+                    break
+                j = int(cand[better[0]])
+                order[i + 1:j + 1] = order[i + 1:j + 1][::-1]
+                flipped[i + 1:j + 1] = ~flipped[i + 1:j + 1][::-1]
+                s, e = _oriented_ends(lines, order, flipped)
+                improved = True
+                cand = cand[better[0] + 1:]
         if not improved:
             break
     return order, flipped
