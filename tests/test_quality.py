@@ -143,6 +143,14 @@ def test_error_floor_radial_disk_matches_closed_form(radius):
     assert got == pytest.approx(np.degrees(_radial_floor_closed_form(radius, W)), rel=5e-3)
 
 
+def test_error_floor_on_an_annulus_matches_closed_form():
+    # a shape with a hole: mean of (w/4)/r over r0 < r < R is (w/2) / (R + r0), no cap
+    r0, R = 1.0, 3.0
+    field = D.radial(shape=D.disk(radius_mm=R).difference(D.disk(radius_mm=r0)))
+    got = director_error_floor(field.shape, field.angle, line_width_mm=W)
+    assert got == pytest.approx(np.degrees(0.5 * W / (R + r0)), rel=5e-3)  # as for the disk
+
+
 def test_error_floor_arc_strip_matches_quadrature():
     from scipy.integrate import quad
 
