@@ -93,7 +93,9 @@ def stripe_lines(field, *, spacing, anisotropy, mu, iterations):
     theta = 0.5 * np.arctan2(grid.s2, grid.c2)
     active = grid.signed_distance > -2 * grid.cell_mm  # a little outside: level sets cross the boundary
     A = connection_laplacian(theta, active, grid.cell_mm, spacing, anisotropy)
-    _, vec = spla.eigsh(A, k=1, sigma=-1e-4, which="LM")
+    # a fixed start vector: ARPACK's default is random, which made the table differ from run to run
+    start = np.tile([1.0, 0.0], A.shape[0] // 2)
+    _, vec = spla.eigsh(A, k=1, sigma=-1e-4, which="LM", v0=start)
     x = vec[:, 0].reshape(-1, 2)
     if iterations:
         lu = spla.splu((A + mu * sp.identity(A.shape[0])).tocsc())
@@ -137,10 +139,11 @@ def main(argv=None):
     for name, make in cases.items():
         field = make()
         t0 = time.perf_counter()
-        q = slice_quality(slice_field(field, SliceSettings()), field)
+        toolpaths = slice_field(field, SliceSettings())
+        elapsed = time.perf_counter() - t0  # slicing only, like the stripe rows (no quality raster)
+        q = slice_quality(toolpaths, field)
         print(f"| {name} | streamlines (default) | {100 * q['coverage']:.1f} | {100 * q['overlap']:.1f} | "
-              f"{q['angle_error_deg']:.2f} | {q['paths']} | {q['min_path_mm']:.2f} | {time.perf_counter() - t0:.2f} |",
-              flush=True)
+              f"{q['angle_error_deg']:.2f} | {q['paths']} | {q['min_path_mm']:.2f} | {elapsed:.2f} |", flush=True)
         for anisotropy, iterations in ((1.0, 0), (1.0, 60), (2.0, 60), (3.0, 60)):
             t0 = time.perf_counter()
             lines = stripe_lines(field, spacing=0.2, anisotropy=anisotropy, mu=0.05, iterations=iterations)

@@ -52,6 +52,7 @@ def test_uniform_director_gives_straight_lines_one_spacing_apart(angle, jitter_s
     for k, l in enumerate(long):
         d, j = tree.query(l[len(l) // 2], k=60)
         gaps.append(d[owner[j] != k].min())
-    # 1 %: the nearest contour vertex of the neighbour is within half a vertex gap (<= a cell, spacing /
-    # 4 / 2 along the line) of the perpendicular foot, so the distance is spacing (1 + <= 0.8 %)
+    # 1 %: the nearest contour vertex of the neighbour is within half a vertex gap of the perpendicular
+    # foot; contour vertices sit on grid edges, at most cell / cos(angle) apart along a line (1.14 cells
+    # at 0.5 rad), so the distance is spacing (1 + at most 1 %); the median is checked
     assert np.median(gaps) == pytest.approx(0.2, rel=0.01)

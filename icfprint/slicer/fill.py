@@ -455,7 +455,7 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
         return ok
 
     # distance to the boundary of every line's two ends, in one lookup
-    end_distance = grid.distance(np.array([[l[0], l[-1]] for l in lines])) if lines else np.zeros((0, 2))
+    end_distance = grid.distance(np.array([[l[0], l[-1]] if len(l) else [[np.nan] * 2] * 2 for l in lines]))
     out = []
     # Most ends stop at once: test the extension's first point alone, then a few points at a time (every
     # test is per point, so the chunks do not change the result, only how much is probed in vain).
@@ -463,8 +463,11 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
     for k, line in enumerate(lines):
         # np.allclose's test (rtol 1e-5, atol 1e-8) on Python floats: per line, numpy's overhead was 0.2 s
         # of the 100 mm radial pattern's slice
+        if len(line) < 3:
+            out.append(line)
+            continue
         (x0, y0), (x1, y1) = line[0].tolist(), line[-1].tolist()
-        if len(line) < 3 or (abs(x0 - x1) <= 1e-8 + 1e-5 * abs(x1) and abs(y0 - y1) <= 1e-8 + 1e-5 * abs(y1)):
+        if abs(x0 - x1) <= 1e-8 + 1e-5 * abs(x1) and abs(y0 - y1) <= 1e-8 + 1e-5 * abs(y1):
             out.append(line)
             continue
         pieces = {}

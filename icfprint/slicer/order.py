@@ -196,7 +196,8 @@ def _two_opt(lines, order, flipped, *, passes: int, neighbours: int):
             cand = cand[cand > i]
             while cand.size:
                 # all remaining candidates at once; the first that shortens the tour is taken, as a loop
-                # over them would, and the ones after it are re-evaluated on the changed tour
+                # over them would, and the ones after it are re-evaluated on the changed tour (np.hypot
+                # may differ from np.linalg.norm in the last bit: tours can differ only in a 1e-9 tie)
                 has_next = cand + 1 < n
                 nxt = s[np.minimum(cand + 1, n - 1)]
                 old = (np.hypot(*(s[i + 1] - e[i]))

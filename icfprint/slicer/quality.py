@@ -262,7 +262,7 @@ def raster_metrics(raster: PaintedRaster) -> dict:
     return {"coverage": coverage, "overlap": overlap, "spill": spill, "angle_error_deg": error}
 
 
-MAX_FLOOR_SAMPLES = 1.0e6  # director samples for the error floor (x3 angle evaluations, ~20 temporaries): 0.2 s, 0.2 GB
+MAX_FLOOR_SAMPLES = 1.0e6  # director samples for the error floor (x3 angle evaluations): ~0.7 s, 0.2 GB
 
 
 def director_error_floor(shape, angle_function, *, line_width_mm: float, sample_mm: float | None = None) -> float:
@@ -282,7 +282,7 @@ def director_error_floor(shape, angle_function, *, line_width_mm: float, sample_
     side only next to the boundary, where a fold's angle function may be undefined outside its regions),
     sampled at the centres of square cells of ``sample_mm`` (default w / 3) inside the shape. Taking the
     smaller one leaves out jumps of the director (a fold's seam): the floor is that of the smooth turning;
-    a band straddling a jump scores more.
+    a band straddling a jump scores more. 0 when no sample falls inside the shape (thinner than a cell).
     """
     if not (np.isfinite(line_width_mm) and line_width_mm > 0):
         raise ValueError(f"line_width_mm must be > 0, got {line_width_mm!r}")
@@ -323,4 +323,5 @@ def director_error_floor(shape, angle_function, *, line_width_mm: float, sample_
     rate = np.minimum(forward, backward)
     rate = np.where(np.isfinite(rate), rate, 0.0)
     per_point = np.minimum(0.25 * line_width_mm * rate, 0.25 * np.pi)
-    return float(np.degrees(per_point.mean()))
+    defined = np.isfinite(psi)  # a grid pattern may leave a sample undefined: it does not count
+    return float(np.degrees(per_point[defined].mean())) if defined.any() else 0.0
