@@ -357,6 +357,18 @@ def test_line_end_continues_while_the_gap_it_leaves_is_wide(upper_y, grows):
         assert np.array_equal(new, middle)
 
 
+def test_gap_extension_passes_through_empty_and_two_point_lines():
+    from icfprint.slicer.fill import extend_into_gaps
+    from icfprint.slicer.grid import sample_field
+
+    field = D.arc_strip(length_mm=4.0, width_mm=2.0)
+    grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
+    lines = [np.zeros((0, 2)), np.array([[1.0, 1.0], [1.1, 1.0]]), np.array([[1.0, 1.2], [1.5, 1.2], [2.0, 1.2]])]
+    out = extend_into_gaps(lines, grid, spacing=0.2, half_width=0.1, target_gap=0.3, hard=0.09, step=0.1)
+    assert len(out[0]) == 0 and np.array_equal(out[1], lines[1])
+    assert len(out[2]) >= 3  # the free line may grow, never shrink
+
+
 def test_line_end_does_not_continue_next_to_a_close_neighbour():
     """A gap wide on one side but with the other neighbour closer than the hard limit: no growth."""
     from icfprint.slicer.fill import extend_into_gaps

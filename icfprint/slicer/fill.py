@@ -455,7 +455,8 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
         return ok
 
     # distance to the boundary of every line's two ends, in one lookup
-    end_distance = grid.distance(np.array([[l[0], l[-1]] if len(l) else [[np.nan] * 2] * 2 for l in lines]))
+    # (an empty line gets a placeholder at the origin: lines under 3 points are passed through below)
+    end_distance = grid.distance(np.array([l[[0, -1]] if len(l) else np.zeros((2, 2)) for l in lines]))
     out = []
     # Most ends stop at once: test the extension's first point alone, then a few points at a time (every
     # test is per point, so the chunks do not change the result, only how much is probed in vain).
