@@ -368,7 +368,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
         free[free] = ~rasters.near.reshape(-1)[index[free]]
         holes, index = holes[free], index[free]
         for (x, y), k in zip(holes.tolist(), index.tolist()):
-            if k < 0 or near_flat[k]:
+            if near_flat[k]:  # made near by a line accepted earlier in this loop
                 continue
             try_seed(x, y, corner_ok=True)
             grow(np.inf)

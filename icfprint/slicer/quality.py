@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
+from ..director import wrap_line_angle
+
 PIXELS_PER_LINE = 9  # Vector Slicer's raster: pixel = line width / 9
 MAX_PIXELS = 6.0e7  # int32 passes + int32 covers + float64 error sums: ~1 GB
 _CHUNK_COVERS = 1_000_000  # candidate (pixel, segment) pairs per chunk: ~ 15 temporaries x 8 MB
@@ -305,9 +307,6 @@ def director_error_floor(shape, angle_function, *, line_width_mm: float, sample_
     nx, ny = -np.sin(psi), np.cos(psi)
     eps = 1e-3 * line_width_mm  # the angle functions are smooth: round-off ~1e-13 rad / eps is harmless
 
-    def turn(a, b):  # headless angle b - a in [-pi/2, pi/2)
-        return np.mod(b - a + 0.5 * np.pi, np.pi) - 0.5 * np.pi
-
     xp, yp, xm, ym = x + eps * nx, y + eps * ny, x - eps * nx, y - eps * ny
     with np.errstate(invalid="ignore"):
         plus = np.asarray(angle_function(xp, yp), dtype=float)
@@ -318,8 +317,9 @@ def director_error_floor(shape, angle_function, *, line_width_mm: float, sample_
     ok_m = np.isfinite(minus) & shapely.contains_xy(shape, xm, ym)
     # The smaller of the two one-sided rates: equal (to O(eps)) where the field is smooth, and a jump
     # (a fold's seam, where a sample may sit on the seam itself) shows on one side only.
-    forward = np.where(ok_p, np.abs(turn(psi, plus)) / eps, np.inf)
-    backward = np.where(ok_m, np.abs(turn(minus, psi)) / eps, np.inf)
+    # headless turn between samples: the line-angle difference wrapped to (-pi/2, pi/2]
+    forward = np.where(ok_p, np.abs(wrap_line_angle(plus - psi)) / eps, np.inf)
+    backward = np.where(ok_m, np.abs(wrap_line_angle(psi - minus)) / eps, np.inf)
     rate = np.minimum(forward, backward)
     rate = np.where(np.isfinite(rate), rate, 0.0)
     per_point = np.minimum(0.25 * line_width_mm * rate, 0.25 * np.pi)
