@@ -407,9 +407,9 @@ def _band_polygons(tp):
 def test_variable_width_bands_tile_a_fan():
     """A radial fan over an annular sector (r 4..5.5 mm, 40 deg): the line spacing varies by 1.375 along
     every line, inside the width range, so variable-width bands should tile it. Checked with shapely
-    polygons of the bands (independent of the rasteriser): measured 0.971 covered / 0.018 overlap
-    (constant width 0.924 / 0.110); the rest is sub-pixel seams between abutting bands and the two
-    corners where the edge contours end."""
+    polygons of the bands (independent of the rasteriser): measured 0.985 covered / 0.013 overlap with
+    the seam fit of the widths (0.971 / 0.018 with midpoint widths alone; constant width 0.904 / 0.091);
+    the rest is micrometre seams between abutting bands and the two corners where the edge contours end."""
     th = np.radians(np.linspace(0.0, 40.0, 41))
     ring = [(5.5 * math.cos(t), 5.5 * math.sin(t)) for t in th] + [(4 * math.cos(t), 4 * math.sin(t)) for t in th[::-1]]
     field = D.radial(shape=D.polygon(points_mm=ring))
@@ -421,7 +421,7 @@ def test_variable_width_bands_tile_a_fan():
         result[vw] = (shapely.intersection(union, field.shape).area / field.shape.area,
                       (sum(p.area for p in polys) - union.area) / union.area, slice_quality(tp, field))
     cov, ovl, q = result[True]
-    assert cov > 0.96 and ovl < 0.025
+    assert cov > 0.98 and ovl < 0.016
     assert cov > result[False][0] + 0.03 and ovl < 0.3 * result[False][1]
     # the rasteriser agrees with the polygons to within its pixel resolution (w / 9) over the 0.5 mm ends
     assert q["coverage"] == pytest.approx(cov, abs=0.005) and q["overlap"] == pytest.approx(ovl, abs=0.005)

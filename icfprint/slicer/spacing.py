@@ -7,6 +7,9 @@ two half-extents e_left and e_right:
 * variable width: the vertex is moved to the middle of its cell, by (e_right - e_left)/2 along the
   normal, and its width becomes e_left + e_right (clamped to the allowed range), so neighbouring bands
   abut: no holes and no overlap wherever the clamp is not active;
+  then the widths are fitted by least squares so that each band's edge meets its neighbour's
+  (``seam_fitted_widths``): the midpoint rule alone leaves a seam mismatch of a quarter of the second
+  difference of the spacing, which is most of the remaining holes and overlap (thin slivers);
 * constant width (``relax``): a damped, along-the-line-smoothed version of the same move evens out the
   spacing left by line ends, at the price of a small angle to the director.
 
@@ -15,7 +18,9 @@ Lookups use a KD-tree of all vertices (densified to a quarter spacing), vectoris
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sparse
 from scipy.ndimage import gaussian_filter1d
+from scipy.sparse.linalg import cg
 from scipy.spatial import cKDTree
 
 from .fill import densify
@@ -34,6 +39,15 @@ WIDTH_HOLE_BIAS = 0.0
 # x line width added to every measured width (closes sub-pixel seams between abutting bands); measured on
 # the S+ fold: 0.02 bought +0.25 % coverage for +2 % overlap, so off.
 WIDTH_PAD = 0.0  # x spacing: vertex spacing of variable-width paths
+# Seam fit weights, relative to 1 per seam equation (mm residuals): a width is pulled towards the free
+# space measured at its own vertex (``SEAM_PRIOR``) and towards its neighbours along the path
+# (``SEAM_SMOOTH``). Chosen by the scan in benchmarks/results/slicer.md (fourth pass).
+SEAM_PRIOR = 0.5
+SEAM_SMOOTH = 1.0
+# Weight of a band-reaches-the-edge equation against a seam's. Where a line is not centred between the
+# edge and its neighbour (the arc strip's top contour) the two disagree and the fit splits the
+# difference: 2 moved the arc strip from 98.4 % / 2.7 % / 1.5 % spill to 98.2 % / 2.8 % / 0.8 % spill.
+SEAM_EDGE = 1.0
 
 
 def _normals(line: np.ndarray) -> np.ndarray:
@@ -127,6 +141,110 @@ def relax(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_widt
     return lines
 
 
+def _nearest_segment(points: np.ndarray, lines_flat: np.ndarray, owner: np.ndarray, j: np.ndarray):
+    """For each point and a vertex j of some line, the closer of the segments (j-1, j) and (j, j+1) of
+    that line: (a, b, t, distance, unit normal of the segment), foot = (1 - t) V[a] + t V[b]."""
+    n = len(lines_flat)
+    best = None
+    for a, b in ((j - 1, j), (j, j + 1)):
+        a_ok = np.clip(a, 0, n - 1)
+        b_ok = np.clip(b, 0, n - 1)
+        valid = (a >= 0) & (b < n) & (owner[a_ok] == owner[b_ok])
+        seg = lines_flat[b_ok] - lines_flat[a_ok]
+        length2 = np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-24)
+        t = np.clip(np.einsum("ij,ij->i", points - lines_flat[a_ok], seg) / length2, 0.0, 1.0)
+        foot = lines_flat[a_ok] + t[:, None] * seg
+        dist = np.where(valid, np.linalg.norm(points - foot, axis=1), np.inf)
+        normal = np.stack([-seg[:, 1], seg[:, 0]], axis=1) / np.sqrt(length2)[:, None]
+        cand = (a_ok, b_ok, t, dist, normal)
+        if best is None:
+            best = cand
+        else:
+            take = cand[3] < best[3]
+            best = tuple(np.where(take[:, None], c, o) if c.ndim == 2 else np.where(take, c, o)
+                         for c, o in zip(cand, best))
+    return best
+
+
+def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extents, grid: FieldGrid, *,
+                       spacing: float, cap: float, outside_tolerance: float,
+                       width_limits: tuple[float, float], prior_weight: float = SEAM_PRIOR,
+                       smooth_weight: float = SEAM_SMOOTH) -> list[np.ndarray]:
+    """Per-vertex widths that make neighbouring bands meet, by sparse least squares.
+
+    Unknowns: the width w_i of every vertex. Equations (residuals in mm, weight 1 unless stated):
+
+    * seam: for the neighbour segment (a, b) found across the free space on either side of vertex i,
+      at distance D and foot parameter t, ``w_i cos(theta) / 2 + ((1 - t) w_a + t w_b) / 2 = D``: the
+      point where i's band ends (half its width along its normal) is where the neighbour's band ends
+      (theta: angle between the two normals);
+    * boundary: where the free space ends at the shape's edge, ``w_i / 2 = e_i - outside_tolerance`` (the
+      band reaches the edge; weight ``SEAM_EDGE``);
+    * along a path, ``smooth_weight (w_{i+1} - w_i) = 0``; and ``prior_weight (w_i - w0_i) = 0``, w0 the
+      midpoint widths (so a vertex with no neighbour in reach keeps its measured width).
+
+    The midpoint rule w0 = e_left + e_right satisfies every seam equation where the spacing varies
+    linearly across the lines; the fit corrects where it does not (a neighbour's line end, a defect)
+    and the measurement's noise. Solved by conjugate gradients on the normal equations (SPD, and well
+    conditioned by the prior), then clipped to ``width_limits`` (mm).
+    """
+    if not lines:
+        return widths
+    verts = np.vstack(lines)
+    n = len(verts)
+    normal = np.vstack([_normals(l) for l in lines])
+    owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
+    local = np.concatenate([np.arange(len(l)) for l in lines])
+    w0 = np.concatenate(widths)
+    tree = cKDTree(verts)
+    rows, cols, vals, rhs = [], [], [], []
+    count = 0
+
+    def equations(columns_and_weights, target):
+        nonlocal count
+        m = len(target)
+        r = np.arange(count, count + m)
+        for c, v in columns_and_weights:
+            rows.append(r)
+            cols.append(c)
+            vals.append(np.broadcast_to(np.asarray(v, dtype=float), (m,)))
+        rhs.append(target)
+        count += m
+
+    along = np.flatnonzero(owner[:-1] == owner[1:])  # vertex pairs (i, i + 1) on one line
+    step = float(np.linalg.norm(verts[along + 1] - verts[along], axis=1).mean()) if len(along) else spacing
+    self_reach = 2.0 * spacing  # a line's own vertices farther than this along it may be its neighbour
+    for side, k in ((1.0, 0), (-1.0, 1)):
+        e = np.concatenate([ext[k] for ext in extents])
+        found = e < 0.999 * cap
+        direction = side * normal
+        at_edge = found & (grid.distance(verts + (e + 0.5 * outside_tolerance)[:, None] * direction)
+                           < -0.5 * outside_tolerance)
+        edge = np.flatnonzero(at_edge)
+        equations([(edge, 0.5 * SEAM_EDGE)], SEAM_EDGE * (e[edge] - outside_tolerance))  # reach the edge only
+        i = np.flatnonzero(found & ~at_edge)
+        probe = verts[i] + (2.0 * e[i])[:, None] * direction[i]
+        dist, j = tree.query(probe)
+        other = (owner[j] != owner[i]) | (np.abs(local[j] - local[i]) * step > self_reach)
+        keep = other & (dist < 0.5 * spacing)
+        i, j = i[keep], j[keep]
+        a, b, t, distance, seg_normal = _nearest_segment(verts[i], verts, owner, j)
+        cos = np.abs(np.einsum("ij,ij->i", normal[i], seg_normal))
+        equations([(i, 0.5 * cos), (a, 0.5 * (1.0 - t)), (b, 0.5 * t)], distance)
+    equations([(along, smooth_weight), (along + 1, -smooth_weight)], np.zeros(len(along)))
+    equations([(np.arange(n), prior_weight)], prior_weight * w0)
+    matrix = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                               shape=(count, n))
+    normal_matrix = (matrix.T @ matrix).tocsr()
+    jacobi = sparse.diags(1.0 / normal_matrix.diagonal())
+    # rtol: 1e-10 of the right-hand side is far below a micrometre; the prior keeps the condition
+    # number small (tens of iterations). A non-converged iterate is still a better fit than w0.
+    solution, _info = cg(normal_matrix, matrix.T @ np.concatenate(rhs), x0=w0, rtol=1e-10, maxiter=2000,
+                         M=jacobi)
+    fitted = np.clip(solution, *width_limits)
+    return np.split(fitted, np.cumsum([len(l) for l in lines])[:-1])
+
+
 def variable_widths(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float,
                     width_range: tuple[float, float], max_shift_ratio: float = 0.1
                     ) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -151,4 +269,6 @@ def variable_widths(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
         if len(w) > 3:
             w = gaussian_filter1d(w, WIDTH_SMOOTH, mode="nearest") if WIDTH_SMOOTH > 0 else w
         widths.append(np.clip(w, lo, hi))
+    widths = seam_fitted_widths(lines, widths, ext, grid, spacing=spacing, cap=0.5 * hi + 0.5 * spacing,
+                                outside_tolerance=tol, width_limits=(lo, hi))
     return lines, widths
