@@ -85,7 +85,7 @@ def test_line_cross_section_is_slic3r_rounded_rectangle(w, h):
 def test_format_fixed_matches_decimal_rounding():
     rng = np.random.default_rng(3)
     values = np.concatenate([rng.uniform(-2000, 2000, 2000), [0.0, -0.0, 1e-9, -1e-9, 0.5, 123.4, 999.9996, 1000.0]])
-    for decimals in (0, 1, 3, 6):
+    for decimals in (0, 1, 3, 4, 6, 7, 9):
         got = format_fixed(values, decimals)
         for v, s in zip(values, got):
             # Decimal of the exact binary value scaled, rounded half-even: the same rule numpy's rint applies
@@ -191,7 +191,7 @@ def test_extrusion_only_where_paths_are(dialect):
     expected = [LineString(tp.path(p) + shift) for p in range(tp.n_paths)]
     got = unary_union([g.buffer(W / 2) for g in printed])
     want = unary_union([g.buffer(W / 2) for g in expected])
-    # coordinates are written to 1 um: the symmetric difference is a sliver of ~1e-3 mm x perimeter
+    # coordinates are written to 0.1 um: the symmetric difference is a sliver of ~1e-4 mm x perimeter
     assert got.symmetric_difference(want).area < 1e-3 * want.area
 
 
@@ -343,15 +343,16 @@ def test_tiny_marlin_file_exactly():
     plan = plan_moves(_one_path(), profile, line_width_mm=W, layer_height_mm=H)
     text = write_gcode(plan, profile, params={"name": "tiny"}, title="tiny")
     # A = (0.2-0.1)*0.1 + pi*0.05^2 = 0.0178540 mm2, bore = pi*2.39^2 = 17.945091 mm2
-    # E(2 mm) = 0.00198985 -> 0.00199; E(3 mm) = 0.00298477 -> 0.002985, so the second move gets 0.000995
-    # prime = 0.2 (undo suck-back) + 0.5 s * 4 mm/s * A / bore = 0.20198985 -> 0.20199 at F = E/0.5 s*60 = 24.2
+    # E(2 mm) = 0.00198985 -> 0.0019898 (7 decimals); E(3 mm) = 0.00298477 -> 0.0029848, so the second
+    # move gets 0.000995; prime = 0.2 (undo suck-back) + 0.5 s * 4 mm/s * A / bore = 0.20198985 -> 0.2019898
+    # at F = E/0.5 s*60 = 24.2
     # suck-back 0.2 mm in 0.5 s -> F24
     assert _body(text) == [
         "G90 ; absolute coordinates", "M83 ; relative extrusion (E is plunger travel in mm)",
         "M104 S80 ; syringe heater", "M109 S80 ; wait for the syringe", "G28 ; home all axes",
         "G92 E0 ; reset the plunger position",
-        "G0 Z1.1 F300", "G0 X10 Y20 F1200", "G0 Z0.1 F300", "G1 E0.20199 F24.2 ; prime",
-        "G1 X12 Y20 E0.00199 F240", "G1 X12 Y21 E0.000995", "G1 E-0.2 F24 ; suck-back", "G0 Z1.1 F300",
+        "G0 Z1.1 F300", "G0 X10 Y20 F1200", "G0 Z0.1 F300", "G1 E0.2019898 F24.2 ; prime",
+        "G1 X12 Y20 E0.0019898 F240", "G1 X12 Y21 E0.000995", "G1 E-0.2 F24 ; suck-back", "G0 Z1.1 F300",
         "M104 S0 ; syringe heater off", "G28 X Y ; home X and Y", "M84 ; motors off", ""]
 
 

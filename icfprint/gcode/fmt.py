@@ -18,6 +18,7 @@ from functools import lru_cache
 import numpy as np
 
 _INT_TABLE_SIZE = 1000  # integer parts below this come from a table (all bed coordinates in mm)
+MAX_DECIMALS = 9  # 1e5 mm at 1e-9 mm units still fits an int64
 
 
 @lru_cache(maxsize=None)
@@ -41,15 +42,23 @@ def _stripped_table(digits: int) -> np.ndarray:
     return np.array([""] + [f"{k:0{digits}d}".rstrip("0") for k in range(1, 10 ** digits)], dtype=object)
 
 
+def _padded(values: np.ndarray, digits: int) -> np.ndarray:
+    """``values`` as exactly `digits` digits each, from tables of <= 1000 entries."""
+    if digits <= 3:
+        return _padded_table(digits)[values]
+    hi, lo = np.divmod(values, 1000)
+    return _padded(hi, digits - 3) + _padded_table(3)[lo]
+
+
 def _fractions(frac: np.ndarray, decimals: int) -> np.ndarray:
     """Fraction strings of integer fractions 0 <= frac < 10^decimals; tables stay at <= 1000 entries."""
     if decimals <= 3:
         return _fraction_table(decimals)[frac]
     hi, lo = np.divmod(frac, 1000)
-    out = _fraction_table(decimals - 3)[hi]  # right when lo == 0
+    out = _fractions(hi, decimals - 3)  # right when lo == 0
     tail = lo != 0
     if tail.any():
-        out[tail] = "." + _padded_table(decimals - 3)[hi[tail]] + _stripped_table(3)[lo[tail]]
+        out[tail] = "." + _padded(hi[tail], decimals - 3) + _stripped_table(3)[lo[tail]]
     return out
 
 
@@ -60,8 +69,8 @@ def _integer_table() -> np.ndarray:
 
 def format_scaled(scaled: np.ndarray, decimals: int) -> np.ndarray:
     """Strings of the integers ``scaled`` read as multiples of 10^-decimals (see ``format_fixed``)."""
-    if not 0 <= decimals <= 6:
-        raise ValueError(f"decimals must be in 0..6, got {decimals}")
+    if not 0 <= decimals <= MAX_DECIMALS:
+        raise ValueError(f"decimals must be in 0..{MAX_DECIMALS}, got {decimals}")
     scaled = np.asarray(scaled, dtype=np.int64)
     unit = 10 ** decimals
     mag = np.abs(scaled)

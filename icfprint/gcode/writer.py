@@ -22,9 +22,9 @@ from .fmt import format_fixed, format_number, format_param, format_scaled, sanit
 from .plan import PRINT, TRAVEL, ZMOVE, MovePlan
 from .profiles import PrinterProfile
 
-XY_DECIMALS = 3
+XY_DECIMALS = 4  # 0.1 um: at 1 um, the 0.05 mm segments of variable-width paths turned by up to 1.1 deg
 F_DECIMALS = 1
-E_DECIMALS = 6
+E_DECIMALS = 7  # a 0.05 mm segment at 0.2 x 0.1 mm moves the plunger 5.6e-5 mm: 1e-6 steps were +-1 % of its width
 
 
 def plan_statistics(plan: MovePlan) -> dict:
