@@ -67,6 +67,26 @@ def test_bad_scene_writes_nothing(text, needle, capsys, tmp_path):
     assert not out_dir.exists() or not os.listdir(out_dir)
 
 
+def test_variable_width_gcode_needs_the_marlin_profile(capsys, tmp_path):
+    """hyrel-30m prints one width (M221 W): its G-code from variable-width paths would not be the print
+    the report scores (an independent check measured 28 % overlap where the report said 3 %)."""
+    body = '[pattern]\nkind = "radial"\n[pattern.shape]\nkind = "disk"\nradius_mm = 1.5\n[slice]\nvariable_width = true\n'
+    scene = tmp_path / "vw.toml"
+    scene.write_text(body)
+    out_dir = tmp_path / "out"
+    code, _, err = run_cli(["slice", str(scene), "--out", str(out_dir)], capsys)
+    assert code == 2
+    assert "slice.variable_width" in err and "printer.profile = 'marlin'" in err
+    assert not out_dir.exists() or not os.listdir(out_dir)
+    # without G-code (the paths picture only) nothing is printed, so the scene is fine
+    code, _, err = run_cli(["run", str(scene), "--only", "paths", "--out", str(out_dir)], capsys)
+    assert code == 0, err
+    scene.write_text(body + '[printer]\nprofile = "marlin"\n')
+    code, _, err = run_cli(["slice", str(scene), "--out", str(out_dir)], capsys)
+    assert code == 0, err
+    assert (out_dir / "vw.gcode").exists()
+
+
 def test_out_under_a_file_is_bad_input(capsys, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
