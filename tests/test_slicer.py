@@ -450,3 +450,34 @@ def test_vectorised_raster_lookups_agree_with_the_scalar_ones():
     assert np.array_equal(rasters.lookup(rasters.blocked, pts), rasters.blocked[i, j])
     x = np.array([-2.0, 0.5, np.nan, 7.0])
     assert np.array_equal(clamp(x, 0.0, 1.0), np.clip(x, 0.0, 1.0), equal_nan=True)
+
+
+def test_lengthened_lines_are_at_least_min_path_as_written():
+    """Lines lengthened to min_path end on streamline vertices and used to measure 0.99999999999994 mm;
+    each is now stretched by a micrometre so that the G-code (0.1 um coordinates) never reads under
+    min_path. Independent check: lengths of the written coordinates, rounded to 4 decimals."""
+    from icfprint.folds import fold_template
+    from icfprint.materials import PRESETS
+
+    field = fold_template(fold_type="S-", width_mm=4.0, length_mm=25.0, material=PRESETS["thermal"],
+                          layers=1, layer_height_mm=0.1).field
+    tp = slice_field(field, SliceSettings())
+    rounded = [np.round(tp.path(p)[:, :2], 4) for p in range(tp.n_paths)]
+    lengths = np.array([np.linalg.norm(np.diff(r, axis=0), axis=1).sum() for r in rounded])
+    # measured: 11 lines were within 1e-12 of 1 mm before the stretch; none may sit just under it now
+    assert not np.any((lengths > 0.99) & (lengths < 1.0))
+    assert np.sum(np.abs(lengths - 1.001) < 2e-4) >= 5  # the stretched ones, 1 um over
+
+
+def test_stretch_to_length_moves_only_near_misses():
+    from icfprint.slicer.fill import stretch_to_length
+
+    line = np.array([[0.0, 0.0], [0.5, 0.0], [0.9995, 0.0]])
+    out = stretch_to_length(line, 1.001, within=2e-3)
+    assert np.linalg.norm(np.diff(out, axis=0), axis=1).sum() == pytest.approx(1.001, abs=1e-12)
+    assert out[0, 0] == pytest.approx(-0.00075) and out[-1, 0] == pytest.approx(1.00025)
+    assert np.array_equal(out[1], line[1]) and np.all(out[:, 1] == 0.0)
+    far = np.array([[0.0, 0.0], [0.9, 0.0]])
+    assert stretch_to_length(far, 1.001, within=2e-3) is far  # 0.1 mm short: a real short line, left
+    long = np.array([[0.0, 0.0], [1.5, 0.0]])
+    assert stretch_to_length(long, 1.001, within=2e-3) is long

@@ -40,6 +40,8 @@ RASTER_CELLS_PER_SPACING = 8
 HARD_RATIO = 0.45  # x spacing: the closest a line lengthened to min_path may come to another line
 HOLE_RATIO = 0.7  # x spacing: a region this far from every line after the fill gets a hole-filling seed
 HOLE_MIN_RATIO = 0.5  # x min_path: shortest hole-filling line with an end on the boundary (shape corners)
+MIN_PATH_MARGIN = 1e-3  # mm added to lines that measure min_path to float precision (see stretch_to_length)
+LENGTH_SLACK = 2e-3  # mm: only lines this close under min_path + margin are stretched
 HOLE_ROUNDS = 3  # hole-filling passes (each recomputes the distance transform)
 
 
@@ -379,7 +381,28 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                                     target_gap=2.0 * (termination_ratio if gap_ratio is None else gap_ratio) * spacing,
                                     hard=HARD_RATIO * spacing,
                                     step=step)
-    return extend_to_boundary(accepted, grid, reach=line_width, near=half_width + 2.0 * grid.cell_mm)
+    lines = extend_to_boundary(accepted, grid, reach=line_width, near=half_width + 2.0 * grid.cell_mm)
+    return [stretch_to_length(l, min_path + MIN_PATH_MARGIN, within=LENGTH_SLACK) for l in lines]
+
+
+def stretch_to_length(line: np.ndarray, length: float, *, within: float) -> np.ndarray:
+    """``line`` with both ends moved out along their tangents so it is ``length`` long, if it is shorter
+    by less than ``within`` (otherwise unchanged).
+
+    Lines lengthened to min_path end on streamline vertices and measure min_path to float precision
+    (0.99999999999994 mm); written to 0.1 um in G-code, they could measure a little under min_path to a
+    checker. A micrometre more keeps every path at or above min_path as written.
+    """
+    if len(line) < 2:
+        return line
+    deficit = length - polyline_length(line)
+    if not 0.0 < deficit < within:
+        return line
+    out = line.copy()
+    for end, inner in ((0, 1), (-1, -2)):
+        tangent = out[end] - out[inner]
+        out[end] = out[end] + 0.5 * deficit * tangent / max(np.linalg.norm(tangent), 1e-12)
+    return out
 
 
 def _side_gaps(points: np.ndarray, normals: np.ndarray, tree: cKDTree, owner: np.ndarray, me: int,
