@@ -33,6 +33,7 @@ import shapely
 from ..director import wrap_line_angle
 
 PIXELS_PER_LINE = 9  # Vector Slicer's raster: pixel = line width / 9
+PIXEL_PHASE = (5 ** 0.5 - 1) / 2  # pixel centres' offset from the raster's corner (pixels), see paint
 MAX_PIXELS = 6.0e7  # int32 passes + int32 covers + float64 error sums: ~1 GB
 _CHUNK_COVERS = 1_000_000  # candidate (pixel, segment) pairs per chunk: ~ 15 temporaries x 8 MB
 
@@ -152,9 +153,11 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
     if len(points):
         xmin, ymin = min(xmin, points[:, 0].min()), min(ymin, points[:, 1].min())
         xmax, ymax = max(xmax, points[:, 0].max()), max(ymax, points[:, 1].max())
-    # Pixel centres sit half a pixel off the shape's bounds, so that axis-aligned edges (rectangles,
-    # seams) never pass through a row of centres (which would make in/out a rounding question).
-    origin = (xmin - margin + 0.5 * pixel_mm, ymin - margin + 0.5 * pixel_mm)
+    # Pixel centres sit a golden fraction of a pixel off the shape's bounds: axis-aligned edges
+    # (rectangles, seams) and the band edges of lines at simple fractions of the spacing from them (the
+    # seeds' lattice) never pass through a row of centres, which would make painted-or-not a rounding
+    # question (at half a pixel, a 1e-9 mm shift of the A- fold's paths moved its overlap by 0.3 %).
+    origin = (xmin - margin + PIXEL_PHASE * pixel_mm, ymin - margin + PIXEL_PHASE * pixel_mm)
     pixels = ((xmax + margin - origin[0]) / pixel_mm + 1) * ((ymax + margin - origin[1]) / pixel_mm + 1)
     if not np.isfinite(pixels) or pixels > MAX_PIXELS:
         raise ValueError(f"quality raster of {pixels:.3g} pixels of {pixel_mm:.3g} mm (slice.line_width_mm / 9) "
