@@ -40,9 +40,9 @@ def explain(scene: Scene) -> str:
 
 def run_scene(scene: Scene, *, out_dir: str | Path = "gcode_out", progress: bool = False) -> RunResult:
     """Run every stage the scene's wanted outputs need; write the report and files atomically."""
-    out = prepare_out_dir(out_dir)  # fail on a bad --out before spending time
     plan = plan_for(scene)
     _check_printable(scene, plan)
+    out = prepare_out_dir(out_dir)  # fail on a bad --out before spending time
     bar = _progress_bar(len(plan.run), progress)
     try:
         execution = execute(plan, STAGES, scene, on_stage=lambda name: _tick(bar, name))

@@ -77,7 +77,7 @@ def test_variable_width_gcode_needs_the_marlin_profile(capsys, tmp_path):
     code, _, err = run_cli(["slice", str(scene), "--out", str(out_dir)], capsys)
     assert code == 2
     assert "slice.variable_width" in err and "printer.profile = 'marlin'" in err
-    assert not out_dir.exists() or not os.listdir(out_dir)
+    assert not out_dir.exists()  # refused before the output folder is made
     # without G-code (the paths picture only) nothing is printed, so the scene is fine
     code, _, err = run_cli(["run", str(scene), "--only", "paths", "--out", str(out_dir)], capsys)
     assert code == 0, err
