@@ -481,3 +481,7 @@ def test_stretch_to_length_moves_only_near_misses():
     assert stretch_to_length(far, 1.001, within=2e-3) is far  # 0.1 mm short: a real short line, left
     long = np.array([[0.0, 0.0], [1.5, 0.0]])
     assert stretch_to_length(long, 1.001, within=2e-3) is long
+    t = np.linspace(0.0, 2 * np.pi, 41)
+    ring = 0.1593 * np.column_stack([np.cos(t), np.sin(t)])  # 0.99988 mm around, closed on itself
+    ring[-1] = ring[0]
+    assert stretch_to_length(ring, 1.001, within=2e-3) is ring

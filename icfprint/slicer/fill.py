@@ -393,7 +393,7 @@ def stretch_to_length(line: np.ndarray, length: float, *, within: float) -> np.n
     (0.99999999999994 mm); written to 0.1 um in G-code, they could measure a little under min_path to a
     checker. A micrometre more keeps every path at or above min_path as written.
     """
-    if len(line) < 2:
+    if len(line) < 2 or np.array_equal(line[0], line[-1]):  # a closed ring has no ends to move
         return line
     deficit = length - polyline_length(line)
     if not 0.0 < deficit < within:
