@@ -89,3 +89,55 @@ def test_no_lines():
     grid = sample_field(D.uniform(shape=D.rect(size_mm=(1, 1)), angle_rad=0.0), cell_mm=0.05, margin_mm=0.2)
     assert seam_fitted_widths([], [], [], grid, spacing=0.2, cap=0.3, outside_tolerance=0.0,
                               width_limits=(0.1, 0.3)) == []
+
+
+def test_fit_recovers_the_tiling_of_a_tilted_neighbour():
+    """Two lines at 6 deg with bands that tile a wedge exactly: A at x = 0.1 beside the wall x = 0
+    (width 0.2), B tilted, its band's left edge the vertical x = 0.2 and its right edge the other wall.
+    Then w_B = 2 (x_B - 0.2) / cos(6 deg) grows along B, so the fit must use the cos factor, read B's width
+    at the seam's foot (t) and reach the walls along the normals. Reference: that construction."""
+    theta = np.radians(6.0)
+    normal_b = np.array([np.cos(theta), -np.sin(theta)])  # B's right-hand normal
+
+    def x_b(y):
+        return 0.33 + (y - 0.5) * np.tan(theta)
+
+    ends = np.array([[x_b(0.0), 0.0], [x_b(3.0), 3.0]])
+    right_wall = ends + (((ends[:, 0] - 0.2) / np.cos(theta))[:, None] * normal_b)
+    shape = D.polygon(points_mm=[(0.0, 0.0), tuple(right_wall[0]), tuple(right_wall[1]), (0.0, 3.0)])
+    grid = sample_field(D.uniform(shape=shape, angle_rad=np.pi / 2), cell_mm=0.01, margin_mm=0.4)
+    a_line = densify(np.array([[0.1, 0.5], [0.1, 2.5]]), 0.05)
+    b_line = densify(np.array([[x_b(0.5), 0.5], [x_b(2.5), 2.5]]), 0.05)
+    lines = [a_line, b_line]
+    ext = half_extents(lines, grid, spacing=0.2, cap=0.6)
+    midpoint = [el + er for el, er in ext]
+    fitted = seam_fitted_widths(lines, midpoint, ext, grid, spacing=0.2, cap=0.6, outside_tolerance=0.0,
+                                width_limits=(0.01, 2.0), prior_weight=1e-4, smooth_weight=1e-4)
+    exact = [np.full(len(a_line), 0.2), 2.0 * (b_line[:, 0] - 0.2) / np.cos(theta)]
+    for line, got, want, mid in zip(lines, fitted, exact, midpoint):
+        inner = (line[:, 1] > 0.8) & (line[:, 1] < 2.2)  # away from the flat line ends
+        assert np.abs(mid[inner] - want[inner]).max() > 0.02  # the midpoint rule is far off here
+        # 3 um: the half-extents' bisection (cap / 256 = 2.3 um) and reading B's width at the free space's
+        # end rather than at the seam (off by (e - w/2) sin 6 deg along B: ~2 um of its width)
+        assert np.abs(got[inner] - want[inner]).max() < 3e-3
+
+
+def test_outside_tolerance_is_not_printed_beyond_the_edge():
+    """The free space to an edge includes the probe's tolerance beyond it; the band must stop at the edge.
+    Same exact tiling as above with a 0.01 mm tolerance: the outer widths must still reach the walls."""
+    lines, grid, _, _ = _setup(CHOSEN)
+    tol = 0.01
+    ext = half_extents(lines, grid, spacing=0.2, cap=0.3, outside_tolerance=tol)
+    midpoint = [el + er for el, er in ext]
+    fitted = seam_fitted_widths(lines, midpoint, ext, grid, spacing=0.2, cap=0.3, outside_tolerance=tol,
+                                width_limits=(0.05, 0.5), prior_weight=1e-4)
+    got = np.array([np.median(w) for w in fitted])
+    assert np.abs(got - CHOSEN).max() < 3e-3
+
+
+def test_widths_are_clipped_to_the_range():
+    lines, grid, ext, midpoint = _setup(CHOSEN)
+    fitted = seam_fitted_widths(lines, midpoint, ext, grid, spacing=0.2, cap=0.3, outside_tolerance=0.0,
+                                width_limits=(0.17, 0.23))
+    widths = np.concatenate(fitted)
+    assert widths.min() == 0.17 and widths.max() == 0.23  # CHOSEN spans 0.14..0.26: both limits bite

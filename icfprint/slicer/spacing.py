@@ -46,7 +46,7 @@ SEAM_PRIOR = 0.5
 SEAM_SMOOTH = 1.0
 # Weight of a band-reaches-the-edge equation against a seam's. Where a line is not centred between the
 # edge and its neighbour (the arc strip's top contour) the two disagree and the fit splits the
-# difference: 2 moved the arc strip from 98.4 % / 2.7 % / 1.5 % spill to 98.2 % / 2.8 % / 0.8 % spill.
+# difference: 2 moved the arc strip from 98.5 % / 2.7 % / 1.6 % spill to 98.3 % / 2.8 % / 0.9 % spill.
 SEAM_EDGE = 1.0
 
 
@@ -149,9 +149,11 @@ def _nearest_segment(points: np.ndarray, lines_flat: np.ndarray, owner: np.ndarr
     for a, b in ((j - 1, j), (j, j + 1)):
         a_ok = np.clip(a, 0, n - 1)
         b_ok = np.clip(b, 0, n - 1)
-        valid = (a >= 0) & (b < n) & (owner[a_ok] == owner[b_ok])
         seg = lines_flat[b_ok] - lines_flat[a_ok]
-        length2 = np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-24)
+        length2 = np.einsum("ij,ij->i", seg, seg)
+        # a repeated vertex makes a zero-length segment with no normal: never the neighbour's segment
+        valid = (a >= 0) & (b < n) & (owner[a_ok] == owner[b_ok]) & (length2 > 1e-18)
+        length2 = np.maximum(length2, 1e-24)
         t = np.clip(np.einsum("ij,ij->i", points - lines_flat[a_ok], seg) / length2, 0.0, 1.0)
         foot = lines_flat[a_ok] + t[:, None] * seg
         dist = np.where(valid, np.linalg.norm(points - foot, axis=1), np.inf)
@@ -166,6 +168,19 @@ def _nearest_segment(points: np.ndarray, lines_flat: np.ndarray, owner: np.ndarr
     return best
 
 
+def _edge_reach(grid: FieldGrid, points: np.ndarray, direction: np.ndarray, beyond: np.ndarray) -> np.ndarray:
+    """Distance from each point along ``direction`` to the shape's edge, which lies before ``beyond``
+    (bisection on the signed distance; 16 halvings of <= 0.3 mm: < 0.01 um)."""
+    lo = np.zeros(len(points))
+    hi = np.asarray(beyond, dtype=float).copy()
+    for _ in range(16):
+        mid = 0.5 * (lo + hi)
+        inside = grid.distance(points + mid[:, None] * direction) > 0.0
+        lo = np.where(inside, mid, lo)
+        hi = np.where(inside, hi, mid)
+    return 0.5 * (lo + hi)
+
+
 def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extents, grid: FieldGrid, *,
                        spacing: float, cap: float, outside_tolerance: float,
                        width_limits: tuple[float, float], prior_weight: float = SEAM_PRIOR,
@@ -175,18 +190,24 @@ def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extent
     Unknowns: the width w_i of every vertex. Equations (residuals in mm, weight 1 unless stated):
 
     * seam: for the neighbour segment (a, b) found across the free space on either side of vertex i,
-      at distance D and foot parameter t, ``w_i cos(theta) / 2 + ((1 - t) w_a + t w_b) / 2 = D``: the
-      point where i's band ends (half its width along its normal) is where the neighbour's band ends
-      (theta: angle between the two normals);
-    * boundary: where the free space ends at the shape's edge, ``w_i / 2 = e_i - outside_tolerance`` (the
-      band reaches the edge; weight ``SEAM_EDGE``);
+      D the distance from vertex i to the segment and t the foot parameter of the seam point (the end of
+      i's free space), ``w_i cos(theta) / 2 + ((1 - t) w_a + t w_b) / 2 = D``: the point where
+      i's band ends (half its width along its normal) is where the neighbour's band ends (theta: angle
+      between the two normals);
+    * boundary: where the free space ends at the shape's edge, ``w_i / 2 =`` the distance along the
+      normal to the edge (the band reaches the edge, not the probe's tolerance beyond it; weight
+      ``SEAM_EDGE``);
     * along a path, ``smooth_weight (w_{i+1} - w_i) = 0``; and ``prior_weight (w_i - w0_i) = 0``, w0 the
       midpoint widths (so a vertex with no neighbour in reach keeps its measured width).
 
     The midpoint rule w0 = e_left + e_right satisfies every seam equation where the spacing varies
     linearly across the lines; the fit corrects where it does not (a neighbour's line end, a defect)
-    and the measurement's noise. Solved by conjugate gradients on the normal equations (SPD, and well
-    conditioned by the prior), then clipped to ``width_limits`` (mm).
+    and the measurement's noise. The neighbour's width is read at the foot of the free space's end
+    rather than of the seam itself, which is exact for parallel neighbours and off by (e - w/2) sin(theta)
+    along a tilted one (2 um of width at 6 deg in tests/test_seam_fit.py). A line's own other leg (a
+    hairpin) counts as free space in ``half_extents``, so the fit does not see it either. Solved by
+    conjugate gradients on the normal equations (SPD, and well conditioned by the prior), then clipped
+    to ``width_limits`` (mm).
     """
     if not lines:
         return widths
@@ -218,17 +239,32 @@ def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extent
         e = np.concatenate([ext[k] for ext in extents])
         found = e < 0.999 * cap
         direction = side * normal
-        at_edge = found & (grid.distance(verts + (e + 0.5 * outside_tolerance)[:, None] * direction)
-                           < -0.5 * outside_tolerance)
+        # past the end of the free space (by half the tolerance plus the probe's bisection step, cap / 256,
+        # so that a zero tolerance still classifies) the probe is outside the shape: the free space ended
+        # at the edge, not at a neighbour
+        past = e + 0.5 * outside_tolerance + cap / 256.0
+        at_edge = found & (grid.distance(verts + past[:, None] * direction) < -0.5 * outside_tolerance)
         edge = np.flatnonzero(at_edge)
-        equations([(edge, 0.5 * SEAM_EDGE)], SEAM_EDGE * (e[edge] - outside_tolerance))  # reach the edge only
-        i = np.flatnonzero(found & ~at_edge)
+        equations([(edge, 0.5 * SEAM_EDGE)], SEAM_EDGE * _edge_reach(grid, verts[edge], direction[edge], e[edge]))
+        has_normal = np.einsum("ij,ij->i", normal, normal) > 0.5  # not at a repeated vertex
+        i = np.flatnonzero(found & ~at_edge & has_normal)
         probe = verts[i] + (2.0 * e[i])[:, None] * direction[i]
         dist, j = tree.query(probe)
         other = (owner[j] != owner[i]) | (np.abs(local[j] - local[i]) * step > self_reach)
         keep = other & (dist < 0.5 * spacing)
         i, j = i[keep], j[keep]
-        a, b, t, distance, seg_normal = _nearest_segment(verts[i], verts, owner, j)
+        # The neighbour's width is read near the seam (at the foot of the free space's end, e along the
+        # normal), not at the foot of the vertex: they differ by e tan(theta) along a tilted neighbour.
+        seam = verts[i] + e[i][:, None] * direction[i]
+        a, b, t, found_distance, seg_normal = _nearest_segment(seam, verts, owner, j)
+        found_segment = np.isfinite(found_distance)
+        i, a, b, t, seg_normal = (x[found_segment] for x in (i, a, b, t, seg_normal))
+        # D: from the vertex to that segment (to its line where the vertex's foot falls on it; to its end
+        # where the vertex lies past the neighbour's line end, so no seam is asked for beyond it)
+        seg = verts[b] - verts[a]
+        along_seg = np.clip(np.einsum("ij,ij->i", verts[i] - verts[a], seg)
+                            / np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-24), 0.0, 1.0)
+        distance = np.linalg.norm(verts[i] - (verts[a] + along_seg[:, None] * seg), axis=1)
         cos = np.abs(np.einsum("ij,ij->i", normal[i], seg_normal))
         equations([(i, 0.5 * cos), (a, 0.5 * (1.0 - t)), (b, 0.5 * t)], distance)
     equations([(along, smooth_weight), (along + 1, -smooth_weight)], np.zeros(len(along)))
