@@ -82,9 +82,13 @@ def test_line_cross_section_is_slic3r_rounded_rectangle(w, h):
     assert line_cross_section(w, h) == pytest.approx(area, rel=1e-5)
 
 
-def test_format_fixed_matches_decimal_rounding():
-    rng = np.random.default_rng(3)
-    values = np.concatenate([rng.uniform(-2000, 2000, 2000), [0.0, -0.0, 1e-9, -1e-9, 0.5, 123.4, 999.9996, 1000.0]])
+@pytest.mark.parametrize("seed", range(6))
+def test_format_fixed_matches_decimal_rounding(seed):
+    rng = np.random.default_rng(seed)
+    # near-ties: the float product v * 10^d can land on the wrong side of .5 (1.5e-7 at 7 decimals)
+    ties = np.array([1.5e-7, 2.5e-7, -1.5e-7, 0.00015, 1.0000005, 12.34565, 2.5e-9, 0.45, 1.005])
+    values = np.concatenate([rng.uniform(-2000, 2000, 2000), rng.uniform(-1, 1, 500), ties,
+                             [0.0, -0.0, 1e-9, -1e-9, 0.5, 123.4, 999.9996, 1000.0]])
     for decimals in (0, 1, 3, 4, 6, 7, 9):
         got = format_fixed(values, decimals)
         for v, s in zip(values, got):
@@ -93,6 +97,11 @@ def test_format_fixed_matches_decimal_rounding():
             expected = q / (Decimal(10) ** decimals)
             assert Decimal(s) == expected
             assert not (("." in s) and s.endswith("0")) and not s.endswith(".") and s != "-0"
+
+
+def test_format_fixed_refuses_numbers_too_large_for_the_decimals():
+    with pytest.raises(ValueError, match="too large for 9 decimals"):
+        format_fixed(np.array([9.3e9]), 9)
 
 
 def test_sanitize_comment_removes_every_line_break():
@@ -354,6 +363,20 @@ def test_tiny_marlin_file_exactly():
         "G0 Z1.1 F300", "G0 X10 Y20 F1200", "G0 Z0.1 F300", "G1 E0.2019898 F24.2 ; prime",
         "G1 X12 Y20 E0.0019898 F240", "G1 X12 Y21 E0.000995", "G1 E-0.2 F24 ; suck-back", "G0 Z1.1 F300",
         "M104 S0 ; syringe heater off", "G28 X Y ; home X and Y", "M84 ; motors off", ""]
+
+
+@pytest.mark.parametrize("dialect", ["hyrel-30m", "marlin"])
+def test_coordinates_are_written_to_a_tenth_of_a_micrometre(dialect):
+    """Variable-width segments are 0.05 mm long: 1 um rounding turned them by up to 1.1 deg."""
+    profile = dataclasses.replace(PROFILES[dialect], origin_mm=(10.0, 20.0))
+    pts = np.array([[0.0, 0.0], [0.05, 0.00012], [0.1, 0.00037]])
+    tp = Toolpaths(points=pts, starts=np.array([0, 3]), layer=np.array([0]), z_mm=np.array([0.1]),
+                   width_mm=np.full(3, W), director_error_rad=np.zeros(2), layer_height_mm=H)
+    text = write_gcode(plan_moves(tp, profile, line_width_mm=W, layer_height_mm=H), profile, params={}, title="t")
+    moves = [line.split(" ;")[0].split() for line in _body(text) if line.startswith("G1 X")]
+    # after the 10 / 20 mm origin shift, to 0.1 um: 20.00012 -> 20.0001 and 20.00037 -> 20.0004 (at 1 um
+    # both would print as Y20)
+    assert [m[1:3] for m in moves] == [["X10.05", "Y20.0001"], ["X10.1", "Y20.0004"]]
 
 
 # --- hard cases -------------------------------------------------------------------------------------

@@ -2,8 +2,8 @@
 
 ``format_fixed(values, decimals)`` turns a float array into an object array of strings such as
 ``"12.5"``, ``"-0.003"``, ``"7"``: the value is rounded once to an integer number of
-10^-decimals units (round half to even, numpy's rule), then printed from that integer with table
-look-ups, so the text is a pure function of the input bits (byte-identical runs) and a million
+10^-decimals units (round half to even on its exact binary value, see ``scale``), then printed from
+that integer with table look-ups, so the text is a pure function of the input bits (byte-identical runs) and a million
 numbers take a few tens of milliseconds instead of a Python loop of ``f"{x:.3f}".rstrip("0")``.
 
 ``sanitize_comment`` makes a user string safe to put after ``;``: a newline or carriage return in a
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import unicodedata
+from decimal import ROUND_HALF_EVEN, Decimal
 from functools import lru_cache
 
 import numpy as np
@@ -88,11 +89,26 @@ def format_scaled(scaled: np.ndarray, decimals: int) -> np.ndarray:
 
 
 def scale(values: np.ndarray, decimals: int) -> np.ndarray:
-    """Round ``values`` to integer multiples of 10^-decimals (int64); non-finite input raises."""
+    """Round ``values`` to integer multiples of 10^-decimals (int64), half to even on the exact binary
+    value; non-finite or out-of-range input raises.
+
+    ``values * 10^decimals`` is itself rounded to a float, which can push a value that lies just off a
+    tie (1.5e-7 at 7 decimals is 1.4999999999999999e-7) onto the other side of it. Products within a few
+    ulps of a tie are rare; those are redone exactly with ``Decimal``.
+    """
     values = np.asarray(values, dtype=float)
     if not np.all(np.isfinite(values)):
         raise ValueError("cannot format non-finite numbers (NaN or infinity) as G-code")
-    return np.rint(values * 10.0 ** decimals).astype(np.int64)
+    product = values * 10.0 ** decimals
+    if np.any(np.abs(product) >= 2.0 ** 62):
+        raise ValueError(f"number too large for {decimals} decimals: {values[np.abs(product) >= 2.0 ** 62][0]!r}")
+    scaled = np.rint(product)
+    near_tie = np.abs(np.abs(product - np.floor(product)) - 0.5) <= 4.0 * np.spacing(np.abs(product))
+    if np.any(near_tie):
+        exact = [int(Decimal(float(v)).scaleb(decimals).quantize(Decimal(1), rounding=ROUND_HALF_EVEN))
+                 for v in np.asarray(values)[near_tie].ravel()]
+        scaled[near_tie] = exact
+    return scaled.astype(np.int64)
 
 
 def format_fixed(values: np.ndarray, decimals: int) -> np.ndarray:
