@@ -194,3 +194,22 @@ def test_lines_that_follow_the_director_exactly_score_the_floor_rate():
     # 1 %: the band's cross-section is sampled by about 9 pixel centres, whose mean |delta| differs from
     # w/4 by O((pixel / w)^2) ~ 1 % (measured 0.3 %)
     assert m["angle_error_deg"] == pytest.approx(expected, rel=0.01)
+
+
+# 0.2082 mm: a raster origin taken from the margin (max width + 2 pixels) instead of the bounds would
+# put the golden-fraction centres back on the 2.25-pixel lattice of band edges
+@pytest.mark.parametrize("wide", [0.2, (9.0 + (5 ** 0.5 - 1) / 2 - 0.25) * PIXEL])
+def test_band_edges_on_simple_fractions_are_not_a_rounding_question(wide):
+    """Lines at simple fractions of the spacing from the shape's bounds (the seed lattice) put band
+    edges at multiples of 0.05 mm = 2.25 pixels; with pixel centres half a pixel off the bounds those
+    edges fell exactly on rows of centres, and a 1e-9 mm shift moved the overlap. Centres now sit a
+    golden fraction off the bounds, also when a wider path makes the margin a non-integer number of
+    pixels (``wide``). Reference: the same paths shifted by +-1e-9 mm must score the same."""
+    field = D.uniform(shape=D.rect(size_mm=(3.0, 1.0)), angle_rad=0.0)
+    lines = [_line((0.2, y), (2.8, y)) for y in (0.2, 0.35, 0.5)]  # edges at 0.1, 0.25, 0.3, 0.4, 0.45 ...
+    widths = [np.full(50, W), np.full(50, W), np.full(50, wide)]
+    base = _metrics(field, lines, widths)
+    for eps in (1e-9, -1e-9):
+        shifted = _metrics(field, [l + eps for l in lines], widths)
+        assert shifted == base
+    assert base["overlap"] > 0.0  # the lines 0.15 mm apart do overlap

@@ -25,6 +25,7 @@ Everything is vectorised per chunk of whole paths: candidate pixels are a square
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,15 +150,18 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
         raise ValueError(f"pixel_mm must be > 0, got {pixel_mm!r}")
     w_max = float(widths.max()) if len(widths) else 0.0
     margin = w_max + 2 * pixel_mm if margin_mm is None else margin_mm
-    xmin, ymin, xmax, ymax = shape.bounds
+    sx, sy, xmax, ymax = shape.bounds
+    xmin, ymin = sx, sy
     if len(points):
         xmin, ymin = min(xmin, points[:, 0].min()), min(ymin, points[:, 1].min())
         xmax, ymax = max(xmax, points[:, 0].max()), max(ymax, points[:, 1].max())
-    # Pixel centres sit a golden fraction of a pixel off the shape's bounds: axis-aligned edges
-    # (rectangles, seams) and the band edges of lines at simple fractions of the spacing from them (the
-    # seeds' lattice) never pass through a row of centres, which would make painted-or-not a rounding
-    # question (at half a pixel, a 1e-9 mm shift of the A- fold's paths moved its overlap by 0.3 %).
-    origin = (xmin - margin + PIXEL_PHASE * pixel_mm, ymin - margin + PIXEL_PHASE * pixel_mm)
+    # Pixel centres sit a whole number of pixels plus a golden fraction off the shape's lower bounds:
+    # axis-aligned edges (rectangles, seams) and the band edges of lines at simple fractions of the
+    # spacing from them (the seeds' lattice) never pass through a row of centres, which would make
+    # painted-or-not a rounding question (at half a pixel, a 1e-9 mm shift of the A- fold's paths moved
+    # its overlap by 0.3 %).
+    origin = tuple(bound - (math.ceil((bound - low + margin) / pixel_mm) - PIXEL_PHASE) * pixel_mm
+                   for bound, low in ((sx, xmin), (sy, ymin)))
     pixels = ((xmax + margin - origin[0]) / pixel_mm + 1) * ((ymax + margin - origin[1]) / pixel_mm + 1)
     if not np.isfinite(pixels) or pixels > MAX_PIXELS:
         raise ValueError(f"quality raster of {pixels:.3g} pixels of {pixel_mm:.3g} mm (slice.line_width_mm / 9) "
