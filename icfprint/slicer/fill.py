@@ -41,7 +41,7 @@ HARD_RATIO = 0.45  # x spacing: the closest a line lengthened to min_path may co
 HOLE_RATIO = 0.7  # x spacing: a region this far from every line after the fill gets a hole-filling seed
 HOLE_MIN_RATIO = 0.5  # x min_path: shortest hole-filling line with an end on the boundary (shape corners)
 MIN_PATH_MARGIN = 1e-3  # mm added to lines that measure min_path to float precision (see stretch_to_length)
-LENGTH_SLACK = 2e-3  # mm: only lines this close under min_path + margin are stretched
+LENGTH_SLACK = 5e-3  # mm: only paths this close under min_path + margin are stretched (recentring: ~2 um)
 HOLE_ROUNDS = 3  # hole-filling passes (each recomputes the distance transform)
 
 
@@ -381,8 +381,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                                     target_gap=2.0 * (termination_ratio if gap_ratio is None else gap_ratio) * spacing,
                                     hard=HARD_RATIO * spacing,
                                     step=step)
-    lines = extend_to_boundary(accepted, grid, reach=line_width, near=half_width + 2.0 * grid.cell_mm)
-    return [stretch_to_length(l, min_path + MIN_PATH_MARGIN, within=LENGTH_SLACK) for l in lines]
+    return extend_to_boundary(accepted, grid, reach=line_width, near=half_width + 2.0 * grid.cell_mm)
 
 
 def stretch_to_length(line: np.ndarray, length: float, *, within: float) -> np.ndarray:
@@ -390,8 +389,9 @@ def stretch_to_length(line: np.ndarray, length: float, *, within: float) -> np.n
     by less than ``within`` (otherwise unchanged).
 
     Lines lengthened to min_path end on streamline vertices and measure min_path to float precision
-    (0.99999999999994 mm); written to 0.1 um in G-code, they could measure a little under min_path to a
-    checker. A micrometre more keeps every path at or above min_path as written.
+    (0.99999999999994 mm), and recentring (variable width, ``relax``) moves their vertices by
+    micrometres; written to 0.1 um in G-code, they could measure a little under min_path to a checker.
+    Applied to the final paths, a micrometre over min_path keeps them at or above it as written.
     """
     if len(line) < 2 or np.array_equal(line[0], line[-1]):  # a closed ring has no ends to move
         return line
