@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 from scipy.integrate import quad
 from scipy.optimize import minimize_scalar
 
@@ -449,6 +449,7 @@ def test_design_sweep_matches_fold_templates():
 
 
 @settings(max_examples=30, deadline=None)
+@example(kg1=-0.5, kg2=0.0, w1=5.0, w2=5.0, log_t=-0.875, gamma_deg=0.0, log_k=-4.0)
 @given(kg1=st.floats(-1.0, 1.0).filter(lambda x: abs(x) > 1e-3), kg2=st.one_of(st.just(0.0), st.floats(-1.0, 1.0)),
        w1=st.floats(0.1, 10.0), w2=st.floats(0.1, 10.0), log_t=st.floats(-3.0, -0.7),
        gamma_deg=st.floats(0.0, 360.0), log_k=st.floats(-5.0, 0.0))
@@ -472,7 +473,11 @@ def test_sprung_hinge_against_dense_scan(kg1, kg2, w1, w2, log_t, gamma_deg, log
 
     # Beyond κ_up the flank terms alone, (t³/6)(κ² − lo²)(f1 + f2), exceed the energy at the bound.
     k_up = math.sqrt(lo ** 2 + 6 * float(energy(lo)) / (t ** 3 * (f1 + f2)))
-    grid = np.geomspace(lo, 2 * k_up, 40001)
+    # Near the bound the opening angle grows like sqrt(kappa - lo), so a soft spring can put the minimum
+    # within 1e-6 of lo (hypothesis found kg = (-0.5, 0), w = 5, t = 0.67, k = 1e-4: kappa = 0.5000016),
+    # closer than the geometric grid's first step: the offsets from lo are scanned on their own log grid.
+    near = lo * (1.0 + np.geomspace(1e-12, 1e-2, 4001))
+    grid = np.unique(np.concatenate([[lo], near, np.geomspace(lo, 2 * k_up, 40001)]))
     e = energy(grid)
     i = int(np.argmin(e))
     ref = lo
