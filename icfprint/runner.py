@@ -9,7 +9,7 @@ from typing import Sequence
 from . import report as report_mod
 from .output import prepare_out_dir, write_files
 from .pipeline import Plan, execute, plan_stages
-from .scene import Scene, SceneError
+from .scene import Scene
 from .stages import OUTPUTS_TABLE, STAGES
 
 
@@ -40,9 +40,8 @@ def explain(scene: Scene) -> str:
 
 def run_scene(scene: Scene, *, out_dir: str | Path = "gcode_out", progress: bool = False) -> RunResult:
     """Run every stage the scene's wanted outputs need; write the report and files atomically."""
-    plan = plan_for(scene)
-    _check_printable(scene, plan)
     out = prepare_out_dir(out_dir)  # fail on a bad --out before spending time
+    plan = plan_for(scene)
     bar = _progress_bar(len(plan.run), progress)
     try:
         execution = execute(plan, STAGES, scene, on_stage=lambda name: _tick(bar, name))
@@ -53,15 +52,6 @@ def run_scene(scene: Scene, *, out_dir: str | Path = "gcode_out", progress: bool
     report, files = report_mod.build_report(scene, execution)
     written = write_files(out, files)
     return RunResult(report=report, files=tuple(written))
-
-
-def _check_printable(scene: Scene, plan: Plan) -> None:
-    """Refuse G-code whose report would describe another print: hyrel-30m writes one width (M221 W)."""
-    if "plan" in plan.run and scene.slice.variable_width and scene.printer.dialect != "marlin":
-        raise SceneError(
-            f"slice.variable_width = true needs printer.profile = 'marlin': {scene.printer.name} prints one "
-            "constant width, so the report's variable-width coverage and overlap would not describe the "
-            "print; choose printer.profile = 'marlin', or slice.variable_width = false")
 
 
 def _progress_bar(total: int, enabled: bool):

@@ -164,12 +164,19 @@ def director_field(geometry):
     return getattr(geometry, "field", geometry)
 
 
+def prints_variable_width(scene: Scene) -> bool:
+    """Whether the scene's printer can print ``[slice] variable_width``: hyrel-30m meters one width per
+    file (M221 W), so its paths are sliced at constant width, which is what it prints (and the report says
+    so in its warnings)."""
+    return scene.slice.variable_width and scene.printer.dialect == "marlin"
+
+
 def slice_settings(scene: Scene):
     from .slicer import SliceSettings
 
     s = scene.slice
     return SliceSettings(line_width_mm=s.line_width_mm, spacing_mm=s.spacing_mm, min_path_mm=s.min_path_mm,
-                         variable_width=s.variable_width, width_range=s.width_range,
+                         variable_width=prints_variable_width(scene), width_range=s.width_range,
                          alternate_offset=s.alternate_offset, layers=scene.layers,
                          layer_height_mm=scene.layer_height_mm)
 

@@ -67,24 +67,33 @@ def test_bad_scene_writes_nothing(text, needle, capsys, tmp_path):
     assert not out_dir.exists() or not os.listdir(out_dir)
 
 
-def test_variable_width_gcode_needs_the_marlin_profile(capsys, tmp_path):
-    """hyrel-30m prints one width (M221 W): its G-code from variable-width paths would not be the print
-    the report scores (an independent check measured 28 % overlap where the report said 3 %)."""
+def test_variable_width_on_hyrel_prints_and_scores_constant_width(capsys, tmp_path):
+    """hyrel-30m prints one width (M221 W): variable-width paths printed there would not be the print the
+    report scores (an independent check measured 28 % overlap where the report said 3 %). So the paths
+    are sliced at constant width, the report says so, and its quality is that of the printed file."""
     body = '[pattern]\nkind = "radial"\n[pattern.shape]\nkind = "disk"\nradius_mm = 1.5\n[slice]\nvariable_width = true\n'
     scene = tmp_path / "vw.toml"
     scene.write_text(body)
     out_dir = tmp_path / "out"
-    code, _, err = run_cli(["slice", str(scene), "--out", str(out_dir)], capsys)
-    assert code == 2
-    assert "slice.variable_width" in err and "printer.profile = 'marlin'" in err
-    assert not out_dir.exists()  # refused before the output folder is made
-    # without G-code (the paths picture only) nothing is printed, so the scene is fine
-    code, _, err = run_cli(["run", str(scene), "--only", "paths", "--out", str(out_dir)], capsys)
+    code, out, err = run_cli(["slice", str(scene), "--out", str(out_dir), "--json"], capsys)
     assert code == 0, err
+    report = json.loads(out)
+    assert any("slice.variable_width" in w and "printer.profile = 'marlin'" in w for w in report["warnings"])
+    text = (out_dir / "vw.gcode").read_text()
+    assert text.count("M221") == 1 and "line widths vary" not in text
+    plain = tmp_path / "cw.toml"
+    plain.write_text(body.replace("variable_width = true", "variable_width = false"))
+    code, out, err = run_cli(["slice", str(plain), "--out", str(tmp_path / "cw"), "--json"], capsys)
+    assert code == 0, err
+    constant = json.loads(out)
+    for key in ("coverage", "overlap", "angle_error_deg", "paths"):
+        assert report["slice"][key] == constant["slice"][key]  # the constant-width slicing, as printed
     scene.write_text(body + '[printer]\nprofile = "marlin"\n')
-    code, _, err = run_cli(["slice", str(scene), "--out", str(out_dir)], capsys)
+    code, out, err = run_cli(["slice", str(scene), "--out", str(tmp_path / "m"), "--json"], capsys)
     assert code == 0, err
-    assert (out_dir / "vw.gcode").exists()
+    marlin = json.loads(out)
+    # marlin prints the variable widths: no warning, and the coverage of variable width
+    assert not marlin["warnings"] and marlin["slice"]["coverage"] > constant["slice"]["coverage"] + 0.02
 
 
 def test_out_under_a_file_is_bad_input(capsys, tmp_path):
