@@ -96,12 +96,10 @@ def build_report(scene: Scene, execution: Execution) -> tuple[dict, dict[str, by
             warnings.append(f"ridge auto: {ridge.extra['auto_reason']}")
     if "slice" in results:
         report["slice"] = dict(results["slice"]["quality"])
-        from .stages import prints_variable_width
+        from .stages import constant_width_note
 
-        if scene.slice.variable_width and not prints_variable_width(scene):
-            warnings.append(f"slice.variable_width = true is not printed by {scene.printer.name}, which meters "
-                            "one width per file: the paths are sliced and scored at constant width "
-                            "slice.line_width_mm; choose printer.profile = 'marlin' for variable width")
+        if constant_width_note(scene) is not None:
+            warnings.append(constant_width_note(scene))
     if "plan" in results:
         from .gcode import gcode_summary
 

@@ -166,9 +166,18 @@ def director_field(geometry):
 
 def prints_variable_width(scene: Scene) -> bool:
     """Whether the scene's printer can print ``[slice] variable_width``: hyrel-30m meters one width per
-    file (M221 W), so its paths are sliced at constant width, which is what it prints (and the report says
-    so in its warnings)."""
+    file (M221 W), so its paths are sliced at constant width, which is what it prints (and the report's
+    warnings and the G-code header say so: ``constant_width_note``)."""
     return scene.slice.variable_width and scene.printer.dialect == "marlin"
+
+
+def constant_width_note(scene: Scene) -> str | None:
+    """The warning for a variable-width scene on a printer that prints one width, else None."""
+    if not scene.slice.variable_width or prints_variable_width(scene):
+        return None
+    return (f"slice.variable_width = true is not printed by {scene.printer.name}, which meters one width "
+            "per file: the paths are sliced and scored at constant width slice.line_width_mm; choose "
+            "printer.profile = 'marlin' for variable width")
 
 
 def slice_settings(scene: Scene):
@@ -187,7 +196,9 @@ def run_plan(scene: Scene, results: Mapping[str, Any]):
 
     plan = plan_moves(results["slice"]["toolpaths"], scene.printer, line_width_mm=scene.slice.line_width_mm,
                       layer_height_mm=scene.layer_height_mm)
-    text = write_gcode(plan, scene.printer, params=flat_parameters(scene), title=scene.name)
+    note = constant_width_note(scene)
+    text = write_gcode(plan, scene.printer, params=flat_parameters(scene), title=scene.name,
+                       notes=() if note is None else (note,))
     return plan, text
 
 

@@ -81,6 +81,7 @@ def test_variable_width_on_hyrel_prints_and_scores_constant_width(capsys, tmp_pa
     assert any("slice.variable_width" in w and "printer.profile = 'marlin'" in w for w in report["warnings"])
     text = (out_dir / "vw.gcode").read_text()
     assert text.count("M221") == 1 and "line widths vary" not in text
+    assert "; note: slice.variable_width = true is not printed by hyrel-30m" in text  # the file says so too
     plain = tmp_path / "cw.toml"
     plain.write_text(body.replace("variable_width = true", "variable_width = false"))
     code, out, err = run_cli(["slice", str(plain), "--out", str(tmp_path / "cw"), "--json"], capsys)

@@ -12,7 +12,7 @@ The header carries the generator, the title and every scene parameter (user stri
 """
 from __future__ import annotations
 
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -96,12 +96,12 @@ def _event_lines(plan: MovePlan, profile: PrinterProfile) -> tuple[np.ndarray, n
 
 
 def write_gcode(plan: MovePlan, profile: PrinterProfile, *, params: Mapping[str, object], title: str,
-                path_comments: Mapping[int, str] | None = None) -> str:
+                path_comments: Mapping[int, str] | None = None, notes: Sequence[str] = ()) -> str:
     """Complete G-code text of ``plan`` for ``profile``'s dialect (ends with a newline).
 
     ``params``: flat ordered mapping of the scene's resolved parameters, written one per header line.
     ``path_comments``: optional {path index: text} written as ``; text`` before that path's block
-    (the calibration print labels its samples this way).
+    (the calibration print labels its samples this way). ``notes``: header lines ``; note: text``.
     """
     if not isinstance(plan, MovePlan):
         raise ValueError(f"plan must be a MovePlan, got {type(plan).__name__}")
@@ -126,6 +126,7 @@ def write_gcode(plan: MovePlan, profile: PrinterProfile, *, params: Mapping[str,
     elif hi - lo > 1e-9:
         header.append(f"; note: line widths vary ({format_number(lo, 4)}..{format_number(hi, 4)} mm) but hyrel-30m "
                       f"prints constant width W = {format_number(plan.line_width_mm, 4)} mm")
+    header += [f"; note: {sanitize_comment(note)}" for note in notes]
     header.append("; parameters:")
     for key, value in params.items():
         header.append(f";   {sanitize_comment(key)} = {format_param(value)}")
