@@ -98,8 +98,9 @@ def build_report(scene: Scene, execution: Execution) -> tuple[dict, dict[str, by
         report["slice"] = dict(results["slice"]["quality"])
         from .stages import constant_width_note
 
-        if constant_width_note(scene) is not None:
-            warnings.append(constant_width_note(scene))
+        note = constant_width_note(scene)
+        if note is not None:
+            warnings.append(note)
     if "plan" in results:
         from .gcode import gcode_summary
 

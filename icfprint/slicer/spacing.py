@@ -235,6 +235,7 @@ def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extent
     along = np.flatnonzero(owner[:-1] == owner[1:])  # vertex pairs (i, i + 1) on one line
     step = float(np.linalg.norm(verts[along + 1] - verts[along], axis=1).mean()) if len(along) else spacing
     self_reach = 2.0 * spacing  # a line's own vertices farther than this along it may be its neighbour
+    has_normal = np.einsum("ij,ij->i", normal, normal) > 0.5  # not at a repeated vertex
     for side, k in ((1.0, 0), (-1.0, 1)):
         e = np.concatenate([ext[k] for ext in extents])
         found = e < 0.999 * cap
@@ -246,7 +247,6 @@ def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extent
         at_edge = found & (grid.distance(verts + past[:, None] * direction) < -0.5 * outside_tolerance)
         edge = np.flatnonzero(at_edge)
         equations([(edge, 0.5 * SEAM_EDGE)], SEAM_EDGE * _edge_reach(grid, verts[edge], direction[edge], e[edge]))
-        has_normal = np.einsum("ij,ij->i", normal, normal) > 0.5  # not at a repeated vertex
         i = np.flatnonzero(found & ~at_edge & has_normal)
         probe = verts[i] + (2.0 * e[i])[:, None] * direction[i]
         dist, j = tree.query(probe)
