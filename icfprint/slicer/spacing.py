@@ -28,17 +28,8 @@ from .grid import FieldGrid
 
 _SAMPLES = 8  # probes per side out to the cap; then bisection
 _BISECTIONS = 5
-WIDTH_SMOOTH = 0.0  # Gaussian smoothing of widths along a path (vertices); 0: the measured gap
-WIDTH_VERTEX_SPACING = 0.25
+WIDTH_VERTEX_SPACING = 0.25  # x spacing: vertex spacing of variable-width paths
 EDGE_TOLERANCE = 0.05  # x line width: how far outside the shape a probe still counts as the band's own
-# A centred band of width e_l + e_r leaves a hole of |e_l - e_r|/2 on its wider side and overlaps as much
-# on the other; adding this fraction of |e_l - e_r| trades that hole for overlap (holes cost more: the
-# targets are 0.5 % uncovered against 2 % overlap). Measured: 0.5 on the arc strip +0.7 % coverage for
-# +1.9 % overlap, so off.
-WIDTH_HOLE_BIAS = 0.0
-# x line width added to every measured width (closes sub-pixel seams between abutting bands); measured on
-# the S+ fold: 0.02 bought +0.25 % coverage for +2 % overlap, so off.
-WIDTH_PAD = 0.0  # x spacing: vertex spacing of variable-width paths
 # Seam fit weights, relative to 1 per seam equation (mm residuals): a width is pulled towards the free
 # space measured at its own vertex (``SEAM_PRIOR``) and towards its neighbours along the path
 # (``SEAM_SMOOTH``). Chosen by the scan in benchmarks/results/slicer.md (fourth pass).
@@ -294,17 +285,13 @@ def variable_widths(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
     lines = [densify(l, WIDTH_VERTEX_SPACING * spacing) for l in lines]
     step = np.median([np.linalg.norm(np.diff(l, axis=0), axis=1).mean() for l in lines]) if lines else 1.0
     tol = EDGE_TOLERANCE * line_width
-    ext = half_extents(lines, grid, spacing=spacing, cap=0.5 * hi + 0.5 * spacing, outside_tolerance=tol)
+    cap = 0.5 * hi + 0.5 * spacing  # free space beyond the widest band's half plus half a spacing is moot
+    ext = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)
     # The move is capped (and smoothed over a spacing) because it turns the line away from the director.
     lines = recentre(lines, ext, fraction=1.0, smooth_vertices=spacing / max(step, 1e-9),
                      max_shift=max_shift_ratio * spacing)
-    ext = half_extents(lines, grid, spacing=spacing, cap=0.5 * hi + 0.5 * spacing, outside_tolerance=tol)
-    widths = []
-    for el, er in ext:
-        w = np.clip(el + er + WIDTH_HOLE_BIAS * np.abs(el - er) + WIDTH_PAD * line_width, lo, hi)
-        if len(w) > 3:
-            w = gaussian_filter1d(w, WIDTH_SMOOTH, mode="nearest") if WIDTH_SMOOTH > 0 else w
-        widths.append(np.clip(w, lo, hi))
-    widths = seam_fitted_widths(lines, widths, ext, grid, spacing=spacing, cap=0.5 * hi + 0.5 * spacing,
-                                outside_tolerance=tol, width_limits=(lo, hi))
+    ext = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)
+    midpoint = [np.clip(el + er, lo, hi) for el, er in ext]
+    widths = seam_fitted_widths(lines, midpoint, ext, grid, spacing=spacing, cap=cap, outside_tolerance=tol,
+                                width_limits=(lo, hi))
     return lines, widths
