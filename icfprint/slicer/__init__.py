@@ -14,7 +14,7 @@ from .grid import sample_field
 from .layers import assemble, offset_seeds
 from .order import link_paths, order_paths
 from .quality import PIXELS_PER_LINE, director_error_floor, paint, raster_metrics
-from .settings import CONSTANT_WIDTH_GAP_RATIO, SliceSettings
+from .settings import SliceSettings
 from .spacing import relax, variable_widths
 
 __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
@@ -55,7 +55,7 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                              insert_ratio=s.insertion, edge_max_error_deg=s.edge_max_error_deg,
                              seams=region_seams(field),
                              initial_seeds=initial_seeds, progress=progress,
-                             gap_ratio=None if s.variable_width else max(s.termination, CONSTANT_WIDTH_GAP_RATIO))
+                             gap_ratio=s.gap_extension)
     if not lines:
         raise ValueError(f"shape too small to slice: no path of line_width_mm = {s.line_width_mm} fits in "
                          f"its {field.shape.area:.3g} mm^2")

@@ -80,6 +80,15 @@ class SliceSettings:
             return self.termination
         return CONSTANT_WIDTH_INSERTION
 
+    @property
+    def gap_extension(self) -> float:
+        """A line end stopped beside one neighbour is continued while the gap it leaves is wider than
+        2 x this x spacing: the termination ratio with variable width (the neighbours widen up to that),
+        at constant width at least 0.8 (``CONSTANT_WIDTH_GAP_RATIO``)."""
+        if self.variable_width:
+            return self.termination
+        return max(self.termination, CONSTANT_WIDTH_GAP_RATIO)
+
     def __post_init__(self) -> None:
         _positive(self.line_width_mm, "slice.line_width_mm", upper=10.0)
         _positive(self.spacing_mm, "slice.spacing_mm", upper=10.0)
