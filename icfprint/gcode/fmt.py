@@ -20,11 +20,14 @@ import numpy as np
 
 _INT_TABLE_SIZE = 1000  # integer parts below this come from a table (all bed coordinates in mm)
 MAX_DECIMALS = 9  # 1e5 mm at 1e-9 mm units still fits an int64
+# Fractions of up to this many digits come from one table (10^4 strings, built in ~3 ms): XY at 4 decimals
+# and most of E at 7 (4 + 3) are then single look-ups, which split 3-digit tables made ~3 x slower.
+TABLE_DIGITS = 4
 
 
 @lru_cache(maxsize=None)
 def _fraction_table(decimals: int) -> np.ndarray:
-    """Object array t[k] = "." + k as `decimals` digits without trailing zeros, t[0] = "" (decimals <= 3)."""
+    """Object array t[k] = "." + k as `decimals` digits without trailing zeros, t[0] = ""."""
     out = [""]
     for k in range(1, 10 ** decimals):
         out.append("." + f"{k:0{decimals}d}".rstrip("0"))
@@ -44,16 +47,17 @@ def _stripped_table(digits: int) -> np.ndarray:
 
 
 def _padded(values: np.ndarray, digits: int) -> np.ndarray:
-    """``values`` as exactly `digits` digits each, from tables of <= 1000 entries."""
-    if digits <= 3:
+    """``values`` as exactly `digits` digits each, from tables of <= 10^TABLE_DIGITS entries."""
+    if digits <= TABLE_DIGITS:
         return _padded_table(digits)[values]
     hi, lo = np.divmod(values, 1000)
     return _padded(hi, digits - 3) + _padded_table(3)[lo]
 
 
 def _fractions(frac: np.ndarray, decimals: int) -> np.ndarray:
-    """Fraction strings of integer fractions 0 <= frac < 10^decimals; tables stay at <= 1000 entries."""
-    if decimals <= 3:
+    """Fraction strings of integer fractions 0 <= frac < 10^decimals; tables stay at <= 10^TABLE_DIGITS
+    entries (longer fractions: the leading digits recursively, then the last three)."""
+    if decimals <= TABLE_DIGITS:
         return _fraction_table(decimals)[frac]
     hi, lo = np.divmod(frac, 1000)
     out = _fractions(hi, decimals - 3)  # right when lo == 0
