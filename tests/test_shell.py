@@ -431,3 +431,30 @@ def test_against_an_independent_whole_fold_relaxation(fold, t, preset):
     assert abs(ours.kappa_seam - kappa_seam) / kappa_seam < 2e-4
     alpha_seam = math.degrees(math.acos(max(-1.0, min(1.0, kg[0] / kappa_seam))))
     assert abs(math.degrees(ours.alpha_seam[0]) - alpha_seam) < 0.01
+
+
+def test_metric_hinge_says_how_far_s13_is_from_the_relaxed_seam():
+    """With hinge = "metric" the report says when the closed form S13 misses the relaxed seam curvature
+    by more than model_tolerance (2 %): the default scene (4 layers on 6.5 mm strips, t/w 0.127) and, by
+    less, a single 10 um layer (t/w 0.003; the error grows about like sqrt(t/w)). Reference: a tighter
+    shell solve (1e-4) of the same fold, |kappa_S13 - kappa_seam| / kappa_seam; the note's own solve
+    runs at 1e-3, well inside the 0.2 % allowed here."""
+    import re
+
+    from icfprint.folds import fold_template
+    from icfprint.materials import PRESETS
+    from icfprint.predict.hinge import predict_fold
+    from icfprint.scene import default_scene
+
+    scene = default_scene()
+    printed = []
+    for layers, height in ((scene.fold.layers, scene.fold.layer_height_mm), (1, 0.01)):
+        fold = fold_template(fold_type="S+", width_mm=6.5, length_mm=16.0, material=PRESETS["thermal"],
+                             layers=layers, layer_height_mm=height)
+        prediction = predict_fold(fold, scene.predict)
+        notes = [w for w in prediction.warnings if "closed form S13 is off by" in w]
+        assert len(notes) == 1
+        printed.append(float(re.search(r"off by ([0-9.]+)%", notes[0]).group(1)) / 100)
+        ref = shell.relax_shell(kappa_g=fold.kappa_g, widths_mm=fold.widths_mm, thickness_mm=fold.thickness_mm)
+        assert printed[-1] == pytest.approx(abs(prediction.kappa - ref.kappa_seam) / ref.kappa_seam, abs=2e-3)
+    assert printed[1] < 0.5 * printed[0]

@@ -29,9 +29,14 @@ class FoldPrediction:
         return dict(self.section)
 
 
+def _is_flat(fold) -> bool:
+    """Nothing folds: kappa_g = 0 on both flanks."""
+    return fold.kappa_g[0] == 0.0 and fold.kappa_g[1] == 0.0
+
+
 def predict_fold(fold, config) -> FoldPrediction:
     """Equilibrium of a FoldGeometry under the scene's [predict] settings."""
-    flat = fold.kappa_g[0] == 0.0 and fold.kappa_g[1] == 0.0
+    flat = _is_flat(fold)
     if config.hinge == "shell" and flat:
         return closed_form_prediction(fold, config, "metric", (
             "hinge shell: nothing folds (kappa_g = 0 on both flanks); the flat sheet is reported",))
@@ -48,13 +53,13 @@ def predict_fold(fold, config) -> FoldPrediction:
 def _with_accuracy_note(fold, config, prediction: FoldPrediction) -> FoldPrediction:
     """Say when the closed form S13 is measurably off for this print (thick sheets): one shell solve
     at a loose tolerance (milliseconds) tells how far S13's kappa is from the seam curvature."""
+    from .shell import closed_form_error
+
     try:
-        shell = _relax_shell(fold, dataclasses.replace(config, tolerance=1e-3))
-    except ValueError:
+        error = closed_form_error(kappa_g=fold.kappa_g, widths_mm=fold.widths_mm,
+                                  thickness_mm=fold.thickness_mm, kappa_closed=prediction.kappa)
+    except (ValueError, RuntimeError):  # outside the shell's range, or it did not converge: no note
         return prediction
-    if not shell.success:
-        return prediction
-    error = shell.closed_form_error(prediction.kappa)
     if error <= config.model_tolerance:
         return prediction
     note = (f"the closed form S13 is off by {error:.1%} on the seam curvature of this fold (thickness/width "
@@ -75,7 +80,7 @@ def closed_form_prediction(fold, config, hinge: str, warnings: tuple[str, ...] =
 def auto_prediction(fold, config) -> FoldPrediction:
     """The metric closed form where its error on kappa_seam (measured by one shell solve) is within
     model_tolerance; otherwise the shell result itself (so the shell never runs twice)."""
-    if fold.kappa_g[0] == 0.0 and fold.kappa_g[1] == 0.0:
+    if _is_flat(fold):
         return closed_form_prediction(fold, config, "metric", ("hinge auto: nothing folds (kappa_g = 0)",))
     closed = closed_form_prediction(fold, config, "metric")
     try:
