@@ -125,11 +125,10 @@ def build_report(scene: Scene, execution: Execution) -> tuple[dict, dict[str, by
     try:
         report = jsonable(report)
     except ValueError as exc:  # a model produced inf/NaN: the scene is outside what it can represent
-        source = "fold.width_mm, fold.layers, fold.layer_height_mm" if scene.fold else (
-            "ridge.radius_mm, ridge.thickness_mm" if scene.ridge else "pattern.shape")
+        from .stages import physics_keys
+
         raise ValueError(f"{exc}: the geometry is outside what the models represent "
-                         f"(check {source}, material.lambda_par, material.lambda_perp, material.lambda_thick)"
-                         ) from None
+                         f"(check {physics_keys(scene)})") from None
     files[f"{scene.name}.json"] = json.dumps(report, indent=2) + "\n"
     return report, files
 
@@ -151,9 +150,11 @@ def prediction_section(results) -> dict | None:
             r0 = 1.0 / section["kappa"]
             kappa_seam = 1.0 / (r0 + float(np.interp(0.0, ridge.s_mm, ridge.dR_mm)))
             section["kappa_seam"] = kappa_seam
-            # the seam's own fold angles, as the shell model defines them: cos = kappa_g / kappa_seam
+            # the seam's own fold angles, as the shell model defines them: S1 with kappa_seam
+            from .predict.equilibrium import fold_angle
+
             kappa_g = results["geometry"].kappa_g
-            section["alpha_seam"] = [float(np.arccos(np.clip(k / kappa_seam, -1.0, 1.0))) for k in kappa_g]
+            section["alpha_seam"] = [float(fold_angle(k, kappa_seam)) for k in kappa_g]
             section["alpha_seam_deg"] = [math.degrees(a) for a in section["alpha_seam"]]
     return section
 

@@ -45,12 +45,13 @@ def _source_keys(scene: Scene) -> str:
     return "ridge.radius_mm, ridge.thickness_mm, ridge.alpha_deg"
 
 
-def _physics_keys(scene: Scene) -> str:
+def physics_keys(scene: Scene) -> str:
+    """The scene keys a geometry or physics failure can come from (named in its error message)."""
     return f"{_source_keys(scene)}, material.lambda_par, material.lambda_perp, material.lambda_thick"
 
 
 def _ridge_keys(scene: Scene) -> str:
-    return f"{_physics_keys(scene)}, predict.ridge, predict.tolerance"
+    return f"{physics_keys(scene)}, predict.ridge, predict.tolerance"
 
 
 def _slice_keys(scene: Scene) -> str:
@@ -234,14 +235,14 @@ def _ridge_needs(scene: Scene, want) -> tuple[str, ...]:
 
 STAGES: tuple[Stage, ...] = (
     Stage(name="geometry", needs=(), run=run_geometry, skip_reason=_needs_print_geometry,
-          label="fold template or director pattern, seam compatibility", blame=_physics_keys),
+          label="fold template or director pattern, seam compatibility", blame=physics_keys),
     Stage(name="equilibrium", needs=("geometry",), run=run_equilibrium, skip_reason=_needs_fold,
           label="equilibrium ridge curvature and fold angles (predict.hinge)",
-          blame=lambda scene: f"{_physics_keys(scene)}, predict.hinge, predict.tolerance"),
+          blame=lambda scene: f"{physics_keys(scene)}, predict.hinge, predict.tolerance"),
     Stage(name="ridge", needs=_ridge_needs, run=run_ridge, skip_reason=_ridge_skip,
           label="ridge blunting relaxation (predict.ridge)", blame=_ridge_keys),
     Stage(name="shape", needs=("geometry", "equilibrium"), run=run_shape, skip_reason=_needs_fold,
-          label="3D fold surface from the isometry (or the relaxed shell)", blame=_physics_keys),
+          label="3D fold surface from the isometry (or the relaxed shell)", blame=physics_keys),
     Stage(name="slice", needs=("geometry",), run=run_slice, skip_reason=_needs_print_geometry,
           label="director field to extrusion paths", blame=_slice_keys),
     Stage(name="plan", needs=("slice",), run=run_plan, label="moves on the bed and G-code text", blame=_plan_keys),
