@@ -522,8 +522,8 @@ def load_vector_slicer(folder, *, line_width_mm) -> DirectorField:
         print_radius = float(config["PrintRadius"])
     except ValueError:
         raise ValueError(f"{config_path!r}: PrintRadius must be a number, got {config['PrintRadius']!r}") from None
-    if not (math.isfinite(print_radius) and print_radius > 0):
-        raise ValueError(f"{config_path!r}: PrintRadius must be > 0, got {print_radius}")
+    # pixel = line width / (2 PrintRadius): 0.5 keeps a pixel no wider than a line, 1000 makes it 1/2000
+    # of one (0.1 um at 0.2 mm lines), finer than any printer places a line. NaN fails the test too.
     if not 0.5 <= print_radius <= 1000:
         raise ValueError(f"{config_path!r}: PrintRadius must be in [0.5, 1000] pixels, got {print_radius}")
     shape_path = os.path.join(folder, "shape.csv")

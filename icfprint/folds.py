@@ -15,7 +15,6 @@ A stitch is metric-compatible when the seam has the same actuated length seen fr
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

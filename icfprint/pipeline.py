@@ -120,8 +120,6 @@ def execute(plan: Plan, stages: Sequence[Stage], scene, *, on_stage: Callable[[s
         start = time.perf_counter()
         try:
             results[name] = stage.run(scene, results)
-        except StageInputError:
-            raise
         except ValueError as exc:  # the physics and slicing modules reject bad values with ValueError
             if stage.blame is None:
                 raise

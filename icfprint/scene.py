@@ -300,7 +300,7 @@ def _printer(table: dict) -> PrinterProfile:
             continue
         if name not in settable:
             raise SceneError(f"unknown key printer.{name}; valid keys of [printer]: profile, {', '.join(settable)}")
-        meta = _PRINTER_BOUNDS.get(name, {"min": 0, "max": 1e6})
+        meta = _PRINTER_BOUNDS.get(name, {})  # only booleans (uv) have none: tests/test_scene.py
         overrides[name] = _convert(value, hints[name], f"printer.{name}", meta)
     try:
         return dataclasses.replace(base, **overrides)

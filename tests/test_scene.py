@@ -118,3 +118,18 @@ def test_hostile_values_give_scene_error_or_a_valid_scene(table, key, value):
         return
     # accepted: it must survive the round trip, and every number in it must be finite
     assert scene_from_dict(tomllib.loads(dump_scene(scene))) == scene
+
+
+def test_every_numeric_printer_field_has_bounds():
+    """A [printer] override is range-checked from scene._PRINTER_BOUNDS; a numeric profile field added
+    without an entry would take any value (only booleans need none)."""
+    import dataclasses
+    import typing
+
+    from icfprint.gcode.profiles import PrinterProfile
+    from icfprint.scene import _PRINTER_BOUNDS
+
+    hints = typing.get_type_hints(PrinterProfile)
+    unbounded = [f.name for f in dataclasses.fields(PrinterProfile)
+                 if f.name not in ("name", "dialect", *_PRINTER_BOUNDS) and hints[f.name] is not bool]
+    assert unbounded == []
