@@ -556,10 +556,10 @@ def test_extreme_fold_predictions_are_finite_or_bad_input(lambdas, thick, fold_t
         assert strict_json(out)["prediction"]["kappa"] >= 0
         assert strict_json((tmp / "out" / "fold.json").read_text()) == strict_json(out)
     else:
-        # Accepted here, each a known bug with its own xfail test below: "thickness_mm must be smaller than
-        # radius_mm" (test_fold_thicker_than_its_ridge_radius_names_a_fold_key) and "a report value is not
-        # finite" (test_non_finite_ridge_result_names_the_value_and_the_keys).
-        assert_bad_input(code, err, ["fold.", "material.", "predict.", "thickness_mm", "a report value is not finite"])
+        # A refused fold must name a scene key (the internal "thickness_mm" and "a report value is not
+        # finite" wordings, once accepted here, are fixed: test_fold_thicker_than_its_ridge_radius_names_a_
+        # fold_key, test_non_finite_ridge_result_names_the_value_and_the_keys).
+        assert_bad_input(code, err, ["fold.", "material.", "predict."])
         assert snapshot(tmp / "out") == {}
 
 
