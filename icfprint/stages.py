@@ -130,6 +130,9 @@ def run_ridge(scene: Scene, results: Mapping[str, Any]):
 
 
 def _finite_ridge(result):
+    """Stop at the ridge stage when its profile or energy is not finite, before the preview draws it; the
+    report's own check (report.jsonable) still catches any other non-finite value, such as an infinite
+    error_estimate, and names the field."""
     values = (result.energy_per_length, result.f_mm)
     if not all(math.isfinite(v) for v in values) or not all(
             np.all(np.isfinite(a)) for a in (result.s_mm, result.dR_mm, result.Z_mm)):
