@@ -599,7 +599,7 @@ def design_sweep(*, fold_type, lambda_par, lambda_perp, width_mm, length_mm, lay
     """Closed-form equilibrium of fold templates over broadcast arrays of every parameter.
 
     fold_type: codes 0..3 (``FOLD_TYPE_CODES``: S+, S−, A+, A−) or the strings themselves, any array
-    shape. The κ_g and arc-strip widths come from ``icfprint.metric`` (S23 and the text after it);
+    shape. The κ_g and arc-strip widths come from ``folds.fold_closed_forms`` (S23 and the text after it);
     the fold-type table is PHYSICS.md's (S4 text): S+ (κ_out, κ_out), S− (κ_in, κ_in), A+ (κ_out, 0)
     with straight width λ∥ w2, A− (κ_in, 0) with straight width λ⊥ w2. The seam stretches by λ⊥ for
     S+/A+ (director ⊥ seam) and by λ∥ for S−/A− (director ∥ seam). lambda_thick defaults to
@@ -632,13 +632,17 @@ def design_sweep(*, fold_type, lambda_par, lambda_perp, width_mm, length_mm, lay
     w = np.asarray(width_mm, dtype=float)
     w_straight = w if straight_width_mm is None else np.asarray(straight_width_mm, dtype=float)
     lt = 1.0 / (ll * lp) if lambda_thick is None else np.asarray(lambda_thick, dtype=float)
-    # the fold-type table lives in folds.fold_closed_forms; evaluate it per type and pick by code
-    kg1 = kg2 = w1 = w2 = 0.0
+    # the fold-type table lives in folds.fold_closed_forms: evaluated on each type's own points only
+    codes, ll_b, lp_b, w_b, ws_b = np.broadcast_arrays(codes, ll, lp, w, w_straight)
+    kg1, kg2, w1, w2 = (np.zeros(codes.shape) for _ in range(4))
     for code, name in enumerate(FOLD_TYPE_CODES):
-        table = fold_closed_forms(fold_type=name, lambda_par=ll, lambda_perp=lp, width_mm=w,
-                                  straight_width_mm=w_straight)
         pick = codes == code
-        kg1, kg2, w1, w2 = (np.where(pick, new, old) for new, old in zip(table, (kg1, kg2, w1, w2)))
+        if not pick.any():
+            continue
+        table = fold_closed_forms(fold_type=name, lambda_par=ll_b[pick], lambda_perp=lp_b[pick],
+                                  width_mm=w_b[pick], straight_width_mm=ws_b[pick])
+        for out, values in zip((kg1, kg2, w1, w2), table):
+            out[pick] = values
     positive = (codes == 0) | (codes == 2)  # S+, A+: outer edge on the seam
     thickness = layers * np.asarray(layer_height_mm, dtype=float) * lt + 0.0 * kg1
     seam_length = np.where(positive, lp, ll) * np.asarray(length_mm, dtype=float)
