@@ -45,7 +45,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.integrate import solve_bvp
 
-from icfprint.predict.ridge_result import RidgeResult, check_ridge_geometry
+from icfprint.predict.ridge_result import RidgeResult, check_flank_lengths, check_ridge_geometry
 
 MODELS = ("analytic", "thin", "fe", "auto")
 
@@ -61,21 +61,6 @@ ANALYTIC_SLOPE_MARGIN = 0.9
 # ----------------------------------------------------------------------------------------------
 # input checks
 # ----------------------------------------------------------------------------------------------
-def _check_flanks(flank_lengths_mm) -> tuple[float, float] | None:
-    if flank_lengths_mm is None:
-        return None
-    try:
-        l1, l2 = (float(v) for v in flank_lengths_mm)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"flank_lengths_mm must be None or a pair (l1, l2) in mm, got {flank_lengths_mm!r}"
-        ) from None
-    for name, v in (("flank_lengths_mm[0]", l1), ("flank_lengths_mm[1]", l2)):
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"{name} must be a finite length > 0 mm, got {v!r}")
-    return l1, l2
-
-
 def _check_tolerance(tolerance, name="tolerance", upper=0.5) -> float:
     try:
         tol = float(tolerance)
@@ -234,7 +219,7 @@ def relax_ridge_analytic(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=Non
     """
     start = time.perf_counter()
     r0, t, a1, a2 = check_ridge_geometry(radius_mm, thickness_mm, alpha)
-    flanks = _check_flanks(flank_lengths_mm)
+    flanks = check_flank_lengths(flank_lengths_mm)
     _check_tolerance(tolerance)
     if int(n_points) < 11:
         raise ValueError(f"n_points must be an integer >= 11, got {n_points!r}")
@@ -560,7 +545,7 @@ def relax_ridge_thin(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=None,
     if int(max_nodes) < 100:
         raise ValueError(f"max_nodes must be an integer >= 100, got {max_nodes!r}")
     r0, t, a1, a2 = check_ridge_geometry(radius_mm, thickness_mm, alpha)
-    flanks = _check_flanks(flank_lengths_mm)
+    flanks = check_flank_lengths(flank_lengths_mm)
     tol = _check_tolerance(tolerance)
     f = float(blunting_length(r0, t))
     scale = float(ridge_energy_scale(r0, t))
@@ -719,7 +704,7 @@ def choose_ridge_model(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=None,
     report's notes.
     """
     r0, t, a1, a2 = check_ridge_geometry(radius_mm, thickness_mm, alpha)
-    flanks = _check_flanks(flank_lengths_mm)
+    flanks = check_flank_lengths(flank_lengths_mm)
     model_tol = _check_tolerance(model_tolerance, "model_tolerance", upper=1.0)
     errors = model_error_estimate(radius_mm=r0, thickness_mm=t, alpha=(a1, a2))
     f = float(blunting_length(r0, t))
@@ -769,7 +754,7 @@ def relax_ridge(*, model, radius_mm, thickness_mm, alpha, flank_lengths_mm=None,
         raise ValueError(f"model must be one of {', '.join(MODELS)}; got {model!r}")
     alpha, flat_note = _clamp_flat_flanks(alpha)
     check_ridge_geometry(radius_mm, thickness_mm, alpha)
-    _check_flanks(flank_lengths_mm)
+    check_flank_lengths(flank_lengths_mm)
     _check_tolerance(tolerance)
     _check_tolerance(model_tolerance, "model_tolerance", upper=1.0)
     kwargs = dict(radius_mm=radius_mm, thickness_mm=thickness_mm, alpha=alpha,

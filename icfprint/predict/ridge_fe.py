@@ -38,7 +38,7 @@ import time
 import numpy as np
 
 from .plate import PlateMesh, band_delete, newton_minimize, plate_energy
-from .ridge_result import RidgeResult, check_ridge_geometry
+from .ridge_result import RidgeResult, check_flank_lengths, check_ridge_geometry
 
 # Coarse-level nodes per f at the ridge for a 1e-4 relative ρ_r error on the fine level (2x): the
 # error is ≈ 0.1/m_fine² at Fig S5 and S7 (measured: tests/test_ridge_fe.py, benchmarks/bench_ridge.py);
@@ -261,14 +261,7 @@ def relax_ridge_fe(*, radius_mm: float, thickness_mm: float, alpha=(0.3 * math.p
     """
     start = time.perf_counter()
     radius_mm, thickness_mm, a1, a2 = check_ridge_geometry(radius_mm, thickness_mm, alpha)
-    if flank_lengths_mm is not None:
-        try:
-            fl = tuple(float(v) for v in flank_lengths_mm)
-        except (TypeError, ValueError):
-            raise ValueError(f"flank_lengths_mm must be None or two lengths, got {flank_lengths_mm!r}") from None
-        if len(fl) != 2 or not all(math.isfinite(v) and v > 0 for v in fl):
-            raise ValueError(f"flank_lengths_mm must be two finite lengths > 0, got {flank_lengths_mm!r}")
-        flank_lengths_mm = fl
+    flank_lengths_mm = check_flank_lengths(flank_lengths_mm)
     if not (isinstance(tolerance, numbers.Real) and 1e-7 <= tolerance <= 0.1):
         raise ValueError(f"tolerance must be in [1e-7, 0.1], got {tolerance!r}")
     tolerance = float(tolerance)

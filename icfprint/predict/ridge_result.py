@@ -72,3 +72,19 @@ def check_ridge_geometry(radius_mm, thickness_mm, alpha) -> tuple[float, float, 
         if not (math.isfinite(a) and 0.0 < a < math.pi):
             raise ValueError(f"{name} must lie in the open interval (0, pi) radians, got {a!r}")
     return r0, t, a1, a2
+
+
+def check_flank_lengths(flank_lengths_mm) -> tuple[float, float] | None:
+    """None, or the two flank lengths (mm) as floats, each finite and > 0 (shared by all models)."""
+    if flank_lengths_mm is None:
+        return None
+    try:
+        l1, l2 = (float(v) for v in flank_lengths_mm)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"flank_lengths_mm must be None or a pair (l1, l2) in mm, got {flank_lengths_mm!r}"
+        ) from None
+    for name, v in (("flank_lengths_mm[0]", l1), ("flank_lengths_mm[1]", l2)):
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a finite length > 0 mm, got {v!r}")
+    return l1, l2
