@@ -140,3 +140,11 @@ def test_result_records():
     assert "line 10" in result.summary("x.gcode")
     with pytest.raises(ValueError, match="hyrel-30m, marlin"):
         check_gcode(MARLIN_OK, printer="reprap")
+
+
+def test_a_file_without_moves_is_an_error():
+    """Homing and heating but no G0/G1: nothing would be printed, which a checker must not call OK."""
+    text = "G90\nM83\nM104 S80\nG28\nM104 S0\n"
+    result = check_gcode(text, printer="marlin")
+    assert not result.ok and result.moves == 0
+    assert [f.code for f in result.findings if f.severity == "error"] == ["no-moves"]

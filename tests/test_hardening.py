@@ -601,6 +601,7 @@ def test_equal_stretches_with_a_ridge_wanted(tmp_path):
                      '[outputs]\nwant = ["prediction", "ridge"]\n')
     code, out, err = cli(["run", scene, "--out", tmp_path / "out", "--json"])
     assert code == 0 and strict_json(out)["prediction"]["kappa"] == 0, err
+    assert "no ridge to relax: the sheet stays flat (kappa = 0)" in strict_json(out)["warnings"]
 
 
 # ---------------------------------------------------------------------------------------------- grid files
