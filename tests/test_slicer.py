@@ -316,10 +316,64 @@ def test_path_ends_meet_the_boundary():
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     tp = slice_field(field, SliceSettings())
     ends = np.array([tp.path(p)[k] for p in range(tp.n_paths) for k in (0, -1)])
-    bottom = ends[ends[:, 1] < 0.1]
+    # not within 3 grid cells of the corners: there the grid's bilinear signed distance rounds the corner
+    # off (a line followed into the corner (0, 0) stops 3 um above the edge)
+    bottom = ends[(ends[:, 1] < 0.1) & (ends[:, 0] > 0.15) & (ends[:, 0] < 9.85)]
     assert len(bottom) > 30
     # the ends are bisected onto the grid's signed distance, exact (shapely) within 3 cells of the edge
     assert np.abs(bottom[:, 1]).max() < 1e-4
+
+
+@pytest.mark.parametrize("follow, reaches", [(0.6, True), (0.0, False), (0.4, False)])
+def test_shallow_end_follows_its_streamline_onto_the_boundary(follow, reaches):
+    """A line meeting an edge at 10 deg stops where its band's corner touches the edge, its centre
+    h = 0.1 mm inside (within ~0.1 % of h: the inset is h |sin 80 deg|). Straight along its last
+    segment the edge is h / sin 10 deg = 0.576 mm away, beyond reach = 0.2 mm, so only the streamline
+    continuation (here the same straight line: the field is uniform) brings the centre onto the edge,
+    and only if ``follow`` is longer than 0.576 mm."""
+    from icfprint.slicer.fill import extend_to_boundary
+    from icfprint.slicer.grid import sample_field
+
+    angle = math.radians(10.0)
+    field = D.uniform(shape=D.rect(size_mm=(10.0, 2.0)), angle_rad=angle)
+    grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
+    heading = np.array([math.cos(angle), math.sin(angle)])
+    end = np.array([5.0, 2.0 - 0.1])
+    line = end - np.linspace(2.0, 0.0, 21)[:, None] * heading
+    out = extend_to_boundary([line], grid, reach=0.2, near=0.2, follow=follow)[0]
+    assert np.array_equal(out[:len(line)], line)
+    if reaches:
+        # centre on the edge y = 2 (the grid's bilinear signed distance is exact on a straight edge)
+        assert out[-1, 1] == pytest.approx(2.0, abs=1e-6)
+        assert np.linalg.norm(out[-1] - end) == pytest.approx(0.1 / math.sin(angle), rel=1e-3)
+        # still on the streamline: the continuation is the same straight line
+        offsets = (out - end) @ np.array([-heading[1], heading[0]])
+        assert np.abs(offsets).max() < 1e-9
+    else:
+        assert np.array_equal(out, line)
+
+
+def test_fold_ends_near_its_short_sides_are_on_them():
+    """The S+ fold's lines run into its short sides x = 0 and x = 16 at shallow angles; every path end
+    stopped by those sides ends with its centre on the side, and the unpainted area of the
+    0.3 mm strips along them (shapely flat-ended bands, not the project rasteriser) stays under 10 %.
+    Measured: 8.4 %; 14.4 % when ends stopped half a width in (no streamline continuation), the rest
+    being the flat ends' triangles and the converging wedges that constant width leaves everywhere."""
+    field = fold_template(fold_type="S+", width_mm=6.5, length_mm=16.0, material=PRESETS["thermal"],
+                          layers=1, layer_height_mm=0.1).field
+    tp = slice_field(field, SliceSettings())
+    xmin, ymin, xmax, ymax = field.shape.bounds
+    ends = np.array([tp.path(p)[k] for p in range(tp.n_paths) for k in (0, -1)])
+    # a band stopped by the side has its centre at most half a width (0.1 mm) from it; ends farther in
+    # were stopped by other lines
+    near_side = np.minimum(ends[:, 0] - xmin, xmax - ends[:, 0]) < 0.12
+    assert near_side.sum() > 20
+    side_distance = np.minimum(np.abs(ends[near_side, 0] - xmin), np.abs(xmax - ends[near_side, 0]))
+    assert side_distance.max() < 1e-4
+    bands = shapely.union_all([LineString(tp.path(p)).buffer(0.1, cap_style="flat", join_style="round")
+                               for p in range(tp.n_paths)])
+    strips = shapely.union(shapely.box(xmin, ymin, xmin + 0.3, ymax), shapely.box(xmax - 0.3, ymin, xmax, ymax))
+    assert strips.difference(bands).area < 0.10 * strips.area
 
 
 def _uniform_grid(size=(10.0, 2.0)):

@@ -20,7 +20,8 @@ arbitrary density"), tuned for printing.
 * Gap-aware termination (``extend_into_gaps``): a line end stopped beside one neighbour continues along
   its streamline while the gap it leaves between its two neighbours is wider than 2 x ``gap_ratio`` x
   spacing (Jobard & Lefer stop it whatever the other side).
-* Ends stopped by the boundary are continued until the centre line is on it (``extend_to_boundary``).
+* Ends stopped by the boundary are continued until the centre line is on it, straight or, where the
+  line meets the edge at a shallow angle, along the streamline (``extend_to_boundary``).
 
 Accepted lines are painted into two rasters (cells of spacing/8): "blocked" (within the termination
 distance: tracing stops there) and "near" (within ``insert_ratio x spacing``: no seed there).
@@ -43,6 +44,7 @@ HOLE_MIN_RATIO = 0.5  # x min_path: shortest hole-filling line with an end on th
 MIN_PATH_MARGIN = 1e-3  # mm added to lines that measure min_path to float precision (see stretch_to_length)
 LENGTH_SLACK = 5e-3  # mm: only paths this close under min_path + margin are stretched (recentring: ~2 um)
 HOLE_ROUNDS = 3  # hole-filling passes (each recomputes the distance transform)
+BOUNDARY_FOLLOW_RATIO = 3.0  # x line width: longest streamline continuation of an end onto the boundary
 
 
 def _disk_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
@@ -381,7 +383,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                                     target_gap=2.0 * (termination_ratio if gap_ratio is None else gap_ratio) * spacing,
                                     hard=HARD_RATIO * spacing,
                                     step=step)
-    return extend_to_boundary(accepted, grid, reach=line_width, near=half_width + 2.0 * grid.cell_mm)
+    return extend_to_boundary(accepted, grid, reach=line_width, near=half_width + 2.0 * grid.cell_mm,
+                              follow=BOUNDARY_FOLLOW_RATIO * line_width, clearance=d_test)
 
 
 def stretch_to_length(line: np.ndarray, length: float, *, within: float) -> np.ndarray:
@@ -541,13 +544,21 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
     return out
 
 
-def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float, near: float) -> list[np.ndarray]:
-    """Lines whose ends stop within ``near`` of the boundary, each such end continued straight along its
-    last segment until the centre line meets the boundary (at most ``reach`` further).
+def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float, near: float,
+                       follow: float = 0.0, clearance: float = 0.0, step: float | None = None
+                       ) -> list[np.ndarray]:
+    """Lines whose ends stop within ``near`` of the boundary, each such end continued until the centre
+    line meets the boundary: straight along its last segment if that meets it within ``reach``, else
+    along its streamline if that meets it within ``follow`` (trace steps of ``step``, default a grid cell),
+    unless it would come within ``clearance`` of another line or of another continuation.
 
     The tracer stops a line where its flat-ended band would cross the boundary, which leaves a small
     unprinted triangle (and a row of ticks where lines meet an edge square on). Ending the centre line on
-    the boundary instead prints half of that triangle and spills the other half outside.
+    the boundary instead prints half of that triangle and spills the other half outside. A line that
+    runs into the edge at a shallow angle (the S folds' short sides) stops half a width from it and its
+    straight continuation runs along the edge; there the band's corner and the next line inwards leave a
+    long wedge, and following the streamline onto the edge prints most of it (S+ variable width: 99.35
+    -> 99.47 % coverage, shortest path 0.52 -> 1.0 mm, benchmarks/results/slicer.md fifth pass).
     """
     if not lines:
         return []
@@ -573,6 +584,34 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
         lo = np.where(inside, mid, lo)
         hi = np.where(inside, hi, mid)
     new_end = ends + lo[:, None] * heads
+    # Ends near the boundary whose straight continuation does not meet it, and which are not on it
+    # already (a micro-segment would paint a round join): followed along the streamline instead.
+    on_edge = grid.distance(ends) < 1e-6 * max(near, 1e-9)
+    curving = ((grid.distance(ends) < near) & (np.hypot(heads[:, 0], heads[:, 1]) > 0) & ~candidate
+               & ~on_edge & (follow > 0.0))
+    followed: dict[int, np.ndarray] = {}
+    if curving.any():
+        step = grid.cell_mm if step is None else step
+        tracer = Tracer(grid, np.zeros((2, 2), dtype=bool), grid.origin, 1e9, step_mm=step,
+                        half_width_mm=0.0, max_length_mm=follow)
+        # Other lines are checked on the traced points (the tracer's raster would include the line's
+        # own band): a streamline neighbour cannot be crossed, but a short piece of line in a corner
+        # can lie on the continuation's way.
+        dense = [densify(l, 0.25 * max(clearance, step)) for l in lines]
+        owner = np.concatenate([np.full(len(d), k) for k, d in enumerate(dense)])
+        tree = cKDTree(np.vstack(dense))
+        taken = np.zeros((0, 2))
+        for e in np.flatnonzero(curving):
+            path, why = tracer.trace(ends[e, 0], ends[e, 1], heads[e, 0], heads[e, 1], closure=False)
+            if why != "boundary" or len(path) < 2:
+                continue
+            path = path[1:]
+            near_other = [bool(np.any(owner[hits] != e // 2)) for hits in tree.query_ball_point(path, clearance)]
+            if len(taken):
+                near_other = np.asarray(near_other) | (cKDTree(taken).query(path)[0] < clearance)
+            if not np.any(near_other):  # all or nothing: a cut-short continuation ends nowhere useful
+                followed[int(e)] = path
+                taken = np.vstack([taken, path])
     out = []
     for k_line, line in enumerate(lines):
         a, b = 2 * k_line, 2 * k_line + 1
@@ -582,6 +621,10 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
             line[0] = new_end[a]
         if candidate[b] and lo[b] > 0.0:
             line[-1] = new_end[b]
+        if a in followed:
+            line = np.vstack([followed[a][::-1], line])
+        if b in followed:
+            line = np.vstack([line, followed[b]])
         out.append(line)
     return out
 
