@@ -25,19 +25,42 @@ def _quality(field, **kw):
 
 
 def _short_paths_touch_boundary(tp, field, min_path, tol):
-    """Paths shorter than min_path must be forced by the shape: both ends within tol of the boundary, or
-    (hole filling in a corner between an edge and a converging line) one end on it and at least half
-    min_path long."""
-    from icfprint.slicer.fill import HOLE_MIN_RATIO
-
+    """Paths shorter than min_path must be forced by the shape: both ends within tol of the boundary (the
+    streamline through a corner is shorter than min_path there)."""
     boundary = field.shape.boundary
     lengths = tp.path_lengths()
     for p in np.flatnonzero(lengths < min_path - 1e-9):
         path = tp.path(p)
-        on_edge = [boundary.distance(Point(end)) <= tol for end in (path[0], path[-1])]
-        if not (all(on_edge) or (any(on_edge) and lengths[p] >= HOLE_MIN_RATIO * min_path - 1e-9)):
+        if not all(boundary.distance(Point(end)) <= tol for end in (path[0], path[-1])):
             return False
     return True
+
+
+# Ends on the boundary are bisected onto it (constant width); variable width recentres vertices by up to
+# 0.1 x spacing = 0.02 mm, also a line's end.
+SHORT_PATH_END_TOL = 0.025
+
+
+def _fold_field(kind, width=6.5, length=16.0):
+    return fold_template(fold_type=kind, width_mm=width, length_mm=length, material=PRESETS["thermal"],
+                         layers=1, layer_height_mm=0.1).field
+
+
+@pytest.mark.parametrize("pattern, variable_width", [
+    ("arc", False), ("arc", True), ("radial", False), ("radial", True), ("azimuthal", False),
+    ("S+", False), ("S-", False), ("S-", True), ("A+", False), ("A-", False)])
+def test_no_path_shorter_than_min_path_unless_the_shape_cuts_it(pattern, variable_width):
+    """The issue's rule: no path shorter than min_path (1 mm) except where the shape itself is smaller.
+    A hole-filling line in a corner, stopped by a converging neighbour, is lengthened along its
+    streamline over that neighbour; what stays short runs edge to edge (measured: the corner pieces of
+    the arc strip's right end, 0.54 and 0.90 mm, and of the S- fold's left end, 0.67 and 0.89 mm).
+    Before, such corner lines were kept down to 0.5 mm with one end inside (radial disk: 0.71 mm)."""
+    make = {"arc": lambda: D.arc_strip(length_mm=10.0, width_mm=2.0),
+            "radial": lambda: D.radial(shape=D.disk(radius_mm=5.0)),
+            "azimuthal": lambda: D.azimuthal(shape=D.disk(radius_mm=5.0))}
+    field = make[pattern]() if pattern in make else _fold_field(pattern)
+    tp = slice_field(field, SliceSettings(variable_width=variable_width))
+    assert _short_paths_touch_boundary(tp, field, 1.0, tol=SHORT_PATH_END_TOL)
 
 
 def test_arc_strip_quality_and_serpentine_free_fragments():
@@ -50,7 +73,7 @@ def test_arc_strip_quality_and_serpentine_free_fragments():
     assert q["coverage"] > 0.85
     assert q["spill"] < 0.01
     # every short path is cut by the shape (it runs edge to edge in a corner)
-    assert _short_paths_touch_boundary(tp, field, 1.0, tol=0.25)
+    assert _short_paths_touch_boundary(tp, field, 1.0, tol=SHORT_PATH_END_TOL)
 
 
 def test_radial_disk_defect_has_no_pile_up():
@@ -60,8 +83,8 @@ def test_radial_disk_defect_has_no_pile_up():
     assert q["coverage"] > 0.88
     assert q["overlap"] < VS_RADIAL["overlap"] + 0.01
     assert q["angle_error_deg"] < 2.0
-    # short paths only where hole filling meets the rim (one end on it, >= 0.5 mm)
-    assert q["min_path_mm"] >= 0.5 and _short_paths_touch_boundary(tp, field, 1.0, tol=0.25)
+    # no short path: the rim cuts no streamline shorter than 1 mm
+    assert q["min_path_mm"] >= 1.0
     # no pile-up at the +1 defect: printed length within 0.4 mm of the centre is at most a few lines' worth
     near = 0.0
     for p in range(tp.n_paths):

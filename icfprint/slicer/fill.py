@@ -16,7 +16,9 @@ arbitrary density"), tuned for printing.
 * Hole filling: seeds at the centres of the regions still farther than ``HOLE_RATIO x spacing`` from
   every line (distance transform of the blocked raster), e.g. the arc strip's ends, whose streamlines
   enter through an edge no front reaches. Such a line with an end on the boundary may be as short as
-  ``HOLE_MIN_RATIO x min_path`` (the shape's corner makes it short).
+  ``HOLE_MIN_RATIO x min_path`` when traced (the shape's corner makes it short); if a neighbour stopped
+  its other end, that end is then lengthened along its streamline to min_path over the neighbour, so a
+  path stays shorter than min_path only where the streamline runs edge to edge.
 * Gap-aware termination (``extend_into_gaps``): a line end stopped beside one neighbour continues along
   its streamline while the gap it leaves between its two neighbours is wider than 2 x ``gap_ratio`` x
   spacing (Jobard & Lefer stop it whatever the other side).
@@ -274,6 +276,11 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     # Each half of a lengthened line is shorter than min_path, so its trace never needs to go further.
     hard_tracer = Tracer(grid, rasters.hard, rasters.origin, rasters.cell, step_mm=step,
                          half_width_mm=half_width, max_length_mm=min(max_length, min_path + 2.0 * step))
+    # Same streamlines stopped only by the boundary and defects: a hole-filling line in a corner that
+    # even the hard limit leaves short is lengthened over its neighbours (a little overlap) unless the
+    # shape itself is what makes it short.
+    free_tracer = Tracer(grid, np.zeros((2, 2), dtype=bool), grid.origin, 1e9, step_mm=step,
+                         half_width_mm=half_width, max_length_mm=min(max_length, min_path + 2.0 * step))
     if initial_seeds is None:
         first = [_boundary_seeds(grid, shape, half_width, spacing), _lattice_seeds(grid, 0.5 * spacing)]
     else:
@@ -308,6 +315,11 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
             length = polyline_length(run)
             # Short runs survive only if nothing clipped them: then the shape itself is that small there.
             corner = corner_ok and "boundary" in why and whole and length >= hole_min_ratio * min_path
+            if corner and length < min_path and "line" in why:
+                # the seed is a vertex of the run (which the hard limit may have lengthened already)
+                at_seed = int(np.argmin(np.hypot(run[:, 0] - x, run[:, 1] - y)))
+                run, _ = _lengthen(run, why, at_seed, free_tracer, x, y, dx, dy,
+                                   min_path + MIN_PATH_MARGIN, exact=True)
             if length >= min_path or (whole and shape_limited and length >= 0.5 * line_width) or (
                     whole and closed and length >= np.pi * line_width) or corner:
                 accepted.append(run)
@@ -667,9 +679,13 @@ def _hole_seeds(grid: FieldGrid, rasters: _Rasters, d_test: float, min_gap: floa
     return np.stack([grid.origin[0] + i * grid.cell_mm, grid.origin[1] + j * grid.cell_mm], axis=1)
 
 
-def _lengthen(line, why, seed_index, hard_tracer, x, y, dx, dy, min_path):
+def _lengthen(line, why, seed_index, hard_tracer, x, y, dx, dy, min_path, *, exact: bool = False):
     """Extend a line stopped short by its neighbours along the same streamline (traced with the hard
-    limit) at its line-stopped end(s), until it is min_path long or cannot grow further."""
+    limit) at its line-stopped end(s), until it is min_path long or cannot grow further.
+
+    The new ends are streamline vertices within the needed stretch (up to a step short of min_path: the
+    caller rejects such a line, which the fill's defaults were tuned with), or with ``exact`` are
+    interpolated so that the line is min_path long."""
     long_line, long_why, long_seed = hard_tracer.streamline(x, y, dx, dy)
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(long_line, axis=0), axis=1))])
     # The short line is long_line's stretch around the seed: same integrator, same start.
@@ -685,9 +701,20 @@ def _lengthen(line, why, seed_index, hard_tracer, x, y, dx, dy, min_path):
     share_back = min(room_back, max(0.5 * need, need - room_fwd))
     share_fwd = need - share_back
     lo, hi = a0 - share_back, a1 + share_fwd
-    keep = (arc >= lo - 1e-12) & (arc <= hi + 1e-12)
-    return long_line[keep], ("boundary" if long_why[0] == "boundary" and share_back >= room_back else why[0],
+    if exact:
+        cut = _cut_by_arc(long_line, arc, lo, hi)
+    else:
+        cut = long_line[(arc >= lo - 1e-12) & (arc <= hi + 1e-12)]
+    return cut, ("boundary" if long_why[0] == "boundary" and share_back >= room_back else why[0],
                              "boundary" if long_why[1] == "boundary" and share_fwd >= room_fwd else why[1])
+
+
+def _cut_by_arc(line: np.ndarray, arc: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """The stretch of ``line`` between arc lengths lo and hi, its ends interpolated on the segments they
+    fall in (whole vertices only would lose up to a step at each end)."""
+    inner = (arc > lo + 1e-12) & (arc < hi - 1e-12)
+    ends = [np.array([np.interp(v, arc, line[:, 0]), np.interp(v, arc, line[:, 1])]) for v in (lo, hi)]
+    return np.vstack([ends[0], line[inner], ends[1]])
 
 
 def _log_spread(line: np.ndarray, tangent: np.ndarray, grid: FieldGrid) -> np.ndarray:
