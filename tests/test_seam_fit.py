@@ -141,3 +141,26 @@ def test_widths_are_clipped_to_the_range():
                                 width_limits=(0.17, 0.23))
     widths = np.concatenate(fitted)
     assert widths.min() == 0.17 and widths.max() == 0.23  # CHOSEN spans 0.14..0.26: both limits bite
+
+
+@pytest.mark.parametrize("angle_deg", [60.0, 25.0])
+def test_recentred_end_slides_back_onto_the_edge(angle_deg):
+    """A line meeting the edge x = 0 at angle theta, recentred by 0.013 mm along its normal (as the
+    S- fold's short-side ends were): its end is slid along its own tangent back onto the edge, i.e. to
+    the point where the shifted line crosses x = 0 (closed form: the shifted line's x = 0 crossing), a
+    normal shift of s needing s / tan(theta) along the tangent (0.028 mm at 25 deg). An end that was
+    not on the edge stays where recentring put it."""
+    from icfprint.slicer.spacing import keep_ends_on_boundary
+
+    field = D.uniform(shape=D.rect(size_mm=(4.0, 4.0)), angle_rad=0.0)
+    grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
+    theta = np.radians(angle_deg)
+    direction = np.array([np.cos(theta), np.sin(theta)])  # from the edge point (0, 1) into the shape
+    before = np.array([0.0, 1.0]) + np.linspace(0.0, 1.0, 11)[:, None] * direction
+    normal = np.array([-direction[1], direction[0]])
+    after = before - 0.013 * normal  # shifted towards +x: the end leaves the edge, 0.013 / sin(theta) inside
+    out = keep_ends_on_boundary([before], [after], grid, reach=0.2)[0]
+    crossing_t = -after[0, 0] / direction[0]  # along the line: after[0] + t direction has x = 0
+    expected = after[0] + crossing_t * direction
+    assert np.allclose(out[0], expected, atol=1e-9)
+    assert np.array_equal(out[1:], after[1:])  # the inner end (not on the edge) and the rest unchanged

@@ -121,6 +121,50 @@ def recentre(lines: list[np.ndarray], extents, *, fraction: float, smooth_vertic
     return out
 
 
+def keep_ends_on_boundary(before: list[np.ndarray], after: list[np.ndarray], grid: FieldGrid, *,
+                          reach: float) -> list[np.ndarray]:
+    """``after`` (the recentred ``before``) with each end that was on the boundary slid along its end
+    tangent back onto it (bisection on the signed distance, within +-``reach``: a normal shift of s
+    at angle theta to the edge is s / tan(theta) along the tangent).
+
+    Recentring moves an end vertex along its normal, which for a line meeting the edge obliquely takes
+    it off the edge (up to 0.013 mm inside on the S- fold's short sides), and the flat end then leaves
+    a strip unprinted beside the edge."""
+    out = [a.copy() for a in after]
+    ends, tangents, where = [], [], []
+    for k, (b, a) in enumerate(zip(before, after)):
+        if len(a) < 2:
+            continue
+        for end, inner in ((0, 1), (-1, -2)):
+            ends.append(b[end])
+            t = a[end] - a[inner]
+            tangents.append(t / max(np.hypot(t[0], t[1]), 1e-12))
+            where.append((k, end))
+    if not ends:
+        return out
+    on_edge = np.abs(grid.distance(np.asarray(ends))) < 1e-6
+    if not on_edge.any():
+        return out
+    index = np.flatnonzero(on_edge)
+    moved = np.array([after[where[i][0]][where[i][1]] for i in index])
+    tangent = np.asarray(tangents)[index]
+    lo = np.full(len(index), -reach)
+    hi = np.full(len(index), reach)
+    for _ in range(30):  # 2 x reach / 2^30: far below a nanometre
+        mid = 0.5 * (lo + hi)
+        inside = grid.distance(moved + mid[:, None] * tangent) > 0.0
+        lo = np.where(inside, mid, lo)
+        hi = np.where(inside, hi, mid)
+    # where the bracket holds no crossing (the end stayed inside at +reach, or was outside at -reach),
+    # leave the end where recentring put it
+    ok = (grid.distance(moved + lo[:, None] * tangent) > 0.0) & (grid.distance(moved + hi[:, None] * tangent) <= 0.0)
+    placed = moved + lo[:, None] * tangent
+    for j in np.flatnonzero(ok):
+        k, end = where[index[j]]
+        out[k][end] = placed[j]
+    return out
+
+
 def relax(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float, iterations: int,
           fraction: float = 0.5, smooth_mm: float | None = None) -> list[np.ndarray]:
     """Even out the spacing of constant-width lines by ``iterations`` damped recentring passes."""
@@ -288,8 +332,9 @@ def variable_widths(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
     cap = 0.5 * hi + 0.5 * spacing  # free space beyond the widest band's half plus half a spacing is moot
     ext = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)
     # The move is capped (and smoothed over a spacing) because it turns the line away from the director.
-    lines = recentre(lines, ext, fraction=1.0, smooth_vertices=spacing / max(step, 1e-9),
-                     max_shift=max_shift_ratio * spacing)
+    lines = keep_ends_on_boundary(lines, recentre(lines, ext, fraction=1.0, smooth_vertices=spacing / max(step, 1e-9),
+                                                  max_shift=max_shift_ratio * spacing), grid,
+                                  reach=spacing)
     ext = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)
     midpoint = [np.clip(el + er, lo, hi) for el, er in ext]
     widths = seam_fitted_widths(lines, midpoint, ext, grid, spacing=spacing, cap=cap, outside_tolerance=tol,
