@@ -104,3 +104,19 @@ def test_out_under_a_file_is_bad_input(capsys, tmp_path):
     assert code == 2 and "cannot be created" in err
     code, _, err = run_cli(["run", "--out", str(blocker)], capsys)
     assert code == 2 and "is a file" in err
+
+
+def test_part_at_the_bed_corner_whose_lines_end_on_its_edges_is_accepted(capsys, tmp_path):
+    """A 10 x 1 mm strip with the director across it: every line runs edge to edge and is exactly
+    min_path = 1 mm long. Placed at the bed's corner (origin 0, 0), its centre lines end on the bed's
+    edge; the slicer must not leave them micrometres outside the shape (the min_path stretch did, and
+    the part was refused as 0.001 mm off the bed)."""
+    scene = tmp_path / "corner.toml"
+    scene.write_text('name = "corner"\n[pattern]\nkind = "uniform"\nangle_deg = 90\n'
+                     'shape = { kind = "rect", size_mm = [10, 1] }\n'
+                     '[printer]\nprofile = "marlin"\norigin_mm = [0, 0]\n[outputs]\nwant = ["gcode"]\n')
+    code, out, err = run_cli(["run", str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    ys = [float(word[1:]) for line in (tmp_path / "o" / "corner.gcode").read_text().splitlines()
+          if line.startswith("G1") for word in line.split() if word.startswith("Y")]
+    assert min(ys) >= 0.0 and max(ys) <= 1.0 and max(ys) - min(ys) == pytest.approx(1.0, abs=1e-4)

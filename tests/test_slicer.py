@@ -562,3 +562,29 @@ def test_stretch_to_length_moves_only_near_misses():
     ring = 0.1593 * np.column_stack([np.cos(t), np.sin(t)])  # 0.99988 mm around, closed on itself
     ring[-1] = ring[0]
     assert stretch_to_length(ring, 1.001, within=2e-3) is ring
+
+
+def test_centre_lines_stay_on_the_shape_at_corners_of_holes():
+    """A uniform field past a triangular hole: a corner line lengthened along its streamline stopped on
+    the grid's bilinear signed distance, which rounds the hole's corners off, and ran 0.015 mm into the
+    hole. Every vertex must be on the shape (shapely, exact), also with variable width, whose
+    recentring moved ends up to 8 um outside."""
+    shape = D.polygon(points_mm=[(0, 0), (10, 0), (10, 6), (0, 6)], holes_mm=[[(7, 1), (9, 1), (8, 2.5)]])
+    field = D.uniform(shape=shape, angle_rad=0.0)
+    for variable_width in (False, True):
+        tp = slice_field(field, SliceSettings(variable_width=variable_width))
+        assert shapely.intersects_xy(shape, tp.points[:, 0], tp.points[:, 1]).all()
+
+
+def test_clamp_into_shape_moves_only_outside_vertices_onto_the_boundary():
+    from icfprint.slicer.fill import clamp_into_shape
+    from icfprint.slicer.grid import sample_field
+
+    field = D.uniform(shape=D.rect(size_mm=(2.0, 2.0)), angle_rad=0.0)
+    grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
+    line = np.array([[-1e-6, 1.0], [0.5, 1.0], [1.9, 1.9], [2.0 + 0.02, 2.0 + 0.01]])
+    out = clamp_into_shape([line], field.shape, grid)[0]
+    # nearest boundary points, by hand: (0, 1) for the first, the corner (2, 2) for the last
+    assert np.allclose(out[0], [0.0, 1.0], atol=1e-9) and np.allclose(out[3], [2.0, 2.0], atol=1e-9)
+    assert np.array_equal(out[1:3], line[1:3])
+    assert shapely.intersects_xy(field.shape, out[:, 0], out[:, 1]).all()

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fill import LENGTH_SLACK, MIN_PATH_MARGIN, fill_streamlines, stretch_to_length
+from .fill import LENGTH_SLACK, MIN_PATH_MARGIN, clamp_into_shape, fill_streamlines, stretch_to_length
 from .grid import sample_field
 from .layers import assemble, offset_seeds
 from .order import link_paths, order_paths
@@ -71,6 +71,7 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                                       link_max_error_deg=s.link_max_error_deg,
                                       clearance_mm=s.termination * s.spacing_mm, widths=widths)
     chains = [stretch_to_length(c, s.min_path_mm + MIN_PATH_MARGIN, within=LENGTH_SLACK) for c in chains]
+    chains = clamp_into_shape(chains, field.shape, grid)
     xmin, ymin, _, _ = field.bounds
     order, flipped, _ = order_paths(chains, start=(xmin, ymin))
     out_lines = [chains[p][::-1] if f else chains[p] for p, f in zip(order, flipped)]

@@ -399,6 +399,41 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                               follow=BOUNDARY_FOLLOW_RATIO * line_width, clearance=d_test)
 
 
+def clamp_into_shape(lines: list[np.ndarray], shape, grid: FieldGrid) -> list[np.ndarray]:
+    """``lines`` with every vertex outside ``shape`` moved to the nearest point of its boundary.
+
+    The tracer, the straight and streamline continuations, recentring and the micrometre stretch all
+    stop on the grid's bilinear signed distance, which is exact along straight edges but rounds off
+    corners (a corner line ran 0.015 mm into a triangular hole) and leaves float-level excess (a 1 mm
+    line stretched by 1 um ended 0.5 um past both edges). Centre lines must stay on the shape: a part
+    placed at the bed's corner was refused for 0.001 mm off the bed. Only vertices within a grid cell
+    of the boundary (by the grid's distance) are checked exactly with shapely.
+    """
+    if not lines:
+        return lines
+    import shapely
+
+    points = np.vstack(lines)
+    near = np.flatnonzero(grid.distance(points) < grid.cell_mm)
+    if not len(near):
+        return lines
+    outside = near[~shapely.intersects_xy(shape, points[near, 0], points[near, 1])]
+    if not len(outside):
+        return lines
+    boundary = shape.boundary
+    moved = shapely.get_coordinates(shapely.line_interpolate_point(
+        boundary, shapely.line_locate_point(boundary, shapely.points(points[outside]))))
+    # the nearest boundary point is on the shape up to rounding; where rounding leaves it outside, a
+    # nanometre further along the inward direction (from the vertex to that point) puts it on the shape
+    inward = moved - points[outside]
+    inward /= np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-300)
+    still = ~shapely.intersects_xy(shape, moved[:, 0], moved[:, 1])
+    moved[still] += 1e-9 * inward[still]
+    points = points.copy()
+    points[outside] = moved
+    return np.split(points, np.cumsum([len(l) for l in lines])[:-1])
+
+
 def stretch_to_length(line: np.ndarray, length: float, *, within: float) -> np.ndarray:
     """``line`` with both ends moved out along their tangents so it is ``length`` long, if it is shorter
     by less than ``within`` (otherwise unchanged).
