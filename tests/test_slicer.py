@@ -541,9 +541,25 @@ def test_lengthened_lines_are_at_least_min_path_as_written():
     tp = slice_field(field, SliceSettings())
     rounded = [np.round(tp.path(p)[:, :2], 4) for p in range(tp.n_paths)]
     lengths = np.array([np.linalg.norm(np.diff(r, axis=0), axis=1).sum() for r in rounded])
+    # a path running edge to edge is as long as the shape lets it be (stretching it would leave the
+    # shape): exempt, like every path the shape cuts short
+    boundary = field.shape.boundary
+    edge_to_edge = np.array([all(boundary.distance(Point(e)) < 1e-6 for e in (tp.path(p)[0], tp.path(p)[-1]))
+                             for p in range(tp.n_paths)])
     # measured: 11 lines were within 1e-12 of 1 mm before the stretch; none may sit just under it now
-    assert not np.any((lengths > 0.99) & (lengths < 1.0))
+    assert not np.any((lengths > 0.99) & (lengths < 1.0) & ~edge_to_edge)
     assert np.sum(np.abs(lengths - 1.001) < 2e-4) >= 5  # the stretched ones, 1 um over
+
+
+def test_stretch_to_length_keeps_an_end_on_the_boundary():
+    """An end marked fixed (on the boundary) stays; the other end takes the whole deficit; with both
+    fixed the line is as long as the shape lets it be and stays unchanged."""
+    from icfprint.slicer.fill import stretch_to_length
+
+    line = np.array([[0.0, 0.0], [0.5, 0.0], [0.9995, 0.0]])
+    out = stretch_to_length(line, 1.001, within=2e-3, fixed=(True, False))
+    assert np.array_equal(out[:2], line[:2]) and out[-1, 0] == pytest.approx(1.001)
+    assert np.array_equal(stretch_to_length(line, 1.001, within=2e-3, fixed=(True, True)), line)
 
 
 def test_stretch_to_length_moves_only_near_misses():

@@ -20,6 +20,7 @@ from .spacing import relax, variable_widths
 __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
 
 GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm lines)
+ON_EDGE_MM = 1e-6  # a path end this close to the boundary ends on it (ends are bisected onto it)
 
 
 def _check_field(field) -> None:
@@ -70,7 +71,9 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     chains, chain_widths = link_paths(lines, grid, link_max_mm=s.link_max_mm,
                                       link_max_error_deg=s.link_max_error_deg,
                                       clearance_mm=s.termination * s.spacing_mm, widths=widths)
-    chains = [stretch_to_length(c, s.min_path_mm + MIN_PATH_MARGIN, within=LENGTH_SLACK) for c in chains]
+    on_edge = grid.distance(np.array([[c[0], c[-1]] for c in chains])) < ON_EDGE_MM
+    chains = [stretch_to_length(c, s.min_path_mm + MIN_PATH_MARGIN, within=LENGTH_SLACK, fixed=tuple(f))
+              for c, f in zip(chains, on_edge)]
     chains = clamp_into_shape(chains, field.shape, grid)
     xmin, ymin, _, _ = field.bounds
     order, flipped, _ = order_paths(chains, start=(xmin, ymin))

@@ -434,9 +434,11 @@ def clamp_into_shape(lines: list[np.ndarray], shape, grid: FieldGrid) -> list[np
     return np.split(points, np.cumsum([len(l) for l in lines])[:-1])
 
 
-def stretch_to_length(line: np.ndarray, length: float, *, within: float) -> np.ndarray:
-    """``line`` with both ends moved out along their tangents so it is ``length`` long, if it is shorter
-    by less than ``within`` (otherwise unchanged).
+def stretch_to_length(line: np.ndarray, length: float, *, within: float,
+                      fixed: tuple[bool, bool] = (False, False)) -> np.ndarray:
+    """``line`` with its ends moved out along their tangents so it is ``length`` long, if it is shorter
+    by less than ``within`` (otherwise unchanged). An end marked ``fixed`` (on the boundary: moving it
+    out would leave the shape) stays; the other takes the whole stretch; both fixed: unchanged.
 
     Lines lengthened to min_path end on streamline vertices and measure min_path to float precision
     (0.99999999999994 mm), and recentring (variable width, ``relax``) moves their vertices by
@@ -448,10 +450,13 @@ def stretch_to_length(line: np.ndarray, length: float, *, within: float) -> np.n
     deficit = length - polyline_length(line)
     if not 0.0 < deficit < within:
         return line
+    movable = [(end, inner) for (end, inner), f in zip(((0, 1), (-1, -2)), fixed) if not f]
+    if not movable:
+        return line
     out = line.copy()
-    for end, inner in ((0, 1), (-1, -2)):
+    for end, inner in movable:
         tangent = out[end] - out[inner]
-        out[end] = out[end] + 0.5 * deficit * tangent / max(np.linalg.norm(tangent), 1e-12)
+        out[end] = out[end] + deficit / len(movable) * tangent / max(np.linalg.norm(tangent), 1e-12)
     return out
 
 
