@@ -604,3 +604,28 @@ def test_clamp_into_shape_moves_only_outside_vertices_onto_the_boundary():
     assert np.allclose(out[0], [0.0, 1.0], atol=1e-9) and np.allclose(out[3], [2.0, 2.0], atol=1e-9)
     assert np.array_equal(out[1:3], line[1:3])
     assert shapely.intersects_xy(field.shape, out[:, 0], out[:, 1]).all()
+
+
+@pytest.mark.parametrize("width", [0.21, 0.25])
+def test_strip_narrower_than_two_lines_along_the_director_is_not_printed_twice(width):
+    """In a strip narrower than two line widths, the boundary inset by half a width has its two long
+    sides closer than the termination distance; both were printed as contour lines (0.21 mm: one path
+    out and back 0.01 mm apart, 99 % overlap; 0.25 mm: two lines 0.05 mm apart, 61 %). Contour lines
+    now obey the same collision rules as traced ones: one line, which covers 0.2 / width of the strip
+    (95 % and 80 %, less the shortening of its ends)."""
+    field = D.uniform(shape=D.rect(size_mm=(10.0, width)), angle_rad=0.0)
+    tp, q = _quality(field)
+    assert tp.n_paths == 1
+    assert q["overlap"] < 0.01
+    assert q["coverage"] > 0.95 * (0.2 / width)
+    assert q["min_path_mm"] > 9.0
+
+
+@pytest.mark.parametrize("centre, spacing", [((0.0, 0.0), 0.4), ((3.0, 2.0), 0.2)])
+def test_no_blob_path_in_a_defect_core(centre, spacing):
+    """A line traced between two defect stops is a blob in the +1 defect's core (0.1 mm at the centre of
+    an azimuthal disk at 0.4 mm spacing; a 0.23 mm near-circle of radius 0.04 mm with the defect 0.4 mm
+    from the edge). The shape does not force it: no path is shorter than min_path."""
+    field = D.azimuthal(shape=D.disk(radius_mm=4.0, centre_mm=centre))
+    tp = slice_field(field, SliceSettings(spacing_mm=spacing))
+    assert tp.path_lengths().min() >= 1.0

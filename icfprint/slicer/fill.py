@@ -47,6 +47,7 @@ MIN_PATH_MARGIN = 1e-3  # mm added to lines that measure min_path to float preci
 LENGTH_SLACK = 5e-3  # mm: only paths this close under min_path + margin are stretched (recentring: ~2 um)
 HOLE_ROUNDS = 3  # hole-filling passes (each recomputes the distance transform)
 BOUNDARY_FOLLOW_RATIO = 3.0  # x line width: longest streamline continuation of an end onto the boundary
+ON_EDGE_RATIO = 1e-3  # x line width: a line end this close to the boundary ends on it (ends are bisected)
 
 
 def _disk_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
@@ -288,6 +289,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     first_seeds = np.vstack(first)
     accepted: list[np.ndarray] = []
     queue: deque[np.ndarray] = deque()
+    short_reasons: dict[int, tuple[str, str]] = {}  # accepted index -> stop reasons, lines under min_path
 
     def try_seed(x: float, y: float, corner_ok: bool = False) -> None:
         if rasters.is_near(x, y):
@@ -315,13 +317,16 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
             length = polyline_length(run)
             # Short runs survive only if nothing clipped them: then the shape itself is that small there.
             corner = corner_ok and "boundary" in why and whole and length >= hole_min_ratio * min_path
+            run_why = why
             if corner and length < min_path and "line" in why:
                 # the seed is a vertex of the run (which the hard limit may have lengthened already)
                 at_seed = int(np.argmin(np.hypot(run[:, 0] - x, run[:, 1] - y)))
-                run, _ = _lengthen(run, why, at_seed, free_tracer, x, y, dx, dy,
-                                   min_path + MIN_PATH_MARGIN, exact=True)
-            if length >= min_path or (whole and shape_limited and length >= 0.5 * line_width) or (
-                    whole and closed and length >= np.pi * line_width) or corner:
+                run, run_why = _lengthen(run, why, at_seed, free_tracer, x, y, dx, dy,
+                                         min_path + MIN_PATH_MARGIN, exact=True)
+            ring = whole and closed and length >= np.pi * line_width
+            if length >= min_path or (whole and shape_limited and length >= 0.5 * line_width) or ring or corner:
+                if not ring and polyline_length(run) < min_path:
+                    short_reasons[len(accepted)] = run_why  # checked once the ends are final
                 accepted.append(run)
                 queue.append(run)
                 rasters.paint(run)
@@ -346,11 +351,19 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     # neighbour runs the whole length of the line. Phase 2: Jobard & Lefer's seeds all along every line,
     # to fill what is left. Then the lattice seeds again, for regions no front reached.
     if initial_seeds is None:
-        for run in edge_lines(grid, shape, half_width=half_width, step=step, max_error_deg=edge_max_error_deg,
-                              min_length=min_path, seams=seams):
-            accepted.append(run)
-            queue.append(run)
-            rasters.paint(run)
+        for edge_run in edge_lines(grid, shape, half_width=half_width, step=step,
+                                   max_error_deg=edge_max_error_deg, min_length=min_path, seams=seams):
+            # Under the same collision rules as traced lines: in a strip narrower than two line widths
+            # the inset boundary's two long sides (or one thin loop's way out and back) lie closer than
+            # the termination distance and were both printed (99 % overlap on a 0.21 mm strip).
+            valid = _self_clearance(edge_run, d_test) & ~rasters.lookup(rasters.blocked, edge_run)
+            for a, b in _valid_runs(valid):
+                run = edge_run[a:b]
+                if b - a < 2 or polyline_length(run) < min_path:
+                    continue
+                accepted.append(run)
+                queue.append(run)
+                rasters.paint(run)
     narrow = float(np.log(1.0 / termination_ratio))
     for window in (narrow, np.inf):
         if window == np.inf:
@@ -395,8 +408,31 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                                     target_gap=2.0 * (termination_ratio if gap_ratio is None else gap_ratio) * spacing,
                                     hard=HARD_RATIO * spacing,
                                     step=step)
-    return extend_to_boundary(accepted, grid, reach=line_width, near=half_width + 2.0 * grid.cell_mm,
-                              follow=BOUNDARY_FOLLOW_RATIO * line_width, clearance=d_test)
+    accepted = extend_to_boundary(accepted, grid, reach=line_width, near=half_width + 2.0 * grid.cell_mm,
+                                  follow=BOUNDARY_FOLLOW_RATIO * line_width, clearance=d_test)
+    return _drop_unforced_short_lines(accepted, short_reasons, grid, min_path=min_path,
+                                      on_edge=ON_EDGE_RATIO * line_width)
+
+
+def _drop_unforced_short_lines(lines: list[np.ndarray], reasons: dict[int, tuple[str, str]], grid: FieldGrid,
+                               *, min_path: float, on_edge: float) -> list[np.ndarray]:
+    """``lines`` without those shorter than min_path that the shape does not force: a short line stays only
+    if each end is on the boundary (within ``on_edge``, after the continuations onto it) or at a defect,
+    and not both at defects.
+
+    A line traced along an edge at exactly half a width from it stops where the band's corner grazes the
+    edge and is "stopped by the boundary" at both ends (a 0.15 mm stub in a 0.25 mm strip); a line
+    between two defect stops is a blob in a defect's core (0.1 mm at an azimuthal centre)."""
+    drop = set()
+    for k, why in reasons.items():
+        line = lines[k]
+        if polyline_length(line) >= min_path:
+            continue
+        distance = grid.distance(line[[0, -1]])
+        forced = [w == "defect" or (w == "boundary" and abs(d) < on_edge) for w, d in zip(why, distance)]
+        if not all(forced) or why == ("defect", "defect"):
+            drop.add(k)
+    return [line for k, line in enumerate(lines) if k not in drop]
 
 
 def clamp_into_shape(lines: list[np.ndarray], shape, grid: FieldGrid) -> list[np.ndarray]:
