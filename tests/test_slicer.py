@@ -629,3 +629,22 @@ def test_no_blob_path_in_a_defect_core(centre, spacing):
     field = D.azimuthal(shape=D.disk(radius_mm=4.0, centre_mm=centre))
     tp = slice_field(field, SliceSettings(spacing_mm=spacing))
     assert tp.path_lengths().min() >= 1.0
+
+
+def test_same_rectangle_built_two_ways_slices_the_same_and_evenly():
+    """shapely.box starts its ring at (10, 0) and runs counter-clockwise; a polygon of the same corners
+    starts at (0, 0). The seeding walks rings from their start, so the two sliced differently (100 % /
+    0 % vs 98.4 % / 1.5 % coverage / overlap: a line 0.15 mm from the bottom contour line). Rings are
+    normalised and the fronts start from the contour lines: the same paths, 15 lines 0.2 mm apart
+    (3 mm / 0.2 mm, contour lines half a width inside both long edges)."""
+    field_box = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=0.0)
+    field_polygon = D.uniform(shape=D.polygon(points_mm=[(0, 0), (10, 0), (10, 3), (0, 3)]), angle_rad=0.0)
+    a = slice_field(field_box, SliceSettings())
+    b = slice_field(field_polygon, SliceSettings())
+    # the same up to rounding (the two rings give the grid's signed distance in the last bits)
+    assert np.array_equal(a.starts, b.starts) and np.allclose(a.points, b.points, rtol=0.0, atol=1e-9)
+    ys = np.sort([a.path(p)[:, 1].mean() for p in range(a.n_paths)])
+    assert len(ys) == 15 and np.allclose(ys, 0.1 + 0.2 * np.arange(15), atol=1e-6)
+    # the contour lines end at the rectangle's corners and are continued onto its short sides: every
+    # line runs the full 10 mm (the contour runs used to stop 0.1-0.25 mm short of the corners)
+    assert np.allclose(a.path_lengths(), 10.0, atol=1e-6)

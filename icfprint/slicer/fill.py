@@ -192,24 +192,38 @@ def _boundary_seeds(grid: FieldGrid, shape, half_width: float, every: float) -> 
 
 
 def _along_director_runs(grid: FieldGrid, pts: np.ndarray, cos_max: float, min_length: float, closed: bool):
-    """Stretches of a sampled curve where the director runs within arccos(cos_max) of the curve."""
-    tangent = np.gradient(pts, axis=0)
-    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
-    along = np.abs(np.einsum("ij,ij->i", grid.director(pts), tangent)) >= cos_max
+    """Stretches of a sampled curve where the director runs within arccos(cos_max) of the curve.
+
+    Tested per segment (director at its midpoint against its own direction), so a stretch ends exactly
+    at a corner of the curve, which ``_sample`` keeps as a sample: a tangent by central differences
+    rounds the corner off and ended the stretches 0.1-0.25 mm before it, too far from the edge for the
+    end to be continued onto it."""
+    seg = np.diff(pts, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    keep = seg_len > 1e-12
+    pts = np.vstack([pts[:-1][keep], pts[-1:]])
+    seg = np.diff(pts, axis=0)
+    if len(seg) == 0:
+        return []
+    tangent = seg / np.linalg.norm(seg, axis=1, keepdims=True)
+    along = np.abs(np.einsum("ij,ij->i", grid.director(0.5 * (pts[1:] + pts[:-1])), tangent)) >= cos_max
     if closed and along.all():
         return [pts]  # a closed ring (e.g. an azimuthal disk's rim)
     if closed and along[0] and along[-1]:  # a stretch wrapping through the ring's start point
         shift = int(np.argmin(along))
         pts = np.vstack([pts[shift:-1], pts[:shift + 1]])
-        along = np.concatenate([along[shift:-1], along[:shift + 1]])
-    return [pts[a:b] for a, b in _valid_runs(along) if b - a >= 2 and polyline_length(pts[a:b]) >= min_length]
+        along = np.concatenate([along[shift:], along[:shift]])
+    # segment run [a, b) spans points a .. b
+    return [pts[a:b + 1] for a, b in _valid_runs(along) if polyline_length(pts[a:b + 1]) >= min_length]
 
 
 def _sample(curve, step: float) -> np.ndarray:
+    """Points along a ring or line: its own vertices (corners stay corners) with points inserted so that
+    no step is longer than ``step`` (at least 8 steps in all)."""
     import shapely
 
-    n = max(int(np.ceil(curve.length / step)), 8)
-    return shapely.get_coordinates(shapely.line_interpolate_point(curve, np.arange(n + 1) * (curve.length / n)))
+    pts = shapely.get_coordinates(curve)
+    return densify(pts, min(step, curve.length / 8.0))
 
 
 def edge_lines(grid: FieldGrid, shape, *, half_width: float, step: float, max_error_deg: float,
@@ -264,6 +278,12 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     beside one neighbour are then continued while the gap they would leave is wider than
     2 x ``gap_ratio`` x spacing (None: the termination ratio; 0: not continued).
     """
+    import shapely
+
+    # The seeding walks the boundary's rings from their first vertex: the same shape built with another
+    # start vertex or orientation (shapely.box vs a polygon of the same corners) sliced differently
+    # (rectangle 10 x 3, uniform along x: 100.0 / 0.0 % vs 98.4 / 1.5 % coverage / overlap).
+    shape = shapely.normalize(shape)
     step = 0.5 * spacing
     half_width = 0.5 * line_width
     d_test = termination_ratio * spacing
@@ -365,6 +385,9 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 queue.append(run)
                 rasters.paint(run)
     narrow = float(np.log(1.0 / termination_ratio))
+    # the fronts start from the contour lines: a first seed tried before them fixes the lines' phase
+    # wherever it happens to lie (a uniform field in a rectangle got a line 0.15 mm from a contour line)
+    grow(narrow)
     for window in (narrow, np.inf):
         if window == np.inf:
             queue.extend(accepted)
@@ -460,11 +483,12 @@ def clamp_into_shape(lines: list[np.ndarray], shape, grid: FieldGrid) -> list[np
     moved = shapely.get_coordinates(shapely.line_interpolate_point(
         boundary, shapely.line_locate_point(boundary, shapely.points(points[outside]))))
     # the nearest boundary point is on the shape up to rounding; where rounding leaves it outside, a
-    # nanometre further along the inward direction (from the vertex to that point) puts it on the shape
-    inward = moved - points[outside]
-    inward /= np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-300)
-    still = ~shapely.intersects_xy(shape, moved[:, 0], moved[:, 1])
-    moved[still] += 1e-9 * inward[still]
+    # nanometre or so along the boundary's inward normal puts it on the shape
+    for nudge in (1e-9, 1e-8, 1e-7):
+        still = np.flatnonzero(~shapely.intersects_xy(shape, moved[:, 0], moved[:, 1]))
+        if not len(still):
+            break
+        moved[still] += nudge * grid.boundary_normal(moved[still])
     points = points.copy()
     points[outside] = moved
     return np.split(points, np.cumsum([len(l) for l in lines])[:-1])
