@@ -96,6 +96,7 @@ def build_report(scene: Scene, execution: Execution) -> tuple[dict, dict[str, by
             warnings.append(f"ridge auto: {ridge.extra['auto_reason']}")
     if "slice" in results:
         report["slice"] = dict(results["slice"]["quality"])
+        warnings.extend(results["slice"].get("notes", []))
         from .stages import constant_width_note
 
         note = constant_width_note(scene)

@@ -159,8 +159,27 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
     toolpaths = slice_field(field, slice_settings(scene))
     wall = time.perf_counter() - start
     quality = dict(slice_quality(toolpaths, field, line_width_mm=scene.slice.line_width_mm))
+    notes = []
+    if toolpaths.n_layers > 1 and scene.slice.alternate_offset:
+        # the odd layers differ from layer 0 (offset by half a spacing) unless the shape had no room
+        odd = slice_quality(toolpaths, field, layer=1, line_width_mm=scene.slice.line_width_mm)
+        quality["offset_layer"] = {key: odd[key] for key in ("coverage", "overlap", "spill", "angle_error_deg")}
+        if same_layer_paths(toolpaths, 0, 1):
+            notes.append("slice.alternate_offset: this shape has no room for a layer offset by half a spacing "
+                         "(the offset slice failed or printed under half of layer 0's length); the odd layers "
+                         "repeat layer 0")
     quality["wall_s"] = wall
-    return {"toolpaths": toolpaths, "quality": quality}
+    return {"toolpaths": toolpaths, "quality": quality, "notes": notes}
+
+
+def same_layer_paths(toolpaths, a: int, b: int) -> bool:
+    """Whether layers a and b print the same paths (same polylines in the same order)."""
+    import numpy as np
+
+    paths_a = np.flatnonzero(toolpaths.layer == a)
+    paths_b = np.flatnonzero(toolpaths.layer == b)
+    return len(paths_a) == len(paths_b) and all(np.array_equal(toolpaths.path(p), toolpaths.path(q))
+                                                for p, q in zip(paths_a, paths_b))
 
 
 def director_field(geometry):

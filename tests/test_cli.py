@@ -120,3 +120,22 @@ def test_part_at_the_bed_corner_whose_lines_end_on_its_edges_is_accepted(capsys,
     ys = [float(word[1:]) for line in (tmp_path / "o" / "corner.gcode").read_text().splitlines()
           if line.startswith("G1") for word in line.split() if word.startswith("Y")]
     assert min(ys) >= 0.0 and max(ys) <= 1.0 and max(ys) - min(ys) == pytest.approx(1.0, abs=1e-4)
+
+
+@pytest.mark.parametrize("width, repeats, offset_coverage", [(0.25, True, 0.8), (1.0, False, 0.8)])
+def test_two_layer_strip_reports_its_offset_layer(width, repeats, offset_coverage, capsys, tmp_path):
+    """A 10 mm strip along the director, 2 layers with alternate_offset. 1 mm wide: layer 0 has 5 lines,
+    the offset layer 4 lines half a spacing over, which cover 4 x 0.2 / 1 = 80 % (the report's
+    slice.offset_layer says so; layer 0's numbers alone hid it). 0.25 mm wide: one line fits and an
+    offset one does not (the offset slice used to fail, "shape too small", although one layer sliced):
+    the odd layer repeats layer 0 and a warning says so; 0.2 / 0.25 = 80 % covered."""
+    scene = tmp_path / "strip.toml"
+    scene.write_text(f'name = "strip"\n[pattern]\nkind = "uniform"\nangle_deg = 0\nlayers = 2\n'
+                     f'shape = {{ kind = "rect", size_mm = [10, {width}] }}\n'
+                     '[printer]\nprofile = "marlin"\n[outputs]\nwant = ["gcode"]\n')
+    code, out, err = run_cli(["run", str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    report = json.loads((tmp_path / "o" / "strip.json").read_text())
+    # pixels of w/9 resolve 0.25 mm as 11 rows (9 painted: 81.8 %), 1 mm as 45 (36 painted: 80 %)
+    assert report["slice"]["offset_layer"]["coverage"] == pytest.approx(offset_coverage, abs=0.02)
+    assert any("alternate_offset" in w for w in report["warnings"]) == repeats

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fill import LENGTH_SLACK, MIN_PATH_MARGIN, clamp_into_shape, fill_streamlines, stretch_to_length
+from .fill import (LENGTH_SLACK, MIN_PATH_MARGIN, clamp_into_shape, fill_streamlines, polyline_length,
+                   stretch_to_length)
 from .grid import sample_field
 from .layers import assemble, offset_seeds
 from .order import link_paths, order_paths
@@ -21,6 +22,7 @@ __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
 
 GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm lines)
 ON_EDGE_MM = 1e-6  # a path end this close to the boundary ends on it (ends are bisected onto it)
+OFFSET_MIN_LENGTH_RATIO = 0.5  # an offset layer printing less than this x the even layer's length is not used
 
 
 def _check_field(field) -> None:
@@ -82,12 +84,29 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     return out_lines, out_widths
 
 
+def offset_layer(field, settings: SliceSettings, grid, even, progress=None):
+    """The odd layers' paths: re-sliced from seeds half a spacing beside the even layer's lines, or the
+    even layer itself where that does not fit (a strip narrower than about two lines has no room for
+    the offset: the offset slice failed or printed two 0.15 mm stubs on a 0.25 mm strip). The offset
+    layer is kept if it prints at least ``OFFSET_MIN_LENGTH_RATIO`` of the even layer's length."""
+    try:
+        odd = slice_layer(field, settings, grid=grid, initial_seeds=offset_seeds(even[0], settings.spacing_mm),
+                          progress=progress)
+    except ValueError:
+        return even
+    length = sum(polyline_length(line) for line in odd[0])
+    if length < OFFSET_MIN_LENGTH_RATIO * sum(polyline_length(line) for line in even[0]):
+        return even
+    return odd
+
+
 def slice_field(field, settings: SliceSettings, progress=None):
     """Toolpaths for ``settings.layers`` layers of ``field`` (a DirectorField).
 
     Layer k is printed at z = (k + 1) x layer height. With ``alternate_offset`` the odd layers are
-    re-sliced starting half a spacing beside the even layer's lines, so line seams do not stack; even
-    layers repeat layer 0 and odd layers repeat layer 1. ``progress(fraction)`` is called as work proceeds.
+    re-sliced starting half a spacing beside the even layer's lines, so line seams do not stack (unless
+    the shape has no room for the offset: ``offset_layer``); even layers repeat layer 0 and odd layers
+    repeat layer 1. ``progress(fraction)`` is called as work proceeds.
     """
     if not isinstance(settings, SliceSettings):
         raise ValueError(f"settings must be a SliceSettings, got {type(settings).__name__}")
@@ -106,8 +125,7 @@ def slice_field(field, settings: SliceSettings, progress=None):
     even = slice_layer(field, s, grid=grid, progress=sub(0.0))
     odd = even
     if two:
-        odd = slice_layer(field, s, grid=grid, initial_seeds=offset_seeds(even[0], s.spacing_mm),
-                          progress=sub(0.5))
+        odd = offset_layer(field, s, grid, even, progress=sub(0.5))
     layers = [even if k % 2 == 0 else odd for k in range(s.layers)]
     toolpaths = assemble(layers, layer_height_mm=s.layer_height_mm, angle_function=field.angle)
     if progress is not None:
