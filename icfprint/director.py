@@ -157,12 +157,12 @@ class DirectorField:
         if len(self.regions) == 1:
             sel = np.flatnonzero(index == 0)
             if sel.size == xf.size:  # all inside: skip the gather/scatter
-                psi = np.asarray(self.regions[0].angle(xf, yf), dtype=float).reshape(xf.shape)
+                psi = _region_angles(self.regions[0], xf, yf)
                 return wrap_line_angle(psi).reshape(shape)
         for k, region in enumerate(self.regions):
             sel = np.flatnonzero(index == k)
             if sel.size:
-                psi[sel] = np.asarray(region.angle(xf[sel], yf[sel]), dtype=float).reshape(sel.shape)
+                psi[sel] = _region_angles(region, xf[sel], yf[sel])
         return wrap_line_angle(psi).reshape(shape)
 
     def director(self, x, y) -> np.ndarray:
@@ -177,6 +177,17 @@ class DirectorField:
             raise ValueError(f"labels must be among {list(self.labels)}, got {list(labels)}")
         keep = tuple(r for r in self.regions if r.label in labels)
         return DirectorField(regions=keep, name=f"{self.name}[{','.join(labels)}]")
+
+
+def _region_angles(region: "DirectorRegion", x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The region's angle function at flat points x, y: one angle per point (a constant broadcasts)."""
+    psi = np.asarray(region.angle(x, y), dtype=float)
+    if psi.size == x.size:
+        return psi.reshape(x.shape)
+    if psi.size == 1:
+        return np.full(x.shape, float(psi.reshape(())))
+    raise ValueError(f"the angle function of region {region.label!r} must return one angle per point "
+                     f"(an array like x, or a number), got shape {psi.shape} for {x.size} points")
 
 
 def _regions_from_shape(shape, angle: AngleFunction, label: str, *, what: str) -> tuple[DirectorRegion, ...]:

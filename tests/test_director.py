@@ -354,3 +354,17 @@ def test_rigid_transform_moves_polygons_and_turns_directors(make):
     assert np.max(diff) < 1e-9
     with pytest.raises(ValueError, match="angle_rad"):
         director.rigid_transform(field, angle_rad=float("nan"))
+
+
+def test_constant_angle_function_broadcasts_and_a_wrong_shape_is_named():
+    """A region's angle function may return a number for a constant field (it failed with 'cannot
+    reshape array of size 1'); an array of the wrong size is refused with the region's name."""
+    square = shapely.box(0.0, 0.0, 2.0, 2.0)
+    field = director.DirectorField(regions=(director.DirectorRegion(polygon=square, angle=lambda x, y: 0.3,
+                                                                    label="flat"),), name="constant")
+    x = np.array([0.5, 1.0, 1.5])
+    assert np.allclose(field.angle(x, x), 0.3)
+    bad = director.DirectorField(regions=(director.DirectorRegion(polygon=square, angle=lambda x, y: np.zeros(2),
+                                                                  label="broken"),), name="bad")
+    with pytest.raises(ValueError, match="angle function of region 'broken' must return one angle per point"):
+        bad.angle(x, x)
