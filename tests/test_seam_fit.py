@@ -159,7 +159,7 @@ def test_recentred_end_slides_back_onto_the_edge(angle_deg):
     before = np.array([0.0, 1.0]) + np.linspace(0.0, 1.0, 11)[:, None] * direction
     normal = np.array([-direction[1], direction[0]])
     after = before - 0.013 * normal  # shifted towards +x: the end leaves the edge, 0.013 / sin(theta) inside
-    out = keep_ends_on_boundary([before], [after], grid, reach=0.2)[0]
+    out = keep_ends_on_boundary([before], [after], grid, reach=0.2, on_edge=2e-4)[0]
     crossing_t = -after[0, 0] / direction[0]  # along the line: after[0] + t direction has x = 0
     expected = after[0] + crossing_t * direction
     assert np.allclose(out[0], expected, atol=1e-9)

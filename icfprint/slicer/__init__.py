@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fill import (LENGTH_SLACK, MIN_PATH_MARGIN, clamp_into_shape, fill_streamlines, polyline_length,
-                   stretch_to_length)
+from .fill import (LENGTH_SLACK, MIN_PATH_MARGIN, ON_EDGE_RATIO, clamp_into_shape, fill_streamlines,
+                   polyline_length, stretch_to_length)
 from .grid import sample_field
 from .layers import assemble, offset_seeds
 from .order import link_paths, order_paths
@@ -21,7 +21,6 @@ from .spacing import relax, variable_widths
 __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
 
 GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm lines)
-ON_EDGE_MM = 1e-6  # a path end this close to the boundary ends on it (ends are bisected onto it)
 OFFSET_MIN_LENGTH_RATIO = 0.5  # an offset layer printing less than this x the even layer's length is not used
 
 
@@ -73,7 +72,7 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     chains, chain_widths = link_paths(lines, grid, link_max_mm=s.link_max_mm,
                                       link_max_error_deg=s.link_max_error_deg,
                                       clearance_mm=s.termination * s.spacing_mm, widths=widths)
-    on_edge = grid.distance(np.array([[c[0], c[-1]] for c in chains])) < ON_EDGE_MM
+    on_edge = np.abs(grid.distance(np.array([[c[0], c[-1]] for c in chains]))) < ON_EDGE_RATIO * s.line_width_mm
     chains = [stretch_to_length(c, s.min_path_mm + MIN_PATH_MARGIN, within=LENGTH_SLACK, fixed=tuple(f))
               for c, f in zip(chains, on_edge)]
     chains = clamp_into_shape(chains, field.shape, grid)

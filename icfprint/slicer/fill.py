@@ -670,7 +670,7 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
     runs into the edge at a shallow angle (the S folds' short sides) stops half a width from it and its
     straight continuation runs along the edge; there the band's corner and the next line inwards leave a
     long wedge, and following the streamline onto the edge prints most of it (S+ variable width: 99.35
-    -> 99.47 % coverage, shortest path 0.52 -> 1.0 mm, benchmarks/results/slicer.md fifth pass).
+    -> 99.50 % coverage, shortest path 0.52 -> 1.0 mm, benchmarks/results/slicer.md fifth pass).
     """
     if not lines:
         return []
@@ -698,7 +698,7 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
     new_end = ends + lo[:, None] * heads
     # Ends near the boundary whose straight continuation does not meet it, and which are not on it
     # already (a micro-segment would paint a round join): followed along the streamline instead.
-    on_edge = grid.distance(ends) < 1e-6 * max(near, 1e-9)
+    on_edge = np.abs(grid.distance(ends)) < ON_EDGE_RATIO * reach
     curving = ((grid.distance(ends) < near) & (np.hypot(heads[:, 0], heads[:, 1]) > 0) & ~candidate
                & ~on_edge & (follow > 0.0))
     followed: dict[int, np.ndarray] = {}
@@ -806,7 +806,7 @@ def _lengthen(line, why, seed_index, hard_tracer, x, y, dx, dy, min_path, *, exa
     else:
         cut = long_line[(arc >= lo - 1e-12) & (arc <= hi + 1e-12)]
     return cut, ("boundary" if long_why[0] == "boundary" and share_back >= room_back else why[0],
-                             "boundary" if long_why[1] == "boundary" and share_fwd >= room_fwd else why[1])
+                 "boundary" if long_why[1] == "boundary" and share_fwd >= room_fwd else why[1])
 
 
 def _cut_by_arc(line: np.ndarray, arc: np.ndarray, lo: float, hi: float) -> np.ndarray:

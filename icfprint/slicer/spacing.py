@@ -23,7 +23,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.sparse.linalg import cg
 from scipy.spatial import cKDTree
 
-from .fill import densify
+from .fill import ON_EDGE_RATIO, densify
 from .grid import FieldGrid
 
 _SAMPLES = 8  # probes per side out to the cap; then bisection
@@ -122,14 +122,14 @@ def recentre(lines: list[np.ndarray], extents, *, fraction: float, smooth_vertic
 
 
 def keep_ends_on_boundary(before: list[np.ndarray], after: list[np.ndarray], grid: FieldGrid, *,
-                          reach: float) -> list[np.ndarray]:
-    """``after`` (the recentred ``before``) with each end that was on the boundary slid along its end
-    tangent back onto it (bisection on the signed distance, within +-``reach``: a normal shift of s
-    at angle theta to the edge is s / tan(theta) along the tangent).
+                          reach: float, on_edge: float) -> list[np.ndarray]:
+    """``after`` (the recentred ``before``) with each end that was on the boundary (within ``on_edge``)
+    slid along its end tangent back onto it (bisection on the signed distance, within +-``reach``: a
+    normal shift of s at angle theta to the edge is s / tan(theta) along the tangent).
 
     Recentring moves an end vertex along its normal, which for a line meeting the edge obliquely takes
-    it off the edge (up to 0.013 mm inside on the S- fold's short sides), and the flat end then leaves
-    a strip unprinted beside the edge."""
+    it off the edge (10 of the 101 ends on the S- fold's short sides ended 9-20 um inside), and the flat
+    end then leaves a strip unprinted beside the edge."""
     out = [a.copy() for a in after]
     ends, tangents, where = [], [], []
     for k, (b, a) in enumerate(zip(before, after)):
@@ -142,10 +142,10 @@ def keep_ends_on_boundary(before: list[np.ndarray], after: list[np.ndarray], gri
             where.append((k, end))
     if not ends:
         return out
-    on_edge = np.abs(grid.distance(np.asarray(ends))) < 1e-6
-    if not on_edge.any():
+    was_on_edge = np.abs(grid.distance(np.asarray(ends))) < on_edge
+    if not was_on_edge.any():
         return out
-    index = np.flatnonzero(on_edge)
+    index = np.flatnonzero(was_on_edge)
     moved = np.array([after[where[i][0]][where[i][1]] for i in index])
     tangent = np.asarray(tangents)[index]
     lo = np.full(len(index), -reach)
@@ -332,9 +332,9 @@ def variable_widths(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
     cap = 0.5 * hi + 0.5 * spacing  # free space beyond the widest band's half plus half a spacing is moot
     ext = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)
     # The move is capped (and smoothed over a spacing) because it turns the line away from the director.
-    lines = keep_ends_on_boundary(lines, recentre(lines, ext, fraction=1.0, smooth_vertices=spacing / max(step, 1e-9),
-                                                  max_shift=max_shift_ratio * spacing), grid,
-                                  reach=spacing)
+    recentred = recentre(lines, ext, fraction=1.0, smooth_vertices=spacing / max(step, 1e-9),
+                         max_shift=max_shift_ratio * spacing)
+    lines = keep_ends_on_boundary(lines, recentred, grid, reach=spacing, on_edge=ON_EDGE_RATIO * line_width)
     ext = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)
     midpoint = [np.clip(el + er, lo, hi) for el, er in ext]
     widths = seam_fitted_widths(lines, midpoint, ext, grid, spacing=spacing, cap=cap, outside_tolerance=tol,
