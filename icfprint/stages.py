@@ -164,22 +164,31 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
         # the odd layers differ from layer 0 (offset by half a spacing) unless the shape had no room
         odd = slice_quality(toolpaths, field, layer=1, line_width_mm=scene.slice.line_width_mm)
         quality["offset_layer"] = {key: odd[key] for key in ("coverage", "overlap", "spill", "angle_error_deg")}
-        if same_layer_paths(toolpaths, 0, 1):
+        if not layers_offset(toolpaths, 0, 1, spacing_mm=scene.slice.spacing_mm):
             notes.append("slice.alternate_offset: this shape has no room for a layer offset by half a spacing "
-                         "(the offset slice failed or printed under half of layer 0's length); the odd layers "
-                         "repeat layer 0")
+                         "(the odd layers' lines lie on layer 0's), so line seams stack")
     quality["wall_s"] = wall
     return {"toolpaths": toolpaths, "quality": quality, "notes": notes}
 
 
-def same_layer_paths(toolpaths, a: int, b: int) -> bool:
-    """Whether layers a and b print the same paths (same polylines in the same order)."""
+def layers_offset(toolpaths, a: int, b: int, *, spacing_mm: float) -> bool:
+    """Whether layer b's lines are offset from layer a's: fewer than ``OFFSET_SHARE`` of b's vertices
+    lie within a quarter spacing of a's lines (offset lines sit half a spacing away; where the shape
+    has no room for the offset, the odd layer repeats layer 0 or its lines land on layer 0's)."""
     import numpy as np
+    from scipy.spatial import cKDTree
 
-    paths_a = np.flatnonzero(toolpaths.layer == a)
-    paths_b = np.flatnonzero(toolpaths.layer == b)
-    return len(paths_a) == len(paths_b) and all(np.array_equal(toolpaths.path(p), toolpaths.path(q))
-                                                for p, q in zip(paths_a, paths_b))
+    from .slicer.fill import densify
+
+    lines_a = [toolpaths.path(p) for p in np.flatnonzero(toolpaths.layer == a)]
+    points_b = np.vstack([toolpaths.path(p) for p in np.flatnonzero(toolpaths.layer == b)])
+    # vertices of a every 0.05 spacing: a vertex distance is then within 0.025 spacing of the line's
+    tree = cKDTree(np.vstack([densify(line, 0.05 * spacing_mm) for line in lines_a]))
+    near = tree.query(points_b, distance_upper_bound=0.25 * spacing_mm)[0] < np.inf
+    return bool(near.mean() < OFFSET_SHARE)
+
+
+OFFSET_SHARE = 0.9  # see layers_offset
 
 
 def director_field(geometry):

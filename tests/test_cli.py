@@ -128,7 +128,7 @@ def test_two_layer_strip_reports_its_offset_layer(width, repeats, offset_coverag
     the offset layer 4 lines half a spacing over, which cover 4 x 0.2 / 1 = 80 % (the report's
     slice.offset_layer says so; layer 0's numbers alone hid it). 0.25 mm wide: one line fits and an
     offset one does not (the offset slice used to fail, "shape too small", although one layer sliced):
-    the odd layer repeats layer 0 and a warning says so; 0.2 / 0.25 = 80 % covered."""
+    the odd layer's line lies on layer 0's and a warning says the seams stack; 0.2 / 0.25 = 80 %."""
     scene = tmp_path / "strip.toml"
     scene.write_text(f'name = "strip"\n[pattern]\nkind = "uniform"\nangle_deg = 0\nlayers = 2\n'
                      f'shape = {{ kind = "rect", size_mm = [10, {width}] }}\n'

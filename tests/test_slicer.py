@@ -648,3 +648,28 @@ def test_same_rectangle_built_two_ways_slices_the_same_and_evenly():
     # the contour lines end at the rectangle's corners and are continued onto its short sides: every
     # line runs the full 10 mm (the contour runs used to stop 0.1-0.25 mm short of the corners)
     assert np.allclose(a.path_lengths(), 10.0, atol=1e-6)
+
+
+@pytest.mark.parametrize("width", [0.45, 0.5, 0.9])
+def test_strip_across_the_director_keeps_its_first_line(width):
+    """A 10 mm strip with the director across it: 50 lines edge to edge at x = 0.1, 0.3, ..., 9.9. The
+    first runs along the short side x = 0 at exactly half a width from it, where its band's side is on
+    the edge to rounding: the tracer stopped it mid-way (two 0.2 mm pieces, then dropped as short),
+    leaving a bare 0.2 mm band at x = 0. A band that fits to 1e-9 mm now fits."""
+    field = D.uniform(shape=D.rect(size_mm=(10.0, width)), angle_rad=math.pi / 2)
+    tp, q = _quality(field)
+    xs = np.sort([tp.path(p)[:, 0].mean() for p in range(tp.n_paths)])
+    assert tp.n_paths == 50 and np.allclose(xs, 0.1 + 0.2 * np.arange(50), atol=1e-6)
+    assert q["coverage"] > 0.999
+
+
+def test_lines_stopped_by_a_hole_straight_ahead_are_kept():
+    """On the odd layer of a field across two holes, lines offset half a spacing land on the holes'
+    side edges (x = 1, 3, 7, 9) and stop 0.1 mm below the holes' corners, where their band meets them:
+    0.9 mm lines the holes cut short, which the short-line rule dropped (layer-1 coverage 0.962 ->
+    0.938). A short line stays if each end is within half a width of the boundary."""
+    shape = D.polygon(points_mm=[(0, 0), (10, 0), (10, 6), (6, 6), (6, 3), (4, 3), (4, 6), (0, 6)],
+                      holes_mm=[[(1, 1), (3, 1), (3, 2.5), (1, 2.5)], [(7, 1), (9, 1), (8, 2.5)]])
+    field = D.uniform(shape=shape, angle_rad=math.pi / 2)
+    tp = slice_field(field, SliceSettings(layers=2))
+    assert slice_quality(tp, field, layer=1)["coverage"] > 0.955

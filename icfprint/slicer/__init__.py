@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fill import (LENGTH_SLACK, MIN_PATH_MARGIN, ON_EDGE_RATIO, clamp_into_shape, fill_streamlines,
+from .fill import (LENGTH_SLACK_RATIO, MIN_PATH_MARGIN, ON_EDGE_RATIO, clamp_into_shape, fill_streamlines,
                    polyline_length, stretch_to_length)
 from .grid import sample_field
 from .layers import assemble, offset_seeds
@@ -73,8 +73,8 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                                       link_max_error_deg=s.link_max_error_deg,
                                       clearance_mm=s.termination * s.spacing_mm, widths=widths)
     on_edge = np.abs(grid.distance(np.array([[c[0], c[-1]] for c in chains]))) < ON_EDGE_RATIO * s.line_width_mm
-    chains = [stretch_to_length(c, s.min_path_mm + MIN_PATH_MARGIN, within=LENGTH_SLACK, fixed=tuple(f))
-              for c, f in zip(chains, on_edge)]
+    chains = [stretch_to_length(c, s.min_path_mm + MIN_PATH_MARGIN, within=LENGTH_SLACK_RATIO * s.spacing_mm,
+                                fixed=tuple(f)) for c, f in zip(chains, on_edge)]
     chains = clamp_into_shape(chains, field.shape, grid)
     xmin, ymin, _, _ = field.bounds
     order, flipped, _ = order_paths(chains, start=(xmin, ymin))

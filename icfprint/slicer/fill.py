@@ -37,14 +37,16 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .grid import FieldGrid, clamp
-from .trace import Tracer, boundary_inset
+from .trace import FIT_TOLERANCE_MM, Tracer, boundary_inset
 
 RASTER_CELLS_PER_SPACING = 8
 HARD_RATIO = 0.45  # x spacing: the closest a line lengthened to min_path may come to another line
 HOLE_RATIO = 0.7  # x spacing: a region this far from every line after the fill gets a hole-filling seed
 HOLE_MIN_RATIO = 0.5  # x min_path: shortest hole-filling line with an end on the boundary (shape corners)
 MIN_PATH_MARGIN = 1e-3  # mm added to lines that measure min_path to float precision (see stretch_to_length)
-LENGTH_SLACK = 5e-3  # mm: only paths this close under min_path + margin are stretched (recentring: ~2 um)
+# x spacing: only paths this close under min_path + margin are stretched. Variable-width recentring moves
+# vertices by up to 0.1 spacing, which shortened a curved min_path line by 7 um (S+ 10 x 30 mm: 0.993 mm).
+LENGTH_SLACK_RATIO = 0.1
 HOLE_ROUNDS = 3  # hole-filling passes (each recomputes the distance transform)
 BOUNDARY_FOLLOW_RATIO = 3.0  # x line width: longest streamline continuation of an end onto the boundary
 ON_EDGE_RATIO = 1e-3  # x line width: a line end this close to the boundary ends on it (ends are bisected)
@@ -315,7 +317,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
         if rasters.is_near(x, y):
             return
         dx, dy, order = tracer.director(x, y, 1.0, 0.0)
-        if order <= 0.0 or tracer.clearance(x, y, dx, dy) < -1e-9:
+        if order <= 0.0 or tracer.clearance(x, y, dx, dy) < -FIT_TOLERANCE_MM:
             return
         line, why, seed_index = tracer.streamline(x, y, dx, dy)
         closed = why[0] == "closed"
@@ -434,18 +436,18 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     accepted = extend_to_boundary(accepted, grid, reach=line_width, near=half_width + 2.0 * grid.cell_mm,
                                   follow=BOUNDARY_FOLLOW_RATIO * line_width, clearance=d_test)
     return _drop_unforced_short_lines(accepted, short_reasons, grid, min_path=min_path,
-                                      on_edge=ON_EDGE_RATIO * line_width)
+                                      on_edge=half_width + ON_EDGE_RATIO * line_width)
 
 
 def _drop_unforced_short_lines(lines: list[np.ndarray], reasons: dict[int, tuple[str, str]], grid: FieldGrid,
                                *, min_path: float, on_edge: float) -> list[np.ndarray]:
     """``lines`` without those shorter than min_path that the shape does not force: a short line stays only
-    if each end is on the boundary (within ``on_edge``, after the continuations onto it) or at a defect,
-    and not both at defects.
+    if each end is at the boundary (within ``on_edge``: the caller passes half a width, where the band
+    touches it, e.g. a line stopped by a hole's corner straight ahead) or at a defect, and not both at
+    defects.
 
-    A line traced along an edge at exactly half a width from it stops where the band's corner grazes the
-    edge and is "stopped by the boundary" at both ends (a 0.15 mm stub in a 0.25 mm strip); a line
-    between two defect stops is a blob in a defect's core (0.1 mm at an azimuthal centre)."""
+    A line between two defect stops is a blob in a defect's core (0.1 mm at an azimuthal centre). A
+    corner line whose lengthening failed has a "line" end and is dropped too."""
     drop = set()
     for k, why in reasons.items():
         line = lines[k]

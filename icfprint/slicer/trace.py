@@ -21,6 +21,10 @@ MAX_TURN_PER_STEP_RAD = math.radians(35.0)
 MIN_ORDER = 0.3
 # Above this turn of the director within one step, the step is refined fourfold.
 FINE_TURN_RAD = math.radians(1.0)
+# A band this little past the boundary still fits: a line half a width from an edge it runs along has
+# its band's side on the edge to rounding, and stopped there mid-way (a strip across the director lost
+# its first line in two 0.2 mm pieces).
+FIT_TOLERANCE_MM = 1e-9
 
 
 def boundary_inset(grid: FieldGrid, points: np.ndarray, directions: np.ndarray, half_width: float) -> np.ndarray:
@@ -221,7 +225,7 @@ class Tracer:
             qx = x + h * k2x
             qy = y + h * k2y
             g_q = clear(qx, qy, k2x, k2y)
-            if g_q < 0.0:
+            if g_q < -FIT_TOLERANCE_MM:
                 t = g_p / (g_p - g_q) if g_p > g_q else 0.0
                 if t > 1e-9:
                     xs.append(x + t * (qx - x))
