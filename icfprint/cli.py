@@ -110,6 +110,10 @@ def _cmd_scene(args, want_override=None, drop=()) -> int:
     if getattr(args, "explain", False):
         sys.stdout.write(explain(scene))
         return EXIT_OK
+    if scene.calibration_only:
+        # run/predict/slice of such a scene would print the default S+ fold and ignore [calibration]
+        raise SceneError(f"{args.scene} describes a calibration print ([calibration] and no [fold], "
+                         f"[pattern] or [ridge]): run it with `icfprint calibrate {args.scene}`")
     result = run_scene(scene, out_dir=args.out, progress=sys.stdout.isatty() and not args.json)
     return _emit(args, result, report_mod.summary)
 

@@ -126,6 +126,9 @@ class Scene:
     calibration: CalibrationConfig = CalibrationConfig()
     outputs: OutputsConfig = OutputsConfig()
     base_dir: Path = Path(".")  # the scene file's folder; relative paths resolve from here (not dumped)
+    # [calibration] given and no [fold], [pattern] or [ridge]: a calibration print's scene, which the
+    # scene commands refuse (not dumped, not compared: the dumped scene has the default [fold])
+    calibration_only: bool = field(default=False, compare=False)
 
     @property
     def layers(self) -> int:
@@ -404,7 +407,7 @@ def scene_from_dict(data: dict, *, base_dir: Path = Path("."), default_name: str
         slice=_build(SliceConfig, data.get("slice", {}), "slice"),
         printer=_printer(data.get("printer", {})),
         calibration=_build(CalibrationConfig, data.get("calibration", {}), "calibration"),
-        outputs=outputs, base_dir=base_dir,
+        outputs=outputs, base_dir=base_dir, calibration_only="calibration" in data and not sources,
     )
 
 

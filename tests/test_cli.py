@@ -147,3 +147,16 @@ def test_python_dash_m_runs_the_command_line():
 
     done = subprocess.run([sys.executable, "-m", "icfprint", "--version"], capture_output=True, text=True)
     assert done.returncode == 0 and done.stdout.startswith("icfprint ")
+
+
+@pytest.mark.parametrize("command", ["run", "predict", "slice"])
+def test_calibration_scene_is_refused_by_the_scene_commands(command, capsys, tmp_path):
+    """A scene with [calibration] and no [fold], [pattern] or [ridge] is a calibration print's; run,
+    predict and slice used to ignore [calibration] and print the default S+ fold (a 29 min print)."""
+    scene = tmp_path / "cal.toml"
+    scene.write_text('name = "cal"\n[calibration]\nspeeds_mm_s = [2.0, 4.0]\n')
+    code, out, err = run_cli([command, str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "icfprint calibrate" in err and "[calibration]" in err
+    assert not (tmp_path / "o").exists()
+    code, out, err = run_cli(["calibrate", str(scene), "--out", str(tmp_path / "c")], capsys)
+    assert code == 0, err
