@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 from scipy.optimize import minimize
@@ -553,6 +553,10 @@ def test_thin_bvp_energy_converges_at_fourth_order():
 @given(st.floats(0.02 * PI, 0.98 * PI), st.floats(0.02 * PI, 0.98 * PI), st.floats(-5, -1.6),
        st.floats(-7, -2), st.one_of(st.none(), st.tuples(st.floats(0.01, 10), st.floats(0.01, 10))))
 @settings(max_examples=12, deadline=None)
+# found by hypothesis: a fold near pi beside a 0.19 f clamped flank, whose truncation of the long flank
+# the exponential law under-estimated 1e5-fold (now checked by a longer-domain solve, capped at the flank)
+@example(a1=3.078125, a2=2.0, log_t=-2.0, log_tol=-3.0, flanks=(4.0, 0.015625))
+@example(a1=3.0625, a2=2.0, log_t=-2.0, log_tol=-2.0, flanks=(3.0, 0.015625))
 def test_thin_meets_tolerance_honestly_anywhere(a1, a2, log_t, log_tol, flanks):
     kw = dict(radius_mm=1.0, thickness_mm=10**log_t, alpha=(a1, a2), flank_lengths_mm=flanks)
     res = relax_ridge_thin(**kw, tolerance=10**log_tol)

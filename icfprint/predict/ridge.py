@@ -446,7 +446,8 @@ def _doubled(solution: ThinSolution) -> ThinSolution:
 
 
 def _solve_thin_with_estimate(a1, a2, l1, l2, tolerance, max_refinements: int = 4,
-                              max_nodes: int = 200_000, truncated=(True, True), offset_j: float = 0.0):
+                              max_nodes: int = 200_000, truncated=(True, True), offset_j: float = 0.0,
+                              limits=(math.inf, math.inf)):
     """Coarse solve, then solves on successively doubled meshes (at least two) until the error
     estimate of the finest energy meets ``tolerance``. solve_bvp's collocation (and the energy
     integral carried along as an ODE) converges as h^4 (measured ratio 16.0 per halving in the
@@ -458,13 +459,16 @@ def _solve_thin_with_estimate(a1, a2, l1, l2, tolerance, max_refinements: int = 
     finite flank is then the problem being solved, not an error).
     ``offset_j``: exact energy added to J in the reported total (the Gauss–Bonnet term in units of
     D/f); the estimate is relative to |J + offset_j|, the quantity the caller reports.
+    ``limits``: per side, the physical flank length in units of f (inf: an infinite flank), which a
+    truncated domain is never lengthened beyond.
     Returns (finest ThinSolution, relative error estimate of J + offset_j, total Newton iterations)."""
     bvp_tol = _bvp_tol_for(tolerance)
     level = solve_thin_dimensionless(a1, a2, l1=l1, l2=l2, bvp_tol=bvp_tol, max_nodes=max_nodes)
     if not level.success:
         return level, float("inf"), level.niter
     niter = level.niter
-    truncation, niter, level = _truncation_estimate(a1, a2, level, bvp_tol, max_nodes, truncated, niter)
+    truncation, niter, level = _truncation_estimate(a1, a2, level, bvp_tol, max_nodes, truncated, niter,
+                                                    limits=limits)
     if not level.success:
         return level, float("inf"), niter
     previous_diff = None
@@ -496,25 +500,39 @@ def _solve_thin_with_estimate(a1, a2, l1, l2, tolerance, max_refinements: int = 
 _SLOW_DECAY_SIN = 0.03
 
 
-def _truncation_estimate(a1, a2, solution, bvp_tol, max_nodes, truncated, niter):
+def _truncation_estimate(a1, a2, solution, bvp_tol, max_nodes, truncated, niter, limits=(math.inf, math.inf)):
     """Relative truncation error of J of the infinite-flank domain, and the solution to refine.
 
-    Normally the measured law 5 exp(-2 sqrt(sin a) l) per truncated side. For a flank at a very
-    small angle (sin a < _SLOW_DECAY_SIN) the law fails, so the domain is lengthened 1.5x on that
-    side and the change of J is the estimate (the longer solve is returned).
+    Normally the measured law 5 exp(-2 sqrt(sin a) l) per truncated side (measured with both flanks
+    long). It fails, so the domain is lengthened 1.5x on that side (never past the physical flank,
+    ``limits``) and the change of J is the estimate (the longer solve is returned):
+    * for a flank at a very small angle (sin a < _SLOW_DECAY_SIN);
+    * beside a short physical flank (clamped within 5 decay lengths): a1 = 3.08, a2 = 2.0 rad with a
+      0.19 f second flank, truncated at 40 f of a 49 f first flank, was 1e-3 off where the law said
+      1e-8 (hypothesis, tests/test_ridge.py).
     """
     law = sum(5.0 * math.exp(-2.0 * length * math.sqrt(math.sin(a)))
               for length, a, cut in ((solution.l1, a1, truncated[0]), (solution.l2, a2, truncated[1])) if cut)
-    slow = [cut and math.sin(a) < _SLOW_DECAY_SIN for a, cut in ((a1, truncated[0]), (a2, truncated[1]))]
+    short_clamped = [not cut and length * math.sqrt(math.sin(a)) < 5.0
+                     for length, a, cut in ((solution.l1, a1, truncated[0]), (solution.l2, a2, truncated[1]))]
+    slow = [cut and (math.sin(a) < _SLOW_DECAY_SIN or short_clamped[1 - side])
+            for side, (a, cut) in enumerate(((a1, truncated[0]), (a2, truncated[1])))]
     if not any(slow):
         return law, niter, solution
-    longer = solve_thin_dimensionless(a1, a2, l1=solution.l1 * (1.5 if slow[0] else 1.0),
-                                      l2=solution.l2 * (1.5 if slow[1] else 1.0), bvp_tol=bvp_tol,
+    lengths = [min(length * 1.5, limit) if grow else length
+               for length, limit, grow in ((solution.l1, limits[0], slow[0]), (solution.l2, limits[1], slow[1]))]
+    longer = solve_thin_dimensionless(a1, a2, l1=lengths[0], l2=lengths[1], bvp_tol=bvp_tol,
                                       max_nodes=max_nodes)
     niter += longer.niter
     if not longer.success:
         return float("inf"), niter, longer
-    change = abs(longer.energy_j / solution.energy_j - 1)
+    # a side lengthened to its physical flank edge is no longer truncated: the longer solve is the
+    # finite-flank problem there, and only the sides still cut keep an error
+    still_cut = [cut and not (grow and length >= limit) for cut, grow, length, limit
+                 in zip(truncated, slow, lengths, limits)]
+    law = sum(5.0 * math.exp(-2.0 * length * math.sqrt(math.sin(a)))
+              for length, a, cut in zip(lengths, (a1, a2), still_cut) if cut)
+    change = abs(longer.energy_j / solution.energy_j - 1) if any(g and c for g, c in zip(slow, still_cut)) else 0.0
     return change + law, niter, longer
 
 
@@ -573,8 +591,9 @@ def relax_ridge_thin(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=None,
         fine = None
         ok, msg, niter, nodes, j_fine, est = True, "flat fold: no kink, zero ridge energy", 0, 0, 0.0, 0.0
     else:
+        limits = (math.inf, math.inf) if flanks is None else (flanks[0] / f, flanks[1] / f)
         fine, est, niter = _solve_thin_with_estimate(a1, a2, l1, l2, tol, max_nodes=int(max_nodes),
-                                                     truncated=truncated, offset_j=egb / scale)
+                                                     truncated=truncated, offset_j=egb / scale, limits=limits)
         ok, msg, nodes, j_fine = fine.success, fine.message, fine.nodes, fine.energy_j
         if ok and est > tol:
             msg += f" (error estimate {est:.2g} above the requested tolerance {tol:.2g})"
