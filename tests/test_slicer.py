@@ -667,9 +667,26 @@ def test_lines_stopped_by_a_hole_straight_ahead_are_kept():
     """On the odd layer of a field across two holes, lines offset half a spacing land on the holes'
     side edges (x = 1, 3, 7, 9) and stop 0.1 mm below the holes' corners, where their band meets them:
     0.9 mm lines the holes cut short, which the short-line rule dropped (layer-1 coverage 0.962 ->
-    0.938). A short line stays if each end is within half a width of the boundary."""
+    0.938). A short line stays if each end is within half a width of the boundary. (0.954 measured:
+    the links along the holes' side edges that also covered part of the shape are refused since, see
+    test_links_do_not_run_along_a_hole_edge.)"""
     shape = D.polygon(points_mm=[(0, 0), (10, 0), (10, 6), (6, 6), (6, 3), (4, 3), (4, 6), (0, 6)],
                       holes_mm=[[(1, 1), (3, 1), (3, 2.5), (1, 2.5)], [(7, 1), (9, 1), (8, 2.5)]])
     field = D.uniform(shape=shape, angle_rad=math.pi / 2)
     tp = slice_field(field, SliceSettings(layers=2))
-    assert slice_quality(tp, field, layer=1)["coverage"] > 0.955
+    assert slice_quality(tp, field, layer=1)["coverage"] > 0.948
+
+
+def test_links_do_not_run_along_a_hole_edge():
+    """Lines at y = 0.1 + 0.2 k include y = 6.5, the top edge of a hole with a spike: the lines left and
+    right of it ended at its corners and were joined by straight links along the edge, centre on it,
+    half their band in the hole (0.27 mm^2 over both layers, shapely flat-ended bands). A link may run
+    with its centre within a quarter width of the boundary for at most 2 spacings."""
+    shape = D.polygon(points_mm=[(0, 0), (14, 0), (14, 8), (0, 8)],
+                      holes_mm=[[(8, 4.2), (9.5, 4.2), (9.5, 6.5), (8.9, 6.5), (8.75, 4.8), (8.6, 6.5), (8, 6.5)]])
+    field = D.uniform(shape=shape, angle_rad=0.0)
+    tp = slice_field(field, SliceSettings(layers=2))
+    hole = shapely.Polygon(shape.interiors[0])
+    in_hole = sum(LineString(tp.path(p)).buffer(0.1, cap_style="flat").intersection(hole).area
+                  for p in range(tp.n_paths))
+    assert in_hole < 0.03

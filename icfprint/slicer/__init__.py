@@ -21,6 +21,7 @@ from .spacing import relax, variable_widths
 __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
 
 GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm lines)
+EDGE_RUN_RATIO = 2.0
 OFFSET_MIN_LENGTH_RATIO = 0.5  # an offset layer printing less than this x the even layer's length is not used
 
 
@@ -71,7 +72,9 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
         widths = [np.full(len(l), s.line_width_mm) for l in lines]
     chains, chain_widths = link_paths(lines, grid, link_max_mm=s.link_max_mm,
                                       link_max_error_deg=s.link_max_error_deg,
-                                      clearance_mm=s.termination * s.spacing_mm, widths=widths)
+                                      clearance_mm=s.termination * s.spacing_mm, widths=widths,
+                                      edge_half_width=0.5 * s.line_width_mm,
+                                      edge_run_max_mm=EDGE_RUN_RATIO * s.spacing_mm)
     on_edge = np.abs(grid.distance(np.array([[c[0], c[-1]] for c in chains]))) < ON_EDGE_RATIO * s.line_width_mm
     chains = [stretch_to_length(c, s.min_path_mm + MIN_PATH_MARGIN, within=LENGTH_SLACK_RATIO * s.spacing_mm,
                                 fixed=tuple(f)) for c, f in zip(chains, on_edge)]

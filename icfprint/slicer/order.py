@@ -26,7 +26,8 @@ def _end_heading(line: np.ndarray, at_end: bool) -> np.ndarray:
 
 
 def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, link_max_error_deg: float,
-               clearance_mm: float, widths: list[np.ndarray] | None = None):
+               clearance_mm: float, widths: list[np.ndarray] | None = None,
+               edge_half_width: float | None = None, edge_run_max_mm: float = np.inf):
     """Join path ends by printed links; returns (chains, chain_widths), chains being new polylines.
 
     A link must also keep ``clearance_mm`` from every other path (it would print over it otherwise, e.g.
@@ -63,8 +64,15 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
             if length[k] > 0.0:
                 tt = np.linspace(0.0, 1.0, max(7, int(np.ceil(length[k] / (0.25 * clearance_mm))) + 1))
                 pr = a[k][None, :] + tt[:, None] * (b[k] - a[k])[None, :]
-                if np.any(grid.distance(pr) < -1e-6):
+                dist = grid.distance(pr)
+                if np.any(dist < -1e-6):
                     continue
+                # a link that runs along the edge with its centre on it prints half its band outside
+                # (into a hole: a 1.5 mm link along a hole's edge put 0.12 mm^2 of bead in the hole)
+                if edge_half_width is not None:
+                    hugging = dist < 0.5 * edge_half_width
+                    if hugging.mean() * length[k] > edge_run_max_mm:
+                        continue
                 hits = vertex_tree.query_ball_point(pr[1:-1], clearance_mm)
                 others = {int(owner[h]) for group in hits for h in group} - {e1 // 2, e2 // 2}
                 if others:
