@@ -200,6 +200,10 @@ def summary(report: dict, files) -> str:
                  ("coverage / overlap", f"{100 * sl['coverage']:.1f} % / {100 * sl['overlap']:.1f} %"),
                  ("director error", f"{sl['angle_error_deg']:.2f} deg (the pattern's floor at this width: "
                                      f"{sl['angle_error_floor_deg']:.2f} deg)")]
+        if "offset_layer" in sl:
+            odd = sl["offset_layer"]
+            rows.append(("offset layer", f"{100 * odd['coverage']:.1f} % / {100 * odd['overlap']:.1f} %, "
+                                         f"{odd['angle_error_deg']:.2f} deg (odd layers)"))
     if gc:
         rows.append(("print time", f"{gc['print_time_s'] / 60:.1f} min, ink {_fmt(gc['ink_volume_ul'])} uL"))
     rows.append(("files", ", ".join(str(f) for f in files)))

@@ -139,6 +139,9 @@ def test_two_layer_strip_reports_its_offset_layer(width, repeats, offset_coverag
     # pixels of w/9 resolve 0.25 mm as 11 rows (9 painted: 81.8 %), 1 mm as 45 (36 painted: 80 %)
     assert report["slice"]["offset_layer"]["coverage"] == pytest.approx(offset_coverage, abs=0.02)
     assert any("alternate_offset" in w for w in report["warnings"]) == repeats
+    offset_row = [line for line in out.splitlines() if line.strip().startswith("offset layer")]
+    assert len(offset_row) == 1
+    assert f"{100 * report['slice']['offset_layer']['coverage']:.1f} %" in offset_row[0]
 
 
 def test_python_dash_m_runs_the_command_line():
