@@ -21,6 +21,8 @@ from .spacing import relax, variable_widths
 __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
 
 GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm lines)
+# x spacing: the longest stretch of a link that may run with its centre within a quarter width of the
+# boundary (a U-turn link at an edge is about one spacing; a link along a hole's edge is not)
 EDGE_RUN_RATIO = 2.0
 OFFSET_MIN_LENGTH_RATIO = 0.5  # an offset layer printing less than this x the even layer's length is not used
 

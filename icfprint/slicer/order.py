@@ -1,7 +1,7 @@
 """Joining and ordering paths: printed links where the director allows, then travel-minimising order.
 
 * Links: two path ends closer than ``link_max_mm`` are joined by a straight printed segment if the
-  link stays inside the shape, turns by at most 90 deg from each path's end direction, and its mean
+  link stays inside the shape (and does not run along its edge for more than ``edge_run_max_mm``), turns by at most 90 deg from each path's end direction, and its mean
   angle to the director (sampled along it) is below ``link_max_error_deg``. Candidate links are taken
   greedily, cheapest (shortest x (1 + error)) first; a union-find keeps chains acyclic.
 * Order: greedy nearest end (either end of a chain may start it), then 2-opt with orientation
@@ -30,6 +30,8 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
                edge_half_width: float | None = None, edge_run_max_mm: float = np.inf):
     """Join path ends by printed links; returns (chains, chain_widths), chains being new polylines.
 
+    With ``edge_half_width``, a link may run with its centre within half of it of the boundary for at
+    most ``edge_run_max_mm`` of its length (centred on the edge, half its band is printed outside).
     A link must also keep ``clearance_mm`` from every other path (it would print over it otherwise, e.g.
     joining two radii of a radial pattern straight through the defect).
     """
