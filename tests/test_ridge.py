@@ -557,6 +557,7 @@ def test_thin_bvp_energy_converges_at_fourth_order():
 # the exponential law under-estimated 1e5-fold (now checked by a longer-domain solve, capped at the flank)
 @example(a1=3.078125, a2=2.0, log_t=-2.0, log_tol=-3.0, flanks=(4.0, 0.015625))
 @example(a1=3.0625, a2=2.0, log_t=-2.0, log_tol=-2.0, flanks=(3.0, 0.015625))
+@example(a1=3.078125, a2=2.0, log_t=-2.0, log_tol=-3.0, flanks=(5.0, 0.015625))  # needs two lengthenings
 def test_thin_meets_tolerance_honestly_anywhere(a1, a2, log_t, log_tol, flanks):
     kw = dict(radius_mm=1.0, thickness_mm=10**log_t, alpha=(a1, a2), flank_lengths_mm=flanks)
     res = relax_ridge_thin(**kw, tolerance=10**log_tol)

@@ -467,8 +467,10 @@ def _solve_thin_with_estimate(a1, a2, l1, l2, tolerance, max_refinements: int = 
     if not level.success:
         return level, float("inf"), level.niter
     niter = level.niter
+    # the truncation share of the tolerance, relative to J (the estimate is relative to |J + offset_j|)
+    target = 0.5 * tolerance * abs(level.energy_j + offset_j) / max(abs(level.energy_j), 1e-300)
     truncation, niter, level = _truncation_estimate(a1, a2, level, bvp_tol, max_nodes, truncated, niter,
-                                                    limits=limits)
+                                                    limits=limits, target=target)
     if not level.success:
         return level, float("inf"), niter
     previous_diff = None
@@ -500,40 +502,47 @@ def _solve_thin_with_estimate(a1, a2, l1, l2, tolerance, max_refinements: int = 
 _SLOW_DECAY_SIN = 0.03
 
 
-def _truncation_estimate(a1, a2, solution, bvp_tol, max_nodes, truncated, niter, limits=(math.inf, math.inf)):
+def _truncation_estimate(a1, a2, solution, bvp_tol, max_nodes, truncated, niter, limits=(math.inf, math.inf),
+                         target: float = math.inf, max_lengthenings: int = 4):
     """Relative truncation error of J of the infinite-flank domain, and the solution to refine.
 
     Normally the measured law 5 exp(-2 sqrt(sin a) l) per truncated side (measured with both flanks
-    long). It fails, so the domain is lengthened 1.5x on that side (never past the physical flank,
-    ``limits``) and the change of J is the estimate (the longer solve is returned):
+    long). Where it fails, the domain is lengthened 1.5x on that side (never past the physical flank,
+    ``limits``), and again while the change of J exceeds ``target`` (relative to J; at most
+    ``max_lengthenings`` times); the last change is the estimate and the longest solve is returned:
     * for a flank at a very small angle (sin a < _SLOW_DECAY_SIN);
     * beside a short physical flank (clamped within 5 decay lengths): a1 = 3.08, a2 = 2.0 rad with a
       0.19 f second flank, truncated at 40 f of a 49 f first flank, was 1e-3 off where the law said
       1e-8 (hypothesis, tests/test_ridge.py).
+    A side lengthened to its physical flank edge is no longer truncated (the longer solve is the
+    finite-flank problem there).
     """
-    law = sum(5.0 * math.exp(-2.0 * length * math.sqrt(math.sin(a)))
-              for length, a, cut in ((solution.l1, a1, truncated[0]), (solution.l2, a2, truncated[1])) if cut)
-    short_clamped = [not cut and length * math.sqrt(math.sin(a)) < 5.0
-                     for length, a, cut in ((solution.l1, a1, truncated[0]), (solution.l2, a2, truncated[1]))]
-    slow = [cut and (math.sin(a) < _SLOW_DECAY_SIN or short_clamped[1 - side])
-            for side, (a, cut) in enumerate(((a1, truncated[0]), (a2, truncated[1])))]
+    def law_of(lengths, cut):
+        return sum(5.0 * math.exp(-2.0 * length * math.sqrt(math.sin(a)))
+                   for length, a, c in zip(lengths, (a1, a2), cut) if c)
+
+    lengths = [solution.l1, solution.l2]
+    cut = list(truncated)
+    short_clamped = [not c and length * math.sqrt(math.sin(a)) < 5.0 for length, a, c in zip(lengths, (a1, a2), cut)]
+    slow = [c and (math.sin(a) < _SLOW_DECAY_SIN or short_clamped[1 - side])
+            for side, (a, c) in enumerate(zip((a1, a2), cut))]
     if not any(slow):
-        return law, niter, solution
-    lengths = [min(length * 1.5, limit) if grow else length
-               for length, limit, grow in ((solution.l1, limits[0], slow[0]), (solution.l2, limits[1], slow[1]))]
-    longer = solve_thin_dimensionless(a1, a2, l1=lengths[0], l2=lengths[1], bvp_tol=bvp_tol,
-                                      max_nodes=max_nodes)
-    niter += longer.niter
-    if not longer.success:
-        return float("inf"), niter, longer
-    # a side lengthened to its physical flank edge is no longer truncated: the longer solve is the
-    # finite-flank problem there, and only the sides still cut keep an error
-    still_cut = [cut and not (grow and length >= limit) for cut, grow, length, limit
-                 in zip(truncated, slow, lengths, limits)]
-    law = sum(5.0 * math.exp(-2.0 * length * math.sqrt(math.sin(a)))
-              for length, a, cut in zip(lengths, (a1, a2), still_cut) if cut)
-    change = abs(longer.energy_j / solution.energy_j - 1) if any(g and c for g, c in zip(slow, still_cut)) else 0.0
-    return change + law, niter, longer
+        return law_of(lengths, cut), niter, solution
+    current, change = solution, 0.0
+    for _ in range(max_lengthenings):
+        lengths = [min(length * 1.5, limit) if grow and c else length
+                   for length, limit, grow, c in zip(lengths, limits, slow, cut)]
+        longer = solve_thin_dimensionless(a1, a2, l1=lengths[0], l2=lengths[1], bvp_tol=bvp_tol,
+                                          max_nodes=max_nodes)
+        niter += longer.niter
+        if not longer.success:
+            return float("inf"), niter, longer
+        cut = [c and not (grow and length >= limit) for c, grow, length, limit in zip(cut, slow, lengths, limits)]
+        change = abs(longer.energy_j / current.energy_j - 1) if any(g and c for g, c in zip(slow, cut)) else 0.0
+        current = longer
+        if change <= target:
+            break
+    return change + law_of(lengths, cut), niter, current
 
 
 def relax_ridge_thin(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=None,
