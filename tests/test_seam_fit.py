@@ -164,3 +164,22 @@ def test_recentred_end_slides_back_onto_the_edge(angle_deg):
     expected = after[0] + crossing_t * direction
     assert np.allclose(out[0], expected, atol=1e-9)
     assert np.array_equal(out[1:], after[1:])  # the inner end (not on the edge) and the rest unchanged
+
+
+def test_end_is_not_slid_back_past_its_neighbour_vertex():
+    """A line at 10 deg to the edge x = 0 (80 deg to the x axis) shifted 0.02 mm along its normal, out of
+    the shape: back onto the edge is 0.02 cos(10 deg) / sin(10 deg) = 0.11 mm inwards along the tangent,
+    more than the 0.1 mm end segment: sliding there would fold the line over itself (the first segment
+    reversed), so such an end stays where recentring put it."""
+    from icfprint.slicer.spacing import keep_ends_on_boundary
+
+    field = D.uniform(shape=D.rect(size_mm=(4.0, 4.0)), angle_rad=0.0)
+    grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
+    theta = np.radians(80.0)
+    direction = np.array([np.cos(theta), np.sin(theta)])
+    before = np.array([0.0, 1.0]) + np.linspace(0.0, 1.0, 11)[:, None] * direction  # 0.1 mm segments
+    normal = np.array([-direction[1], direction[0]])
+    after = before + 0.02 * normal  # the end leaves the shape: back onto the edge is inwards, 0.11 mm
+    out = keep_ends_on_boundary([before], [after], grid, reach=0.2, on_edge=2e-4)[0]
+    assert np.array_equal(out, after)
+    assert np.dot(out[1] - out[0], direction) > 0.0

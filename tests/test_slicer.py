@@ -664,17 +664,21 @@ def test_strip_across_the_director_keeps_its_first_line(width):
 
 
 def test_lines_stopped_by_a_hole_straight_ahead_are_kept():
-    """On the odd layer of a field across two holes, lines offset half a spacing land on the holes'
-    side edges (x = 1, 3, 7, 9) and stop 0.1 mm below the holes' corners, where their band meets them:
-    0.9 mm lines the holes cut short, which the short-line rule dropped (layer-1 coverage 0.962 ->
-    0.938). A short line stays if each end is within half a width of the boundary. (0.954 measured:
-    the links along the holes' side edges that also covered part of the shape are refused since, see
-    test_links_do_not_run_along_a_hole_edge.)"""
+    """On the odd layer of a field across two holes, lines offset half a spacing land on the holes' side
+    edges (x = 1, 3, 7, 9) and stop where their band meets a hole's bottom corner (y = 1), 0.1 mm short:
+    0.9 mm lines from the bottom edge that the holes cut short. The short-line rule dropped them
+    (layer-1 coverage 0.962 -> 0.938); a short line now stays if each end is within half a width of the
+    boundary. Checked directly at the rectangular hole (x = 1 and 3; the triangle's slanted sides let
+    the lines at 7 and 9 go on): each runs from y = 0 to within half a width of y = 1."""
     shape = D.polygon(points_mm=[(0, 0), (10, 0), (10, 6), (6, 6), (6, 3), (4, 3), (4, 6), (0, 6)],
                       holes_mm=[[(1, 1), (3, 1), (3, 2.5), (1, 2.5)], [(7, 1), (9, 1), (8, 2.5)]])
     field = D.uniform(shape=shape, angle_rad=math.pi / 2)
     tp = slice_field(field, SliceSettings(layers=2))
-    assert slice_quality(tp, field, layer=1)["coverage"] > 0.948
+    odd = [tp.path(p) for p in np.flatnonzero(tp.layer == 1)]
+    for x in (1.0, 3.0):
+        below = [path for path in odd if np.allclose(path[:, 0], x, atol=1e-6) and path[:, 1].max() < 1.0]
+        assert len(below) == 1, x
+        assert below[0][:, 1].min() < 1e-6 and 0.9 - 1e-6 <= below[0][:, 1].max() < 1.0
 
 
 def test_links_do_not_run_along_a_hole_edge():
@@ -690,3 +694,16 @@ def test_links_do_not_run_along_a_hole_edge():
     in_hole = sum(LineString(tp.path(p)).buffer(0.1, cap_style="flat").intersection(hole).area
                   for p in range(tp.n_paths))
     assert in_hole < 0.03
+
+
+def test_azimuthal_rim_contour_is_a_closed_ring():
+    """The rim contour of an azimuthal disk is a closed ring half a width inside the rim, length
+    2 pi (5 - 0.1) = 30.79 mm (as a 256-gon: 30.78). Contour runs are checked for self-clearance like
+    traced lines, but a closed ring meets itself at its seam by construction: clipping it there left a
+    0.18 mm gap (30.61 mm, coverage 99.96 -> 99.92 %)."""
+    field = D.azimuthal(shape=D.disk(radius_mm=5.0))
+    tp = slice_field(field, SliceSettings())
+    longest = int(np.argmax(tp.path_lengths()))
+    ring = tp.path(longest)
+    assert np.allclose(ring[0], ring[-1], atol=1e-9)
+    assert tp.path_lengths()[longest] == pytest.approx(2 * math.pi * 4.9, rel=2e-3)

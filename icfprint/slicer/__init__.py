@@ -27,6 +27,10 @@ EDGE_RUN_RATIO = 2.0
 OFFSET_MIN_LENGTH_RATIO = 0.5  # an offset layer printing less than this x the even layer's length is not used
 
 
+class ShapeTooSmall(ValueError):
+    """No path of the line width fits in the shape (a clear input error, exit status 2)."""
+
+
 def _check_field(field) -> None:
     for attr in ("shape", "bounds", "angle"):
         if not hasattr(field, attr):
@@ -62,8 +66,8 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                              initial_seeds=initial_seeds, progress=progress,
                              gap_ratio=s.gap_extension)
     if not lines:
-        raise ValueError(f"shape too small to slice: no path of line_width_mm = {s.line_width_mm} fits in "
-                         f"its {field.shape.area:.3g} mm^2")
+        raise ShapeTooSmall(f"shape too small to slice: no path of line_width_mm = {s.line_width_mm} fits in "
+                            f"its {field.shape.area:.3g} mm^2")
     if s.variable_width:
         lines, widths = variable_widths(lines, grid, spacing=s.spacing_mm, line_width=s.line_width_mm,
                                         width_range=s.width_range)
@@ -96,7 +100,7 @@ def offset_layer(field, settings: SliceSettings, grid, even, progress=None):
     try:
         odd = slice_layer(field, settings, grid=grid, initial_seeds=offset_seeds(even[0], settings.spacing_mm),
                           progress=progress)
-    except ValueError:
+    except ShapeTooSmall:
         return even
     length = sum(polyline_length(line) for line in odd[0])
     if length < OFFSET_MIN_LENGTH_RATIO * sum(polyline_length(line) for line in even[0]):

@@ -347,8 +347,13 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                                          min_path + MIN_PATH_MARGIN, exact=True)
             ring = whole and closed and length >= np.pi * line_width
             if length >= min_path or (whole and shape_limited and length >= 0.5 * line_width) or ring or corner:
-                if not ring and polyline_length(run) < min_path:
-                    short_reasons[len(accepted)] = run_why  # checked once the ends are final
+                short = not ring and polyline_length(run) < min_path
+                # known now, before it is painted into the rasters (which would keep seeds out of its
+                # room): a blob between two defect stops, a corner line that could not be lengthened
+                if short and (run_why == ("defect", "defect") or "line" in run_why):
+                    continue
+                if short:
+                    short_reasons[len(accepted)] = run_why  # the boundary ends are checked once final
                 accepted.append(run)
                 queue.append(run)
                 rasters.paint(run)
@@ -378,7 +383,10 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
             # Under the same collision rules as traced lines: in a strip narrower than two line widths
             # the inset boundary's two long sides (or one thin loop's way out and back) lie closer than
             # the termination distance and were both printed (99 % overlap on a 0.21 mm strip).
-            valid = _self_clearance(edge_run, d_test) & ~rasters.lookup(rasters.blocked, edge_run)
+            # (a closed ring meets itself at its seam by construction: not clipped there, as in try_seed)
+            ring = len(edge_run) > 2 and np.array_equal(edge_run[0], edge_run[-1])
+            valid = ((np.ones(len(edge_run), dtype=bool) if ring else _self_clearance(edge_run, d_test))
+                     & ~rasters.lookup(rasters.blocked, edge_run))
             for a, b in _valid_runs(valid):
                 run = edge_run[a:b]
                 if b - a < 2 or polyline_length(run) < min_path:

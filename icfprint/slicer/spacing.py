@@ -131,14 +131,15 @@ def keep_ends_on_boundary(before: list[np.ndarray], after: list[np.ndarray], gri
     it off the edge (10 of the 101 ends on the S- fold's short sides ended 9-20 um inside), and the flat
     end then leaves a strip unprinted beside the edge."""
     out = [a.copy() for a in after]
-    ends, tangents, where = [], [], []
+    ends, tangents, where, end_segment = [], [], [], []
     for k, (b, a) in enumerate(zip(before, after)):
         if len(a) < 2:
             continue
         for end, inner in ((0, 1), (-1, -2)):
             ends.append(b[end])
             t = a[end] - a[inner]
-            tangents.append(t / max(np.hypot(t[0], t[1]), 1e-12))
+            end_segment.append(np.hypot(t[0], t[1]))
+            tangents.append(t / max(end_segment[-1], 1e-12))
             where.append((k, end))
     if not ends:
         return out
@@ -158,6 +159,9 @@ def keep_ends_on_boundary(before: list[np.ndarray], after: list[np.ndarray], gri
     # where the bracket holds no crossing (the end stayed inside at +reach, or was outside at -reach),
     # leave the end where recentring put it
     ok = (grid.distance(moved + lo[:, None] * tangent) > 0.0) & (grid.distance(moved + hi[:, None] * tangent) <= 0.0)
+    # a slide back past the next vertex would fold the line over itself (a 10 deg end, 0.02 mm shift):
+    # such an end stays where recentring put it
+    ok &= lo > -0.9 * np.asarray(end_segment)[index]
     placed = moved + lo[:, None] * tangent
     for j in np.flatnonzero(ok):
         k, end = where[index[j]]
