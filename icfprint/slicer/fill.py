@@ -37,7 +37,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .grid import FieldGrid, clamp
-from .trace import FIT_TOLERANCE_MM, Tracer, boundary_inset
+from .trace import FIT_TOLERANCE_MM, Tracer, boundary_inset, unblocked_tracer
 
 RASTER_CELLS_PER_SPACING = 8
 HARD_RATIO = 0.45  # x spacing: the closest a line lengthened to min_path may come to another line
@@ -302,8 +302,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     # Same streamlines stopped only by the boundary and defects: a hole-filling line in a corner that
     # even the hard limit leaves short is lengthened over its neighbours (a little overlap) unless the
     # shape itself is what makes it short.
-    free_tracer = Tracer(grid, np.zeros((2, 2), dtype=bool), grid.origin, 1e9, step_mm=step,
-                         half_width_mm=half_width, max_length_mm=min(max_length, min_path + 2.0 * step))
+    free_tracer = unblocked_tracer(grid, step_mm=step, half_width_mm=half_width,
+                                   max_length_mm=min(max_length, min_path + 2.0 * step))
     if initial_seeds is None:
         first = [_boundary_seeds(grid, shape, half_width, spacing), _lattice_seeds(grid, 0.5 * spacing)]
     else:
@@ -571,9 +571,8 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
     # built once over ~3 M points on a 100 x 100 mm pattern: the unbalanced, uncompacted tree builds in
     # half the time and answers the same nearest-neighbour queries
     tree = cKDTree(np.vstack(dense), balanced_tree=False, compact_nodes=False)
-    free = np.zeros((2, 2), dtype=bool)  # nothing blocks the extension trace; gaps are checked below
-    tracer = Tracer(grid, free, grid.origin, 1e9, step_mm=step, half_width_mm=half_width,
-                    max_length_mm=max_extension)
+    # nothing blocks the extension trace; gaps are checked below
+    tracer = unblocked_tracer(grid, step_mm=step, half_width_mm=half_width, max_length_mm=max_extension)
     probes = np.arange(0.025, 1.5, 0.025) * spacing
     tol = 0.1 * spacing
     # extensions accepted so far, painted on a coarse occupancy raster (disks of radius ``hard``)
@@ -714,8 +713,7 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
     followed: dict[int, np.ndarray] = {}
     if curving.any():
         step = grid.cell_mm if step is None else step
-        tracer = Tracer(grid, np.zeros((2, 2), dtype=bool), grid.origin, 1e9, step_mm=step,
-                        half_width_mm=0.0, max_length_mm=follow)
+        tracer = unblocked_tracer(grid, step_mm=step, half_width_mm=0.0, max_length_mm=follow)
         # Other lines are checked on the traced points (the tracer's raster would include the line's
         # own band): a streamline neighbour cannot be crossed, but a short piece of line in a corner
         # can lie on the continuation's way.

@@ -38,6 +38,13 @@ def boundary_inset(grid: FieldGrid, points: np.ndarray, directions: np.ndarray, 
     return half_width * sin_beta
 
 
+def unblocked_tracer(grid: FieldGrid, *, step_mm: float, half_width_mm: float, max_length_mm: float) -> "Tracer":
+    """A Tracer that no line blocks (a raster with nothing painted): it stops only at the boundary, a
+    defect or its length; callers that continue or lengthen lines check other lines themselves."""
+    return Tracer(grid, np.zeros((2, 2), dtype=bool), grid.origin, 1e9, step_mm=step_mm,
+                  half_width_mm=half_width_mm, max_length_mm=max_length_mm)
+
+
 class Tracer:
     """Scalar streamline tracer over a FieldGrid and a boolean 'blocked' raster (cells too close to lines).
 
