@@ -695,21 +695,20 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
     t = np.linspace(0.0, reach, samples + 1)[1:]
     probe = ends[:, None, :] + t[None, :, None] * heads[:, None, :]
     d = grid.distance(probe)
-    candidate = (grid.distance(ends) < near) & (np.hypot(heads[:, 0], heads[:, 1]) > 0) & (d <= 0.0).any(axis=1)
+    end_distance = grid.distance(ends)
+    has_heading = np.hypot(heads[:, 0], heads[:, 1]) > 0
+    candidate = (end_distance < near) & has_heading & (d <= 0.0).any(axis=1)
     k = np.argmax(d <= 0.0, axis=1)
     lo = np.where(k > 0, t[np.maximum(k - 1, 0)], 0.0)
     hi = t[k]
-    for _ in range(20):  # bisection on the (exact near the edge) signed distance: ~reach / 1e6
-        mid = 0.5 * (lo + hi)
-        inside = grid.distance(ends + mid[:, None] * heads) > 0.0
-        lo = np.where(inside, mid, lo)
-        hi = np.where(inside, hi, mid)
+    # bisection on the (exact near the edge) signed distance: ~reach / 1e6
+    lo, _ = grid.edge_bracket(ends, heads, lo, hi, halvings=20)
     new_end = ends + lo[:, None] * heads
     # Ends near the boundary whose straight continuation does not meet it, and which are not on it
     # already (a micro-segment would paint a round join): followed along the streamline instead.
-    on_edge = np.abs(grid.distance(ends)) < ON_EDGE_RATIO * reach
-    curving = ((grid.distance(ends) < near) & (np.hypot(heads[:, 0], heads[:, 1]) > 0) & ~candidate
-               & ~on_edge & (follow > 0.0))
+    # (ON_EDGE_RATIO x reach is far above the bisection's precision, reach / 2^20)
+    on_edge = np.abs(end_distance) < ON_EDGE_RATIO * reach
+    curving = (end_distance < near) & has_heading & ~candidate & ~on_edge & (follow > 0.0)
     followed: dict[int, np.ndarray] = {}
     if curving.any():
         step = grid.cell_mm if step is None else step
@@ -718,7 +717,7 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
         # own band): a streamline neighbour cannot be crossed, but a short piece of line in a corner
         # can lie on the continuation's way.
         dense = [densify(l, 0.25 * max(clearance, step)) for l in lines]
-        owner = np.concatenate([np.full(len(d), k) for k, d in enumerate(dense)])
+        owner = np.concatenate([np.full(len(points), m) for m, points in enumerate(dense)])
         tree = cKDTree(np.vstack(dense))
         taken = np.zeros((0, 2))
         for e in np.flatnonzero(curving):

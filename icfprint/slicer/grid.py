@@ -84,6 +84,18 @@ class FieldGrid:
         (d,) = self._bilinear((self.signed_distance,), points)
         return d
 
+    def edge_bracket(self, points: np.ndarray, directions: np.ndarray, lo, hi, *, halvings: int):
+        """Bisection for where ``points + t directions`` leaves the shape, t in [lo, hi] per point (lo
+        inside, hi not, on the signed distance): the bracket (lo, hi) after ``halvings`` halvings."""
+        lo = np.array(lo, dtype=float)
+        hi = np.array(hi, dtype=float)
+        for _ in range(halvings):
+            mid = 0.5 * (lo + hi)
+            inside = self.distance(points + mid[:, None] * directions) > 0.0
+            lo = np.where(inside, mid, lo)
+            hi = np.where(inside, hi, mid)
+        return lo, hi
+
     def boundary_normal(self, points: np.ndarray) -> np.ndarray:
         """Unit inward normal of the boundary (gradient of the signed distance) at points (..., 2)."""
         h = 0.5 * self.cell_mm

@@ -149,13 +149,9 @@ def keep_ends_on_boundary(before: list[np.ndarray], after: list[np.ndarray], gri
     index = np.flatnonzero(was_on_edge)
     moved = np.array([after[where[i][0]][where[i][1]] for i in index])
     tangent = np.asarray(tangents)[index]
-    lo = np.full(len(index), -reach)
-    hi = np.full(len(index), reach)
-    for _ in range(30):  # 2 x reach / 2^30: far below a nanometre
-        mid = 0.5 * (lo + hi)
-        inside = grid.distance(moved + mid[:, None] * tangent) > 0.0
-        lo = np.where(inside, mid, lo)
-        hi = np.where(inside, hi, mid)
+    # 2 x reach / 2^30: far below a nanometre
+    lo, hi = grid.edge_bracket(moved, tangent, np.full(len(index), -reach), np.full(len(index), reach),
+                               halvings=30)
     # where the bracket holds no crossing (the end stayed inside at +reach, or was outside at -reach),
     # leave the end where recentring put it
     ok = (grid.distance(moved + lo[:, None] * tangent) > 0.0) & (grid.distance(moved + hi[:, None] * tangent) <= 0.0)
@@ -210,13 +206,7 @@ def _nearest_segment(points: np.ndarray, lines_flat: np.ndarray, owner: np.ndarr
 def _edge_reach(grid: FieldGrid, points: np.ndarray, direction: np.ndarray, beyond: np.ndarray) -> np.ndarray:
     """Distance from each point along ``direction`` to the shape's edge, which lies before ``beyond``
     (bisection on the signed distance; 16 halvings of <= 0.3 mm: < 0.01 um)."""
-    lo = np.zeros(len(points))
-    hi = np.asarray(beyond, dtype=float).copy()
-    for _ in range(16):
-        mid = 0.5 * (lo + hi)
-        inside = grid.distance(points + mid[:, None] * direction) > 0.0
-        lo = np.where(inside, mid, lo)
-        hi = np.where(inside, hi, mid)
+    lo, hi = grid.edge_bracket(points, direction, np.zeros(len(points)), beyond, halvings=16)
     return 0.5 * (lo + hi)
 
 
