@@ -24,7 +24,10 @@ GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm line
 # x spacing: the longest stretch of a link that may run with its centre within a quarter width of the
 # boundary (a U-turn link at an edge is about one spacing; a link along a hole's edge is not)
 EDGE_RUN_RATIO = 2.0
-OFFSET_MIN_LENGTH_RATIO = 0.5  # an offset layer printing less than this x the even layer's length is not used
+# An offset layer printing less than this x the even layer's length is not used: where the offset fits
+# at all, it prints about as much as layer 0 (a 1 mm strip: 4 lines to 5, 0.8); where it does not, it
+# prints stubs (a 0.25 mm strip: two 0.15 mm pieces, 0.03). Half sits well between.
+OFFSET_MIN_LENGTH_RATIO = 0.5
 
 
 class ShapeTooSmall(ValueError):

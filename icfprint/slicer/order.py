@@ -70,7 +70,8 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
                 if np.any(dist < -1e-6):
                     continue
                 # a link that runs along the edge with its centre on it prints half its band outside
-                # (into a hole: a 1.5 mm link along a hole's edge put 0.12 mm^2 of bead in the hole)
+                # (into a hole: a 1.5 mm link along a hole's edge put 0.12 mm^2 of bead in the hole);
+                # "along" = centre within half the half-width, where over a quarter of the band is out
                 if edge_half_width is not None:
                     hugging = dist < 0.5 * edge_half_width
                     if hugging.mean() * length[k] > edge_run_max_mm:
