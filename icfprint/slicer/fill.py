@@ -454,8 +454,9 @@ def _drop_unforced_short_lines(lines: list[np.ndarray], reasons: dict[int, tuple
     touches it, e.g. a line stopped by a hole's corner straight ahead) or at a defect, and not both at
     defects.
 
-    A line between two defect stops is a blob in a defect's core (0.1 mm at an azimuthal centre). A
-    corner line whose lengthening failed has a "line" end and is dropped too."""
+    ``try_seed`` already rejects what is known when a line is traced (a blob between two defect stops,
+    0.1 mm at an azimuthal centre; a corner line whose lengthening failed); what only the final ends
+    tell (after the continuations onto the boundary) is checked here."""
     drop = set()
     for k, why in reasons.items():
         line = lines[k]
