@@ -25,6 +25,92 @@ def _end_heading(line: np.ndarray, at_end: bool) -> np.ndarray:
     return v / n if n > 0 else v
 
 
+def _end_headings(lines: list[np.ndarray]) -> np.ndarray:
+    """(2n, 2): the outward heading of every end, end 2k the start of line k and 2k + 1 its end."""
+    return np.array([_end_heading(lines[e // 2], e % 2 == 1) for e in range(2 * len(lines))])
+
+
+def _link_is_clear(a: np.ndarray, b: np.ndarray, grid: FieldGrid, vertex_tree: cKDTree, owner: np.ndarray,
+                   mine: set[int], clearance_mm: float, edge_half_width: float | None = None,
+                   edge_run_max_mm: float = np.inf) -> bool:
+    """Whether the straight segment a -> b stays inside the shape, runs along its edge (centre within half
+    of ``edge_half_width``) for at most ``edge_run_max_mm``, and keeps ``clearance_mm`` from every path
+    but ``mine``."""
+    length = float(np.linalg.norm(b - a))
+    if length == 0.0:
+        return True
+    tt = np.linspace(0.0, 1.0, max(7, int(np.ceil(length / (0.25 * clearance_mm))) + 1))
+    pr = a[None, :] + tt[:, None] * (b - a)[None, :]
+    dist = grid.distance(pr)
+    if np.any(dist < -1e-6):
+        return False
+    # a link that runs along the edge with its centre on it prints half its band outside
+    # (into a hole: a 1.5 mm link along a hole's edge put 0.12 mm^2 of bead in the hole);
+    # "along" = centre within half the half-width, where over a quarter of the band is out
+    if edge_half_width is not None and (dist < 0.5 * edge_half_width).mean() * length > edge_run_max_mm:
+        return False
+    hits = vertex_tree.query_ball_point(pr[1:-1], clearance_mm)
+    return not ({int(owner[h]) for group in hits for h in group} - mine)
+
+
+class _Chains:
+    """Greedy acyclic pairing of path ends (union-find over paths, each end joined at most once)."""
+
+    def __init__(self, n: int):
+        self.parent = list(range(n))
+        self.partner: dict[int, int] = {}
+
+    def _find(self, k: int) -> int:
+        while self.parent[k] != k:
+            self.parent[k] = self.parent[self.parent[k]]
+            k = self.parent[k]
+        return k
+
+    def can_join(self, e1: int, e2: int) -> bool:
+        return e1 not in self.partner and e2 not in self.partner and self._find(e1 // 2) != self._find(e2 // 2)
+
+    def join(self, e1: int, e2: int) -> None:
+        self.parent[self._find(e1 // 2)] = self._find(e2 // 2)
+        self.partner[e1] = e2
+        self.partner[e2] = e1
+
+    def walk(self, lines: list[np.ndarray], widths: list[np.ndarray] | None):
+        """The joined polylines (consecutive paths meet by a straight segment) and their widths."""
+        partner = self.partner
+        n = len(lines)
+        seen = np.zeros(n, dtype=bool)
+        chains, chain_widths = [], []
+        for k in range(n):
+            if seen[k]:
+                continue
+            # start from a free end of path k's chain; a path with both ends joined is reached later
+            start_end = next((e for e in (2 * k, 2 * k + 1) if e not in partner), None)
+            if start_end is None:
+                continue
+            pts, wds = [], []
+            e = start_end
+            while True:
+                p = e // 2
+                seen[p] = True
+                forward = (e % 2 == 0)  # entering at the start: print it forwards
+                pts.append(lines[p] if forward else lines[p][::-1])
+                if widths is not None:
+                    wds.append(widths[p] if forward else widths[p][::-1])
+                exit_end = e + 1 if forward else e - 1
+                if exit_end not in partner:
+                    break
+                e = partner[exit_end]
+            chains.append(np.vstack(pts))
+            if widths is not None:
+                chain_widths.append(np.concatenate(wds))
+        # Paths not reached (impossible with acyclic chains) are kept as they are.
+        for k in np.flatnonzero(~seen):
+            chains.append(lines[k])
+            if widths is not None:
+                chain_widths.append(widths[k])
+        return chains, (chain_widths if widths is not None else None)
+
+
 def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, link_max_error_deg: float,
                clearance_mm: float, widths: list[np.ndarray] | None = None,
                edge_half_width: float | None = None, edge_run_max_mm: float = np.inf):
@@ -49,7 +135,7 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
         length = np.linalg.norm(b - a, axis=1)
         chord = (b - a) / np.maximum(length, 1e-12)[:, None]
         # each end's heading once (an end is in many candidate pairs: ~50 per end on the 100 mm radial)
-        heading = np.array([_end_heading(lines[e // 2], e % 2 == 1) for e in range(2 * n)])
+        heading = _end_headings(lines)
         h1 = heading[pairs[:, 0]]
         h2 = heading[pairs[:, 1]]
         # the link continues out of one end and into the other (no reversal)
@@ -63,80 +149,16 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
         ok &= err <= link_max_error_deg
         for k in np.flatnonzero(ok):
             e1, e2 = int(pairs[k, 0]), int(pairs[k, 1])
-            if length[k] > 0.0:
-                tt = np.linspace(0.0, 1.0, max(7, int(np.ceil(length[k] / (0.25 * clearance_mm))) + 1))
-                pr = a[k][None, :] + tt[:, None] * (b[k] - a[k])[None, :]
-                dist = grid.distance(pr)
-                if np.any(dist < -1e-6):
-                    continue
-                # a link that runs along the edge with its centre on it prints half its band outside
-                # (into a hole: a 1.5 mm link along a hole's edge put 0.12 mm^2 of bead in the hole);
-                # "along" = centre within half the half-width, where over a quarter of the band is out
-                if edge_half_width is not None:
-                    hugging = dist < 0.5 * edge_half_width
-                    if hugging.mean() * length[k] > edge_run_max_mm:
-                        continue
-                hits = vertex_tree.query_ball_point(pr[1:-1], clearance_mm)
-                others = {int(owner[h]) for group in hits for h in group} - {e1 // 2, e2 // 2}
-                if others:
-                    continue
+            if not _link_is_clear(a[k], b[k], grid, vertex_tree, owner, {e1 // 2, e2 // 2}, clearance_mm,
+                                  edge_half_width, edge_run_max_mm):
+                continue
             candidates.append((float(length[k]) * (1.0 + float(err[k]) / 10.0), e1, e2))
     candidates.sort()
-    parent = list(range(n))
-
-    def find(k):
-        while parent[k] != k:
-            parent[k] = parent[parent[k]]
-            k = parent[k]
-        return k
-
-    partner = {}
+    chains = _Chains(n)
     for _, e1, e2 in candidates:
-        if e1 in partner or e2 in partner:
-            continue
-        r1, r2 = find(e1 // 2), find(e2 // 2)
-        if r1 == r2:
-            continue
-        parent[r1] = r2
-        partner[e1] = e2
-        partner[e2] = e1
-    # Walk chains from path ends that have no partner.
-    seen = np.zeros(n, dtype=bool)
-    chains, chain_widths = [], []
-    for k in range(n):
-        if seen[k]:
-            continue
-        # find a chain end: start from path k and walk back to a free end
-        start_end = None
-        for e in (2 * k, 2 * k + 1):
-            if e not in partner:
-                start_end = e
-                break
-        if start_end is None:
-            continue  # interior of a chain; reached from its end later
-        pts, wds = [], []
-        e = start_end
-        while True:
-            p = e // 2
-            seen[p] = True
-            forward = (e % 2 == 0)  # entering at the start: print it forwards
-            line = lines[p] if forward else lines[p][::-1]
-            pts.append(line)
-            if widths is not None:
-                wds.append(widths[p] if forward else widths[p][::-1])
-            exit_end = e + 1 if forward else e - 1
-            if exit_end not in partner:
-                break
-            e = partner[exit_end]
-        chains.append(np.vstack(pts))
-        if widths is not None:
-            chain_widths.append(np.concatenate(wds))
-    # Paths not reached (impossible with acyclic chains) are kept as they are.
-    for k in np.flatnonzero(~seen):
-        chains.append(lines[k])
-        if widths is not None:
-            chain_widths.append(widths[k])
-    return chains, (chain_widths if widths is not None else None)
+        if chains.can_join(e1, e2):
+            chains.join(e1, e2)
+    return chains.walk(lines, widths)
 
 
 def order_paths(lines: list[np.ndarray], *, start: tuple[float, float] = (0.0, 0.0),
