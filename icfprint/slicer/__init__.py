@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fill import (LENGTH_SLACK_RATIO, MIN_PATH_MARGIN, ON_EDGE_RATIO, clamp_into_shape, fill_streamlines,
-                   polyline_length, stretch_to_length)
+from .fill import (HARD_RATIO, LENGTH_SLACK_RATIO, MIN_PATH_MARGIN, ON_EDGE_RATIO, clamp_into_shape,
+                   fill_streamlines, polyline_length, stretch_to_length)
 from .grid import sample_field
 from .layers import assemble, offset_seeds
-from .order import link_paths, order_paths
+from .order import link_paths, order_paths, splice_facing_ends
 from .quality import PIXELS_PER_LINE, director_error_floor, paint, raster_metrics
 from .settings import SliceSettings
 from .spacing import relax, variable_widths
@@ -71,6 +71,10 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     if not lines:
         raise ShapeTooSmall(f"shape too small to slice: no path of line_width_mm = {s.line_width_mm} fits in "
                             f"its {field.shape.area:.3g} mm^2")
+    # a join may come as close to other lines as a line lengthened to min_path (HARD_RATIO); at the
+    # termination distance most joins between lines that stopped short of each other were refused
+    lines = splice_facing_ends(lines, grid, spacing=s.spacing_mm, clearance_mm=HARD_RATIO * s.spacing_mm,
+                               on_edge=ON_EDGE_RATIO * s.line_width_mm)
     if s.variable_width:
         lines, widths = variable_widths(lines, grid, spacing=s.spacing_mm, line_width=s.line_width_mm,
                                         width_range=s.width_range)

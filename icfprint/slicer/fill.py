@@ -810,14 +810,14 @@ def _lengthen(line, why, seed_index, hard_tracer, x, y, dx, dy, min_path, *, exa
     share_fwd = need - share_back
     lo, hi = a0 - share_back, a1 + share_fwd
     if exact:
-        cut = _cut_by_arc(long_line, arc, lo, hi)
+        cut = cut_by_arc(long_line, arc, lo, hi)
     else:
         cut = long_line[(arc >= lo - 1e-12) & (arc <= hi + 1e-12)]
     return cut, ("boundary" if long_why[0] == "boundary" and share_back >= room_back else why[0],
                  "boundary" if long_why[1] == "boundary" and share_fwd >= room_fwd else why[1])
 
 
-def _cut_by_arc(line: np.ndarray, arc: np.ndarray, lo: float, hi: float) -> np.ndarray:
+def cut_by_arc(line: np.ndarray, arc: np.ndarray, lo: float, hi: float) -> np.ndarray:
     """The stretch of ``line`` between arc lengths lo and hi, its ends interpolated on the segments they
     fall in (whole vertices only would lose up to a step at each end)."""
     inner = (arc > lo + 1e-12) & (arc < hi - 1e-12)

@@ -12,7 +12,22 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .fill import cut_by_arc
 from .grid import FieldGrid
+
+# Splicing facing ends (``splice_facing_ends``). Two lines that end face to face, nearly in line, are one
+# line cut in two by the termination test: a line traced towards another's end stops a termination
+# distance short of it (radial disk, variable width: 101 such pairs, 0.8 of its 1.2 % holes within
+# 0.15 mm of a line end).
+SPLICE_REACH_RATIO = 1.5  # x spacing: farthest apart two facing ends may be
+SPLICE_LATERAL_RATIO = 0.6  # x spacing: largest sideways offset between them (a neighbour sits at 1)
+SPLICE_BEHIND_RATIO = 0.5  # x spacing: how far the ends may already overlap along the lines
+SPLICE_FACING_DEG = 30.0  # the two ends' directions are opposite within this angle
+# The joining segment makes at most this angle with the lines: the ends are trimmed back (at most
+# SPLICE_TRIM_RATIO x spacing each) to lengthen it. The director error a join adds is about its sideways
+# offset x width whatever its length, so the angle only spreads it; 5 and 12 deg scored within 0.05 %.
+SPLICE_TURN_DEG = 8.0
+SPLICE_TRIM_RATIO = 1.0
 
 
 def _end_heading(line: np.ndarray, at_end: bool) -> np.ndarray:
@@ -159,6 +174,71 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
         if chains.can_join(e1, e2):
             chains.join(e1, e2)
     return chains.walk(lines, widths)
+
+
+def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, clearance_mm: float,
+                       on_edge: float) -> list[np.ndarray]:
+    """Join line ends that face each other nearly in line into one line (before widths are set).
+
+    Ends qualify when neither is on the boundary (within ``on_edge``), their outward headings are
+    opposite within ``SPLICE_FACING_DEG``, they are within ``SPLICE_REACH_RATIO`` spacings, offset
+    sideways by at most ``SPLICE_LATERAL_RATIO`` spacings and overlap along the lines by at most
+    ``SPLICE_BEHIND_RATIO``. Each end is trimmed back by the length that makes the joining segment
+    turn at most ``SPLICE_TURN_DEG`` from the lines (and undoes an overlap), and the segment must stay
+    inside the shape and ``clearance_mm`` from every other line. Nearest pairs first; each end joins
+    once and chains stay acyclic (a line never joins itself into a ring).
+    """
+    n = len(lines)
+    if n < 2:
+        return list(lines)
+    ends = np.array([[l[0], l[-1]] for l in lines]).reshape(-1, 2)
+    heading = _end_headings(lines)
+    pairs = cKDTree(ends).query_pairs(SPLICE_REACH_RATIO * spacing, output_type="ndarray")
+    if not len(pairs):
+        return list(lines)
+    e1, e2 = pairs[:, 0], pairs[:, 1]
+    h1, h2 = heading[e1], heading[e2]
+    gap = ends[e2] - ends[e1]
+    along = np.einsum("ij,ij->i", gap, h1)
+    sideways = np.abs(h1[:, 0] * gap[:, 1] - h1[:, 1] * gap[:, 0])
+    trim = np.maximum(0.0, 0.5 * (sideways / np.tan(np.radians(SPLICE_TURN_DEG)) - along))
+    interior = np.abs(grid.distance(ends)) > on_edge
+    ok = ((e1 // 2 != e2 // 2) & interior[e1] & interior[e2]
+          & (np.einsum("ij,ij->i", h1, h2) <= -np.cos(np.radians(SPLICE_FACING_DEG)))
+          & (sideways <= SPLICE_LATERAL_RATIO * spacing) & (along >= -SPLICE_BEHIND_RATIO * spacing)
+          & (trim <= SPLICE_TRIM_RATIO * spacing))
+    arcs = [np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(l, axis=0), axis=1))]) for l in lines]
+    trimmed = [np.zeros(2) for _ in lines]  # arc length cut from (start, end) of each line
+
+    def trimmed_end(e: int, cut: float) -> np.ndarray | None:
+        """Where end e lies after cutting ``cut`` from it, or None if the line would be used up."""
+        k, at_end = e // 2, e % 2
+        arc = arcs[k]
+        keep = arc[-1] - trimmed[k][1 - at_end] - cut
+        if keep < spacing:  # keep at least a spacing of the line between its two cuts
+            return None
+        at = arc[-1] - cut if at_end else cut
+        return np.array([np.interp(at, arc, lines[k][:, 0]), np.interp(at, arc, lines[k][:, 1])])
+
+    owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
+    vertex_tree = cKDTree(np.vstack(lines))
+    chains = _Chains(n)
+    for k in np.flatnonzero(ok)[np.argsort(np.hypot(along, sideways)[ok], kind="stable")]:
+        a, b, cut = int(e1[k]), int(e2[k]), float(trim[k])
+        if not chains.can_join(a, b):
+            continue
+        pa, pb = trimmed_end(a, cut), trimmed_end(b, cut)
+        if pa is None or pb is None or not _link_is_clear(pa, pb, grid, vertex_tree, owner, {a // 2, b // 2},
+                                                          clearance_mm):
+            continue
+        chains.join(a, b)
+        trimmed[a // 2][a % 2] = cut
+        trimmed[b // 2][b % 2] = cut
+    if not chains.partner:
+        return list(lines)
+    cut_lines = [l if not t.any() else cut_by_arc(l, arc, t[0], arc[-1] - t[1])
+                 for l, arc, t in zip(lines, arcs, trimmed)]
+    return chains.walk(cut_lines, None)[0]
 
 
 def order_paths(lines: list[np.ndarray], *, start: tuple[float, float] = (0.0, 0.0),

@@ -1,0 +1,126 @@
+"""Splicing of facing line ends (``order.splice_facing_ends``).
+
+Hand-built lines in a uniform field along x (so every straight line along x follows the director): the
+expected joins and non-joins follow from the geometry alone. The integration test checks the sliced
+radial disk, where the termination test cut lines in two, against the same geometric criterion,
+measured independently of the splice's own code.
+"""
+import numpy as np
+import pytest
+
+from icfprint import director as D
+from icfprint.slicer import SliceSettings, slice_field
+from icfprint.slicer.fill import densify, polyline_length
+from icfprint.slicer.grid import sample_field
+from icfprint.slicer.order import SPLICE_TURN_DEG, splice_facing_ends
+
+SPACING = 0.2
+
+
+@pytest.fixture(scope="module")
+def grid():
+    field = D.uniform(shape=D.rect(size_mm=(6.0, 3.0)), angle_rad=0.0)
+    return sample_field(field, cell_mm=0.025, margin_mm=0.4)
+
+
+def _line(x0, x1, y):
+    return densify(np.array([[x0, y], [x1, y]]), 0.05)
+
+
+def _splice(lines, grid):
+    return splice_facing_ends(lines, grid, spacing=SPACING, clearance_mm=0.45 * SPACING, on_edge=2e-4)
+
+
+def _max_turn_deg(line):
+    d = np.diff(line, axis=0)
+    return np.degrees(np.abs(np.arctan2(d[:, 1], d[:, 0]))).max()
+
+
+def test_a_line_cut_by_the_termination_gap_is_joined_with_a_gentle_turn(grid):
+    # two pieces of one line 0.11 mm apart (the termination distance), 0.03 mm out of line
+    a, b = _line(0.5, 2.9, 1.5), _line(3.01, 5.5, 1.53)
+    out = _splice([a, b], grid)
+    assert len(out) == 1
+    joined = out[0]
+    # trimmed back so that the joining segment turns by at most SPLICE_TURN_DEG (1e-6 deg: rounding)
+    assert _max_turn_deg(joined) <= SPLICE_TURN_DEG + 1e-6
+    # it spans both pieces and loses at most the trims (each <= one spacing) to the shortcut
+    assert joined[0] == pytest.approx(a[0]) and joined[-1] == pytest.approx(b[-1])
+    total = polyline_length(a) + polyline_length(b)
+    assert total - 2 * SPACING < polyline_length(joined) <= total + 0.12
+
+
+def test_orientation_does_not_matter(grid):
+    a, b = _line(0.5, 2.9, 1.5), _line(3.01, 5.5, 1.53)
+    out = _splice([a[::-1], b[::-1]], grid)
+    assert len(out) == 1
+    assert {tuple(np.round(out[0][0], 9)), tuple(np.round(out[0][-1], 9))} == {
+        tuple(np.round(a[0], 9)), tuple(np.round(b[-1], 9))}
+
+
+@pytest.mark.parametrize("case, lines", [
+    # neighbours: offset by a whole spacing, they are two lines, not one cut in two
+    ("neighbours", [_line(0.5, 2.9, 1.5), _line(3.01, 5.5, 1.5 + SPACING)]),
+    # same direction (end beside a start, like a serpentine's link): not facing
+    ("not facing", [_line(0.5, 2.9, 1.5), _line(0.5, 2.9, 1.53)]),
+    # too far apart along the line
+    ("far", [_line(0.5, 2.5, 1.5), _line(3.0, 5.5, 1.5)]),
+])
+def test_ends_that_are_not_one_cut_line_stay_apart(grid, case, lines):
+    assert len(_splice(lines, grid)) == 2, case
+
+
+def test_a_line_in_between_blocks_the_join(grid):
+    a, b = _line(0.5, 2.9, 1.5), _line(3.05, 5.5, 1.5)
+    across = densify(np.array([[2.97, 0.5], [2.97, 2.5]]), 0.05)  # runs through the gap
+    assert len(_splice([a, b, across], grid)) == 3
+
+
+def test_ends_on_the_boundary_are_not_joined(grid):
+    # both ends on the edge y = 0 of the rectangle (facing along it)
+    a = densify(np.array([[0.5, 0.0], [2.9, 0.0]]), 0.05)
+    b = densify(np.array([[3.0, 0.0], [5.5, 0.0]]), 0.05)
+    assert len(_splice([a, b], grid)) == 2
+
+
+def test_a_line_is_never_joined_into_a_ring(grid):
+    # a hairpin whose two ends face each other across a small gap
+    ring = densify(np.array([[2.0, 1.5], [1.0, 1.5], [1.0, 2.0], [3.0, 2.0], [3.0, 1.5], [2.1, 1.5]]), 0.05)
+    out = _splice([ring], grid)
+    assert len(out) == 1 and np.array_equal(out[0], ring)
+
+
+def _facing_pairs(toolpaths, field, spacing):
+    """Interior end pairs of different paths within 0.75 spacing of each other, facing (headings opposite
+    within 30 deg) and out of line by under 0.3 spacing: lines cut in two."""
+    import shapely
+
+    ends, heads, owner = [], [], []
+    for p in range(toolpaths.n_paths):
+        pts = toolpaths.path(p)[:, :2]
+        for end, inner in ((0, min(2, len(pts) - 1)), (-1, max(len(pts) - 3, 0))):
+            h = pts[end] - pts[inner]
+            ends.append(pts[end])
+            heads.append(h / np.linalg.norm(h))
+            owner.append(p)
+    ends, heads, owner = np.array(ends), np.array(heads), np.array(owner)
+    interior = shapely.distance(field.shape.boundary, shapely.points(ends)) > 0.01
+    count = 0
+    for i in range(len(ends)):
+        for j in range(i + 1, len(ends)):
+            if owner[i] == owner[j] or not (interior[i] and interior[j]):
+                continue
+            gap = ends[j] - ends[i]
+            sideways = abs(heads[i][0] * gap[1] - heads[i][1] * gap[0])
+            if (np.hypot(*gap) < 0.75 * spacing and heads[i] @ heads[j] < -np.cos(np.radians(30))
+                    and sideways < 0.3 * spacing):
+                count += 1
+    return count
+
+
+def test_the_radial_disk_has_almost_no_line_cut_in_two():
+    # without the splice this criterion finds 34 pairs (0.8 of the disk's 1.2 % holes were within
+    # 0.15 mm of a line end), with it 0; a few that the clearance or trim limit refuse may remain
+    field = D.radial(shape=D.disk(radius_mm=5.0))
+    tp = slice_field(field, SliceSettings(variable_width=True))
+    assert _facing_pairs(tp, field, 0.2) <= 5
