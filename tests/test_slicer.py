@@ -683,6 +683,22 @@ def test_strip_across_the_director_keeps_its_first_line(width):
     assert q["coverage"] > 0.999
 
 
+@pytest.mark.parametrize("width_range, termination", [((0.6, 1.4), 0.55), ((0.5, 2.0), 0.55), ((0.7, 1.4), 0.65),
+                                                     ((0.9, 1.1), 0.75), ((1.0, 1.0), 0.75)])
+def test_variable_width_lines_end_where_the_width_range_runs_out(width_range, termination):
+    assert SliceSettings(variable_width=True, width_range=width_range).termination == pytest.approx(termination)
+
+
+def test_a_width_range_that_cannot_narrow_overlaps_no_more_than_constant_width():
+    """With width_range (1, 1) lines used to end at 0.55 spacing as if the neighbours could narrow to 0.6:
+    24 % overlap on the arc strip (fuzz round 3) against 9 % at constant width. They now end where
+    constant-width lines do (measured 8.8 vs 9.1 %; 1 % allows for the recentring)."""
+    field = D.arc_strip(length_mm=10.0, width_mm=2.0)
+    _, fixed = _quality(field, variable_width=True, width_range=(1.0, 1.0))
+    _, constant = _quality(field)
+    assert fixed["overlap"] <= constant["overlap"] + 0.01
+
+
 def test_lines_stopped_by_a_hole_straight_ahead_are_kept():
     """On the odd layer of a field across two holes, lines offset half a spacing land on the holes' side
     edges (x = 1, 3, 7, 9) and stop where their band meets a hole's bottom corner (y = 1), 0.1 mm short:

@@ -15,6 +15,7 @@ def _positive(value, name: str, *, upper: float = math.inf) -> None:
 CONSTANT_WIDTH_TERMINATION = 0.75
 VARIABLE_WIDTH_TERMINATION = 0.55
 CONSTANT_WIDTH_INSERTION = 0.78
+WIDTH_RANGE_MARGIN = 0.05  # variable width: lines end this far below the narrowest width (0.6 -> 0.55)
 # Constant width: a line end stopped beside one neighbour is continued while the gap it leaves is wider
 # than 2 x this x spacing (only the most asymmetric ends: continuing to 2 x 0.75 turned the radial disk's
 # holes into overlap above Vector Slicer's). Variable width continues to 2 x its termination ratio.
@@ -32,7 +33,8 @@ class SliceSettings:
 
     * ``termination_ratio`` -- a line ends where it comes closer than this fraction of the spacing to
       another line (Jobard & Lefer's d_test / d_sep); lower keeps lines longer (more overlap), higher
-      ends them earlier (more holes). None: 0.75 at constant width, 0.55 with variable width.
+      ends them earlier (more holes). None: 0.75 at constant width; with variable width 0.05 below the
+      range's narrowest width, within 0.55-0.75 (0.55 for the default 0.6-1.4).
     * ``insert_ratio`` -- a new line starts in the middle of a gap between diverging lines once that
       middle is this fraction of the spacing from both (Jobard & Lefer wait for a full spacing).
       None: 0.78 at constant width (equal to ``termination_ratio`` if that is given), the termination
@@ -53,7 +55,7 @@ class SliceSettings:
     alternate_offset: bool = True
     layers: int = 1
     layer_height_mm: float = 0.1
-    termination_ratio: float | None = None  # None: 0.75 at constant width, 0.55 with variable width
+    termination_ratio: float | None = None  # None: 0.75 at constant width, 0.55 with the default variable width
     insert_ratio: float | None = None  # None: 0.78 at constant width, else the termination ratio
     edge_max_error_deg: float = 15.0
     link_max_error_deg: float = 20.0
@@ -62,11 +64,17 @@ class SliceSettings:
 
     @property
     def termination(self) -> float:
-        """The termination ratio in use: with variable width, lines may end later (0.55) because the
-        neighbours widen into the gap (up to 2 x 0.55 = 1.1 line widths, inside the default range)."""
+        """The termination ratio in use: with variable width, lines may end later (0.55 with the default
+        range) because the neighbours widen into the gap (up to 2 x 0.55 = 1.1 line widths, inside it)."""
         if self.termination_ratio is not None:
             return float(self.termination_ratio)
-        return VARIABLE_WIDTH_TERMINATION if self.variable_width else CONSTANT_WIDTH_TERMINATION
+        if not self.variable_width:
+            return CONSTANT_WIDTH_TERMINATION
+        # Lines end where the widths they leave their neighbours reach the narrowest the range allows
+        # (less the default's margin: 0.55 for 0.6): a range that cannot narrow (1, 1) ended lines at
+        # 0.55 anyway and overlapped 24 % on the arc strip. Between 0.55 and constant width's 0.75.
+        low = float(self.width_range[0])
+        return min(max(VARIABLE_WIDTH_TERMINATION, low - WIDTH_RANGE_MARGIN), CONSTANT_WIDTH_TERMINATION)
 
     @property
     def insertion(self) -> float:
