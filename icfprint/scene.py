@@ -401,14 +401,34 @@ def scene_from_dict(data: dict, *, base_dir: Path = Path("."), default_name: str
                      extra={"want": default_want} if "want" not in data.get("outputs", {}) else None)
     if len(set(outputs.want)) != len(outputs.want):
         raise SceneError(f"outputs.want lists an output twice: {list(outputs.want)}")
+    slice_config = _build(SliceConfig, data.get("slice", {}), "slice")
+    printer = _printer(data.get("printer", {}))
+    source = fold or pattern
+    _check_width_range(slice_config, printer, source.layer_height_mm if source else 0.0)
     return Scene(
         name=name, material=material, fold=fold, pattern=pattern, ridge=ridge,
         predict=_build(PredictConfig, data.get("predict", {}), "predict"),
-        slice=_build(SliceConfig, data.get("slice", {}), "slice"),
-        printer=_printer(data.get("printer", {})),
+        slice=slice_config, printer=printer,
         calibration=_build(CalibrationConfig, data.get("calibration", {}), "calibration"),
         outputs=outputs, base_dir=base_dir, calibration_only="calibration" in data and not sources,
     )
+
+
+def _check_width_range(s: SliceConfig, printer: PrinterProfile, layer_height_mm: float) -> None:
+    """``slice.width_range`` (multiples of the line width) must hold the nominal width, and with a printer
+    that prints variable width (marlin) its narrowest line must be at least a layer high: the rounded-
+    rectangle cross-section has no shape below that (found only after slicing before, without the key)."""
+    low, high = s.width_range
+    if not low <= 1.0 <= high:
+        raise SceneError(f"slice.width_range = {list(s.width_range)} must satisfy low <= 1 <= high (multiples "
+                         f"of slice.line_width_mm; default [0.6, 1.4])")
+    if s.variable_width and printer.dialect == "marlin":
+        height = max(layer_height_mm, printer.first_layer_height_mm)
+        if low * s.line_width_mm < height - 1e-12:
+            raise SceneError(f"slice.width_range low end {low:g} x slice.line_width_mm {s.line_width_mm:g} = "
+                             f"{low * s.line_width_mm:g} mm is thinner than the layer height {height:g} mm "
+                             f"(marlin's cross-section needs width >= height): use width_range low >= "
+                             f"{height / s.line_width_mm:.3g}")
 
 
 def load_scene(path: str | Path) -> Scene:

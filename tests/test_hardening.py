@@ -290,6 +290,15 @@ def valid_documents(draw):
     doc["slice"] = {"line_width_mm": draw(pos(10)), "spacing_mm": draw(pos(10)),
                     "variable_width": draw(st.booleans()), "alternate_offset": draw(st.booleans())}
     doc["printer"] = {"profile": draw(st.sampled_from(["hyrel-30m", "marlin"]))}
+    if doc["printer"]["profile"] == "marlin" and doc["slice"]["variable_width"]:
+        # marlin prints the variable widths: the narrowest (0.6 x line width) must be a layer high
+        # (0.1 mm for the first layer, and every layer height drawn above is <= its source's)
+        source = doc.get("fold") or doc.get("pattern") or {}
+        needed = max(0.1, source.get("layer_height_mm", 0.1)) / 0.6
+        if needed <= 10.0:
+            doc["slice"]["line_width_mm"] = max(doc["slice"]["line_width_mm"], needed)
+        else:
+            doc["slice"]["variable_width"] = False
     if draw(st.booleans()):
         doc["printer"]["origin_mm"] = [draw(st.floats(-1e4, 1e4)), draw(st.floats(-1e4, 1e4))]
     doc["calibration"] = {"speeds_mm_s": draw(st.lists(st.floats(0.01, 1000), min_size=1, max_size=4))}

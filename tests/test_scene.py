@@ -71,6 +71,11 @@ def test_print_config_round_trips(scene):
     ({"name": "../etc"}, "name = '../etc' is not valid"),
     ({"name": "x" * 200}, "is not valid"),
     ({"slice": {"width_range": [0.6]}}, "slice.width_range must be a list of 2 values"),
+    # found by the third fuzz round: accepted here and refused only after slicing, without the key
+    ({"slice": {"width_range": [1.2, 1.4]}}, "slice.width_range = [1.2, 1.4] must satisfy low <= 1 <= high"),
+    ({"slice": {"variable_width": True, "width_range": [0.3, 1.0]}, "printer": {"profile": "marlin"}},
+     "slice.width_range low end 0.3 x slice.line_width_mm 0.2 = 0.06 mm is thinner than the layer height "
+     "0.1 mm (marlin's cross-section needs width >= height): use width_range low >= 0.5"),
     ({"fold": {"type": "S+", "straight_width_mm": 2}}, "only used by A+/A- folds"),
     ({"fold": 3}, "fold must be a table"),
 ])
@@ -78,6 +83,15 @@ def test_bad_scenes_name_the_key(data, needle):
     with pytest.raises(SceneError) as info:
         scene_from_dict(data)
     assert needle in str(info.value)
+
+
+def test_a_thin_width_range_is_fine_where_one_width_is_printed():
+    # hyrel-30m prints constant width (the variable widths are never printed), and constant width
+    # never uses the range
+    for extra in ({"printer": {"profile": "hyrel-30m"}}, {"printer": {"profile": "marlin"}}):
+        scene = scene_from_dict({"slice": {"variable_width": extra["printer"]["profile"] == "hyrel-30m",
+                                           "width_range": [0.3, 1.0]}, **extra})
+        assert scene.slice.width_range == (0.3, 1.0)
 
 
 def test_load_scene_file_errors(tmp_path):
