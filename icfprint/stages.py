@@ -167,8 +167,29 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
         if not layers_offset(toolpaths, 0, 1, spacing_mm=scene.slice.spacing_mm):
             notes.append("slice.alternate_offset: this shape has no room for a layer offset by half a spacing "
                          "(the odd layers' lines lie on layer 0's), so line seams stack")
+    low = low_coverage_note(quality["coverage"], scene.slice)
+    if low:
+        notes.append(low)
     quality["wall_s"] = wall
     return {"toolpaths": toolpaths, "quality": quality, "notes": notes}
+
+
+LOW_COVERAGE = 0.85  # below every bench pattern at the defaults (constant width: 0.92 or more)
+
+
+def low_coverage_note(coverage: float, s) -> str | None:
+    """A warning when the slice prints under ``LOW_COVERAGE`` of the shape, naming the keys that cause it
+    (the run still succeeds: a sparse print can be intended). A min_path_mm longer than the pattern's
+    lines dropped 97 % of a 5 mm radial disk without a word (fuzz round 3)."""
+    if coverage >= LOW_COVERAGE:
+        return None
+    causes = [f"lines shorter than slice.min_path_mm = {s.min_path_mm:g} mm are dropped unless the shape "
+              f"itself is that small"]
+    if s.spacing_mm > s.line_width_mm:
+        causes.append(f"slice.spacing_mm = {s.spacing_mm:g} mm leaves {1 - s.line_width_mm / s.spacing_mm:.0%} "
+                      f"between lines of slice.line_width_mm = {s.line_width_mm:g} mm")
+    return (f"slice: only {coverage:.1%} of the shape is printed; " + "; ".join(causes)
+            + ": a smaller value prints more")
 
 
 def layers_offset(toolpaths, a: int, b: int, *, spacing_mm: float) -> bool:

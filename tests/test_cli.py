@@ -163,3 +163,22 @@ def test_calibration_scene_is_refused_by_the_scene_commands(command, capsys, tmp
     assert not (tmp_path / "o").exists()
     code, out, err = run_cli(["calibrate", str(scene), "--out", str(tmp_path / "c")], capsys)
     assert code == 0, err
+
+
+@pytest.mark.parametrize("slice_table, warned", [("min_path_mm = 5", True), ("", False),
+                                                 ("spacing_mm = 0.6", True)])
+def test_a_sparse_slice_says_which_key_makes_it_sparse(slice_table, warned, capsys, tmp_path):
+    """A 5 mm radial disk: with min_path_mm = 5 every radius is shorter than min_path and is dropped
+    (2.5 % printed, fuzz round 3: without a warning); 0.6 mm spacing of 0.2 mm lines prints a third. The
+    run succeeds (a sparse print may be intended) and the warning names the key; the defaults print
+    over 90 % and stay quiet."""
+    scene = tmp_path / "disk.toml"
+    scene.write_text(f'name = "disk"\n[pattern]\nkind = "radial"\n[slice]\n{slice_table}\n'
+                     '[outputs]\nwant = ["gcode"]\n')
+    code, _, err = run_cli(["slice", str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    report = json.loads((tmp_path / "o" / "disk.json").read_text())
+    notes = [w for w in report["warnings"] if w.startswith("slice: only")]
+    assert bool(notes) == warned
+    if warned:
+        assert (report["slice"]["coverage"] < 0.85) and slice_table.split(" =")[0] in notes[0]
