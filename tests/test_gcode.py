@@ -142,6 +142,39 @@ def test_hyrel_commands_and_order():
             assert words[k - 1] == "G1"
 
 
+def test_the_marlin_header_says_how_to_read_widths_from_e():
+    """A variable-width file read by its header's formula alone (the bore area and flow multiplier
+    parsed from the header text, h = the layer height) gives back the sliced widths: segment width = mean
+    of its two vertices' widths, in print order, to the rounding: E is written to 1e-7 mm from the
+    running sum (each move's E off by < 1e-7 mm: 1e-7 x bore / (length x flow x h) of width) and X, Y to
+    1e-4 mm (a length off by < 1.5e-4 mm: A / h x 1.5e-4 / length); up to 0.8 % on the shortest
+    segments here."""
+    import re
+
+    from icfprint import director as D
+    from icfprint.slicer import SliceSettings, slice_field
+
+    tp = slice_field(D.arc_strip(length_mm=3.0, width_mm=1.0), SliceSettings(variable_width=True))
+    profile = dataclasses.replace(PROFILES["marlin"], origin_mm=(10.0, 20.0))
+    text = write_gcode(plan_moves(tp, profile, line_width_mm=W, layer_height_mm=H), profile, params={},
+                       title="t")
+    bore = float(re.search(r"E = line volume / ([0-9.]+) mm2", text).group(1))
+    flow = float(re.search(r"x flow ([0-9.]+),", text).group(1))
+    height = float(re.search(r"first layer ([0-9.]+) mm", text).group(1))  # one layer: layer 0
+    read, tolerance = [], []
+    for cmd, a, b, params in moves(text):
+        length = math.dist(a[:2], b[:2])
+        if cmd == "G1" and "E" in params and length > 1e-6:
+            area = float(params["E"]) * bore / (length * flow)
+            read.append(height + (area - math.pi * height ** 2 / 4) / height)
+            tolerance.append((area / height * 1.5e-4 + 1e-7 * bore / (flow * height)) / length)
+    seg = tp.segment_mask()
+    start = np.flatnonzero(seg)
+    sliced = 0.5 * (tp.width_mm[start] + tp.width_mm[start + 1])
+    assert len(read) == len(sliced)
+    assert np.all(np.abs(np.array(read) - sliced) <= np.array(tolerance) + 1e-9)
+
+
 def test_marlin_e_is_line_volume_over_bore_area():
     profile, plan, text = make("marlin")
     bore = math.pi * (4.78 / 2) ** 2
@@ -159,6 +192,7 @@ def test_marlin_e_is_line_volume_over_bore_area():
     area = (W - H) * H + math.pi * (H / 2) ** 2
     assert e_print == pytest.approx(printed * area / bore, abs=2e-6)
     assert "; syringe bore: 4.78 mm" in text
+    assert "A = (w - h) h + pi (h/2)^2" in text
     n = plan.n_paths
     primes = [e for e in e_only if e > 0]
     retracts = [e for e in e_only if e < 0]

@@ -1,14 +1,15 @@
 """MovePlan → G-code text (vectorised, deterministic: identical input gives identical bytes).
 
 Move lines are built for all moves at once from object arrays of formatted numbers (``fmt``):
-X/Y/Z at 1 µm (3 decimals), F in mm/min at 0.1, marlin E at 10⁻⁶ mm of plunger. E values are
+X/Y/Z at 0.1 µm (4 decimals), F in mm/min at 0.1, marlin E at 10⁻⁷ mm of plunger. E values are
 rounded on the running sum and differenced, so the rounding error of the total plunger travel stays
-below 10⁻⁶ mm however many segments there are (no drift from a million rounded increments). F is
+below 10⁻⁷ mm however many segments there are (no drift from a million rounded increments). F is
 written only when it changes (G0 and G1 share the modal feed rate in both firmwares); Z only on
 Z moves (print and travel moves stay at the height the last Z move set).
 
 The header carries the generator, the title and every scene parameter (user strings sanitised, see
-``fmt.sanitize_comment``), the estimated print time, printed and travel length and ink volume.
+``fmt.sanitize_comment``), the estimated print time, printed and travel length and ink volume, and
+for marlin the cross-section that turns E back into a line width.
 """
 from __future__ import annotations
 
@@ -123,6 +124,12 @@ def write_gcode(plan: MovePlan, profile: PrinterProfile, *, params: Mapping[str,
     if plan.dialect == "marlin":
         header.append(f"; syringe bore: {format_number(profile.syringe_diameter_mm, 4)} mm "
                       f"(E = line volume / {format_number(profile.bore_area_mm2, 6)} mm2)")
+        # so that a reader of the file alone can recover each segment's width (the issue's checker does;
+        # a plain rectangle w h would read every line ~0.02 mm narrower than meant)
+        header.append(f"; line volume = A x length x flow {format_number(profile.flow_multiplier, 4)}, "
+                      f"A = (w - h) h + pi (h/2)^2 (Slic3r's rounded rectangle), h = layer height "
+                      f"(first layer {format_number(profile.first_layer_height_mm, 4)} mm), so "
+                      f"w = h + (E x bore area / (length x flow) - pi h^2 / 4) / h")
     elif hi - lo > 1e-9:
         header.append(f"; note: line widths vary ({format_number(lo, 4)}..{format_number(hi, 4)} mm) but hyrel-30m "
                       f"prints constant width W = {format_number(plan.line_width_mm, 4)} mm")
