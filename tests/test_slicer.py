@@ -65,6 +65,15 @@ def test_no_path_shorter_than_min_path_unless_the_shape_cuts_it(pattern, variabl
     assert _short_paths_touch_boundary(tp, field, 1.0, tol=SHORT_PATH_END_TOL)
 
 
+def test_no_edge_to_edge_stub_shorter_than_a_line_width():
+    """A line the shape cuts short must still be longer than it is wide, or it prints as a blob: the odd
+    layer of the variable-width S+ fold had a 0.166 mm edge-to-edge stub in a corner (fuzz round 3 found
+    a 0.138 mm one at constant width before the odd layers' contours moved)."""
+    field = _fold_field("S+")
+    tp = slice_field(field, SliceSettings(variable_width=True, layers=2))
+    assert tp.path_lengths().min() >= 0.2
+
+
 def test_arc_strip_quality_and_serpentine_free_fragments():
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     tp, q = _quality(field)

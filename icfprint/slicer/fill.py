@@ -352,7 +352,9 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 run, run_why = _lengthen(run, why, at_seed, free_tracer, x, y, dx, dy,
                                          min_path + MIN_PATH_MARGIN, exact=True)
             ring = whole and closed and length >= np.pi * line_width
-            if length >= min_path or (whole and shape_limited and length >= 0.5 * line_width) or ring or corner:
+            # a line the shape cuts short still has to be longer than it is wide: shorter, it prints as a
+            # blob (a 0.14-0.17 mm edge-to-edge stub in an S+ fold's corner, fuzz round 3)
+            if length >= min_path or (whole and shape_limited and length >= line_width) or ring or corner:
                 short = not ring and polyline_length(run) < min_path
                 # known now, before it is painted into the rasters (which would keep seeds out of its
                 # room): a blob between two defect stops, a corner line that could not be lengthened
