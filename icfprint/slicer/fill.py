@@ -538,15 +538,17 @@ def stretch_to_length(line: np.ndarray, length: float, *, within: float,
     return out
 
 
-def _side_gaps(points: np.ndarray, normals: np.ndarray, tree: cKDTree, owner: np.ndarray, me: int,
+def _side_gaps(points: np.ndarray, normals: np.ndarray, tree: cKDTree, owner: np.ndarray, me,
                grid: FieldGrid, probes: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
     """Distance (mm) from each point along +normal and -normal to the first other line (a vertex of
-    another line within ``tol`` of the probe) or to the boundary; inf if none within the probes."""
+    another line within ``tol`` of the probe) or to the boundary; inf if none within the probes.
+    ``me``: the line each point belongs to (one index, or one per point)."""
     # both sides in one query (side 0: +normal, side 1: -normal)
     side = np.array([1.0, -1.0])[:, None, None, None]
     q = points[None, :, None, :] + side * probes[None, None, :, None] * normals[None, :, None, :]
     d, idx = tree.query(q.reshape(-1, 2), distance_upper_bound=tol)
-    hit = np.isfinite(d) & (owner[np.minimum(idx, len(owner) - 1)] != me)
+    mine = np.broadcast_to(np.asarray(me)[None, ..., None], q.shape[:3]).reshape(-1)
+    hit = np.isfinite(d) & (owner[np.minimum(idx, len(owner) - 1)] != mine)
     hit = hit.reshape(q.shape[:3]) | (grid.distance(q) < 0.0)
     # a probe hits within tol of a vertex: about 0.94 tol before the line itself (vertices 0.1 x
     # spacing apart, tol = spacing / 10)
@@ -595,38 +597,43 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
         j = clamp(np.rint((pts[:, 1] - grid.origin[1]) / ext_cell).astype(np.intp), 0, ny - 1)
         return i, j
 
-    def allowed(k, at_end, pts, normal):
+    def fits(k, at_end, pts, normal):
+        """Per point (k, at_end: its line and end, scalars or one per point): the gap it leaves is wide
+        enough, both neighbours are beyond ``hard``, and it keeps away from its own line's far part (a
+        ring that stopped just short of closing on itself). Everything but earlier extensions."""
+        k, at_end = np.broadcast_to(k, len(pts)), np.broadcast_to(at_end, len(pts))
         left, right = _side_gaps(pts, normal, tree, owner, k, grid, probes, tol)
         ok = (left + right > target_gap) & (np.minimum(left, right) >= hard)
-        i, j = ext_cells(pts)
-        ok &= ~ext_raster[i, j]
-        # nor into its own far part (a ring that stopped just short of closing on itself)
         groups = tree.query_ball_point(pts, 0.5 * target_gap)
         hits = np.fromiter(itertools.chain.from_iterable(groups), dtype=np.intp)
         point = np.repeat(np.arange(len(groups)), [len(g) for g in groups])
-        mine = owner[hits] == k
-        from_end = (total[k] - arc[hits[mine]]) if at_end else arc[hits[mine]]
-        ok[point[mine][from_end > 2.0 * spacing]] = False
+        mine = owner[hits] == k[point]
+        hits, point = hits[mine], point[mine]
+        from_end = np.where(at_end[point], total[k[point]] - arc[hits], arc[hits])
+        ok[point[from_end > 2.0 * spacing]] = False
         return ok
+
+    def allowed(k, at_end, pts, normal):
+        i, j = ext_cells(pts)
+        return fits(k, at_end, pts, normal) & ~ext_raster[i, j]
 
     # distance to the boundary of every line's two ends, in one lookup
     # (an empty line gets a placeholder at the origin: lines under 3 points are passed through below)
     end_distance = grid.distance(np.array([l[[0, -1]] if len(l) else np.zeros((2, 2)) for l in lines]))
-    out = []
-    # Most ends stop at once: test the extension's first point alone, then a few points at a time (every
-    # test is per point, so the chunks do not change the result, only how much is probed in vain).
-    chunks = (1, 6)
+    # Every end's extension is traced first and the extensions' first points are tested together: most
+    # ends stop at once (12 k of 12 k ends on the 100 x 100 mm radial), and one batched test of their
+    # first points replaced as many small ones. The rest is tested point by point in line order as it
+    # was (earlier extensions block later ones), a few points at a time: every test is per point, so
+    # neither the batch nor the chunks change the result, only how much is probed in vain.
+    traced = {}
     for k, line in enumerate(lines):
         # np.allclose's test (rtol 1e-5, atol 1e-8) on Python floats: per line, numpy's overhead was 0.2 s
         # of the 100 mm radial pattern's slice
         if len(line) < 3:
-            out.append(line)
             continue
         (x0, y0), (x1, y1) = line[0].tolist(), line[-1].tolist()
         if abs(x0 - x1) <= 1e-8 + 1e-5 * abs(x1) and abs(y0 - y1) <= 1e-8 + 1e-5 * abs(y1):
-            out.append(line)
             continue
-        pieces = {}
         for at_end in (False, True):
             end = line[-1] if at_end else line[0]
             prev = line[-2] if at_end else line[1]
@@ -647,20 +654,35 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
                 continue
             t = np.gradient(ext, axis=0)[1:]
             t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
-            normal = np.stack([-t[:, 1], t[:, 0]], axis=1)
-            ext = ext[1:]
-            n_ok = 0
+            traced[(k, at_end)] = (ext[1:], np.stack([-t[:, 1], t[:, 0]], axis=1))
+    keys = list(traced)
+    first_fits = {}
+    if keys:
+        first = fits(np.array([k for k, _ in keys]), np.array([e for _, e in keys]),
+                     np.array([traced[key][0][0] for key in keys]), np.array([traced[key][1][0] for key in keys]))
+        first_fits = dict(zip(keys, first.tolist()))
+    out = []
+    chunk = 6
+    for k, line in enumerate(lines):
+        pieces = {}
+        for at_end in (False, True):
+            if not first_fits.get((k, at_end), False):
+                continue
+            ext, normal = traced[(k, at_end)]
+            i, j = ext_cells(ext[:1])
+            if ext_raster[i[0], j[0]]:
+                continue
+            n_ok = 1
             while n_ok < len(ext):
-                sl = slice(n_ok, n_ok + chunks[min(n_ok, 1)])
+                sl = slice(n_ok, n_ok + chunk)
                 ok = allowed(k, at_end, ext[sl], normal[sl])
                 n_ok += int(np.argmin(ok)) if not ok.all() else len(ok)
                 if not ok.all():
                     break
-            if n_ok:
-                piece = ext[:n_ok]
-                pieces[at_end] = piece
-                i, j = ext_cells(densify(piece, ext_cell) if len(piece) > 1 else piece)
-                ext_raster[clamp(i[:, None] + di[None, :], 0, nx - 1), clamp(j[:, None] + dj[None, :], 0, ny - 1)] = True
+            piece = ext[:n_ok]
+            pieces[at_end] = piece
+            i, j = ext_cells(densify(piece, ext_cell) if len(piece) > 1 else piece)
+            ext_raster[clamp(i[:, None] + di[None, :], 0, nx - 1), clamp(j[:, None] + dj[None, :], 0, ny - 1)] = True
         if pieces:
             parts = []
             if False in pieces:
