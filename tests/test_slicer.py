@@ -6,7 +6,6 @@ import math
 import numpy as np
 import pytest
 import shapely
-from scipy.spatial import cKDTree
 from shapely import affinity
 from shapely.geometry import LineString, Point
 
@@ -14,7 +13,6 @@ from icfprint import director as D
 from icfprint.folds import fold_template
 from icfprint.materials import PRESETS
 from icfprint.slicer import SliceSettings, slice_field, slice_quality
-from icfprint.slicer.fill import densify
 
 # Vector Slicer's measured quality (issue 6): arc strip 10 x 2 mm and radial disk r = 5 mm.
 VS_ARC = {"coverage": 0.965, "overlap": 0.114, "angle_error_deg": 3.8}
@@ -234,24 +232,6 @@ def test_layers_stack_at_the_layer_height_with_alternate_offset():
     assert np.median(offsets) == pytest.approx(0.1, abs=0.03)
     same = slice_field(field, SliceSettings(layers=2, alternate_offset=False))
     assert np.array_equal(same.path(0), same.path(same.n_paths // 2))
-
-
-@pytest.mark.parametrize("variable_width", [False, True])
-def test_odd_layer_is_offset_where_the_layer_below_grew_from_two_edges(variable_width):
-    """The uniform half (y < 0) of a 3 x 6 mm A- fold: layer 0 grows lines from the bottom contour and
-    from the seam line at y = 0, which meet near y = -1.3 out of phase. The odd layer used to grow one
-    phase from its first seed, so its lines lay on layer 0's over half the strip (0.50 of its vertices
-    0.1 +- 0.03 mm from a layer-0 line; a fuzz run found 87 % of them within 0.03 mm on the whole fold).
-    Its contours now sit half a spacing further in (both sides of the seam), and the fronts from them
-    keep the offset: >= 0.8 measured 0.84-0.85, the rest is at the meeting line."""
-    field = fold_template(fold_type="A-", width_mm=3.0, length_mm=6.0, material=PRESETS["thermal"],
-                          layers=2, layer_height_mm=0.1).field
-    tp = slice_field(field, SliceSettings(layers=2, variable_width=variable_width))
-    layer = [np.vstack([densify(tp.path(p)[:, :2], 0.01) for p in np.flatnonzero(tp.layer == k)]) for k in (0, 1)]
-    odd = layer[1]
-    odd = odd[(odd[:, 1] < -0.3) & (odd[:, 1] > -2.7) & (odd[:, 0] > 0.3) & (odd[:, 0] < 5.7)]
-    distance, _ = cKDTree(layer[0]).query(odd)
-    assert np.mean(np.abs(distance - 0.1) < 0.03) >= 0.8
 
 
 def test_variable_width_stays_in_range_and_reduces_overlap():

@@ -55,7 +55,7 @@ def region_seams(field) -> list:
     return out
 
 
-def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None, edge_offset=0.0, progress=None):
+def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None, progress=None):
     """One layer: (polylines, widths) in print order, each polyline (n, 2) and widths (n,)."""
     _check_field(field)
     s = settings
@@ -66,7 +66,7 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                              min_path=s.min_path_mm, termination_ratio=s.termination,
                              insert_ratio=s.insertion, edge_max_error_deg=s.edge_max_error_deg,
                              seams=region_seams(field),
-                             initial_seeds=initial_seeds, edge_offset=edge_offset, progress=progress,
+                             initial_seeds=initial_seeds, progress=progress,
                              gap_ratio=s.gap_extension)
     if not lines:
         raise ShapeTooSmall(f"shape too small to slice: no path of line_width_mm = {s.line_width_mm} fits in "
@@ -106,7 +106,7 @@ def offset_layer(field, settings: SliceSettings, grid, even, progress=None):
     layer is kept if it prints at least ``OFFSET_MIN_LENGTH_RATIO`` of the even layer's length."""
     try:
         odd = slice_layer(field, settings, grid=grid, initial_seeds=offset_seeds(even[0], settings.spacing_mm),
-                          edge_offset=0.5 * settings.spacing_mm, progress=progress)
+                          progress=progress)
     except ShapeTooSmall:
         return even
     length = sum(polyline_length(line) for line in odd[0])

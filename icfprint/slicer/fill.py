@@ -229,10 +229,9 @@ def _sample(curve, step: float) -> np.ndarray:
 
 
 def edge_lines(grid: FieldGrid, shape, *, half_width: float, step: float, max_error_deg: float,
-               min_length: float, seams=(), offset: float = 0.0) -> list[np.ndarray]:
-    """Lines half a line width (plus ``offset``) inside the boundary, along the stretches where the
-    director runs within ``max_error_deg`` of the boundary; on each interior seam, or ``offset`` to either
-    side of it.
+               min_length: float, seams=()) -> list[np.ndarray]:
+    """Lines half a line width inside the boundary, along the stretches where the director runs within
+    ``max_error_deg`` of the boundary.
 
     Streamlines meet such an edge at a grazing angle and stop at staggered points, leaving a thin unprinted
     wedge along it (the arc strip's inner edge y = w, the S- seam); one contour line there closes it for a
@@ -247,14 +246,12 @@ def edge_lines(grid: FieldGrid, shape, *, half_width: float, step: float, max_er
         return []
     out = []
     cos_max = np.cos(np.radians(max_error_deg))
-    inset = inner if offset <= 0.0 else shapely.buffer(shape, -half_width - offset, join_style="mitre")
-    for poly in getattr(inset, "geoms", [inset]):
+    for poly in getattr(inner, "geoms", [inner]):
         for ring in [poly.exterior, *poly.interiors]:
             out.extend(_along_director_runs(grid, _sample(ring, step), cos_max, min_length, closed=True))
     # Interior seams between regions (a fold's seam): the same grazing convergence happens there when the
     # director runs along the seam (S-, A-), so a line goes on the seam itself, clipped to the inset shape.
-    beside = [0.0] if offset <= 0.0 else [offset, -offset]
-    for seam in (shapely.offset_curve(seam, o) if o else seam for seam in seams for o in beside):
+    for seam in seams:
         clipped = shapely.intersection(seam, inner)
         for part in getattr(clipped, "geoms", [clipped]):
             if part.is_empty or part.geom_type != "LineString" or part.length < min_length:
@@ -275,14 +272,11 @@ def _lattice_seeds(grid: FieldGrid, spacing: float) -> np.ndarray:
 def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: float, min_path: float,
                      termination_ratio: float, insert_ratio: float, initial_seeds: np.ndarray | None = None,
                      edge_max_error_deg: float = 0.0, seams=(), progress=None, hole_ratio: float = HOLE_RATIO,
-                     hole_min_ratio: float = HOLE_MIN_RATIO, gap_ratio: float | None = None,
-                     edge_offset: float = 0.0) -> list[np.ndarray]:
+                     hole_min_ratio: float = HOLE_MIN_RATIO, gap_ratio: float | None = None) -> list[np.ndarray]:
     """Evenly spaced streamlines over ``shape``; returns polylines (each (n, 2), n >= 2), in acceptance order.
 
     ``initial_seeds`` (k, 2) replaces the default first seeds (boundary-parallel points, then a lattice);
-    the alternate-layer offset uses it to start between the lines of the layer below, with
-    ``edge_offset`` half a spacing: the contour lines (``edge_lines``) move that much further inside the
-    boundary and to both sides of each seam, so the fronts grown from them stay between the lines below. Line ends stopped
+    the alternate-layer offset uses it to start between the lines of the layer below. Line ends stopped
     beside one neighbour are then continued while the gap they would leave is wider than
     2 x ``gap_ratio`` x spacing (None: the termination ratio; 0: not continued).
     """
@@ -385,22 +379,23 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     # Phase 1: neighbours seeded only near the widest (most diverging) part of each line, where a
     # neighbour runs the whole length of the line. Phase 2: Jobard & Lefer's seeds all along every line,
     # to fill what is left. Then the lattice seeds again, for regions no front reached.
-    for edge_run in edge_lines(grid, shape, half_width=half_width, step=step, offset=edge_offset,
-                               max_error_deg=edge_max_error_deg, min_length=min_path, seams=seams):
-        # Under the same collision rules as traced lines: in a strip narrower than two line widths
-        # the inset boundary's two long sides (or one thin loop's way out and back) lie closer than
-        # the termination distance and were both printed (99 % overlap on a 0.21 mm strip).
-        # (a closed ring meets itself at its seam by construction: not clipped there, as in try_seed)
-        ring = len(edge_run) > 2 and np.array_equal(edge_run[0], edge_run[-1])
-        valid = ((np.ones(len(edge_run), dtype=bool) if ring else _self_clearance(edge_run, d_test))
-                 & ~rasters.lookup(rasters.blocked, edge_run))
-        for a, b in _valid_runs(valid):
-            run = edge_run[a:b]
-            if b - a < 2 or polyline_length(run) < min_path:
-                continue
-            accepted.append(run)
-            queue.append(run)
-            rasters.paint(run)
+    if initial_seeds is None:
+        for edge_run in edge_lines(grid, shape, half_width=half_width, step=step,
+                                   max_error_deg=edge_max_error_deg, min_length=min_path, seams=seams):
+            # Under the same collision rules as traced lines: in a strip narrower than two line widths
+            # the inset boundary's two long sides (or one thin loop's way out and back) lie closer than
+            # the termination distance and were both printed (99 % overlap on a 0.21 mm strip).
+            # (a closed ring meets itself at its seam by construction: not clipped there, as in try_seed)
+            ring = len(edge_run) > 2 and np.array_equal(edge_run[0], edge_run[-1])
+            valid = ((np.ones(len(edge_run), dtype=bool) if ring else _self_clearance(edge_run, d_test))
+                     & ~rasters.lookup(rasters.blocked, edge_run))
+            for a, b in _valid_runs(valid):
+                run = edge_run[a:b]
+                if b - a < 2 or polyline_length(run) < min_path:
+                    continue
+                accepted.append(run)
+                queue.append(run)
+                rasters.paint(run)
     narrow = float(np.log(1.0 / termination_ratio))
     # the fronts start from the contour lines: a first seed tried before them fixes the lines' phase
     # wherever it happens to lie (a uniform field in a rectangle got a line 0.15 mm from a contour line)
