@@ -17,9 +17,12 @@ from icfprint.slicer.order import SPLICE_TURN_DEG, splice_facing_ends
 SPACING = 0.2
 
 
+SHAPE = D.rect(size_mm=(6.0, 3.0))
+
+
 @pytest.fixture(scope="module")
 def grid():
-    field = D.uniform(shape=D.rect(size_mm=(6.0, 3.0)), angle_rad=0.0)
+    field = D.uniform(shape=SHAPE, angle_rad=0.0)
     return sample_field(field, cell_mm=0.025, margin_mm=0.4)
 
 
@@ -28,7 +31,8 @@ def _line(x0, x1, y):
 
 
 def _splice(lines, grid):
-    return splice_facing_ends(lines, grid, spacing=SPACING, clearance_mm=0.45 * SPACING, on_edge=2e-4)
+    return splice_facing_ends(lines, grid, SHAPE, spacing=SPACING, clearance_mm=0.45 * SPACING,
+                              on_edge=0.1 + 2e-4)
 
 
 def _max_turn_deg(line):
@@ -70,16 +74,28 @@ def test_ends_that_are_not_one_cut_line_stay_apart(grid, case, lines):
     assert len(_splice(lines, grid)) == 2, case
 
 
+def test_lines_at_an_angle_are_not_joined_by_a_kink(grid):
+    # 20 deg apart, ends overlapping by 0.04 mm: the trim is worked out for parallel lines, and the join
+    # turned by 20.5 deg before the turn was checked on the trimmed ends (a review found a 69.5 deg
+    # zig-zag in a sliced pattern)
+    a = _line(0.5, 3.0, 1.5)
+    end, angle = np.array([2.96, 1.52]), np.radians(20.0)
+    b = densify(np.array([end + 2.5 * np.array([np.cos(angle), np.sin(angle)]), end]), 0.05)
+    assert len(_splice([a, b], grid)) == 2
+
+
 def test_a_line_in_between_blocks_the_join(grid):
     a, b = _line(0.5, 2.9, 1.5), _line(3.05, 5.5, 1.5)
     across = densify(np.array([[2.97, 0.5], [2.97, 2.5]]), 0.05)  # runs through the gap
     assert len(_splice([a, b, across], grid)) == 3
 
 
-def test_ends_on_the_boundary_are_not_joined(grid):
-    # both ends on the edge y = 0 of the rectangle (facing along it)
-    a = densify(np.array([[0.5, 0.0], [2.9, 0.0]]), 0.05)
-    b = densify(np.array([[3.0, 0.0], [5.5, 0.0]]), 0.05)
+@pytest.mark.parametrize("y", [0.0, 0.1])
+def test_ends_on_the_boundary_are_not_joined(grid, y):
+    # both ends on the edge y = 0 of the rectangle (facing along it), or half a width from it (where a
+    # line stopped by the edge ends; the joining segment could cross a small hole there)
+    a = densify(np.array([[0.5, y], [2.9, y]]), 0.05)
+    b = densify(np.array([[3.0, y], [5.5, y]]), 0.05)
     assert len(_splice([a, b], grid)) == 2
 
 
@@ -120,7 +136,7 @@ def _facing_pairs(toolpaths, field, spacing):
 
 def test_the_radial_disk_has_almost_no_line_cut_in_two():
     # without the splice this criterion finds 34 pairs (0.8 of the disk's 1.2 % holes were within
-    # 0.15 mm of a line end), with it 0; a few that the clearance or trim limit refuse may remain
+    # 0.15 mm of a line end), with it 0; one or two that the clearance or trim limit refuse may remain
     field = D.radial(shape=D.disk(radius_mm=5.0))
     tp = slice_field(field, SliceSettings(variable_width=True))
-    assert _facing_pairs(tp, field, 0.2) <= 5
+    assert _facing_pairs(tp, field, 0.2) <= 2

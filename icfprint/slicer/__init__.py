@@ -73,8 +73,9 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                             f"its {field.shape.area:.3g} mm^2")
     # a join may come as close to other lines as a line lengthened to min_path (HARD_RATIO); at the
     # termination distance most joins between lines that stopped short of each other were refused
-    lines = splice_facing_ends(lines, grid, spacing=s.spacing_mm, clearance_mm=HARD_RATIO * s.spacing_mm,
-                               on_edge=ON_EDGE_RATIO * s.line_width_mm)
+    lines = splice_facing_ends(lines, grid, field.shape, spacing=s.spacing_mm,
+                               clearance_mm=HARD_RATIO * s.spacing_mm,
+                               on_edge=(0.5 + ON_EDGE_RATIO) * s.line_width_mm)
     if s.variable_width:
         lines, widths = variable_widths(lines, grid, spacing=s.spacing_mm, line_width=s.line_width_mm,
                                         width_range=s.width_range)

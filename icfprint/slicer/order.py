@@ -28,6 +28,10 @@ SPLICE_FACING_DEG = 30.0  # the two ends' directions are opposite within this an
 # offset x width whatever its length, so the angle only spreads it; 5 and 12 deg scored within 0.05 %.
 SPLICE_TURN_DEG = 8.0
 SPLICE_TRIM_RATIO = 1.0
+# The trim is worked out for parallel lines; curved lines turn a little over a spacing, lines at an angle
+# more: a join turning more than SPLICE_TURN_DEG + this from either end is refused (a review found a
+# 69.5 deg zig-zag where two crossing lines' ends overlapped near a hole's apex).
+SPLICE_TURN_SLACK_DEG = 4.0
 
 
 def _end_heading(line: np.ndarray, at_end: bool) -> np.ndarray:
@@ -176,18 +180,23 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
     return chains.walk(lines, widths)
 
 
-def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, clearance_mm: float,
+def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, shape, *, spacing: float, clearance_mm: float,
                        on_edge: float) -> list[np.ndarray]:
     """Join line ends that face each other nearly in line into one line (before widths are set).
 
-    Ends qualify when neither is on the boundary (within ``on_edge``), their outward headings are
-    opposite within ``SPLICE_FACING_DEG``, they are within ``SPLICE_REACH_RATIO`` spacings, offset
-    sideways by at most ``SPLICE_LATERAL_RATIO`` spacings and overlap along the lines by at most
-    ``SPLICE_BEHIND_RATIO``. Each end is trimmed back by the length that makes the joining segment
-    turn at most ``SPLICE_TURN_DEG`` from the lines (and undoes an overlap), and the segment must stay
-    inside the shape and ``clearance_mm`` from every other line. Nearest pairs first; each end joins
-    once and chains stay acyclic (a line never joins itself into a ring).
+    Ends qualify when neither is within ``on_edge`` of the boundary (a line stopped by the edge is not
+    one cut in two, and the segment could cross a small hole), their outward headings are opposite
+    within ``SPLICE_FACING_DEG``, they are within ``SPLICE_REACH_RATIO`` spacings, offset sideways by at
+    most ``SPLICE_LATERAL_RATIO`` spacings and overlap along the lines by at most
+    ``SPLICE_BEHIND_RATIO``. Each end is trimmed back by the length that would make the joining segment
+    turn ``SPLICE_TURN_DEG`` from two parallel lines (and undoes an overlap); the join is refused if the
+    segment turns more than ``SPLICE_TURN_DEG + SPLICE_TURN_SLACK_DEG`` from either trimmed end (lines at
+    an angle), leaves the shape (exactly: the grid's signed distance rounds corners) or comes within
+    ``clearance_mm`` of another line. Nearest pairs first; each end joins once and chains stay acyclic
+    (a line never joins itself into a ring).
     """
+    import shapely
+
     n = len(lines)
     if n < 2:
         return list(lines)
@@ -209,27 +218,45 @@ def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, *, spacing: flo
           & (trim <= SPLICE_TRIM_RATIO * spacing))
     arcs = [np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(l, axis=0), axis=1))]) for l in lines]
     trimmed = [np.zeros(2) for _ in lines]  # arc length cut from (start, end) of each line
+    cos_turn = np.cos(np.radians(SPLICE_TURN_DEG + SPLICE_TURN_SLACK_DEG))
+    inside = shape.buffer(1e-9)
+    shapely.prepare(inside)
 
-    def trimmed_end(e: int, cut: float) -> np.ndarray | None:
-        """Where end e lies after cutting ``cut`` from it, or None if the line would be used up."""
+    def trimmed_end(e: int, cut: float):
+        """Where end e lies after cutting ``cut`` from it and its outward heading there (over a quarter
+        spacing), or None if the line would be used up."""
         k, at_end = e // 2, e % 2
         arc = arcs[k]
         keep = arc[-1] - trimmed[k][1 - at_end] - cut
         if keep < spacing:  # keep at least a spacing of the line between its two cuts
             return None
-        at = arc[-1] - cut if at_end else cut
-        return np.array([np.interp(at, arc, lines[k][:, 0]), np.interp(at, arc, lines[k][:, 1])])
+        at, back = (arc[-1] - cut, arc[-1] - cut - 0.25 * spacing) if at_end else (cut, cut + 0.25 * spacing)
+        point, behind = (np.array([np.interp(v, arc, lines[k][:, 0]), np.interp(v, arc, lines[k][:, 1])])
+                         for v in (at, back))
+        out = point - behind
+        return point, out / max(np.hypot(out[0], out[1]), 1e-12)
 
     owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
+    # vertices a trim removes still count as lines for the clearance: a little conservative
     vertex_tree = cKDTree(np.vstack(lines))
     chains = _Chains(n)
+    # nearest pairs first (hypot(along, sideways) is the distance between the two ends)
     for k in np.flatnonzero(ok)[np.argsort(np.hypot(along, sideways)[ok], kind="stable")]:
         a, b, cut = int(e1[k]), int(e2[k]), float(trim[k])
         if not chains.can_join(a, b):
             continue
-        pa, pb = trimmed_end(a, cut), trimmed_end(b, cut)
-        if pa is None or pb is None or not _link_is_clear(pa, pb, grid, vertex_tree, owner, {a // 2, b // 2},
-                                                          clearance_mm):
+        end_a, end_b = trimmed_end(a, cut), trimmed_end(b, cut)
+        if end_a is None or end_b is None:
+            continue
+        (pa, ha), (pb, hb) = end_a, end_b
+        chord = pb - pa
+        length = np.hypot(chord[0], chord[1])
+        # the path runs out of a along ha, along the chord, and into b against hb
+        if length > 0.0 and (chord @ ha < cos_turn * length or -(chord @ hb) < cos_turn * length):
+            continue
+        if length > 0.0 and not inside.covers(shapely.LineString([pa, pb])):
+            continue
+        if not _link_is_clear(pa, pb, grid, vertex_tree, owner, {a // 2, b // 2}, clearance_mm):
             continue
         chains.join(a, b)
         trimmed[a // 2][a % 2] = cut
