@@ -183,11 +183,16 @@ def low_coverage_note(coverage: float, s) -> str | None:
     lines dropped 97 % of a 5 mm radial disk without a word (fuzz round 3)."""
     if coverage >= LOW_COVERAGE:
         return None
-    causes = [f"lines shorter than slice.min_path_mm = {s.min_path_mm:g} mm are dropped unless the shape "
-              f"itself is that small"]
+    causes = []
+    if s.min_path_mm > s.line_width_mm:  # below a line width it drops nothing a blob rule would keep
+        causes.append(f"lines shorter than slice.min_path_mm = {s.min_path_mm:g} mm are dropped unless the "
+                      f"shape itself is that small")
     if s.spacing_mm > s.line_width_mm:
         causes.append(f"slice.spacing_mm = {s.spacing_mm:g} mm leaves {1 - s.line_width_mm / s.spacing_mm:.0%} "
                       f"between lines of slice.line_width_mm = {s.line_width_mm:g} mm")
+    if not causes:
+        return (f"slice: only {coverage:.1%} of the shape is printed: it is small or narrow for lines of "
+                f"slice.line_width_mm = {s.line_width_mm:g} mm")
     return (f"slice: only {coverage:.1%} of the shape is printed; " + "; ".join(causes)
             + ": a smaller value prints more")
 

@@ -182,3 +182,18 @@ def test_a_sparse_slice_says_which_key_makes_it_sparse(slice_table, warned, caps
     assert bool(notes) == warned
     if warned:
         assert (report["slice"]["coverage"] < 0.85) and slice_table.split(" =")[0] in notes[0]
+
+
+def test_a_sparse_slice_of_a_tiny_shape_blames_the_shape(capsys, tmp_path):
+    """A 0.25 mm disk with min_path_mm = 0.1 and the default spacing: neither key makes it sparse, so
+    the warning names the line width instead of telling the user to lower them (review finding; it
+    prints 49 % of the disk)."""
+    scene = tmp_path / "dot.toml"
+    scene.write_text('name = "dot"\n[pattern]\nkind = "radial"\nshape = { kind = "disk", radius_mm = 0.25 }\n'
+                     '[slice]\nmin_path_mm = 0.1\n[outputs]\nwant = ["gcode"]\n')
+    code, _, err = run_cli(["slice", str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    report = json.loads((tmp_path / "o" / "dot.json").read_text())
+    notes = [w for w in report["warnings"] if w.startswith("slice: only")]
+    assert report["slice"]["coverage"] < 0.85  # measured 49 %
+    assert notes and "min_path_mm" not in notes[0] and "line_width_mm" in notes[0]

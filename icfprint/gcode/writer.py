@@ -127,8 +127,8 @@ def write_gcode(plan: MovePlan, profile: PrinterProfile, *, params: Mapping[str,
         # so that a reader of the file alone can recover each segment's width (the checker does;
         # a plain rectangle w h would read every line ~0.02 mm narrower than meant)
         header.append(f"; line volume = A x length x flow {format_number(profile.flow_multiplier, 4)}, "
-                      f"A = (w - h) h + pi (h/2)^2 (Slic3r's rounded rectangle), h = layer height "
-                      f"(first layer {format_number(profile.first_layer_height_mm, 4)} mm), so "
+                      f"A = (w - h) h + pi (h/2)^2 (Slic3r's rounded rectangle), h = the layer height "
+                      f"above (first layer {format_number(profile.first_layer_height_mm, 4)} mm), so "
                       f"w = h + (E x bore area / (length x flow) - pi h^2 / 4) / h")
     elif hi - lo > 1e-9:
         header.append(f"; note: line widths vary ({format_number(lo, 4)}..{format_number(hi, 4)} mm) but hyrel-30m "
