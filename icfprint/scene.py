@@ -418,10 +418,13 @@ def _check_width_range(s: SliceConfig, printer: PrinterProfile, layer_height_mm:
     """``slice.width_range`` (multiples of the line width) must hold the nominal width, and with a printer
     that prints variable width (marlin) its narrowest line must be at least a layer high: the rounded-
     rectangle cross-section has no shape below that (found only after slicing before, without the key)."""
-    low, high = s.width_range
-    if not low <= 1.0 <= high:
-        raise SceneError(f"slice.width_range = {list(s.width_range)} must satisfy low <= 1 <= high (multiples "
-                         f"of slice.line_width_mm; default [0.6, 1.4])")
+    from .slicer.settings import SliceSettings
+
+    try:  # the slicer's own rule (one place), raised here where the key is named
+        SliceSettings(width_range=s.width_range)
+    except ValueError as exc:
+        raise SceneError(f"{exc} (multiples of slice.line_width_mm; default [0.6, 1.4])") from None
+    low = s.width_range[0]
     if s.variable_width and printer.dialect == "marlin":
         height = max(layer_height_mm, printer.first_layer_height_mm)
         if low * s.line_width_mm < height - 1e-12:

@@ -72,7 +72,7 @@ def test_print_config_round_trips(scene):
     ({"name": "x" * 200}, "is not valid"),
     ({"slice": {"width_range": [0.6]}}, "slice.width_range must be a list of 2 values"),
     # found by the third fuzz round: accepted here and refused only after slicing, without the key
-    ({"slice": {"width_range": [1.2, 1.4]}}, "slice.width_range = [1.2, 1.4] must satisfy low <= 1 <= high"),
+    ({"slice": {"width_range": [1.2, 1.4]}}, "slice.width_range must satisfy 0 < low <= 1 <= high <= 10, got (1.2, 1.4)"),
     ({"slice": {"variable_width": True, "width_range": [0.3, 1.0]}, "printer": {"profile": "marlin"}},
      "slice.width_range low end 0.3 x slice.line_width_mm 0.2 = 0.06 mm is thinner than the layer height "
      "0.1 mm (marlin's cross-section needs width >= height): use width_range low >= 0.5"),
