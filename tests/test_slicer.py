@@ -72,6 +72,18 @@ def test_no_edge_to_edge_stub_shorter_than_a_line_width():
     assert tp.path_lengths().min() >= 0.2
 
 
+def test_links_do_not_cross_their_own_paths():
+    """An azimuthal disk whose centre is off the disk's (rings clipped by the rim into arcs): a 0.94 mm
+    link joined an arc's end to a neighbour across the first arc's own other end, so the printed path
+    crossed itself (review helper). The two joined lines now block a link too, beyond its length plus
+    the clearance from the joined ends. Checked with shapely: every open path is simple."""
+    field = D.azimuthal(shape=D.disk(radius_mm=3.0), centre_mm=(0.7, -0.5))
+    tp = slice_field(field, SliceSettings())
+    for p in range(tp.n_paths):
+        path = tp.path(p)[:, :2]
+        assert np.allclose(path[0], path[-1]) or LineString(path).is_simple, p
+
+
 def test_arc_strip_quality_and_serpentine_free_fragments():
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     tp, q = _quality(field)

@@ -49,12 +49,31 @@ def _end_headings(lines: list[np.ndarray]) -> np.ndarray:
     return np.array([_end_heading(lines[e // 2], e % 2 == 1) for e in range(2 * len(lines))])
 
 
-def _link_is_clear(a: np.ndarray, b: np.ndarray, grid: FieldGrid, vertex_tree: cKDTree, owner: np.ndarray,
-                   mine: set[int], clearance_mm: float, edge_half_width: float | None = None,
-                   edge_run_max_mm: float = np.inf) -> bool:
-    """Whether the straight segment a -> b stays inside the shape, runs along its edge (centre within half
-    of ``edge_half_width``) for at most ``edge_run_max_mm``, and keeps ``clearance_mm`` from every path
-    but ``mine``."""
+class _Vertices:
+    """All lines' vertices in one KD-tree, with each vertex's line and arc length from its line's start."""
+
+    def __init__(self, lines: list[np.ndarray]):
+        self.tree = cKDTree(np.vstack(lines))
+        self.owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
+        arcs = [np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(l, axis=0), axis=1))]) for l in lines]
+        self.arc = np.concatenate(arcs)
+        self.total = np.array([a[-1] for a in arcs])
+
+    def from_end(self, vertices: np.ndarray, end: int) -> np.ndarray:
+        """Arc length from line end ``end`` (2k: start of line k, 2k + 1: its end) to each vertex."""
+        k = end // 2
+        return self.total[k] - self.arc[vertices] if end % 2 else self.arc[vertices]
+
+
+def _link_is_clear(a: np.ndarray, b: np.ndarray, grid: FieldGrid, vertices: _Vertices, ends: tuple[int, int],
+                   clearance_mm: float, edge_half_width: float | None = None,
+                   edge_run_max_mm: float = np.inf, trimmed_mm: float = 0.0) -> bool:
+    """Whether the straight segment a -> b (joining line ends ``ends``) stays inside the shape, runs along
+    its edge (centre within half of ``edge_half_width``) for at most ``edge_run_max_mm``, and keeps
+    ``clearance_mm`` from every line: the two joined lines count too, beyond the link's length plus
+    the clearance (and ``trimmed_mm``, cut from the ends before joining) from the joined end (a link
+    across an azimuthal disk's clipped rings passed over its own line's other end: the path crossed
+    itself)."""
     length = float(np.linalg.norm(b - a))
     if length == 0.0:
         return True
@@ -68,8 +87,16 @@ def _link_is_clear(a: np.ndarray, b: np.ndarray, grid: FieldGrid, vertex_tree: c
     # "along" = centre within half the half-width, where over a quarter of the band is out
     if edge_half_width is not None and (dist < 0.5 * edge_half_width).mean() * length > edge_run_max_mm:
         return False
-    hits = vertex_tree.query_ball_point(pr[1:-1], clearance_mm)
-    return not ({int(owner[h]) for group in hits for h in group} - mine)
+    hits = np.fromiter((h for group in vertices.tree.query_ball_point(pr[1:-1], clearance_mm) for h in group),
+                       dtype=np.intp)
+    if not len(hits):
+        return True
+    near_end = length + clearance_mm + trimmed_mm
+    blocked = np.ones(len(hits), dtype=bool)
+    for end in ends:
+        mine = vertices.owner[hits] == end // 2
+        blocked[mine] = vertices.from_end(hits[mine], end) > near_end
+    return not blocked.any()
 
 
 class _Chains:
@@ -143,8 +170,7 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
     n = len(lines)
     if n < 2:
         return list(lines), (list(widths) if widths is not None else None)
-    owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
-    vertex_tree = cKDTree(np.vstack(lines))
+    vertices = _Vertices(lines)
     ends = np.array([[l[0], l[-1]] for l in lines]).reshape(-1, 2)  # end 2k = start of k, 2k+1 = end of k
     pairs = cKDTree(ends).query_pairs(link_max_mm, output_type="ndarray")
     pairs = pairs[(pairs[:, 0] // 2) != (pairs[:, 1] // 2)]
@@ -168,8 +194,8 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
         ok &= err <= link_max_error_deg
         for k in np.flatnonzero(ok):
             e1, e2 = int(pairs[k, 0]), int(pairs[k, 1])
-            if not _link_is_clear(a[k], b[k], grid, vertex_tree, owner, {e1 // 2, e2 // 2}, clearance_mm,
-                                  edge_half_width, edge_run_max_mm):
+            if not _link_is_clear(a[k], b[k], grid, vertices, (e1, e2), clearance_mm, edge_half_width,
+                                  edge_run_max_mm):
                 continue
             candidates.append((float(length[k]) * (1.0 + float(err[k]) / 10.0), e1, e2))
     candidates.sort()
@@ -236,9 +262,8 @@ def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, shape, *, spaci
         out = point - behind
         return point, out / max(np.hypot(out[0], out[1]), 1e-12)
 
-    owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
     # vertices a trim removes still count as lines for the clearance: a little conservative
-    vertex_tree = cKDTree(np.vstack(lines))
+    vertices = _Vertices(lines)
     chains = _Chains(n)
     # nearest pairs first (hypot(along, sideways) is the distance between the two ends)
     for k in np.flatnonzero(ok)[np.argsort(np.hypot(along, sideways)[ok], kind="stable")]:
@@ -256,7 +281,7 @@ def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, shape, *, spaci
             continue
         if length > 0.0 and not inside.covers(shapely.LineString([pa, pb])):
             continue
-        if not _link_is_clear(pa, pb, grid, vertex_tree, owner, {a // 2, b // 2}, clearance_mm):
+        if not _link_is_clear(pa, pb, grid, vertices, (a, b), clearance_mm, trimmed_mm=cut):
             continue
         chains.join(a, b)
         trimmed[a // 2][a % 2] = cut
