@@ -1,9 +1,13 @@
 """Joining and ordering paths: printed links where the director allows, then travel-minimising order.
 
+* Splices (before widths are set): two line ends that face each other nearly in line become one line
+  (``splice_facing_ends``).
 * Links: two path ends closer than ``link_max_mm`` are joined by a straight printed segment if the
-  link stays inside the shape (and does not run along its edge for more than ``edge_run_max_mm``), turns by at most 90 deg from each path's end direction, and its mean
-  angle to the director (sampled along it) is below ``link_max_error_deg``. Candidate links are taken
-  greedily, cheapest (shortest x (1 + error)) first; a union-find keeps chains acyclic.
+  link stays inside the shape (and does not run along its edge for more than ``edge_run_max_mm``), keeps
+  clear of other lines (and of the joined ones away from the joined ends), turns by at most 90 deg from
+  each path's end direction, and its mean angle to the director (sampled along it) is below
+  ``link_max_error_deg``. Candidate links are taken greedily, cheapest (shortest x (1 + error)) first;
+  a union-find keeps chains acyclic.
 * Order: greedy nearest end (either end of a chain may start it), then 2-opt with orientation
   (reversing a stretch of the tour reverses its chains; only the two boundary travel moves change).
 """
@@ -17,14 +21,14 @@ from .grid import FieldGrid
 
 # Splicing facing ends (``splice_facing_ends``). Two lines that end face to face, nearly in line, are one
 # line cut in two by the termination test: a line traced towards another's end stops a termination
-# distance short of it (radial disk, variable width: 101 such pairs, 0.8 of its 1.2 % holes within
+# distance short of it (radial disk, variable width: 104 such pairs, 0.8 of its 1.2 % holes within
 # 0.15 mm of a line end).
 SPLICE_REACH_RATIO = 1.5  # x spacing: farthest apart two facing ends may be
 SPLICE_LATERAL_RATIO = 0.6  # x spacing: largest sideways offset between them (a neighbour sits at 1)
 SPLICE_BEHIND_RATIO = 0.5  # x spacing: how far the ends may already overlap along the lines
 SPLICE_FACING_DEG = 30.0  # the two ends' directions are opposite within this angle
-# The joining segment makes at most this angle with the lines: the ends are trimmed back (at most
-# SPLICE_TRIM_RATIO x spacing each) to lengthen it. The director error a join adds is about its sideways
+# The ends are trimmed back (at most SPLICE_TRIM_RATIO x spacing each) so that the joining segment makes
+# this angle with two parallel lines. The director error a join adds is about its sideways
 # offset x width whatever its length, so the angle only spreads it; 5 and 12 deg scored within 0.05 %.
 SPLICE_TURN_DEG = 8.0
 SPLICE_TRIM_RATIO = 1.0
