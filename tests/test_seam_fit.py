@@ -183,3 +183,29 @@ def test_end_is_not_slid_back_past_its_neighbour_vertex():
     out = keep_ends_on_boundary([before], [after], grid, reach=0.2, on_edge=2e-4)[0]
     assert np.array_equal(out, after)
     assert np.dot(out[1] - out[0], direction) > 0.0
+
+
+def test_recentring_moves_less_near_ends_and_on_tight_bends():
+    """``recentre`` limits (variable width): 0.5 spacing in the open, 0.1 within two spacings of an end,
+    and at most 0.05 x the radius of curvature (not below the end limit). Independent: the shifts are
+    read back as distances between the vertices before and after."""
+    from icfprint.slicer.spacing import recentre
+
+    spacing = 0.2
+    straight = densify(np.array([[0.0, 0.0], [3.0, 0.0]]), 0.05)
+    # free space 0.3 mm more on the left everywhere: the unlimited move is 0.15 mm
+    ext = [(np.full(len(straight), 0.4), np.full(len(straight), 0.1))]
+    moved = recentre([straight], ext, fraction=1.0, smooth_vertices=0.0, max_shift=0.5 * spacing,
+                     end_shift=0.1 * spacing, end_length=2.0 * spacing, curvature_shift=0.05)[0]
+    shift = np.linalg.norm(moved - straight, axis=1)
+    middle = (straight[:, 0] > 0.5) & (straight[:, 0] < 2.5)
+    near_end = (straight[:, 0] < 0.35) | (straight[:, 0] > 2.65)
+    assert np.allclose(shift[middle], 0.1) and np.allclose(shift[near_end], 0.02)
+    # a 0.6 mm radius arc: 0.05 x 0.6 = 0.03 mm in the middle
+    angle = np.linspace(0.0, np.pi, 200)
+    arc = 0.6 * np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    ext = [(np.full(len(arc), 0.4), np.full(len(arc), 0.1))]
+    moved = recentre([arc], ext, fraction=1.0, smooth_vertices=0.0, max_shift=0.5 * spacing,
+                     end_shift=0.1 * spacing, end_length=2.0 * spacing, curvature_shift=0.05)[0]
+    shift = np.linalg.norm(moved - arc, axis=1)
+    assert np.allclose(shift[90:110], 0.03, rtol=1e-3)

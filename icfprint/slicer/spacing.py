@@ -39,6 +39,19 @@ SEAM_SMOOTH = 1.0
 # edge and its neighbour (the arc strip's top contour) the two disagree and the fit splits the
 # difference: 2 moved the arc strip from 98.5 % / 2.7 % / 1.6 % spill to 98.3 % / 2.8 % / 0.9 % spill.
 SEAM_EDGE = 1.0
+# x spacing: the most a variable-width vertex is moved towards the middle of its free space. The move
+# turns the line away from the director; with the limits below, 0.5 against 0.1 everywhere (sixth pass,
+# with spliced ends): radial 99.39 / 2.98 / 1.35 -> 99.44 / 2.88 / 1.40, S- 99.46 / 1.78 / 0.72 ->
+# 99.47 / 1.72 / 0.75, S+ 99.54 -> 99.60 %, A- 99.66 -> 99.73 %, azimuthal disk unchanged.
+RECENTRE_MAX_SHIFT_RATIO = 0.5
+# ... but only 0.1 spacing within this many spacings of a line's ends, where a larger move took the end of
+# an edge-to-edge corner line off the edge (a short path then looks unforced) and shrank small loops
+# round a +1 defect below min_path (an azimuthal disk's 1 mm ring to 0.77 mm), and never more than
+# RECENTRE_CURVATURE_SHIFT of the line's local radius of curvature (a 1 mm azimuthal disk's rings
+# deformed: 99.76 / 10.6 -> 98.25 / 11.2 % without it, 99.50 / 10.8 with it)
+RECENTRE_END_SHIFT_RATIO = 0.1
+RECENTRE_END_LENGTH_RATIO = 2.0
+RECENTRE_CURVATURE_SHIFT = 0.05  # x the local radius of curvature: the most a vertex moves (see recentre)
 
 
 def _normals(line: np.ndarray) -> np.ndarray:
@@ -109,12 +122,26 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
 
 
 def recentre(lines: list[np.ndarray], extents, *, fraction: float, smooth_vertices: float,
-             max_shift: float = np.inf) -> list[np.ndarray]:
-    """Move every vertex by ``fraction`` x (e_left - e_right)/2 (at most ``max_shift``) along its normal,
-    smoothed along the line."""
+             max_shift: float = np.inf, end_shift: float | None = None, end_length: float = 0.0,
+             curvature_shift: float = np.inf) -> list[np.ndarray]:
+    """Move every vertex by ``fraction`` x (e_left - e_right)/2 along its normal, smoothed along the line:
+    at most ``max_shift``; with ``end_shift``, at most that within ``end_length`` of either end of the line
+    and at most ``curvature_shift`` x the local radius of curvature (but not below ``end_shift``)."""
     out = []
     for line, (el, er) in zip(lines, extents):
-        shift = np.clip(0.5 * (el - er) * fraction, -max_shift, max_shift)  # positive: towards the left
+        limit = np.full(len(line), max_shift)
+        if end_shift is not None and len(line) > 1:
+            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line, axis=0), axis=1))])
+            limit[np.minimum(arc, arc[-1] - arc) < end_length] = end_shift
+            if len(line) > 2:
+                # a move of d along the normal changes the length of a line of curvature k by a factor
+                # k d: loops round a +1 defect are kept from shrinking
+                t = np.gradient(line, axis=0)
+                heading = np.unwrap(np.arctan2(t[:, 1], t[:, 0]))
+                curvature = np.abs(np.gradient(heading)) / np.maximum(np.gradient(arc), 1e-12)
+                bend_limit = curvature_shift / np.maximum(curvature, 1e-12)
+                limit = np.minimum(limit, np.maximum(end_shift, bend_limit))
+        shift = np.clip(0.5 * (el - er) * fraction, -limit, limit)  # positive: towards the left
         if smooth_vertices > 0 and len(shift) > 3:
             shift = gaussian_filter1d(shift, smooth_vertices, mode="nearest")
         out.append(line + shift[:, None] * _normals(line))
@@ -311,7 +338,7 @@ def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extent
 
 
 def variable_widths(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float,
-                    width_range: tuple[float, float], max_shift_ratio: float = 0.1
+                    width_range: tuple[float, float], max_shift_ratio: float = RECENTRE_MAX_SHIFT_RATIO
                     ) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Recentre each vertex in its free space and give it the width of that space (clamped to the range).
 
@@ -327,7 +354,8 @@ def variable_widths(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
     ext = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)
     # The move is capped (and smoothed over a spacing) because it turns the line away from the director.
     recentred = recentre(lines, ext, fraction=1.0, smooth_vertices=spacing / max(step, 1e-9),
-                         max_shift=max_shift_ratio * spacing)
+                         max_shift=max_shift_ratio * spacing, end_shift=RECENTRE_END_SHIFT_RATIO * spacing,
+                         end_length=RECENTRE_END_LENGTH_RATIO * spacing, curvature_shift=RECENTRE_CURVATURE_SHIFT)
     lines = keep_ends_on_boundary(lines, recentred, grid, reach=spacing, on_edge=ON_EDGE_RATIO * line_width)
     ext = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)
     midpoint = [np.clip(el + er, lo, hi) for el, er in ext]
