@@ -616,8 +616,8 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
     # (an empty line gets a placeholder at the origin: lines under 3 points are passed through below)
     end_distance = grid.distance(np.array([l[[0, -1]] if len(l) else np.zeros((2, 2)) for l in lines]))
     # Every end's extension is traced first and the extensions' first points are tested together: most
-    # ends stop at once (12 k of 12 k ends on the 100 x 100 mm radial), and one batched test of their
-    # first points replaced as many small ones. The rest is tested point by point in line order as it
+    # ends stop at once, and one batched test of their first points replaced as many small ones (about
+    # 9 k on the 100 x 100 mm radial, of 12 k tests in all). The rest is tested point by point in line order as it
     # was (earlier extensions block later ones), a few points at a time: every test is per point, so
     # neither the batch nor the chunks change the result, only how much is probed in vain.
     traced = {}

@@ -134,7 +134,7 @@ def recentre(lines: list[np.ndarray], extents, *, fraction: float, smooth_vertic
             arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line, axis=0), axis=1))])
             limit[np.minimum(arc, arc[-1] - arc) < end_length] = end_shift
             if len(line) > 2:
-                # a move of d along the normal changes the length of a line of curvature k by a factor
+                # a move of d along the normal changes the length of a line of curvature k by a fraction
                 # k d: loops round a +1 defect are kept from shrinking
                 t = np.gradient(line, axis=0)
                 heading = np.unwrap(np.arctan2(t[:, 1], t[:, 0]))
