@@ -59,9 +59,9 @@ class _Vertices:
     def __init__(self, lines: list[np.ndarray]):
         self.tree = cKDTree(np.vstack(lines))
         self.owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
-        arcs = [np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(l, axis=0), axis=1))]) for l in lines]
-        self.arc = np.concatenate(arcs)
-        self.total = np.array([a[-1] for a in arcs])
+        self.arcs = [np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(l, axis=0), axis=1))]) for l in lines]
+        self.arc = np.concatenate(self.arcs)
+        self.total = np.array([a[-1] for a in self.arcs])
 
     def from_end(self, vertices: np.ndarray, end: int) -> np.ndarray:
         """Arc length from line end ``end`` (2k: start of line k, 2k + 1: its end) to each vertex."""
@@ -246,7 +246,9 @@ def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, shape, *, spaci
           & (np.einsum("ij,ij->i", h1, h2) <= -np.cos(np.radians(SPLICE_FACING_DEG)))
           & (sideways <= SPLICE_LATERAL_RATIO * spacing) & (along >= -SPLICE_BEHIND_RATIO * spacing)
           & (trim <= SPLICE_TRIM_RATIO * spacing))
-    arcs = [np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(l, axis=0), axis=1))]) for l in lines]
+    # vertices a trim removes still count as lines for the clearance: a little conservative
+    vertices = _Vertices(lines)
+    arcs = vertices.arcs
     trimmed = [np.zeros(2) for _ in lines]  # arc length cut from (start, end) of each line
     cos_turn = np.cos(np.radians(SPLICE_TURN_DEG + SPLICE_TURN_SLACK_DEG))
     inside = shape.buffer(1e-9)
@@ -266,8 +268,6 @@ def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, shape, *, spaci
         out = point - behind
         return point, out / max(np.hypot(out[0], out[1]), 1e-12)
 
-    # vertices a trim removes still count as lines for the clearance: a little conservative
-    vertices = _Vertices(lines)
     chains = _Chains(n)
     # nearest pairs first (hypot(along, sideways) is the distance between the two ends)
     for k in np.flatnonzero(ok)[np.argsort(np.hypot(along, sideways)[ok], kind="stable")]:
