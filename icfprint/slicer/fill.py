@@ -73,6 +73,11 @@ def polyline_length(p: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
 
 
+def arc_lengths(p: np.ndarray) -> np.ndarray:
+    """Arc length from the first vertex to each vertex of a polyline (n,)."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+
+
 def _valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
     """(start, stop) index ranges of consecutive True values."""
     padded = np.concatenate([[False], valid, [False]])
@@ -93,7 +98,7 @@ def _self_clearance(points: np.ndarray, radius: float) -> np.ndarray:
     turning = np.abs(np.arctan2(cross, np.einsum("ij,ij->i", d[1:], d[:-1])))
     if turning.sum() < 0.5 * np.pi:  # a curve that turns less than a right angle cannot come back
         return valid
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(d, axis=1))])
+    arc = arc_lengths(points)
     pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
     if len(pairs):
         far = np.abs(arc[pairs[:, 1]] - arc[pairs[:, 0]]) > np.pi * radius
@@ -570,7 +575,7 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
     dense = [densify(l, 0.1 * spacing) for l in lines]
     owner = np.concatenate([np.full(len(d), k) for k, d in enumerate(dense)])
     # arc length of every dense vertex from its line's start, and each line's length
-    arcs = [np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(d, axis=0), axis=1))]) for d in dense]
+    arcs = [arc_lengths(d) for d in dense]
     arc = np.concatenate(arcs)
     total = np.array([a[-1] for a in arcs])
     # built once over ~3 M points on a 100 x 100 mm pattern: the unbalanced, uncompacted tree builds in
@@ -617,9 +622,9 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
     end_distance = grid.distance(np.array([l[[0, -1]] if len(l) else np.zeros((2, 2)) for l in lines]))
     # Every end's extension is traced first and the extensions' first points are tested together: most
     # ends stop at once, and one batched test of their first points replaced as many small ones (about
-    # 9 k on the 100 x 100 mm radial, of 12 k tests in all). The rest is tested point by point in line order as it
-    # was (earlier extensions block later ones), a few points at a time: every test is per point, so
-    # neither the batch nor the chunks change the result, only how much is probed in vain.
+    # 9 k on the 100 x 100 mm radial, of 12 k tests in all). The rest is tested point by point in line
+    # order as it was (earlier extensions block later ones), a few points at a time: every test is per
+    # point, so neither the batch nor the chunks change the result, only how much is probed in vain.
     traced = {}
     for k, line in enumerate(lines):
         # np.allclose's test (rtol 1e-5, atol 1e-8) on Python floats: per line, numpy's overhead was 0.2 s
@@ -819,7 +824,7 @@ def _lengthen(line, why, seed_index, hard_tracer, x, y, dx, dy, min_path, *, exa
     caller rejects such a line, which the fill's defaults were tuned with), or with ``exact`` are
     interpolated so that the line is min_path long."""
     long_line, long_why, long_seed = hard_tracer.streamline(x, y, dx, dy)
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(long_line, axis=0), axis=1))])
+    arc = arc_lengths(long_line)
     # The short line is long_line's stretch around the seed: same integrator, same start.
     a0 = arc[long_seed] - polyline_length(line[:seed_index + 1])
     a1 = arc[long_seed] + polyline_length(line[seed_index:])

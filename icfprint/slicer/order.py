@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .fill import cut_by_arc
+from .fill import arc_lengths, cut_by_arc
 from .grid import FieldGrid
 
 # Splicing facing ends (``splice_facing_ends``). Two lines that end face to face, nearly in line, are one
@@ -59,7 +59,7 @@ class _Vertices:
     def __init__(self, lines: list[np.ndarray]):
         self.tree = cKDTree(np.vstack(lines))
         self.owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
-        self.arcs = [np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(l, axis=0), axis=1))]) for l in lines]
+        self.arcs = [arc_lengths(l) for l in lines]
         self.arc = np.concatenate(self.arcs)
         self.total = np.array([a[-1] for a in self.arcs])
 

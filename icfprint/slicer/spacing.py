@@ -23,7 +23,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.sparse.linalg import cg
 from scipy.spatial import cKDTree
 
-from .fill import ON_EDGE_RATIO, densify
+from .fill import ON_EDGE_RATIO, arc_lengths, densify
 from .grid import FieldGrid
 
 _SAMPLES = 8  # probes per side out to the cap; then bisection
@@ -131,7 +131,7 @@ def recentre(lines: list[np.ndarray], extents, *, fraction: float, smooth_vertic
     for line, (el, er) in zip(lines, extents):
         limit = np.full(len(line), max_shift)
         if end_shift is not None and len(line) > 1:
-            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line, axis=0), axis=1))])
+            arc = arc_lengths(line)
             limit[np.minimum(arc, arc[-1] - arc) < end_length] = end_shift
             if len(line) > 2:
                 # a move of d along the normal changes the length of a line of curvature k by a fraction
