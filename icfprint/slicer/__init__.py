@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fill import (HARD_RATIO, LENGTH_SLACK_RATIO, MIN_PATH_MARGIN, ON_EDGE_RATIO, clamp_into_shape,
-                   fill_streamlines, polyline_length, stretch_to_length)
+from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, MIN_PATH_MARGIN, ON_EDGE_RATIO,
+                   clamp_into_shape, fill_streamlines, polyline_length, stretch_to_length)
 from .grid import sample_field
 from .layers import assemble, offset_seeds
 from .order import link_paths, order_paths, splice_facing_ends
@@ -75,7 +75,7 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     # termination distance most joins between lines that stopped short of each other were refused
     lines = splice_facing_ends(lines, grid, field.shape, spacing=s.spacing_mm,
                                clearance_mm=HARD_RATIO * s.spacing_mm,
-                               on_edge=(0.5 + ON_EDGE_RATIO) * s.line_width_mm)
+                               on_edge=AT_BOUNDARY_RATIO * s.line_width_mm)
     if s.variable_width:
         lines, widths = variable_widths(lines, grid, spacing=s.spacing_mm, line_width=s.line_width_mm,
                                         width_range=s.width_range)

@@ -50,6 +50,9 @@ LENGTH_SLACK_RATIO = 0.1
 HOLE_ROUNDS = 3  # hole-filling passes (each recomputes the distance transform)
 BOUNDARY_FOLLOW_RATIO = 3.0  # x line width: longest streamline continuation of an end onto the boundary
 ON_EDGE_RATIO = 1e-3  # x line width: a line end this close to the boundary ends on it (ends are bisected)
+# x line width: a line end this close to the boundary was stopped by it (its band touches the edge): such
+# an end may end a short line, and is never spliced to another
+AT_BOUNDARY_RATIO = 0.5 + ON_EDGE_RATIO
 
 
 def _disk_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
@@ -451,7 +454,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     accepted = extend_to_boundary(accepted, grid, reach=line_width, near=half_width + 2.0 * grid.cell_mm,
                                   follow=BOUNDARY_FOLLOW_RATIO * line_width, clearance=d_test)
     return _drop_unforced_short_lines(accepted, short_reasons, grid, min_path=min_path,
-                                      on_edge=half_width + ON_EDGE_RATIO * line_width)
+                                      on_edge=AT_BOUNDARY_RATIO * line_width)
 
 
 def _drop_unforced_short_lines(lines: list[np.ndarray], reasons: dict[int, tuple[str, str]], grid: FieldGrid,
