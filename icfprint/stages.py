@@ -175,6 +175,7 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
 
 
 LOW_COVERAGE = 0.85  # below every bench pattern at the defaults (constant width: 0.92 or more)
+OFFSET_SHARE = 0.9  # see layers_offset
 
 
 def low_coverage_note(coverage: float, s) -> str | None:
@@ -201,7 +202,6 @@ def layers_offset(toolpaths, a: int, b: int, *, spacing_mm: float) -> bool:
     """Whether layer b's lines are offset from layer a's: fewer than ``OFFSET_SHARE`` of b's vertices
     lie within a quarter spacing of a's lines (offset lines sit half a spacing away; where the shape
     has no room for the offset, the odd layer repeats layer 0 or its lines land on layer 0's)."""
-    import numpy as np
     from scipy.spatial import cKDTree
 
     from .slicer.fill import densify
@@ -212,9 +212,6 @@ def layers_offset(toolpaths, a: int, b: int, *, spacing_mm: float) -> bool:
     tree = cKDTree(np.vstack([densify(line, 0.05 * spacing_mm) for line in lines_a]))
     near = tree.query(points_b, distance_upper_bound=0.25 * spacing_mm)[0] < np.inf
     return bool(near.mean() < OFFSET_SHARE)
-
-
-OFFSET_SHARE = 0.9  # see layers_offset
 
 
 def director_field(geometry):

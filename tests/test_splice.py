@@ -48,7 +48,9 @@ def test_a_line_cut_by_the_termination_gap_is_joined_with_a_gentle_turn(grid):
     joined = out[0]
     # trimmed back so that the joining segment turns by at most SPLICE_TURN_DEG (1e-6 deg: rounding)
     assert _max_turn_deg(joined) <= SPLICE_TURN_DEG + 1e-6
-    # it spans both pieces and loses at most the trims (each <= one spacing) to the shortcut
+    # it spans both pieces: it loses the two trims (each <= one spacing) and gains the joining segment,
+    # which is no longer than trim + gap + trim (triangle inequality), so it is at most the gap between
+    # the ends, hypot(0.11, 0.03) = 0.114 mm, longer than the pieces together
     assert joined[0] == pytest.approx(a[0]) and joined[-1] == pytest.approx(b[-1])
     total = polyline_length(a) + polyline_length(b)
     assert total - 2 * SPACING < polyline_length(joined) <= total + 0.12
