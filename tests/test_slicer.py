@@ -196,9 +196,13 @@ def test_reversing_the_director_gives_identical_paths():
     a = D.from_grid(theta=theta, mask=mask, pixel_mm=0.1, origin_mm=(0.0, 0.0))
     b = D.from_grid(theta=theta + np.pi, mask=mask, pixel_mm=0.1, origin_mm=(0.0, 0.0))
     ta, tb = slice_field(a, SliceSettings()), slice_field(b, SliceSettings())
-    # the grid stores cos 2theta, sin 2theta: theta + pi changes them in the last bit only
+    # the grid stores cos 2theta, sin 2theta: theta + pi changes them in the last bit only. The traced
+    # lines agree to 1e-9 mm; bending them solves the mirrored least squares to a relative residual of
+    # 1e-3 by conjugate gradients, whose rounding differs (measured 2.4e-7 mm; G-code resolves 1e-4 mm)
     assert np.array_equal(ta.starts, tb.starts)
-    assert np.allclose(ta.points, tb.points, atol=1e-9, rtol=0.0)
+    assert np.allclose(ta.points, tb.points, atol=1e-6, rtol=0.0)
+    unbent = SliceSettings(bend_max_turn_deg=0.0)
+    assert np.allclose(slice_field(a, unbent).points, slice_field(b, unbent).points, atol=1e-9, rtol=0.0)
 
 
 def test_rotating_a_uniform_pattern_rotates_its_paths():
@@ -505,9 +509,10 @@ def _band_polygons(tp):
 def test_variable_width_bands_tile_a_fan():
     """A radial fan over an annular sector (r 4..5.5 mm, 40 deg): the line spacing varies by 1.375 along
     every line, inside the width range, so variable-width bands should tile it. Checked with shapely
-    polygons of the bands (independent of the rasteriser): measured 0.985 covered / 0.013 overlap with
-    the seam fit of the widths (0.971 / 0.018 with midpoint widths alone; constant width 0.904 / 0.091);
-    the rest is micrometre seams between abutting bands and the two corners where the edge contours end."""
+    polygons of the bands (independent of the rasteriser): measured 0.997 covered / 0.005 overlap (0.985 /
+    0.013 before the recentring limits and spliced ends; 0.971 / 0.018 with midpoint widths alone);
+    constant width 0.988 / 0.093 bent, 0.978 / 0.123 unbent. The rest is micrometre seams between
+    abutting bands and the two corners where the edge contours end."""
     th = np.radians(np.linspace(0.0, 40.0, 41))
     ring = [(5.5 * math.cos(t), 5.5 * math.sin(t)) for t in th] + [(4 * math.cos(t), 4 * math.sin(t)) for t in th[::-1]]
     field = D.radial(shape=D.polygon(points_mm=ring))
@@ -520,7 +525,8 @@ def test_variable_width_bands_tile_a_fan():
                       (sum(p.area for p in polys) - union.area) / union.area, slice_quality(tp, field))
     cov, ovl, q = result[True]
     assert cov > 0.98 and ovl < 0.016
-    assert cov > result[False][0] + 0.03 and ovl < 0.3 * result[False][1]
+    # bent constant width closes most holes but not its overlap (lines of one width cannot tile a fan)
+    assert cov > result[False][0] + 0.005 and ovl < 0.3 * result[False][1]
     # the rasteriser agrees with the polygons to within its pixel resolution (w / 9) over the 0.5 mm ends
     assert q["coverage"] == pytest.approx(cov, abs=0.005) and q["overlap"] == pytest.approx(ovl, abs=0.005)
 
@@ -692,11 +698,13 @@ def test_variable_width_lines_end_where_the_width_range_runs_out(width_range, te
 
 def test_a_width_range_that_cannot_narrow_overlaps_no_more_than_constant_width():
     """With width_range (1, 1) lines used to end at 0.55 spacing as if the neighbours could narrow to 0.6:
-    24 % overlap on the arc strip (fuzz round 3) against 9 % at constant width. They now end where
-    constant-width lines do (measured 8.8 vs 9.1 %; 1 % allows for the recentring)."""
+    24 % overlap on the arc strip (fuzz round 3) against 9 % at constant width. They now end at 0.75, as
+    unbent constant-width lines did (measured 8.7 vs 9.0 % for unbent constant width at its 0.7; 1 %
+    allows for the recentring). Bent constant width (7.5 %) is not the comparison: bending is its own
+    stage, which variable width does not run."""
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     _, fixed = _quality(field, variable_width=True, width_range=(1.0, 1.0))
-    _, constant = _quality(field)
+    _, constant = _quality(field, bend_max_turn_deg=0.0)
     assert fixed["overlap"] <= constant["overlap"] + 0.01
 
 
@@ -710,7 +718,8 @@ def test_lines_stopped_by_a_hole_straight_ahead_are_kept():
     shape = D.polygon(points_mm=[(0, 0), (10, 0), (10, 6), (6, 6), (6, 3), (4, 3), (4, 6), (0, 6)],
                       holes_mm=[[(1, 1), (3, 1), (3, 2.5), (1, 2.5)], [(7, 1), (9, 1), (8, 2.5)]])
     field = D.uniform(shape=shape, angle_rad=math.pi / 2)
-    tp = slice_field(field, SliceSettings(layers=2))
+    # unbent: bending moves the lines beside the holes off x = 1, 3 (this checks the fill's rule)
+    tp = slice_field(field, SliceSettings(layers=2, bend_max_turn_deg=0.0))
     odd = [tp.path(p) for p in np.flatnonzero(tp.layer == 1)]
     for x in (1.0, 3.0):
         below = [path for path in odd if np.allclose(path[:, 0], x, atol=1e-6) and path[:, 1].max() < 1.0]

@@ -2,8 +2,9 @@
 
 ``slice_field(field, settings)`` -> :class:`icfprint.toolpaths.Toolpaths`;
 ``slice_quality(toolpaths, field)`` -> the report's ``slice`` section.
-Method: ``fill`` (evenly spaced streamlines), ``spacing`` (variable width / relaxation), ``order``
-(links, travel), ``layers`` (stacking), ``quality`` (rasteriser).
+Method: ``fill`` (evenly spaced streamlines), ``spacing`` (variable width), ``bend`` (constant width
+bent towards an even spacing), ``order`` (links, travel), ``layers`` (stacking), ``quality``
+(rasteriser).
 """
 from __future__ import annotations
 
@@ -16,7 +17,8 @@ from .layers import assemble, offset_seeds
 from .order import link_paths, order_paths, splice_facing_ends
 from .quality import PIXELS_PER_LINE, director_error_floor, paint, raster_metrics
 from .settings import SliceSettings
-from .spacing import relax, variable_widths
+from .bend import bend_lines
+from .spacing import variable_widths
 
 __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
 
@@ -80,9 +82,9 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
         lines, widths = variable_widths(lines, grid, spacing=s.spacing_mm, line_width=s.line_width_mm,
                                         width_range=s.width_range)
     else:
-        if s.relax_iterations:
-            lines = relax(lines, grid, spacing=s.spacing_mm, line_width=s.line_width_mm,
-                          iterations=s.relax_iterations)
+        if s.bend_max_turn_deg > 0.0:
+            lines = bend_lines(lines, grid, spacing=s.spacing_mm, line_width=s.line_width_mm,
+                               max_mean_turn_deg=s.bend_max_turn_deg, min_path=s.min_path_mm)
         widths = [np.full(len(l), s.line_width_mm) for l in lines]
     chains, chain_widths = link_paths(lines, grid, link_max_mm=s.link_max_mm,
                                       link_max_error_deg=s.link_max_error_deg,

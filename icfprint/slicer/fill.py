@@ -522,8 +522,9 @@ def stretch_to_length(line: np.ndarray, length: float, *, within: float,
     out would leave the shape) stays; the other takes the whole stretch; both fixed: unchanged.
 
     Lines lengthened to min_path end on streamline vertices and measure min_path to float precision
-    (0.99999999999994 mm), and recentring (variable width, ``relax``) moves their vertices by
-    micrometres; written to 0.1 um in G-code, they could measure a little under min_path to a checker.
+    (0.99999999999994 mm), and recentring (variable width) and bending (constant width) move their
+    vertices along their normals, which changes their length; written to 0.1 um in G-code, they could
+    measure a little under min_path to a checker.
     Applied to the final paths, a micrometre over min_path keeps them at or above it as written.
     """
     if len(line) < 2 or np.array_equal(line[0], line[-1]):  # a closed ring has no ends to move

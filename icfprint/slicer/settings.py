@@ -12,9 +12,14 @@ def _positive(value, name: str, *, upper: float = math.inf) -> None:
 
 
 # Defaults from the trade-off scan in benchmarks/results/slicer.md.
-CONSTANT_WIDTH_TERMINATION = 0.75
+CONSTANT_WIDTH_TERMINATION = 0.7
 VARIABLE_WIDTH_TERMINATION = 0.55
-CONSTANT_WIDTH_INSERTION = 0.78
+VARIABLE_WIDTH_TERMINATION_MAX = 0.75  # a range that cannot narrow ends lines as unbent constant width did
+CONSTANT_WIDTH_INSERTION = 0.76
+# Constant width: lines are bent towards an even spacing by at most this mean turn away from the
+# director (deg): 1 keeps the 3 x 6 mm folds under the 2 deg target (S+ 1.83, S- 1.83; unlimited 2.60,
+# 2.05), at -0.2..-0.3 % coverage on the 6.5 x 16 mm ones (seventh pass of the results file)
+BEND_MAX_MEAN_TURN_DEG = 0.8
 WIDTH_RANGE_MARGIN = 0.05  # variable width: lines end this far below the narrowest width (0.6 -> 0.55)
 # Constant width: a line end stopped beside one neighbour is continued while the gap it leaves is wider
 # than 2 x this x spacing (only the most asymmetric ends: continuing to 2 x 0.75 turned the radial disk's
@@ -33,18 +38,19 @@ class SliceSettings:
 
     * ``termination_ratio`` -- a line ends where it comes closer than this fraction of the spacing to
       another line (Jobard & Lefer's d_test / d_sep); lower keeps lines longer (more overlap), higher
-      ends them earlier (more holes). None: 0.75 at constant width; with variable width 0.05 below the
+      ends them earlier (more holes). None: 0.7 at constant width; with variable width 0.05 below the
       range's narrowest width, within 0.55-0.75 (0.55 for the default 0.6-1.4).
     * ``insert_ratio`` -- a new line starts in the middle of a gap between diverging lines once that
       middle is this fraction of the spacing from both (Jobard & Lefer wait for a full spacing).
-      None: 0.78 at constant width (equal to ``termination_ratio`` if that is given), the termination
+      None: 0.76 at constant width (equal to ``termination_ratio`` if that is given), the termination
       ratio with variable width.
     * ``edge_max_error_deg`` -- a contour line half a width inside the boundary (or on a fold seam) is
       printed where the director runs within this angle of it (0 disables).
     * ``link_max_error_deg`` -- two path ends are joined by a printed link only if the mean angle
       between the link and the director along it stays below this; ``link_max_mm`` -- the longest link.
-    * ``relax_iterations`` -- damped passes that move lines towards the middle of their free space
-      (constant width only; trades director error for even spacing; off by default, see the table).
+    * ``bend_max_turn_deg`` -- constant width: the traced lines are bent towards an even spacing
+      (``bend.bend_lines``), turning away from the director by at most this on average (length-weighted
+      mean of the turn); 0 prints the streamlines unbent. Larger: denser, less faithful.
     """
 
     line_width_mm: float = 0.2
@@ -55,12 +61,12 @@ class SliceSettings:
     alternate_offset: bool = True
     layers: int = 1
     layer_height_mm: float = 0.1
-    termination_ratio: float | None = None  # None: 0.75 at constant width, 0.55 with the default variable width
-    insert_ratio: float | None = None  # None: 0.78 at constant width, else the termination ratio
+    termination_ratio: float | None = None  # None: 0.7 at constant width, 0.55 with the default variable width
+    insert_ratio: float | None = None  # None: 0.76 at constant width, else the termination ratio
     edge_max_error_deg: float = 15.0
     link_max_error_deg: float = 20.0
     link_max_mm: float = 2.0
-    relax_iterations: int = 0
+    bend_max_turn_deg: float = BEND_MAX_MEAN_TURN_DEG
 
     @property
     def termination(self) -> float:
@@ -72,15 +78,15 @@ class SliceSettings:
             return CONSTANT_WIDTH_TERMINATION
         # Lines end where the widths they leave their neighbours reach the narrowest the range allows
         # (less the default's margin: 0.55 for 0.6): a range that cannot narrow (1, 1) ended lines at
-        # 0.55 anyway and overlapped 24 % on the arc strip. Between 0.55 and constant width's 0.75.
+        # 0.55 anyway and overlapped 24 % on the arc strip. Between 0.55 and 0.75.
         low = float(self.width_range[0])
-        return min(max(VARIABLE_WIDTH_TERMINATION, low - WIDTH_RANGE_MARGIN), CONSTANT_WIDTH_TERMINATION)
+        return min(max(VARIABLE_WIDTH_TERMINATION, low - WIDTH_RANGE_MARGIN), VARIABLE_WIDTH_TERMINATION_MAX)
 
     @property
     def insertion(self) -> float:
         """The insertion ratio in use: ``insert_ratio``, else the termination ratio if that was given,
-        else 0.78 at constant width (a little later than the termination: fewer narrow gaps filled with
-        overlap; the radial disk's overlap fell from 11.6 to 10.5 % for 0.5 % of coverage) and the
+        else 0.76 at constant width (a little later than the termination: fewer narrow gaps filled with
+        overlap; with bent lines the radial disk went from 97.9 / 11.3 % at 0.7 to 97.5 / 10.5 %) and the
         termination ratio with variable width."""
         if self.insert_ratio is not None:
             return float(self.insert_ratio)
@@ -124,5 +130,6 @@ class SliceSettings:
         if not (isinstance(self.link_max_error_deg, (int, float)) and 0.0 <= self.link_max_error_deg <= 90.0):
             raise ValueError(f"SliceSettings.link_max_error_deg must be in [0, 90], got {self.link_max_error_deg!r}")
         _positive(self.link_max_mm, "SliceSettings.link_max_mm", upper=100.0)
-        if not (isinstance(self.relax_iterations, int) and 0 <= self.relax_iterations <= 100):
-            raise ValueError(f"SliceSettings.relax_iterations must be an int in [0, 100], got {self.relax_iterations!r}")
+        if not (isinstance(self.bend_max_turn_deg, (int, float)) and not isinstance(self.bend_max_turn_deg, bool)
+                and 0.0 <= self.bend_max_turn_deg <= 45.0):
+            raise ValueError(f"SliceSettings.bend_max_turn_deg must be a number in [0, 45], got {self.bend_max_turn_deg!r}")

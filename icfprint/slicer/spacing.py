@@ -10,12 +10,13 @@ two half-extents e_left and e_right:
   then the widths are fitted by least squares so that each band's edge meets its neighbour's
   (``seam_fitted_widths``): the midpoint rule alone leaves a seam mismatch of a quarter of the second
   difference of the spacing, which is most of the remaining holes and overlap (thin slivers);
-* constant width (``relax``): a damped, along-the-line-smoothed version of the same move evens out the
-  spacing left by line ends, at the price of a small angle to the director.
+* constant width: ``bend`` fits normal shifts by least squares on the same seams (``neighbour_seams``).
 
 Lookups use a KD-tree of all vertices (densified to a quarter spacing), vectorised over vertices.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sparse
@@ -54,7 +55,8 @@ RECENTRE_END_LENGTH_RATIO = 2.0
 RECENTRE_CURVATURE_SHIFT = 0.05  # x the local radius of curvature: the most a vertex moves (see recentre)
 
 
-def _normals(line: np.ndarray) -> np.ndarray:
+def line_normals(line: np.ndarray) -> np.ndarray:
+    """Unit normals (the tangent turned left) at each vertex; zero at a repeated vertex."""
     t = np.gradient(line, axis=0)
     n = np.linalg.norm(t, axis=1, keepdims=True)
     t = t / np.where(n > 0, n, 1.0)
@@ -62,15 +64,20 @@ def _normals(line: np.ndarray) -> np.ndarray:
 
 
 def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, cap: float,
-                 outside_tolerance: float = 0.0):
+                 outside_tolerance: float = 0.0, samples: int = _SAMPLES, bisections: int = _BISECTIONS,
+                 tree_step_ratio: float = 0.25):
     """Per line, (e_left, e_right) arrays of the free half-extent (mm) at each vertex, capped at ``cap``.
+
+    ``samples`` probes out to the cap, then ``bisections`` halvings; ownership is decided by the
+    nearest vertex of the lines densified to ``tree_step_ratio`` x spacing (its error in the midpoint,
+    (step / 2)^2 / spacing, is 3 um at a quarter spacing and 13 um at a half, at 0.2 mm).
 
     Towards a neighbour the extent is half the distance to it (the midpoint); towards the boundary it is
     the distance to the boundary plus ``outside_tolerance`` (the band should reach the edge; the
     tolerance lets a vertex where a line meets a curved edge, whose normal runs along the edge and
     leaves the shape at once, still reach the midpoint to its neighbours).
     """
-    dense = [densify(l, 0.25 * spacing) for l in lines]
+    dense = [densify(l, tree_step_ratio * spacing) for l in lines]
     owner = np.concatenate([np.full(len(d), k) for k, d in enumerate(dense)])
     all_dense = np.vstack(dense)
     tree = cKDTree(all_dense)
@@ -86,21 +93,21 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
             outward[b] = tb / max(np.linalg.norm(tb), 1e-12)
     verts = np.vstack(lines)
     vid = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
-    normal = np.vstack([_normals(l) for l in lines])
+    normal = np.vstack([line_normals(l) for l in lines])
     out = {}
     for side, key in ((1.0, "left"), (-1.0, "right")):
         direction = side * normal
 
         def own(t):
             probe = verts + t[:, None] * direction
-            _, idx = tree.query(probe)
+            _, idx = tree.query(probe, workers=-1)  # the same answer on every core count
             past_end = np.einsum("ij,ij->i", probe - all_dense[idx], outward[idx]) > 0.0
             return ((owner[idx] == vid) | past_end) & (grid.distance(probe) > -outside_tolerance)
 
         lo = np.zeros(len(verts))
         hi = np.full(len(verts), cap)
         found = np.zeros(len(verts), dtype=bool)
-        ts = np.linspace(cap / _SAMPLES, cap, _SAMPLES)
+        ts = np.linspace(cap / samples, cap, samples)
         for t in ts:
             todo = ~found
             if not todo.any():
@@ -110,7 +117,7 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
             hi[newly] = t
             found |= newly
             lo[todo & ok] = t
-        for _ in range(_BISECTIONS):
+        for _ in range(bisections):
             mid = 0.5 * (lo + hi)
             ok = own(mid)
             lo = np.where(ok, mid, lo)
@@ -144,7 +151,7 @@ def recentre(lines: list[np.ndarray], extents, *, fraction: float, smooth_vertic
         shift = np.clip(0.5 * (el - er) * fraction, -limit, limit)  # positive: towards the left
         if smooth_vertices > 0 and len(shift) > 3:
             shift = gaussian_filter1d(shift, smooth_vertices, mode="nearest")
-        out.append(line + shift[:, None] * _normals(line))
+        out.append(line + shift[:, None] * line_normals(line))
     return out
 
 
@@ -192,17 +199,6 @@ def keep_ends_on_boundary(before: list[np.ndarray], after: list[np.ndarray], gri
     return out
 
 
-def relax(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float, iterations: int,
-          fraction: float = 0.5, smooth_mm: float | None = None) -> list[np.ndarray]:
-    """Even out the spacing of constant-width lines by ``iterations`` damped recentring passes."""
-    step = np.median([np.linalg.norm(np.diff(l, axis=0), axis=1).mean() for l in lines]) if lines else 1.0
-    smooth = (2.0 * spacing if smooth_mm is None else smooth_mm) / max(step, 1e-9)
-    for _ in range(iterations):
-        ext = half_extents(lines, grid, spacing=spacing, cap=line_width)
-        lines = recentre(lines, ext, fraction=fraction, smooth_vertices=smooth)
-    return lines
-
-
 def _nearest_segment(points: np.ndarray, lines_flat: np.ndarray, owner: np.ndarray, j: np.ndarray):
     """For each point and a vertex j of some line, the closer of the segments (j-1, j) and (j, j+1) of
     that line: (a, b, t, distance, unit normal of the segment), foot = (1 - t) V[a] + t V[b]."""
@@ -237,6 +233,116 @@ def _edge_reach(grid: FieldGrid, points: np.ndarray, direction: np.ndarray, beyo
     return 0.5 * (lo + hi)
 
 
+
+class LeastSquares:
+    """A sparse linear least-squares system assembled block by block: ``add`` appends one equation per
+    entry of ``target``, each the weighted sum of its columns."""
+
+    def __init__(self) -> None:
+        self.rows, self.cols, self.vals, self.rhs = [], [], [], []
+        self.count = 0
+
+    def add(self, columns_and_weights, target) -> None:
+        target = np.asarray(target, dtype=float)
+        m = len(target)
+        r = np.arange(self.count, self.count + m)
+        for c, v in columns_and_weights:
+            self.rows.append(r)
+            self.cols.append(np.asarray(c))
+            self.vals.append(np.broadcast_to(np.asarray(v, dtype=float), (m,)))
+        self.rhs.append(target)
+        self.count += m
+
+    def normal_equations(self, n: int):
+        """(A^T A as CSR, A^T b) for ``n`` unknowns."""
+        matrix = sparse.csr_matrix((np.concatenate(self.vals), (np.concatenate(self.rows), np.concatenate(self.cols))),
+                                   shape=(self.count, n))
+        return (matrix.T @ matrix).tocsr(), matrix.T @ np.concatenate(self.rhs)
+
+
+@dataclass(frozen=True)
+class SideSeams:
+    """Where the free space of the vertices on one side (``sign`` +1: left, -1: right) ends.
+
+    ``edge``, ``edge_reach``: vertices whose free space ends at the shape's edge, and the distance to it
+    along the side's direction. ``vertex``, ``a``, ``b``, ``t``, ``distance``, ``normal``,
+    ``segment_normal``: vertices whose free space ends at a neighbour's segment (a, b) (seam point at
+    foot parameter t), the distance from the vertex to that segment, the vertex's own normal and the
+    segment's normal (each line's normal is its tangent turned left); ``beyond_end``: the vertex lies
+    past the neighbour's end (its foot on the neighbour's line falls on that line's first or last
+    vertex), so the distance is to that end, not across to a band side."""
+
+    sign: float
+    edge: np.ndarray
+    edge_reach: np.ndarray
+    vertex: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    t: np.ndarray
+    distance: np.ndarray
+    normal: np.ndarray
+    segment_normal: np.ndarray
+    beyond_end: np.ndarray
+
+
+def neighbour_seams(lines: list[np.ndarray], extents, grid: FieldGrid, *, spacing: float, cap: float,
+                    outside_tolerance: float) -> list[SideSeams]:
+    """The left and right :class:`SideSeams` of every vertex of ``lines`` (flat vertex indices), from
+    ``half_extents(..., cap=cap, outside_tolerance=outside_tolerance)``.
+
+    The neighbour is the segment nearest the seam point (the end of the free space), found through the
+    vertex nearest the probe at twice the free space; a line's own vertices count only if more than two
+    spacings away along it (a hairpin's other leg)."""
+    verts = np.vstack(lines)
+    normal = np.vstack([line_normals(l) for l in lines])
+    owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
+    local = np.concatenate([np.arange(len(l)) for l in lines])
+    n = len(verts)
+    tree = cKDTree(verts)
+    along = np.flatnonzero(owner[:-1] == owner[1:])
+    step = float(np.linalg.norm(verts[along + 1] - verts[along], axis=1).mean()) if len(along) else spacing
+    self_reach = 2.0 * spacing  # a line's own vertices farther than this along it may be its neighbour
+    has_normal = np.einsum("ij,ij->i", normal, normal) > 0.5  # not at a repeated vertex
+    out = []
+    for sign, k in ((1.0, 0), (-1.0, 1)):
+        e = np.concatenate([ext[k] for ext in extents])
+        found = e < 0.999 * cap
+        direction = sign * normal
+        # past the end of the free space (by half the tolerance plus the probe's bisection step, cap / 256,
+        # so that a zero tolerance still classifies) the probe is outside the shape: the free space ended
+        # at the edge, not at a neighbour
+        past = e + 0.5 * outside_tolerance + cap / 256.0
+        at_edge = found & (grid.distance(verts + past[:, None] * direction) < -0.5 * outside_tolerance)
+        edge = np.flatnonzero(at_edge)
+        edge_reach = _edge_reach(grid, verts[edge], direction[edge], e[edge])
+        i = np.flatnonzero(found & ~at_edge & has_normal)
+        probe = verts[i] + (2.0 * e[i])[:, None] * direction[i]
+        dist, j = tree.query(probe)
+        other = (owner[j] != owner[i]) | (np.abs(local[j] - local[i]) * step > self_reach)
+        keep = other & (dist < 0.5 * spacing)
+        i, j = i[keep], j[keep]
+        # The neighbour's width is read near the seam (at the foot of the free space's end, e along the
+        # normal), not at the foot of the vertex: they differ by e tan(theta) along a tilted neighbour.
+        seam = verts[i] + e[i][:, None] * direction[i]
+        a, b, t, found_distance, seg_normal = _nearest_segment(seam, verts, owner, j)
+        found_segment = np.isfinite(found_distance)
+        i, a, b, t, seg_normal = (x[found_segment] for x in (i, a, b, t, seg_normal))
+        # distance: from the vertex to that segment (to its line where the vertex's foot falls on it; to
+        # its end where the vertex lies past the neighbour's line end, so no seam is asked for beyond it)
+        seg = verts[b] - verts[a]
+        foot = np.einsum("ij,ij->i", verts[i] - verts[a], seg) / np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-24)
+        along_seg = np.clip(foot, 0.0, 1.0)
+        distance = np.linalg.norm(verts[i] - (verts[a] + along_seg[:, None] * seg), axis=1)
+        line_start = local[a] == 0
+        line_end = (b == n - 1) | (owner[np.minimum(b + 1, n - 1)] != owner[b])
+        # strictly past (1e-6 of the segment): ends side by side are not past each other
+        beyond_end = ((foot < -1e-6) & line_start) | ((foot > 1.0 + 1e-6) & line_end)
+        out.append(SideSeams(sign=sign, edge=edge, edge_reach=edge_reach, vertex=i, a=a, b=b, t=t,
+                             distance=distance, normal=normal[i], segment_normal=seg_normal,
+                             beyond_end=beyond_end))
+    return out
+
+
 def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extents, grid: FieldGrid, *,
                        spacing: float, cap: float, outside_tolerance: float,
                        width_limits: tuple[float, float], prior_weight: float = SEAM_PRIOR,
@@ -269,70 +375,21 @@ def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extent
         return widths
     verts = np.vstack(lines)
     n = len(verts)
-    normal = np.vstack([_normals(l) for l in lines])
-    owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
-    local = np.concatenate([np.arange(len(l)) for l in lines])
     w0 = np.concatenate(widths)
-    tree = cKDTree(verts)
-    rows, cols, vals, rhs = [], [], [], []
-    count = 0
-
-    def equations(columns_and_weights, target):
-        nonlocal count
-        m = len(target)
-        r = np.arange(count, count + m)
-        for c, v in columns_and_weights:
-            rows.append(r)
-            cols.append(c)
-            vals.append(np.broadcast_to(np.asarray(v, dtype=float), (m,)))
-        rhs.append(target)
-        count += m
-
+    system = LeastSquares()
+    for side in neighbour_seams(lines, extents, grid, spacing=spacing, cap=cap, outside_tolerance=outside_tolerance):
+        system.add([(side.edge, 0.5 * SEAM_EDGE)], SEAM_EDGE * side.edge_reach)
+        cos = np.abs(np.einsum("ij,ij->i", side.normal, side.segment_normal))
+        system.add([(side.vertex, 0.5 * cos), (side.a, 0.5 * (1.0 - side.t)), (side.b, 0.5 * side.t)], side.distance)
+    owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
     along = np.flatnonzero(owner[:-1] == owner[1:])  # vertex pairs (i, i + 1) on one line
-    step = float(np.linalg.norm(verts[along + 1] - verts[along], axis=1).mean()) if len(along) else spacing
-    self_reach = 2.0 * spacing  # a line's own vertices farther than this along it may be its neighbour
-    has_normal = np.einsum("ij,ij->i", normal, normal) > 0.5  # not at a repeated vertex
-    for side, k in ((1.0, 0), (-1.0, 1)):
-        e = np.concatenate([ext[k] for ext in extents])
-        found = e < 0.999 * cap
-        direction = side * normal
-        # past the end of the free space (by half the tolerance plus the probe's bisection step, cap / 256,
-        # so that a zero tolerance still classifies) the probe is outside the shape: the free space ended
-        # at the edge, not at a neighbour
-        past = e + 0.5 * outside_tolerance + cap / 256.0
-        at_edge = found & (grid.distance(verts + past[:, None] * direction) < -0.5 * outside_tolerance)
-        edge = np.flatnonzero(at_edge)
-        equations([(edge, 0.5 * SEAM_EDGE)], SEAM_EDGE * _edge_reach(grid, verts[edge], direction[edge], e[edge]))
-        i = np.flatnonzero(found & ~at_edge & has_normal)
-        probe = verts[i] + (2.0 * e[i])[:, None] * direction[i]
-        dist, j = tree.query(probe)
-        other = (owner[j] != owner[i]) | (np.abs(local[j] - local[i]) * step > self_reach)
-        keep = other & (dist < 0.5 * spacing)
-        i, j = i[keep], j[keep]
-        # The neighbour's width is read near the seam (at the foot of the free space's end, e along the
-        # normal), not at the foot of the vertex: they differ by e tan(theta) along a tilted neighbour.
-        seam = verts[i] + e[i][:, None] * direction[i]
-        a, b, t, found_distance, seg_normal = _nearest_segment(seam, verts, owner, j)
-        found_segment = np.isfinite(found_distance)
-        i, a, b, t, seg_normal = (x[found_segment] for x in (i, a, b, t, seg_normal))
-        # D: from the vertex to that segment (to its line where the vertex's foot falls on it; to its end
-        # where the vertex lies past the neighbour's line end, so no seam is asked for beyond it)
-        seg = verts[b] - verts[a]
-        along_seg = np.clip(np.einsum("ij,ij->i", verts[i] - verts[a], seg)
-                            / np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-24), 0.0, 1.0)
-        distance = np.linalg.norm(verts[i] - (verts[a] + along_seg[:, None] * seg), axis=1)
-        cos = np.abs(np.einsum("ij,ij->i", normal[i], seg_normal))
-        equations([(i, 0.5 * cos), (a, 0.5 * (1.0 - t)), (b, 0.5 * t)], distance)
-    equations([(along, smooth_weight), (along + 1, -smooth_weight)], np.zeros(len(along)))
-    equations([(np.arange(n), prior_weight)], prior_weight * w0)
-    matrix = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                               shape=(count, n))
-    normal_matrix = (matrix.T @ matrix).tocsr()
+    system.add([(along, smooth_weight), (along + 1, -smooth_weight)], np.zeros(len(along)))
+    system.add([(np.arange(n), prior_weight)], prior_weight * w0)
+    normal_matrix, rhs = system.normal_equations(n)
     jacobi = sparse.diags(1.0 / normal_matrix.diagonal())
     # rtol: 1e-10 of the right-hand side is far below a micrometre; the prior keeps the condition
     # number small (tens of iterations). A non-converged iterate is still a better fit than w0.
-    solution, _info = cg(normal_matrix, matrix.T @ np.concatenate(rhs), x0=w0, rtol=1e-10, maxiter=2000,
-                         M=jacobi)
+    solution, _info = cg(normal_matrix, rhs, x0=w0, rtol=1e-10, maxiter=2000, M=jacobi)
     fitted = np.clip(solution, *width_limits)
     return np.split(fitted, np.cumsum([len(l) for l in lines])[:-1])
 

@@ -1,0 +1,208 @@
+"""Constant width: bend the traced lines so that neighbours sit one spacing apart.
+
+Streamlines that follow the director exactly cannot keep an even spacing where the field splays: between
+two line ends the spacing of neighbours sweeps [r, 2r] x spacing (r the termination ratio), which at a
+constant width is holes above one spacing and overlap below (benchmarks/results/slicer.md, second and
+fourth passes: no termination ratio beats Vector Slicer's coverage and overlap at once). Letting each
+line leave the director by a little closes the wedge a line end leaves and spreads the squeeze before it.
+
+``bend_lines`` moves every vertex by d_i along its normal n_i, the d minimising (residuals in mm)
+
+* seam: for vertex i whose free space on side s (+1 left, -1 right) ends at a neighbour's segment (a, b)
+  at distance D (seam point at foot parameter t), ``D - s d_i + c ((1 - t) d_a + t d_b) = spacing``,
+  c = n_ab . (s n_i) the part of the neighbour's move along i's side; not where i lies past the
+  neighbour's end (ends side by side on an oblique edge are farther apart than the lines);
+* edge: where the free space ends at the shape's edge at distance E and the line runs within
+  ``BEND_EDGE_MAX_ANGLE_DEG`` of it, ``E - s d_i = line_width / 2`` (the band reaches the edge);
+* turn: ``weight (d_{i+1} - d_i) / |v_{i+1} - v_i| = 0``, the angle (rad) by which the line turns away
+  from the traced streamline, which followed the director: ``weight`` (mm) trades one radian of it
+  against that many mm of spacing error; it starts at ``BEND_WEIGHT_MM`` and is raised until the
+  length-weighted mean turn is within the caller's budget (``SliceSettings.bend_max_turn_deg``);
+* prior: ``BEND_PRIOR d_i = 0`` (a vertex with nothing in reach stays put).
+
+One linearisation: in the prototype a second, re-measuring the neighbours after the move, changed
+coverage, overlap and error by at most 0.1 % / 0.2 % / 0.08 deg on five bench patterns (seventh pass).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sparse
+from scipy.sparse.linalg import LinearOperator, cg, splu
+
+from .fill import MIN_PATH_MARGIN, ON_EDGE_RATIO, densify, polyline_length, stretch_to_length
+from .grid import FieldGrid
+from .spacing import LeastSquares, half_extents, keep_ends_on_boundary, line_normals, neighbour_seams
+
+# An edge equation is written only where the line runs within this angle of the edge (the edge contours'
+# default): a 1 x 2 mm uniform rectangle at 16 deg bent 0.54 deg at 30, 0.08 deg at 15 (0.0 unbent)
+BEND_EDGE_MAX_ANGLE_DEG = 15.0
+# The turn weight (mm per rad) the fit starts from (in the seventh pass's prototype scan 0.35 / 0.5 / 0.7
+# traded coverage for error, e.g. S+ 97.9 / 8.6 / 2.16, 97.7 / 8.9 / 1.70, 97.4 / 9.4 / 1.35), and how
+# many rough solves may search for the weight that keeps the mean turn within the budget
+BEND_WEIGHT_MM = 0.5
+BEND_WEIGHT_ROUNDS = 4
+# The mean turn falls about as weight^-0.75 (the 40 x 13 mm S+ fold: 1.27 deg at 0.5, 1.06 at 0.63; the
+# arc strip's falls faster): the weight is moved by that law, then by the measured one (secant), to aim
+# 5 % inside the budget, until the turn is in the budget's top tenth (two or three solves)
+BEND_TURN_EXPONENT = 0.75
+BEND_BUDGET_AIM = 0.95
+BEND_BUDGET_LOW = 0.9
+BEND_PRIOR = 0.05  # weight of d_i = 0 against 1 per seam equation: holds a free line, barely moves a seamed one
+BEND_MAX_SHIFT_RATIO = 0.5  # x spacing: the most a vertex moves (half-way to a neighbour)
+# x spacing: the longest segment bent (traced lines step half a spacing: splitting at 0.5 split a 0.1 mm
+# step in two or not by its last bit, so a mirrored director gave other vertices)
+BEND_VERTEX_SPACING = 0.75
+# Probes per side and halvings for the free space (variable width: 8 and 5): the extents only pick the
+# neighbour segment, whose distance is then exact; 3 and 2 against 4 and 5 (with BEND_RTOL) moved four
+# bench patterns by under 0.05 % and 0.02 deg and saved a third of the bend's time on the 40 x 13 mm fold
+BEND_SAMPLES = 3
+BEND_BISECTIONS = 2
+BEND_OUTSIDE_TOLERANCE = 0.05  # x line width, as variable width's EDGE_TOLERANCE
+# CG to a relative residual of 1e-5 (at 1e-3 three parallel lines came out 5 um off an independent
+# minimiser's shifts, tests/test_bend.py); the budget search uses rough 1e-2 solves. With the two-level
+# preconditioner (_line_preconditioner) the final solve takes 21 iterations on the 40 x 13 mm fold and
+# 31 on the 100 x 100 mm radial, where the line solves alone took 107 and 184 and Jacobi over a thousand.
+BEND_RTOL = 1e-5
+BEND_SEARCH_RTOL = 1e-2
+BEND_MAXITER = 1000
+BEND_COARSE_VERTICES = 8  # coarse level: chunks of this many vertices (0.8 mm); 4 and 16 took 17 and 25 iterations
+
+
+def _line_preconditioner(normal_matrix: sparse.csr_matrix, owner: np.ndarray) -> LinearOperator:
+    """Two-level: the normal matrix restricted to each line's own neighbouring vertices (tridiagonal,
+    factorised), plus a coarse correction on chunks of ``BEND_COARSE_VERTICES`` vertices of a line
+    moving together (the smooth sideways modes across many lines, which the line solves alone converge
+    on slowly: the 100 x 100 mm radial needed 184 iterations)."""
+    n = normal_matrix.shape[0]
+    coo = normal_matrix.tocoo()
+    keep = (owner[coo.row] == owner[coo.col]) & (np.abs(coo.row - coo.col) <= 1)
+    tridiagonal = sparse.csc_matrix((coo.data[keep], (coo.row[keep], coo.col[keep])), shape=normal_matrix.shape)
+    lu = splu(tridiagonal, permc_spec="NATURAL")  # natural order: a tridiagonal matrix factors without fill
+    start = np.r_[True, owner[1:] != owner[:-1]]
+    local = np.arange(n) - np.maximum.accumulate(np.where(start, np.arange(n), 0))
+    new_chunk = start | (local % BEND_COARSE_VERTICES == 0)
+    chunk = np.cumsum(new_chunk) - 1
+    prolong = sparse.csr_matrix((np.ones(n), (np.arange(n), chunk)), shape=(n, int(chunk[-1]) + 1))
+    coarse = splu((prolong.T @ normal_matrix @ prolong).tocsc())
+
+    def apply(r):
+        r = np.ravel(r)
+        return lu.solve(r) + prolong @ coarse.solve(prolong.T @ r)
+
+    return LinearOperator(normal_matrix.shape, apply)
+
+
+def _spacing_equations(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
+                       line_width: float) -> LeastSquares:
+    """The seam, edge and prior equations of the module doc (unknowns: the flat vertex shifts)."""
+    cap = spacing  # neighbours up to two spacings away are seen (a line end's wedge is 2 r < 2 spacings)
+    tolerance = BEND_OUTSIDE_TOLERANCE * line_width
+    extents = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tolerance,
+                           samples=BEND_SAMPLES, bisections=BEND_BISECTIONS, tree_step_ratio=BEND_VERTEX_SPACING)
+    verts = np.vstack(lines)
+    # The edge equation holds only where the line runs along the edge, within BEND_EDGE_MAX_ANGLE_DEG:
+    # there the edge's nearest point is about as far as along the normal (distance >= reach x cos).
+    # Where a line meets the edge at an angle (or runs into a corner), the normal reaches the edge
+    # sooner (or later) with no band side off it, and a vertex on the edge (a line's end) has no band
+    # side to put there at all.
+    to_edge = grid.distance(verts)
+    along_cos = np.cos(np.radians(BEND_EDGE_MAX_ANGLE_DEG))
+    system = LeastSquares()
+    for side in neighbour_seams(lines, extents, grid, spacing=spacing, cap=cap, outside_tolerance=tolerance):
+        edge = side.edge
+        keep = (to_edge[edge] > tolerance) & (to_edge[edge] >= along_cos * side.edge_reach)
+        system.add([(edge[keep], -side.sign)], 0.5 * line_width - side.edge_reach[keep])
+        # nor past a neighbour's end: two lines ending obliquely on one edge are a spacing apart, but
+        # each end is farther than that from the other's end (a uniform field at 27 deg drifted sideways)
+        seam = ~side.beyond_end
+        c = side.sign * np.einsum("ij,ij->i", side.segment_normal[seam], side.normal[seam])
+        a, b, t = side.a[seam], side.b[seam], side.t[seam]
+        system.add([(side.vertex[seam], -side.sign), (a, c * (1.0 - t)), (b, c * t)], spacing - side.distance[seam])
+    system.add([(np.arange(len(verts)), BEND_PRIOR)], np.zeros(len(verts)))
+    return system
+
+
+def _turn_equations(lines: list[np.ndarray]) -> tuple[LeastSquares, np.ndarray, np.ndarray]:
+    """The turn equations at unit weight, (d_{i+1} - d_i) / |v_{i+1} - v_i| = 0, and a closed ring's tie
+    of its first to its last vertex; with the pairs (i, i + 1) along the lines and their lengths."""
+    verts = np.vstack(lines)
+    owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
+    along = np.flatnonzero(owner[:-1] == owner[1:])
+    segment = np.linalg.norm(verts[along + 1] - verts[along], axis=1)
+    # a repeated vertex (zero-length segment) is tied to its neighbour as if a quarter step away,
+    # not infinitely stiffly (which would stall the solver)
+    floor = 0.25 * float(np.median(segment)) if len(segment) else 1.0
+    per_length = 1.0 / np.maximum(segment, floor)
+    system = LeastSquares()
+    system.add([(along, per_length), (along + 1, -per_length)], np.zeros(len(along)))
+    # a ring's first and last vertex are one point: tied as stiffly as the stiffest turn
+    first = np.cumsum([0] + [len(l) for l in lines[:-1]])
+    last = first + np.array([len(l) for l in lines]) - 1
+    ring = np.array([len(l) > 2 and np.array_equal(l[0], l[-1]) for l in lines], dtype=bool)
+    system.add([(first[ring], 1.0 / floor), (last[ring], -1.0 / floor)], np.zeros(int(ring.sum())))
+    return system, along, segment
+
+
+def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float,
+                max_mean_turn_deg: float) -> list[np.ndarray]:
+    """Per line, the shift d (mm) of each vertex along its normal (the least squares in the module doc).
+
+    The turn weight starts at ``BEND_WEIGHT_MM`` and is raised (up to ``BEND_WEIGHT_ROUNDS`` solves)
+    while the length-weighted mean turn |d_{i+1} - d_i| / |v_{i+1} - v_i| exceeds ``max_mean_turn_deg``:
+    small or strongly splayed patterns would otherwise spend more director error than the even spacing
+    is worth."""
+    n = sum(len(l) for l in lines)
+    owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
+    data_matrix, rhs = _spacing_equations(lines, grid, spacing=spacing, line_width=line_width).normal_equations(n)
+    turns, along, segment = _turn_equations(lines)
+    turn_matrix, _ = turns.normal_equations(n)
+    budget = np.radians(max_mean_turn_deg)
+
+    def solve(log_weight, start, rtol):
+        normal_matrix = (data_matrix + np.exp(2.0 * log_weight) * turn_matrix).tocsr()
+        shift, _info = cg(normal_matrix, rhs, x0=start, rtol=rtol, maxiter=BEND_MAXITER,
+                          M=_line_preconditioner(normal_matrix, owner))
+        shift = np.clip(shift, -BEND_MAX_SHIFT_RATIO * spacing, BEND_MAX_SHIFT_RATIO * spacing)
+        return shift, float(np.abs(shift[along + 1] - shift[along]).sum() / max(segment.sum(), 1e-12))
+
+    # The weight is searched on rough solves (their mean turn is within a few % of the exact one's),
+    # then the chosen weight is solved to BEND_RTOL from the rough solution.
+    log_weight, exponent = np.log(BEND_WEIGHT_MM), BEND_TURN_EXPONENT
+    tried = []  # (log weight, mean turn, shifts)
+    for _ in range(BEND_WEIGHT_ROUNDS):
+        shift, mean_turn = solve(log_weight, tried[-1][2] if tried else None, BEND_SEARCH_RTOL)
+        tried.append((log_weight, mean_turn, shift))
+        # done: within the budget at the starting weight (never lowered), or in its top tenth
+        if mean_turn == 0.0 or (mean_turn <= budget and (len(tried) == 1 or mean_turn >= BEND_BUDGET_LOW * budget)):
+            break
+        if len(tried) > 1:  # the turn's measured response to the weight (log-log secant)
+            (w0, t0, _), (w1, t1, _) = tried[-2:]
+            if w1 != w0 and t0 > 0.0 and t1 > 0.0:
+                exponent = float(np.clip((np.log(t0) - np.log(t1)) / (w1 - w0), 0.25, 4.0))
+        log_weight = max(log_weight + np.log(mean_turn / (BEND_BUDGET_AIM * budget)) / exponent, np.log(BEND_WEIGHT_MM))
+    within = [t for t in tried if t[1] <= budget]
+    log_weight, _, rough = max(within, key=lambda t: t[1]) if within else min(tried, key=lambda t: t[1])
+    shift, _ = solve(log_weight, rough, BEND_RTOL)
+    return np.split(shift, np.cumsum([len(l) for l in lines])[:-1])
+
+
+def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float,
+               max_mean_turn_deg: float, min_path: float) -> list[np.ndarray]:
+    """``lines`` bent towards an even spacing (module doc). Ends that were on the boundary stay on it,
+    and a line at least ``min_path`` long stays so: bending a line shortens it where it moves towards
+    its centre of curvature (a 1 mm line across the S+ fold's seam came out 0.976 mm), so its free ends
+    are moved out along their tangents by what it lost."""
+    if not lines:
+        return lines
+    lines = [densify(l, BEND_VERTEX_SPACING * spacing) for l in lines]
+    shifts = bend_shifts(lines, grid, spacing=spacing, line_width=line_width, max_mean_turn_deg=max_mean_turn_deg)
+    moved = [l + d[:, None] * line_normals(l) for l, d in zip(lines, shifts)]
+    for l, m in zip(lines, moved):
+        if len(l) > 2 and np.array_equal(l[0], l[-1]):
+            m[-1] = m[0]  # a ring stays closed (the end normals differ in their one-sided differences)
+    on_edge = ON_EDGE_RATIO * line_width
+    moved = keep_ends_on_boundary(lines, moved, grid, reach=spacing, on_edge=on_edge)
+    long_enough = [polyline_length(l) >= min_path for l in lines]
+    fixed = np.abs(grid.distance(np.array([[m[0], m[-1]] for m in moved]).reshape(-1, 2))).reshape(-1, 2) < on_edge
+    return [stretch_to_length(m, min_path + MIN_PATH_MARGIN, within=BEND_MAX_SHIFT_RATIO * spacing, fixed=tuple(f))
+            if keep else m for m, keep, f in zip(moved, long_enough, fixed)]

@@ -1,0 +1,159 @@
+"""Constant-width bending (``icfprint.slicer.bend``): the least squares against an independent
+minimiser, what it must leave alone, its turn budget, and what it buys on a splayed fold."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from icfprint import director as D
+from icfprint.folds import fold_template
+from icfprint.materials import PRESETS
+from icfprint.slicer import SliceSettings, slice_field, slice_layer, slice_quality
+from icfprint.slicer.bend import BEND_PRIOR, bend_lines, bend_shifts
+from icfprint.slicer.grid import sample_field
+
+SPACING = 0.2
+
+
+def _grid(field):
+    return sample_field(field, cell_mm=SPACING / 4, margin_mm=0.4)
+
+
+def _horizontal_lines(ys, length=4.0, step=0.1):
+    x = np.linspace(0.0, length, int(round(length / step)) + 1)
+    return [np.column_stack([x, np.full_like(x, y)]) for y in ys]
+
+
+def test_shifts_of_three_parallel_lines_match_an_independent_minimisation():
+    """Three straight lines 1 mm from the long edges (beyond the fit's two-spacing reach, so only the
+    seams between them count), the middle one eps too high. Written out by hand, the energy of constant
+    shifts (d0, d1, d2) is: at each of the 41 x positions, the seam (0, 1) twice (seen from either line)
+    and the seam (1, 2) twice, plus the prior on every vertex; the turn terms vanish for constant
+    shifts. scipy's minimiser on that energy must give the fit's shifts, to the CG tolerance (1e-3 of
+    the residual: < 1 um here)."""
+    eps = 0.03
+    ys = (1.0, 1.2 + eps, 1.4)
+    field = D.uniform(shape=D.rect(size_mm=(4.0, 2.4)), angle_rad=0.0)
+    lines = _horizontal_lines(ys)
+    shifts = bend_shifts(lines, _grid(field), spacing=SPACING, line_width=0.2, max_mean_turn_deg=45.0)
+    n = len(lines[0])
+
+    def energy(d):
+        y = np.array(ys) + d
+        return n * (2 * (y[1] - y[0] - SPACING) ** 2 + 2 * (y[2] - y[1] - SPACING) ** 2
+                    + BEND_PRIOR ** 2 * np.sum(d ** 2))
+
+    expected = minimize(energy, np.zeros(3), method="BFGS", options={"gtol": 1e-12}).x
+    for d, e in zip(shifts, expected):
+        assert np.ptp(d) < 1e-6  # straight lines stay straight: constant shifts
+        assert d.mean() == pytest.approx(e, abs=1e-6)
+    # and the fit does what it is for: the middle line comes down, the outer ones follow a little
+    assert shifts[1].mean() < -0.4 * eps and abs(shifts[0].mean()) < 0.5 * eps
+
+
+def test_evenly_spaced_lines_in_a_uniform_strip_are_not_moved():
+    """Lines a spacing apart with their outer band sides on the edges: every residual is zero, so
+    nothing moves (to the CG tolerance)."""
+    field = D.uniform(shape=D.rect(size_mm=(4.0, 1.0)), angle_rad=0.0)
+    lines = _horizontal_lines((0.1, 0.3, 0.5, 0.7, 0.9))
+    bent = bend_lines(lines, _grid(field), spacing=SPACING, line_width=0.2, max_mean_turn_deg=1.0, min_path=1.0)
+    for a, b in zip(lines, bent):
+        assert np.abs(a - b).max() < 1e-6
+
+
+@pytest.mark.parametrize("angle_deg", [16.0, 27.0625, 63.0])
+def test_a_uniform_field_stays_nearly_straight(angle_deg):
+    """Straight lines in a uniform field meet the edges at an angle; their ends are not spacing
+    defects. Edge equations only where a line runs within 15 deg of the edge, and no seam past a
+    neighbour's end: a 1 x 3 mm rectangle at 27 deg drifted sideways (spill 4.8 -> 7.2 %) and one at
+    16 deg bent 0.6 deg before; now measured 0.0 and 0.08 deg."""
+    field = D.uniform(shape=D.rect(size_mm=(3.0, 1.0)), angle_rad=math.radians(angle_deg))
+    q = slice_quality(slice_field(field, SliceSettings()), field)
+    assert q["angle_error_deg"] < 0.2
+
+
+def test_the_mean_turn_stays_within_the_budget():
+    """The weight is raised while the length-weighted mean turn exceeds the budget: on the arc strip
+    (the most splayed bench pattern) an unlimited fit turns more than 1 deg on average."""
+    field = D.arc_strip(length_mm=10.0, width_mm=2.0)
+    grid = _grid(field)
+    captured = {}
+    import icfprint.slicer.bend as bend
+
+    original = bend.bend_shifts
+
+    def spy(lines, grid, **kw):
+        captured["lines"] = lines
+        return original(lines, grid, **kw)
+
+    bend.bend_shifts = spy
+    try:
+        slice_layer(field, SliceSettings(), grid=grid)
+    finally:
+        bend.bend_shifts = original
+    lines = captured["lines"]
+
+    def mean_turn_deg(budget):
+        shifts = bend_shifts(lines, grid, spacing=SPACING, line_width=0.2, max_mean_turn_deg=budget)
+        turn = sum(np.abs(np.diff(d)).sum() for d in shifts)
+        length = sum(np.linalg.norm(np.diff(l, axis=0), axis=1).sum() for l in lines)
+        return math.degrees(turn / length)
+
+    assert mean_turn_deg(45.0) > 1.0
+    for budget in (1.0, 0.5):
+        assert mean_turn_deg(budget) <= 1.02 * budget  # the weight update overshoots by < 2 %
+
+
+def test_bending_trades_director_error_for_even_spacing_on_a_splayed_fold():
+    """The S- fold (6.5 x 16 mm): unbent 94.8 / 11.4 / 0.70, bent 98.2 / 9.7 / 1.46 (coverage % /
+    overlap % / error deg, measured). Bending must buy at least 2 % coverage and 1 % overlap, and cost no
+    more director error than its 1 deg budget plus 0.2 (the raster's mean over pixels is not the
+    fit's mean over segment length)."""
+    field = fold_template(fold_type="S-", width_mm=6.5, length_mm=16.0, material=PRESETS["thermal"],
+                          layers=1, layer_height_mm=0.1).field
+    bent = slice_quality(slice_field(field, SliceSettings()), field)
+    unbent = slice_quality(slice_field(field, SliceSettings(bend_max_turn_deg=0.0)), field)
+    assert bent["coverage"] > unbent["coverage"] + 0.02
+    assert bent["overlap"] < unbent["overlap"] - 0.01
+    assert bent["angle_error_deg"] < unbent["angle_error_deg"] + 1.0 + 0.2
+
+
+@pytest.mark.parametrize("bad", [-1.0, 46.0, float("nan"), True, "1"])
+def test_bend_budget_is_validated(bad):
+    with pytest.raises(ValueError, match="bend_max_turn_deg"):
+        SliceSettings(bend_max_turn_deg=bad)
+
+
+def test_conjugate_gradients_match_a_direct_sparse_solve():
+    """The two-level preconditioned CG against scipy's direct solver on the same normal equations, for
+    the arc strip's traced lines (the stiffest bench case): within 1e-5 of the largest shift."""
+    from scipy.sparse.linalg import spsolve
+
+    import icfprint.slicer.bend as bend
+
+    field = D.arc_strip(length_mm=10.0, width_mm=2.0)
+    grid = _grid(field)
+    captured = {}
+    original = bend.bend_shifts
+
+    def spy(lines, grid, **kw):
+        captured["lines"] = lines
+        return original(lines, grid, **kw)
+
+    bend.bend_shifts = spy
+    try:
+        slice_layer(field, SliceSettings(), grid=grid)
+    finally:
+        bend.bend_shifts = original
+    lines = captured["lines"]
+    n = sum(len(l) for l in lines)
+    data, rhs = bend._spacing_equations(lines, grid, spacing=SPACING, line_width=0.2).normal_equations(n)
+    turn, _ = bend._turn_equations(lines)[0].normal_equations(n)
+    direct = spsolve((data + bend.BEND_WEIGHT_MM ** 2 * turn).tocsc(), rhs)
+    # a budget the starting weight meets: one weight, solved to BEND_RTOL
+    fitted = np.concatenate(bend_shifts(lines, grid, spacing=SPACING, line_width=0.2, max_mean_turn_deg=45.0))
+    direct = np.clip(direct, -bend.BEND_MAX_SHIFT_RATIO * SPACING, bend.BEND_MAX_SHIFT_RATIO * SPACING)
+    assert np.abs(fitted - direct).max() < 1e-5 * np.abs(direct).max() + 1e-9
