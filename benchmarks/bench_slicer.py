@@ -33,6 +33,9 @@ def fold(kind: str, length: float = 16.0, width: float = 6.5):
                          layers=1, layer_height_mm=0.1).field
 
 
+UNBENT = SliceSettings(bend_max_turn_deg=0.0)  # constant width as traced (streamlines, contours, links)
+
+
 def patterns(quick: bool):
     out = {
         "arc strip 10x2": lambda: D.arc_strip(length_mm=10.0, width_mm=2.0),
@@ -68,7 +71,8 @@ HEADER = ("| pattern | paths | length mm | coverage % | overlap % | spill % | er
 
 
 def quality_tables(quick: bool, baseline: float):
-    for label, settings in (("constant width (defaults)", SliceSettings()),
+    for label, settings in (("constant width (defaults: lines bent, mean turn <= 0.8 deg)", SliceSettings()),
+                            ("constant width, unbent streamlines (bend_max_turn_deg = 0)", UNBENT),
                             ("variable width", SliceSettings(variable_width=True))):
         print(f"\n### {label}\n\n{HEADER}")
         for name, make in patterns(quick).items():
@@ -87,16 +91,16 @@ def scan_cases() -> dict:
 
 
 def scan(baseline: float):
-    """The constant-width trade-off: termination/insertion ratio and edge contour angle."""
-    print("\n### trade-off scan (constant width): termination = insertion ratio r, edge contour angle e\n")
-    print("| pattern | r | e deg | coverage % | overlap % | error deg | paths | shortest mm |\n|---|---|---|---|---|---|---|---|")
+    """The constant-width trade-off: termination ratio r (insertion r + 0.06) and the bend budget b."""
+    print("\n### trade-off scan (constant width): termination ratio r (insertion r + 0.06), bend budget b\n")
+    print("| pattern | r | b deg | coverage % | overlap % | error deg | paths | shortest mm |\n|---|---|---|---|---|---|---|---|")
     cases = scan_cases()
     for name, field in cases.items():
-        for r in (0.6, 0.65, 0.7, 0.75, 0.8, 0.85):
-            for e in (0.0, 15.0):
-                s = replace(SliceSettings(), termination_ratio=r, insert_ratio=r, edge_max_error_deg=e)
+        for r in (0.6, 0.65, 0.7, 0.75, 0.8):
+            for b in (0.0, 0.8, 1.5):
+                s = replace(SliceSettings(), termination_ratio=r, insert_ratio=r + 0.06, bend_max_turn_deg=b)
                 q, _, _ = measure(field, s)
-                print(f"| {name} | {r:.2f} | {e:.0f} | {100 * q['coverage']:.1f} | {100 * q['overlap']:.1f} | "
+                print(f"| {name} | {r:.2f} | {b:.1f} | {100 * q['coverage']:.1f} | {100 * q['overlap']:.1f} | "
                       f"{q['angle_error_deg']:.2f} | {q['paths']} | {q['min_path_mm']:.2f} |", flush=True)
 
 
@@ -121,9 +125,10 @@ def speed(baseline: float):
              ("radial 100 x 100 mm", lambda: D.radial(shape=D.rect(size_mm=(100.0, 100.0), corner_mm=(-50.0, -50.0))), 20.0)]
     for name, make, target in cases:
         field = make()
-        q, ts, tr = measure(field, SliceSettings())
-        print(f"| {name} | {target:.0f} | {ts:.2f} | {ts / baseline:.1f} | {tr:.2f} | {q['paths']} | "
-              f"{100 * q['coverage']:.1f} | {100 * q['overlap']:.1f} | {q['angle_error_deg']:.2f} |", flush=True)
+        for label, settings in (("", SliceSettings()), (", unbent", UNBENT)):
+            q, ts, tr = measure(field, settings)
+            print(f"| {name}{label} | {target:.0f} | {ts:.2f} | {ts / baseline:.1f} | {tr:.2f} | {q['paths']} | "
+                  f"{100 * q['coverage']:.1f} | {100 * q['overlap']:.1f} | {q['angle_error_deg']:.2f} |", flush=True)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(f"\npeak resident memory of this process: {peak_mb:.0f} MB (target <= 1024 MB)")
 
