@@ -213,3 +213,26 @@ def test_band_edges_on_simple_fractions_are_not_a_rounding_question(wide):
         shifted = _metrics(field, [l + eps for l in lines], widths)
         assert shifted == base
     assert base["overlap"] > 0.0  # the lines 0.15 mm apart do overlap
+
+
+def test_chunked_metrics_equal_the_whole_raster_sums(monkeypatch):
+    """raster_metrics sums in chunks (memory); on a random raster with chunks of 7 pixels (not dividing
+    the raster) it must give what the whole-array expressions of the definitions give."""
+    import icfprint.slicer.quality as quality
+
+    rng = np.random.default_rng(3)
+    nx, ny = 23, 17
+    passes = rng.integers(0, 4, size=(nx, ny)).astype(np.int32)
+    covers = passes + rng.integers(0, 2, size=(nx, ny)).astype(np.int32) * (passes > 0)
+    raster = quality.PaintedRaster(origin=(0.0, 0.0), pixel_mm=0.1, inside=rng.random((nx, ny)) < 0.7,
+                                   passes=passes, error_sum=rng.random((nx, ny)) * covers, covers=covers)
+    painted = passes > 0
+    painted_in = painted & raster.inside
+    expected = {"coverage": painted_in.sum() / raster.inside.sum(),
+                "overlap": (passes[painted] - 1).sum() / painted.sum(),
+                "spill": (painted & ~raster.inside).sum() / painted.sum(),
+                "angle_error_deg": np.degrees((raster.error_sum[painted_in] / covers[painted_in]).mean())}
+    monkeypatch.setattr(quality, "METRIC_CHUNK_PIXELS", 7)
+    got = quality.raster_metrics(raster)
+    for key, value in expected.items():
+        assert got[key] == pytest.approx(float(value), rel=1e-12, abs=0.0), key

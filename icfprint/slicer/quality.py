@@ -254,20 +254,34 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
                          error_sum=error_sum.reshape(nx, ny), covers=covers.reshape(nx, ny))
 
 
+METRIC_CHUNK_PIXELS = 1 << 20  # raster_metrics sums over chunks: its temporaries stay ~10 MB
+
+
 def raster_metrics(raster: PaintedRaster) -> dict:
-    """coverage, overlap, spill, angle_error_deg of a painted raster (definitions in the module docstring)."""
-    painted = raster.passes > 0
-    n_inside = int(raster.inside.sum())
-    n_painted = int(painted.sum())
-    painted_in = painted & raster.inside
-    coverage = float(painted_in.sum()) / n_inside if n_inside else 0.0
-    overlap = float((raster.passes[painted] - 1).sum()) / n_painted if n_painted else 0.0
-    spill = float((painted & ~raster.inside).sum()) / n_painted if n_painted else 0.0
-    if painted_in.any():
-        per_pixel = raster.error_sum[painted_in] / np.maximum(raster.covers[painted_in], 1)
-        error = float(np.degrees(per_pixel.mean()))
-    else:
-        error = 0.0
+    """coverage, overlap, spill, angle_error_deg of a painted raster (definitions in the module docstring).
+
+    Summed over chunks of the flat raster: whole-raster temporaries (a boolean mask, the per-pixel
+    errors) were 0.5 GB on a 100 x 100 mm shape, on top of the raster itself."""
+    passes, inside = raster.passes.ravel(), raster.inside.ravel()
+    error_sum, covers = raster.error_sum.ravel(), raster.covers.ravel()
+    n_inside = n_painted = n_painted_in = 0
+    total_passes = 0
+    error_total = 0.0
+    for c in range(0, len(passes), METRIC_CHUNK_PIXELS):
+        p, i = passes[c:c + METRIC_CHUNK_PIXELS], inside[c:c + METRIC_CHUNK_PIXELS]
+        painted = p > 0
+        painted_in = painted & i
+        n_inside += int(i.sum())
+        n_painted += int(painted.sum())
+        n_painted_in += int(painted_in.sum())
+        total_passes += int(p.sum(dtype=np.int64))
+        e = error_sum[c:c + METRIC_CHUNK_PIXELS][painted_in]
+        error_total += float((e / np.maximum(covers[c:c + METRIC_CHUNK_PIXELS][painted_in], 1)).sum())
+    coverage = n_painted_in / n_inside if n_inside else 0.0
+    # sum over painted pixels of (passes - 1): unpainted pixels have 0 passes
+    overlap = (total_passes - n_painted) / n_painted if n_painted else 0.0
+    spill = (n_painted - n_painted_in) / n_painted if n_painted else 0.0
+    error = float(np.degrees(error_total / n_painted_in)) if n_painted_in else 0.0
     return {"coverage": coverage, "overlap": overlap, "spill": spill, "angle_error_deg": error}
 
 
