@@ -76,8 +76,9 @@ def test_a_uniform_field_stays_nearly_straight(angle_deg):
 
 
 def test_the_mean_turn_stays_within_the_budget():
-    """The weight is raised while the length-weighted mean turn exceeds the budget: on the arc strip
-    (the most splayed bench pattern) an unlimited fit turns more than 1 deg on average."""
+    """The weight is raised while the length-weighted mean added director error exceeds the budget: on
+    the arc strip (the most splayed bench pattern) an unlimited fit adds more than 1 deg on average.
+    Measured here with the exact director (not the fit's grid), to within 5 % of the budget."""
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     grid = _grid(field)
     captured = {}
@@ -97,14 +98,30 @@ def test_the_mean_turn_stays_within_the_budget():
     lines = captured["lines"]
 
     def mean_turn_deg(budget):
-        shifts = bend_shifts(lines, grid, spacing=SPACING, line_width=0.2, max_mean_turn_deg=budget)
-        turn = sum(np.abs(np.diff(d)).sum() for d in shifts)
-        length = sum(np.linalg.norm(np.diff(l, axis=0), axis=1).sum() for l in lines)
-        return math.degrees(turn / length)
+        # the angle the shifts add to the director, per segment: its own turn less the director's turn
+        # across the move, g = d psi / d n by central differences of the exact field at 0.01 mm
+        d = np.concatenate(bend_shifts(lines, grid, spacing=SPACING, line_width=0.2, max_mean_turn_deg=budget))
+        total = length = 0.0
+        start = 0
+        for line in lines:
+            seg = np.diff(line, axis=0)
+            L = np.linalg.norm(seg, axis=1)
+            normal = np.stack([-seg[:, 1], seg[:, 0]], axis=1) / L[:, None]
+            mid = 0.5 * (line[1:] + line[:-1])
+            h = 0.01
+            up, down = field.angle(*(mid + h * normal).T), field.angle(*(mid - h * normal).T)
+            g = (np.mod(up - down + 0.5 * np.pi, np.pi) - 0.5 * np.pi) / (2 * h)
+            g = np.clip(g, -1.0 / (0.25 * SPACING), 1.0 / (0.25 * SPACING))  # the fit's cap
+            dl = d[start:start + len(line)]
+            added = np.diff(dl) / L - g * 0.5 * (dl[1:] + dl[:-1])
+            total += float(np.abs(added) @ L)
+            length += float(L.sum())
+            start += len(line)
+        return math.degrees(total / length)
 
     assert mean_turn_deg(45.0) > 1.0
     for budget in (1.0, 0.5):
-        assert mean_turn_deg(budget) <= 1.02 * budget  # the weight update overshoots by < 2 %
+        assert mean_turn_deg(budget) <= 1.05 * budget
 
 
 def test_bending_trades_director_error_for_even_spacing_on_a_splayed_fold():
@@ -151,9 +168,38 @@ def test_conjugate_gradients_match_a_direct_sparse_solve():
     lines = captured["lines"]
     n = sum(len(l) for l in lines)
     data, rhs = bend._spacing_equations(lines, grid, spacing=SPACING, line_width=0.2).normal_equations(n)
-    turn, _ = bend._turn_equations(lines)[0].normal_equations(n)
+    turn, _ = bend._turn_equations(lines, grid, SPACING)[0].normal_equations(n)
     direct = spsolve((data + bend.BEND_WEIGHT_MM ** 2 * turn).tocsc(), rhs)
     # a budget the starting weight meets: one weight, solved to BEND_RTOL
     fitted = np.concatenate(bend_shifts(lines, grid, spacing=SPACING, line_width=0.2, max_mean_turn_deg=45.0))
     direct = np.clip(direct, -bend.BEND_MAX_SHIFT_RATIO * SPACING, bend.BEND_MAX_SHIFT_RATIO * SPACING)
     assert np.abs(fitted - direct).max() < 1e-5 * np.abs(direct).max() + 1e-9
+
+
+@pytest.mark.parametrize("make", [lambda: D.arc_strip(length_mm=20.0, width_mm=5.0),
+                                  lambda: D.radial(shape=D.disk(radius_mm=5.0))], ids=["arc 20x5", "radial r5"])
+def test_bent_paths_do_not_cross_themselves(make):
+    """Review of the seventh pass: 6-10 deg kinks with 0.4-11 um segments beside spliced joins flipped
+    round when their vertices moved along normals several degrees apart (arc 20 x 5 mm: 3 paths, radial
+    r 5: 2). Tiny segments are dropped before bending and a line whose segment would turn round stays
+    unbent. Checked with shapely: every open path is simple."""
+    from shapely.geometry import LineString
+
+    field = make()
+    tp = slice_field(field, SliceSettings())
+    for p in range(tp.n_paths):
+        xy = tp.path(p)[:, :2]
+        assert np.array_equal(xy[0], xy[-1]) or LineString(xy).is_simple, p
+
+
+@pytest.mark.parametrize("width", [0.5, 1.0])
+def test_narrow_arc_strips_are_not_made_worse(width):
+    """Moving a curved line sideways in a splayed field turns it away from the director without turning
+    it: the fit pays for the director's sideways rotation too. Without that, shifts drifted along a row of
+    short lines (0.5 mm strip: 75.7 -> 71.8 % coverage, 4.5 -> 7.3 deg); measured now 76.1 / 4.50 (0.5 mm)
+    and 91.4 / 2.42 (1 mm) against unbent 75.7 / 4.47 and 89.9 / 2.23."""
+    field = D.arc_strip(length_mm=10.0, width_mm=width)
+    bent = slice_quality(slice_field(field, SliceSettings()), field)
+    unbent = slice_quality(slice_field(field, SliceSettings(bend_max_turn_deg=0.0)), field)
+    assert bent["coverage"] > unbent["coverage"] - 0.005
+    assert bent["angle_error_deg"] < unbent["angle_error_deg"] + 0.5

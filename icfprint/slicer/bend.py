@@ -47,6 +47,14 @@ BEND_WEIGHT_ROUNDS = 4
 BEND_TURN_EXPONENT = 0.75
 BEND_BUDGET_AIM = 0.95
 BEND_BUDGET_LOW = 0.9
+BEND_ROTATION_STEP = 0.25  # x spacing: half the central difference for the director's sideways rotation
+# A line shorter than min_path (a corner piece running edge to edge) is held where it was traced: moving
+# it took a free end 0.05-0.2 mm off the edge, so it no longer read as cut short by the shape
+BEND_HELD_PRIOR = 10.0
+# x spacing: interior vertices closer than this to the previous one are dropped before bending: moved
+# along normals several degrees apart (6-10 deg kinks beside spliced joins), a 0.4-11 um segment flipped
+# round and the path crossed itself (review of the seventh pass: 30 paths in 16 of 71 cases)
+BEND_MIN_SEGMENT = 0.1
 BEND_PRIOR = 0.05  # weight of d_i = 0 against 1 per seam equation: holds a free line, barely moves a seamed one
 BEND_MAX_SHIFT_RATIO = 0.5  # x spacing: the most a vertex moves (half-way to a neighbour)
 # x spacing: the longest segment bent (traced lines step half a spacing: splitting at 0.5 split a 0.1 mm
@@ -93,7 +101,7 @@ def _line_preconditioner(normal_matrix: sparse.csr_matrix, owner: np.ndarray) ->
 
 
 def _spacing_equations(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
-                       line_width: float) -> LeastSquares:
+                       line_width: float, held=None) -> LeastSquares:
     """The seam, edge and prior equations of the module doc (unknowns: the flat vertex shifts)."""
     cap = spacing  # neighbours up to two spacings away are seen (a line end's wedge is 2 r < 2 spacings)
     tolerance = BEND_OUTSIDE_TOLERANCE * line_width
@@ -118,44 +126,76 @@ def _spacing_equations(lines: list[np.ndarray], grid: FieldGrid, *, spacing: flo
         c = side.sign * np.einsum("ij,ij->i", side.segment_normal[seam], side.normal[seam])
         a, b, t = side.a[seam], side.b[seam], side.t[seam]
         system.add([(side.vertex[seam], -side.sign), (a, c * (1.0 - t)), (b, c * t)], spacing - side.distance[seam])
-    system.add([(np.arange(len(verts)), BEND_PRIOR)], np.zeros(len(verts)))
+    prior = np.full(len(verts), BEND_PRIOR)
+    if held is not None:
+        prior[np.repeat(np.asarray(held, dtype=bool), [len(l) for l in lines])] = BEND_HELD_PRIOR
+    system.add([(np.arange(len(verts)), prior)], np.zeros(len(verts)))
     return system
 
 
-def _turn_equations(lines: list[np.ndarray]) -> tuple[LeastSquares, np.ndarray, np.ndarray]:
-    """The turn equations at unit weight, (d_{i+1} - d_i) / |v_{i+1} - v_i| = 0, and a closed ring's tie
-    of its first to its last vertex; with the pairs (i, i + 1) along the lines and their lengths."""
+def sideways_rotation(grid: FieldGrid, points: np.ndarray, normals: np.ndarray, step: float) -> np.ndarray:
+    """g = d psi / d n (rad/mm): how fast the director turns going along ``normals`` from ``points``
+    (central difference of the headless angle over +-``step``), capped at 1 / step."""
+    a1, b1 = grid.doubled(points + step * normals)
+    a0, b0 = grid.doubled(points - step * normals)
+    turn = 0.5 * np.arctan2(b1 * a0 - a1 * b0, a1 * a0 + b1 * b0)  # the doubled angles' difference, halved
+    return np.clip(turn / (2.0 * step), -1.0 / step, 1.0 / step)
+
+
+def _turn_equations(lines: list[np.ndarray], grid: FieldGrid, spacing: float):
+    """The added director error at unit weight per segment, and a closed ring's tie of its first to its
+    last vertex; with the pairs (i, i + 1) along the lines, their lengths and the error's matrix rows.
+
+    Moving vertices i, i + 1 by d_i, d_{i+1} along the normal turns the segment by (d_{i+1} - d_i) / L and
+    puts it where the director has turned by g d_mid (g = ``sideways_rotation`` at the segment): the
+    angle it adds to the director is (d_{i+1} - d_i) / L - g (d_i + d_{i+1}) / 2 (a curved line moved
+    sideways in a splayed field turns away from the director without turning itself). The traced
+    line's own angle to the director (an edge contour's up to 15 deg) is not the bend's to change."""
     verts = np.vstack(lines)
     owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
     along = np.flatnonzero(owner[:-1] == owner[1:])
-    segment = np.linalg.norm(verts[along + 1] - verts[along], axis=1)
+    seg = verts[along + 1] - verts[along]
+    segment = np.linalg.norm(seg, axis=1)
     # a repeated vertex (zero-length segment) is tied to its neighbour as if a quarter step away,
     # not infinitely stiffly (which would stall the solver)
     floor = 0.25 * float(np.median(segment)) if len(segment) else 1.0
     per_length = 1.0 / np.maximum(segment, floor)
+    normal = np.stack([-seg[:, 1], seg[:, 0]], axis=1) / np.maximum(segment, 1e-12)[:, None]
+    g = sideways_rotation(grid, 0.5 * (verts[along] + verts[along + 1]), normal, BEND_ROTATION_STEP * spacing)
     system = LeastSquares()
-    system.add([(along, per_length), (along + 1, -per_length)], np.zeros(len(along)))
+    # the turn and the director's turn are paid for apart (the sum of their squares), not as their
+    # difference: where the director turns fast across the lines (the arc strip's edge, g capped at
+    # 20 rad/mm) the difference let shifts grow along a line with no cost, far outside the
+    # linearisation (a 1 mm arc strip lost 7 % coverage)
+    system.add([(along, -per_length), (along + 1, per_length)], np.zeros(len(along)))
+    system.add([(along, 0.5 * g), (along + 1, 0.5 * g)], np.zeros(len(along)))
     # a ring's first and last vertex are one point: tied as stiffly as the stiffest turn
     first = np.cumsum([0] + [len(l) for l in lines[:-1]])
     last = first + np.array([len(l) for l in lines]) - 1
     ring = np.array([len(l) > 2 and np.array_equal(l[0], l[-1]) for l in lines], dtype=bool)
     system.add([(first[ring], 1.0 / floor), (last[ring], -1.0 / floor)], np.zeros(int(ring.sum())))
-    return system, along, segment
+    return system, along, segment, (per_length, g)
 
 
 def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float,
-                max_mean_turn_deg: float) -> list[np.ndarray]:
+                max_mean_turn_deg: float, held=None) -> list[np.ndarray]:
     """Per line, the shift d (mm) of each vertex along its normal (the least squares in the module doc).
 
     The turn weight starts at ``BEND_WEIGHT_MM`` and is raised (up to ``BEND_WEIGHT_ROUNDS`` solves)
-    while the length-weighted mean turn |d_{i+1} - d_i| / |v_{i+1} - v_i| exceeds ``max_mean_turn_deg``:
-    small or strongly splayed patterns would otherwise spend more director error than the even spacing
-    is worth."""
+    while the length-weighted mean of the added director error (``_turn_equations``) exceeds
+    ``max_mean_turn_deg``: small or strongly splayed patterns would otherwise spend more director error
+    than the even spacing is worth. ``held``: per line, True to keep it where it is (a strong prior)."""
     n = sum(len(l) for l in lines)
     owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
-    data_matrix, rhs = _spacing_equations(lines, grid, spacing=spacing, line_width=line_width).normal_equations(n)
-    turns, along, segment = _turn_equations(lines)
+    data_matrix, rhs = _spacing_equations(lines, grid, spacing=spacing, line_width=line_width,
+                                          held=held).normal_equations(n)
+    turns, along, segment, (per_length, g) = _turn_equations(lines, grid, spacing)
     turn_matrix, _ = turns.normal_equations(n)
+
+    def added_error(shift):  # length-weighted mean of the angle the shifts add to the director
+        angle = (shift[along + 1] - shift[along]) * per_length - 0.5 * g * (shift[along] + shift[along + 1])
+        return float(np.abs(angle) @ segment / max(segment.sum(), 1e-12))
+
     budget = np.radians(max_mean_turn_deg)
 
     def solve(log_weight, start, rtol):
@@ -163,7 +203,7 @@ def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, lin
         shift, _info = cg(normal_matrix, rhs, x0=start, rtol=rtol, maxiter=BEND_MAXITER,
                           M=_line_preconditioner(normal_matrix, owner))
         shift = np.clip(shift, -BEND_MAX_SHIFT_RATIO * spacing, BEND_MAX_SHIFT_RATIO * spacing)
-        return shift, float(np.abs(shift[along + 1] - shift[along]).sum() / max(segment.sum(), 1e-12))
+        return shift, added_error(shift)
 
     # The weight is searched on rough solves (their mean turn is within a few % of the exact one's),
     # then the chosen weight is solved to BEND_RTOL from the rough solution.
@@ -194,15 +234,33 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
     are moved out along their tangents by what it lost."""
     if not lines:
         return lines
-    lines = [densify(l, BEND_VERTEX_SPACING * spacing) for l in lines]
-    shifts = bend_shifts(lines, grid, spacing=spacing, line_width=line_width, max_mean_turn_deg=max_mean_turn_deg)
+    lines = [_without_tiny_segments(densify(l, BEND_VERTEX_SPACING * spacing), BEND_MIN_SEGMENT * spacing)
+             for l in lines]
+    long_enough = [polyline_length(l) >= min_path for l in lines]
+    shifts = bend_shifts(lines, grid, spacing=spacing, line_width=line_width, max_mean_turn_deg=max_mean_turn_deg,
+                         held=[not k for k in long_enough])
     moved = [l + d[:, None] * line_normals(l) for l, d in zip(lines, shifts)]
-    for l, m in zip(lines, moved):
+    for k, (l, m) in enumerate(zip(lines, moved)):
         if len(l) > 2 and np.array_equal(l[0], l[-1]):
             m[-1] = m[0]  # a ring stays closed (the end normals differ in their one-sided differences)
+        if np.any(np.einsum("ij,ij->i", np.diff(l, axis=0), np.diff(m, axis=0)) <= 0.0):
+            moved[k] = l.copy()  # a segment turned round: this line stays unbent rather than fold over
     on_edge = ON_EDGE_RATIO * line_width
     moved = keep_ends_on_boundary(lines, moved, grid, reach=spacing, on_edge=on_edge)
-    long_enough = [polyline_length(l) >= min_path for l in lines]
     fixed = np.abs(grid.distance(np.array([[m[0], m[-1]] for m in moved]).reshape(-1, 2))).reshape(-1, 2) < on_edge
     return [stretch_to_length(m, min_path + MIN_PATH_MARGIN, within=BEND_MAX_SHIFT_RATIO * spacing, fixed=tuple(f))
             if keep else m for m, keep, f in zip(moved, long_enough, fixed)]
+
+
+def _without_tiny_segments(line: np.ndarray, min_segment: float) -> np.ndarray:
+    """``line`` without the interior vertices that end a segment shorter than ``min_segment`` (the last
+    vertex stays; a short last segment drops the vertex before it instead)."""
+    if len(line) < 3:
+        return line
+    length = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    keep = np.ones(len(line), dtype=bool)
+    keep[1:-1] = length[:-1] >= min_segment
+    if length[-1] < min_segment:
+        keep[-2] = False
+    keep[0] = keep[-1] = True
+    return line[keep]
