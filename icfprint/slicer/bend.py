@@ -68,7 +68,7 @@ BEND_BISECTIONS = 2
 BEND_OUTSIDE_TOLERANCE = 0.05  # x line width, as variable width's EDGE_TOLERANCE
 # CG to a relative residual of 1e-5 (at 1e-3 three parallel lines came out 5 um off an independent
 # minimiser's shifts, tests/test_bend.py); the budget search uses rough 1e-2 solves. With the two-level
-# preconditioner (_line_preconditioner) the final solve takes 21 iterations on the 40 x 13 mm fold and
+# preconditioner (_TwoLevel) the final solve takes 21 iterations on the 40 x 13 mm fold and
 # 31 on the 100 x 100 mm radial, where the line solves alone took 107 and 184 and Jacobi over a thousand.
 BEND_RTOL = 1e-5
 BEND_SEARCH_RTOL = 1e-2
@@ -76,28 +76,44 @@ BEND_MAXITER = 1000
 BEND_COARSE_VERTICES = 8  # coarse level: chunks of this many vertices (0.8 mm); 4 and 16 took 17 and 25 iterations
 
 
-def _line_preconditioner(normal_matrix: sparse.csr_matrix, owner: np.ndarray) -> LinearOperator:
-    """Two-level: the normal matrix restricted to each line's own neighbouring vertices (tridiagonal,
-    factorised), plus a coarse correction on chunks of ``BEND_COARSE_VERTICES`` vertices of a line
-    moving together (the smooth sideways modes across many lines, which the line solves alone converge
-    on slowly: the 100 x 100 mm radial needed 184 iterations)."""
-    n = normal_matrix.shape[0]
-    coo = normal_matrix.tocoo()
-    keep = (owner[coo.row] == owner[coo.col]) & (np.abs(coo.row - coo.col) <= 1)
-    tridiagonal = sparse.csc_matrix((coo.data[keep], (coo.row[keep], coo.col[keep])), shape=normal_matrix.shape)
-    lu = splu(tridiagonal, permc_spec="NATURAL")  # natural order: a tridiagonal matrix factors without fill
-    start = np.r_[True, owner[1:] != owner[:-1]]
-    local = np.arange(n) - np.maximum.accumulate(np.where(start, np.arange(n), 0))
-    new_chunk = start | (local % BEND_COARSE_VERTICES == 0)
-    chunk = np.cumsum(new_chunk) - 1
-    prolong = sparse.csr_matrix((np.ones(n), (np.arange(n), chunk)), shape=(n, int(chunk[-1]) + 1))
-    coarse = splu((prolong.T @ normal_matrix @ prolong).tocsc())
+class _TwoLevel:
+    """Preconditioners for data + weight^2 turn, for any weight: each line's own neighbouring vertices
+    (tridiagonal, factorised), plus a coarse correction on chunks of ``BEND_COARSE_VERTICES`` vertices of
+    a line moving together (the smooth sideways modes across many lines, on which the line solves alone
+    converge slowly: the 100 x 100 mm radial needed 184 iterations). The pieces that do not depend on
+    the weight (the tridiagonal parts, the coarse products) are formed once."""
 
-    def apply(r):
-        r = np.ravel(r)
-        return lu.solve(r) + prolong @ coarse.solve(prolong.T @ r)
+    def __init__(self, data_matrix: sparse.csr_matrix, turn_matrix: sparse.csr_matrix, owner: np.ndarray):
+        n = data_matrix.shape[0]
 
-    return LinearOperator(normal_matrix.shape, apply)
+        def tridiagonal(matrix):
+            coo = matrix.tocoo()
+            keep = (owner[coo.row] == owner[coo.col]) & (np.abs(coo.row - coo.col) <= 1)
+            return sparse.csc_matrix((coo.data[keep], (coo.row[keep], coo.col[keep])), shape=matrix.shape)
+
+        start = np.r_[True, owner[1:] != owner[:-1]]
+        local = np.arange(n) - np.maximum.accumulate(np.where(start, np.arange(n), 0))
+        chunk = np.cumsum(start | (local % BEND_COARSE_VERTICES == 0)) - 1
+        self.prolong = sparse.csr_matrix((np.ones(n), (np.arange(n), chunk)), shape=(n, int(chunk[-1]) + 1))
+        self.parts = [(tridiagonal(m), (self.prolong.T @ m @ self.prolong).tocsc()) for m in (data_matrix, turn_matrix)]
+
+    def at(self, weight: float, *, two_level: bool) -> LinearOperator:
+        """Two levels for the final solve; the rough search solves (rtol 1e-2, warm started) converge in
+        tens of iterations on the line level alone, cheaper than factorising the coarse level each time."""
+        (line_d, coarse_d), (line_t, coarse_t) = self.parts
+        w2 = weight * weight
+        line = splu((line_d + w2 * line_t).tocsc(), permc_spec="NATURAL")  # tridiagonal: no fill
+        n = self.prolong.shape[0]
+        if not two_level:
+            return LinearOperator((n, n), line.solve)
+        coarse = splu((coarse_d + w2 * coarse_t).tocsc())
+        prolong = self.prolong
+
+        def apply(r):
+            r = np.ravel(r)
+            return line.solve(r) + prolong @ coarse.solve(prolong.T @ r)
+
+        return LinearOperator((n, n), apply)
 
 
 def _spacing_equations(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
@@ -198,10 +214,13 @@ def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, lin
 
     budget = np.radians(max_mean_turn_deg)
 
+    preconditioner = _TwoLevel(data_matrix, turn_matrix, owner)
+
     def solve(log_weight, start, rtol):
-        normal_matrix = (data_matrix + np.exp(2.0 * log_weight) * turn_matrix).tocsr()
+        weight = np.exp(log_weight)
+        normal_matrix = (data_matrix + weight * weight * turn_matrix).tocsr()
         shift, _info = cg(normal_matrix, rhs, x0=start, rtol=rtol, maxiter=BEND_MAXITER,
-                          M=_line_preconditioner(normal_matrix, owner))
+                          M=preconditioner.at(weight, two_level=rtol < BEND_SEARCH_RTOL))
         shift = np.clip(shift, -BEND_MAX_SHIFT_RATIO * spacing, BEND_MAX_SHIFT_RATIO * spacing)
         return shift, added_error(shift)
 
