@@ -258,7 +258,9 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
     long_enough = [polyline_length(l) >= min_path for l in lines]
     shifts = bend_shifts(lines, grid, spacing=spacing, line_width=line_width, max_mean_turn_deg=max_mean_turn_deg,
                          held=[not k for k in long_enough])
-    moved = [l + d[:, None] * line_normals(l) for l, d in zip(lines, shifts)]
+    # held lines stay exactly where they were: moved by micrometres, an end on an edge it runs along
+    # (a 0.3 mm piece on a hole's top edge) was slid 0.2 mm along it by keep_ends_on_boundary
+    moved = [l + d[:, None] * line_normals(l) if keep else l.copy() for l, d, keep in zip(lines, shifts, long_enough)]
     for k, (l, m) in enumerate(zip(lines, moved)):
         if len(l) > 2 and np.array_equal(l[0], l[-1]):
             m[-1] = m[0]  # a ring stays closed (the end normals differ in their one-sided differences)
@@ -266,6 +268,7 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
             moved[k] = l.copy()  # a segment turned round: this line stays unbent rather than fold over
     on_edge = ON_EDGE_RATIO * line_width
     moved = keep_ends_on_boundary(lines, moved, grid, reach=spacing, on_edge=on_edge)
+    moved = [m if keep else l for l, m, keep in zip(lines, moved, long_enough)]
     fixed = np.abs(grid.distance(np.array([[m[0], m[-1]] for m in moved]).reshape(-1, 2))).reshape(-1, 2) < on_edge
     return [stretch_to_length(m, min_path + MIN_PATH_MARGIN, within=BEND_MAX_SHIFT_RATIO * spacing, fixed=tuple(f))
             if keep else m for m, keep, f in zip(moved, long_enough, fixed)]
