@@ -97,6 +97,8 @@ class SliceConfig:
     variable_width: bool = _f(False)
     width_range: tuple[float, float] = _f((0.6, 1.4), gt=0, max=10)
     alternate_offset: bool = _f(True)
+    bend_max_turn_deg: float = _f(0.8, min=0, max=45,
+                                  doc="constant width: mean turn away from the director spent on even spacing; 0 = unbent")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -16,6 +16,16 @@ def test_default_scene_matches_design():
     assert math.isclose(s.material.lambda_thick, 1 / (0.5 * 1.33), rel_tol=1e-15)
 
 
+def test_slice_bend_budget_reaches_the_slicer_with_its_default():
+    from icfprint.slicer import SliceSettings
+    from icfprint.stages import slice_settings
+
+    assert slice_settings(default_scene()).bend_max_turn_deg == SliceSettings().bend_max_turn_deg == 0.8
+    assert slice_settings(scene_from_dict({"slice": {"bend_max_turn_deg": 0}})).bend_max_turn_deg == 0.0
+    with pytest.raises(SceneError, match="slice.bend_max_turn_deg must be <= 45"):
+        scene_from_dict({"slice": {"bend_max_turn_deg": 90}})
+
+
 def test_swelling_thickness_defaults_to_lambda_perp_and_can_be_overridden():
     s = scene_from_dict({"material": {"preset": "swelling"}})
     assert (s.material.lambda_par, s.material.lambda_perp, s.material.lambda_thick) == (0.9, 2.4, 2.4)
