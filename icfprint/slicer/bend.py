@@ -14,10 +14,12 @@ line leave the director by a little closes the wedge a line end leaves and sprea
   neighbour's end (ends side by side on an oblique edge are farther apart than the lines);
 * edge: where the free space ends at the shape's edge at distance E and the line runs within
   ``BEND_EDGE_MAX_ANGLE_DEG`` of it, ``E - s d_i = line_width / 2`` (the band reaches the edge);
-* turn: ``weight (d_{i+1} - d_i) / |v_{i+1} - v_i| = 0``, the angle (rad) by which the line turns away
-  from the traced streamline, which followed the director: ``weight`` (mm) trades one radian of it
-  against that many mm of spacing error; it starts at ``BEND_WEIGHT_MM`` and is raised until the
-  length-weighted mean turn is within the caller's budget (``SliceSettings.bend_max_turn_deg``);
+* turn: ``weight (d_{i+1} - d_i) / |v_{i+1} - v_i| = 0`` (the segment's own turn, rad) and
+  ``weight g (d_i + d_{i+1}) / 2 = 0`` (the director's turn across the move, g = d psi / d n): the angle
+  the move adds to the traced streamline's, which followed the director, is their difference;
+  ``weight`` (mm) trades one radian against that many mm of spacing error. It starts at
+  ``BEND_WEIGHT_MM`` and is raised until the length-weighted mean added angle is within the caller's
+  budget (``SliceSettings.bend_max_turn_deg``);
 * prior: ``BEND_PRIOR d_i = 0`` (a vertex with nothing in reach stays put).
 
 One linearisation: in the prototype a second, re-measuring the neighbours after the move, changed
@@ -38,11 +40,11 @@ from .spacing import LeastSquares, half_extents, keep_ends_on_boundary, line_nor
 BEND_EDGE_MAX_ANGLE_DEG = 15.0
 # The turn weight (mm per rad) the fit starts from (in the seventh pass's prototype scan 0.35 / 0.5 / 0.7
 # traded coverage for error, e.g. S+ 97.9 / 8.6 / 2.16, 97.7 / 8.9 / 1.70, 97.4 / 9.4 / 1.35), and how
-# many rough solves may search for the weight that keeps the mean turn within the budget
+# many rough solves may search for the weight that keeps the mean added angle within the budget
 BEND_WEIGHT_MM = 0.5
 BEND_WEIGHT_ROUNDS = 4
-# The mean turn falls about as weight^-0.75 (the 40 x 13 mm S+ fold: 1.27 deg at 0.5, 1.06 at 0.63; the
-# arc strip's falls faster): the weight is moved by that law, then by the measured one (secant), to aim
+# The mean added angle falls about as weight^-0.75 (the 40 x 13 mm S+ fold's turn: 1.27 deg at 0.5, 1.06
+# at 0.63; the arc strip's falls faster): the weight is moved by that law, then by the measured one (secant), to aim
 # 5 % inside the budget, until the turn is in the budget's top tenth (two or three solves)
 BEND_TURN_EXPONENT = 0.75
 BEND_BUDGET_AIM = 0.95
@@ -224,10 +226,10 @@ def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, lin
         shift = np.clip(shift, -BEND_MAX_SHIFT_RATIO * spacing, BEND_MAX_SHIFT_RATIO * spacing)
         return shift, added_error(shift)
 
-    # The weight is searched on rough solves (their mean turn is within a few % of the exact one's),
-    # then the chosen weight is solved to BEND_RTOL from the rough solution.
+    # The weight is searched on rough solves (their mean added angle is within a few % of the exact
+    # one's), then the chosen weight is solved to BEND_RTOL from the rough solution.
     log_weight, exponent = np.log(BEND_WEIGHT_MM), BEND_TURN_EXPONENT
-    tried = []  # (log weight, mean turn, shifts)
+    tried = []  # (log weight, mean added angle, shifts)
     for _ in range(BEND_WEIGHT_ROUNDS):
         shift, mean_turn = solve(log_weight, tried[-1][2] if tried else None, BEND_SEARCH_RTOL)
         tried.append((log_weight, mean_turn, shift))
