@@ -333,11 +333,14 @@ def test_uniform_rectangles_any_angle(angle, width, length):
     field = D.uniform(shape=D.rect(size_mm=(length, width)), angle_rad=math.radians(angle))
     tp, q = _quality(field)
     # straight parallel lines follow the director exactly; only the edge contours (printed where the
-    # director is within edge_max_error_deg of an edge) deviate, by the angle to that edge, on at most
-    # two of >= 5 lines. Coverage loses corner triangles shorter than min_path (~10 % on 1 x 2 mm at 45 deg).
+    # director is within edge_max_error_deg of an edge) deviate, by the angle to that edge, and the
+    # lines that meet them are bent to close the wedges between, by at most the bend budget on average.
+    # On a 1 mm strip the two contours and the lines meeting them are most of the area: unbent 2.38 deg
+    # at 3 deg on 4 x 1 mm (the old bound 0.5 + 0.5 x angle failed there too), bent 2.61; 1.67 at 2 deg.
+    # Coverage loses corner triangles shorter than min_path (~10 % on 1 x 2 mm at 45 deg).
     to_edge = min(abs(angle), 90.0 - abs(angle))
     edge = to_edge if to_edge <= SliceSettings().edge_max_error_deg else 0.0
-    assert q["angle_error_deg"] < 0.5 + 0.5 * edge
+    assert q["angle_error_deg"] < 0.5 + edge + SliceSettings().bend_max_turn_deg * (edge > 0)
     # spill: half of each oblique flat-end triangle, h^2 tan(beta) / 2 per end (see the concave-corner
     # test); on a 1 x 2 mm rectangle ~20 ends at beta ~ 60 deg make ~5 % of the painted area
     assert q["coverage"] > 0.8 and q["spill"] < 0.07
