@@ -22,6 +22,25 @@ def _grid(field):
     return sample_field(field, cell_mm=SPACING / 4, margin_mm=0.4)
 
 
+def _lines_the_bend_receives(field, grid):
+    """The traced lines as slice_layer hands them to bend_shifts (densified, tiny segments dropped)."""
+    import icfprint.slicer.bend as bend
+
+    captured = {}
+    original = bend.bend_shifts
+
+    def spy(lines, grid, **kw):
+        captured["lines"] = lines
+        return original(lines, grid, **kw)
+
+    bend.bend_shifts = spy
+    try:
+        slice_layer(field, SliceSettings(), grid=grid)
+    finally:
+        bend.bend_shifts = original
+    return captured["lines"]
+
+
 def _horizontal_lines(ys, length=4.0, step=0.1):
     x = np.linspace(0.0, length, int(round(length / step)) + 1)
     return [np.column_stack([x, np.full_like(x, y)]) for y in ys]
@@ -81,21 +100,7 @@ def test_the_mean_turn_stays_within_the_budget():
     Measured here with the exact director (not the fit's grid), to within 5 % of the budget."""
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     grid = _grid(field)
-    captured = {}
-    import icfprint.slicer.bend as bend
-
-    original = bend.bend_shifts
-
-    def spy(lines, grid, **kw):
-        captured["lines"] = lines
-        return original(lines, grid, **kw)
-
-    bend.bend_shifts = spy
-    try:
-        slice_layer(field, SliceSettings(), grid=grid)
-    finally:
-        bend.bend_shifts = original
-    lines = captured["lines"]
+    lines = _lines_the_bend_receives(field, grid)
 
     def mean_turn_deg(budget):
         # the angle the shifts add to the director, per segment: its own turn less the director's turn
@@ -153,19 +158,7 @@ def test_conjugate_gradients_match_a_direct_sparse_solve():
 
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     grid = _grid(field)
-    captured = {}
-    original = bend.bend_shifts
-
-    def spy(lines, grid, **kw):
-        captured["lines"] = lines
-        return original(lines, grid, **kw)
-
-    bend.bend_shifts = spy
-    try:
-        slice_layer(field, SliceSettings(), grid=grid)
-    finally:
-        bend.bend_shifts = original
-    lines = captured["lines"]
+    lines = _lines_the_bend_receives(field, grid)
     n = sum(len(l) for l in lines)
     data, rhs = bend._spacing_equations(lines, grid, spacing=SPACING, line_width=0.2).normal_equations(n)
     turn, _ = bend._turn_equations(lines, grid, SPACING)[0].normal_equations(n)
