@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, MIN_PATH_MARGIN, ON_EDGE_RATIO,
-                   clamp_into_shape, fill_streamlines, polyline_length, stretch_to_length)
+from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, ON_EDGE_RATIO, clamp_into_shape,
+                   fill_streamlines, polyline_length, stretch_to_min_path)
 from .grid import sample_field
 from .layers import assemble, offset_seeds
 from .order import link_paths, order_paths, splice_facing_ends
@@ -91,9 +91,8 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                                       clearance_mm=s.termination * s.spacing_mm, widths=widths,
                                       edge_half_width=0.5 * s.line_width_mm,
                                       edge_run_max_mm=EDGE_RUN_RATIO * s.spacing_mm)
-    on_edge = np.abs(grid.distance(np.array([[c[0], c[-1]] for c in chains]))) < ON_EDGE_RATIO * s.line_width_mm
-    chains = [stretch_to_length(c, s.min_path_mm + MIN_PATH_MARGIN, within=LENGTH_SLACK_RATIO * s.spacing_mm,
-                                fixed=tuple(f)) for c, f in zip(chains, on_edge)]
+    chains = stretch_to_min_path(chains, grid, s.min_path_mm, within=LENGTH_SLACK_RATIO * s.spacing_mm,
+                                 on_edge=ON_EDGE_RATIO * s.line_width_mm)
     chains = clamp_into_shape(chains, field.shape, grid)
     xmin, ymin, _, _ = field.bounds
     order, flipped, _ = order_paths(chains, start=(xmin, ymin))

@@ -31,7 +31,7 @@ import numpy as np
 import scipy.sparse as sparse
 from scipy.sparse.linalg import LinearOperator, cg, splu
 
-from .fill import MIN_PATH_MARGIN, ON_EDGE_RATIO, densify, polyline_length, stretch_to_length
+from .fill import ON_EDGE_RATIO, densify, line_owner, polyline_length, stretch_to_min_path
 from .grid import FieldGrid
 from .spacing import LeastSquares, half_extents, keep_ends_on_boundary, line_normals, neighbour_seams
 
@@ -170,7 +170,7 @@ def _turn_equations(lines: list[np.ndarray], grid: FieldGrid, spacing: float):
     sideways in a splayed field turns away from the director without turning itself). The traced
     line's own angle to the director (an edge contour's up to 15 deg) is not the bend's to change."""
     verts = np.vstack(lines)
-    owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
+    owner = line_owner(lines)
     along = np.flatnonzero(owner[:-1] == owner[1:])
     seg = verts[along + 1] - verts[along]
     segment = np.linalg.norm(seg, axis=1)
@@ -204,7 +204,7 @@ def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, lin
     ``max_mean_turn_deg``: small or strongly splayed patterns would otherwise spend more director error
     than the even spacing is worth. ``held``: per line, True to keep it where it is (a strong prior)."""
     n = sum(len(l) for l in lines)
-    owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
+    owner = line_owner(lines)
     data_matrix, rhs = _spacing_equations(lines, grid, spacing=spacing, line_width=line_width,
                                           held=held).normal_equations(n)
     turns, along, segment, (per_length, g) = _turn_equations(lines, grid, spacing)
@@ -260,9 +260,7 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
     long_enough = [polyline_length(l) >= min_path for l in lines]
     shifts = bend_shifts(lines, grid, spacing=spacing, line_width=line_width, max_mean_turn_deg=max_mean_turn_deg,
                          held=[not k for k in long_enough])
-    # held lines stay exactly where they were: moved by micrometres, an end on an edge it runs along
-    # (a 0.3 mm piece on a hole's top edge) was slid 0.2 mm along it by keep_ends_on_boundary
-    moved = [l + d[:, None] * line_normals(l) if keep else l.copy() for l, d, keep in zip(lines, shifts, long_enough)]
+    moved = [l + d[:, None] * line_normals(l) for l, d in zip(lines, shifts)]
     for k, (l, m) in enumerate(zip(lines, moved)):
         if len(l) > 2 and np.array_equal(l[0], l[-1]):
             m[-1] = m[0]  # a ring stays closed (the end normals differ in their one-sided differences)
@@ -270,10 +268,14 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
             moved[k] = l.copy()  # a segment turned round: this line stays unbent rather than fold over
     on_edge = ON_EDGE_RATIO * line_width
     moved = keep_ends_on_boundary(lines, moved, grid, reach=spacing, on_edge=on_edge)
-    moved = [m if keep else l for l, m, keep in zip(lines, moved, long_enough)]
-    fixed = np.abs(grid.distance(np.array([[m[0], m[-1]] for m in moved]).reshape(-1, 2))).reshape(-1, 2) < on_edge
-    return [stretch_to_length(m, min_path + MIN_PATH_MARGIN, within=BEND_MAX_SHIFT_RATIO * spacing, fixed=tuple(f))
-            if keep else m for m, keep, f in zip(moved, long_enough, fixed)]
+    # held lines come back exactly as traced: moved by micrometres, an end on an edge the line runs
+    # along (a 0.3 mm piece on a hole's top edge) was slid 0.2 mm along it by keep_ends_on_boundary
+    long = [k for k, keep in enumerate(long_enough) if keep]
+    out = list(lines)
+    for k, m in zip(long, stretch_to_min_path([moved[k] for k in long], grid, min_path,
+                                              within=BEND_MAX_SHIFT_RATIO * spacing, on_edge=on_edge)):
+        out[k] = m
+    return out
 
 
 def _without_tiny_segments(line: np.ndarray, min_segment: float) -> np.ndarray:

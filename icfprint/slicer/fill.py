@@ -81,6 +81,11 @@ def arc_lengths(p: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
 
 
+def line_owner(lines: list[np.ndarray]) -> np.ndarray:
+    """For the flat vertex array ``np.vstack(lines)``: the index of the line each vertex belongs to."""
+    return np.repeat(np.arange(len(lines)), [len(l) for l in lines])
+
+
 def _valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
     """(start, stop) index ranges of consecutive True values."""
     padded = np.concatenate([[False], valid, [False]])
@@ -540,6 +545,17 @@ def stretch_to_length(line: np.ndarray, length: float, *, within: float,
         tangent = out[end] - out[inner]
         out[end] = out[end] + deficit / len(movable) * tangent / max(np.linalg.norm(tangent), 1e-12)
     return out
+
+
+def stretch_to_min_path(lines: list[np.ndarray], grid: FieldGrid, min_path: float, *, within: float,
+                        on_edge: float) -> list[np.ndarray]:
+    """Each line ``stretch_to_length`` to min_path + ``MIN_PATH_MARGIN`` (if it is short by less than
+    ``within``), an end within ``on_edge`` of the boundary held where it is."""
+    if not lines:
+        return lines
+    fixed = np.abs(grid.distance(np.array([[l[0], l[-1]] for l in lines]))) < on_edge
+    return [stretch_to_length(l, min_path + MIN_PATH_MARGIN, within=within, fixed=tuple(f))
+            for l, f in zip(lines, fixed)]
 
 
 def _side_gaps(points: np.ndarray, normals: np.ndarray, tree: cKDTree, owner: np.ndarray, me,

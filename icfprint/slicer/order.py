@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .fill import arc_lengths, cut_by_arc
+from .fill import arc_lengths, cut_by_arc, line_owner
 from .grid import FieldGrid
 
 # Splicing facing ends (``splice_facing_ends``). Two lines that end face to face, nearly in line, are one
@@ -58,7 +58,7 @@ class _Vertices:
 
     def __init__(self, lines: list[np.ndarray]):
         self.tree = cKDTree(np.vstack(lines))
-        self.owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
+        self.owner = line_owner(lines)
         self.arcs = [arc_lengths(l) for l in lines]
         self.arc = np.concatenate(self.arcs)
         self.total = np.array([a[-1] for a in self.arcs])

@@ -24,7 +24,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.sparse.linalg import cg
 from scipy.spatial import cKDTree
 
-from .fill import ON_EDGE_RATIO, arc_lengths, densify
+from .fill import ON_EDGE_RATIO, arc_lengths, densify, line_owner
 from .grid import FieldGrid
 
 _SAMPLES = 8  # probes per side out to the cap; then bisection
@@ -92,7 +92,7 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
             outward[a] = ta / max(np.linalg.norm(ta), 1e-12)
             outward[b] = tb / max(np.linalg.norm(tb), 1e-12)
     verts = np.vstack(lines)
-    vid = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
+    vid = line_owner(lines)
     normal = np.vstack([line_normals(l) for l in lines])
     out = {}
     for side, key in ((1.0, "left"), (-1.0, "right")):
@@ -295,7 +295,7 @@ def neighbour_seams(lines: list[np.ndarray], extents, grid: FieldGrid, *, spacin
     spacings away along it (a hairpin's other leg)."""
     verts = np.vstack(lines)
     normal = np.vstack([line_normals(l) for l in lines])
-    owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
+    owner = line_owner(lines)
     local = np.concatenate([np.arange(len(l)) for l in lines])
     n = len(verts)
     tree = cKDTree(verts)
@@ -381,7 +381,7 @@ def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extent
         system.add([(side.edge, 0.5 * SEAM_EDGE)], SEAM_EDGE * side.edge_reach)
         cos = np.abs(np.einsum("ij,ij->i", side.normal, side.segment_normal))
         system.add([(side.vertex, 0.5 * cos), (side.a, 0.5 * (1.0 - side.t)), (side.b, 0.5 * side.t)], side.distance)
-    owner = np.concatenate([np.full(len(l), k) for k, l in enumerate(lines)])
+    owner = line_owner(lines)
     along = np.flatnonzero(owner[:-1] == owner[1:])  # vertex pairs (i, i + 1) on one line
     system.add([(along, smooth_weight), (along + 1, -smooth_weight)], np.zeros(len(along)))
     system.add([(np.arange(n), prior_weight)], prior_weight * w0)
