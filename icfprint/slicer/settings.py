@@ -16,9 +16,10 @@ CONSTANT_WIDTH_TERMINATION = 0.7
 VARIABLE_WIDTH_TERMINATION = 0.55
 VARIABLE_WIDTH_TERMINATION_MAX = 0.75  # a range that cannot narrow ends lines as unbent constant width did
 CONSTANT_WIDTH_INSERTION = 0.76
-# Constant width: lines are bent towards an even spacing by at most this mean turn away from the
-# director (deg): 1 keeps the 3 x 6 mm folds under the 2 deg target (S+ 1.83, S- 1.83; unlimited 2.60,
-# 2.05), at -0.2..-0.3 % coverage on the 6.5 x 16 mm ones (seventh pass of the results file)
+# Constant width: lines are bent towards an even spacing, adding at most this mean angle to the
+# director (deg). On the 3 x 6 mm folds (error floor 0.91 deg) 0.8 gives S+ 1.79, S- 1.54 deg (1: 1.92,
+# 1.65; unlimited: 2.57, 1.91), keeping them under the 2 deg target; on the 6.5 x 16 mm ones it costs
+# 0.2-0.4 % coverage against no limit (seventh pass of the results file)
 BEND_MAX_MEAN_TURN_DEG = 0.8
 WIDTH_RANGE_MARGIN = 0.05  # variable width: lines end this far below the narrowest width (0.6 -> 0.55)
 # Constant width: a line end stopped beside one neighbour is continued while the gap it leaves is wider
@@ -49,8 +50,9 @@ class SliceSettings:
     * ``link_max_error_deg`` -- two path ends are joined by a printed link only if the mean angle
       between the link and the director along it stays below this; ``link_max_mm`` -- the longest link.
     * ``bend_max_turn_deg`` -- constant width: the traced lines are bent towards an even spacing
-      (``bend.bend_lines``), turning away from the director by at most this on average (length-weighted
-      mean of the turn); 0 prints the streamlines unbent. Larger: denser, less faithful.
+      (``bend.bend_lines``), adding at most this angle to the director on average (length-weighted mean
+      of the segments' own turn less the director's turn across the move); 0 prints the streamlines
+      unbent. Larger: denser, less faithful.
     """
 
     line_width_mm: float = 0.2
