@@ -310,7 +310,8 @@ def neighbour_seams(lines: list[np.ndarray], extents, grid: FieldGrid, *, spacin
         direction = sign * normal
         # past the end of the free space (by half the tolerance plus the probe's bisection step, cap / 256,
         # so that a zero tolerance still classifies) the probe is outside the shape: the free space ended
-        # at the edge, not at a neighbour
+        # at the edge, not at a neighbour. The bend's coarser probes (step cap / 24) classified the same
+        # vertices and edge distances as these (arc strip and radial disk, checked in the seventh pass)
         past = e + 0.5 * outside_tolerance + cap / 256.0
         at_edge = found & (grid.distance(verts + past[:, None] * direction) < -0.5 * outside_tolerance)
         edge = np.flatnonzero(at_edge)
