@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.sparse as sparse
 import pytest
 from scipy.optimize import minimize
 
@@ -167,6 +168,32 @@ def test_conjugate_gradients_match_a_direct_sparse_solve():
     fitted = np.concatenate(bend_shifts(lines, grid, spacing=SPACING, line_width=0.2, max_mean_turn_deg=45.0))
     direct = np.clip(direct, -bend.BEND_MAX_SHIFT_RATIO * SPACING, bend.BEND_MAX_SHIFT_RATIO * SPACING)
     assert np.abs(fitted - direct).max() < 1e-5 * np.abs(direct).max() + 1e-9
+
+
+def test_line_level_preconditioner_solves_each_lines_tridiagonal_part():
+    """The line level (LAPACK's tridiagonal LDL^T) against a direct sparse solve of the normal matrix's
+    entries (i, i) and (i, i +- 1) within each line, built independently from its coordinates: to
+    rounding (1e-9 of the largest component)."""
+    from scipy.sparse.linalg import spsolve
+
+    import icfprint.slicer.bend as bend
+    from icfprint.slicer.fill import line_owner
+
+    field = D.arc_strip(length_mm=10.0, width_mm=2.0)
+    grid = _grid(field)
+    lines = _lines_the_bend_receives(field, grid)
+    n = sum(len(l) for l in lines)
+    data, _ = bend._spacing_equations(lines, grid, spacing=SPACING, line_width=0.2).normal_equations(n)
+    turn, _ = bend._turn_equations(lines, grid, SPACING)[0].normal_equations(n)
+    owner = line_owner(lines)
+    weight = 0.7
+    coo = (data + weight ** 2 * turn).tocoo()
+    keep = (owner[coo.row] == owner[coo.col]) & (np.abs(coo.row - coo.col) <= 1)
+    tridiagonal = sparse.csc_matrix((coo.data[keep], (coo.row[keep], coo.col[keep])), shape=(n, n))
+    r = np.random.default_rng(3).normal(size=n)
+    expected = spsolve(tridiagonal, r)
+    got = bend._TwoLevel(data, turn, owner).at(weight, two_level=False).matvec(r)
+    assert np.abs(got - expected).max() < 1e-9 * np.abs(expected).max()
 
 
 @pytest.mark.parametrize("make", [lambda: D.arc_strip(length_mm=20.0, width_mm=5.0),

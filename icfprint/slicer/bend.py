@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sparse
+from scipy.linalg.lapack import dpttrf, dpttrs
 from scipy.sparse.linalg import LinearOperator, cg, splu
 
 from .fill import ON_EDGE_RATIO, densify, line_owner, polyline_length, stretch_to_min_path
@@ -87,13 +88,12 @@ class _TwoLevel:
 
     def __init__(self, data_matrix: sparse.csr_matrix, turn_matrix: sparse.csr_matrix, owner: np.ndarray):
         n = data_matrix.shape[0]
+        same_line = owner[1:] == owner[:-1]
 
-        def tridiagonal(matrix):
-            coo = matrix.tocoo()
-            keep = (owner[coo.row] == owner[coo.col]) & (np.abs(coo.row - coo.col) <= 1)
-            return sparse.csc_matrix((coo.data[keep], (coo.row[keep], coo.col[keep])), shape=matrix.shape)
+        def tridiagonal(matrix):  # (diagonal, superdiagonal within lines)
+            return matrix.diagonal(), np.where(same_line, matrix.diagonal(1), 0.0)
 
-        start = np.r_[True, owner[1:] != owner[:-1]]
+        start = np.r_[True, ~same_line]
         local = np.arange(n) - np.maximum.accumulate(np.where(start, np.arange(n), 0))
         chunk = np.cumsum(start | (local % BEND_COARSE_VERTICES == 0)) - 1
         self.prolong = sparse.csr_matrix((np.ones(n), (np.arange(n), chunk)), shape=(n, int(chunk[-1]) + 1))
@@ -104,16 +104,25 @@ class _TwoLevel:
         tens of iterations on the line level alone, cheaper than factorising the coarse level each time."""
         (line_d, coarse_d), (line_t, coarse_t) = self.parts
         w2 = weight * weight
-        line = splu((line_d + w2 * line_t).tocsc(), permc_spec="NATURAL")  # tridiagonal: no fill
+        # The line level is the sum of each equation's positive semidefinite part on it plus the prior
+        # (> 0 at every vertex): positive definite, so LAPACK's tridiagonal LDL^T, whose factor and
+        # solve take a fortieth and a third of a sparse LU's: the 100 x 100 mm radial's bend 7.8 -> 6.5 s
+        d, e, info = dpttrf(line_d[0] + w2 * line_t[0], line_d[1] + w2 * line_t[1])
+        if info != 0:
+            raise RuntimeError(f"bend: the line-level matrix is not positive definite (LAPACK dpttrf info {info})")
         n = self.prolong.shape[0]
+
+        def line_solve(r):
+            return dpttrs(d, e, np.ravel(r))[0]
+
         if not two_level:
-            return LinearOperator((n, n), line.solve)
+            return LinearOperator((n, n), line_solve)
         coarse = splu((coarse_d + w2 * coarse_t).tocsc())
         prolong = self.prolong
 
         def apply(r):
             r = np.ravel(r)
-            return line.solve(r) + prolong @ coarse.solve(prolong.T @ r)
+            return line_solve(r) + prolong @ coarse.solve(prolong.T @ r)
 
         return LinearOperator((n, n), apply)
 
