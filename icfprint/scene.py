@@ -35,6 +35,7 @@ HINGES = ("free", "sprung", "metric", "shell", "auto")
 FLANKS = ("wunderlich", "narrow")
 RIDGE_MODELS = ("none", "analytic", "thin", "fe", "auto")
 OUTPUTS = ("prediction", "ridge", "mesh", "preview", "paths", "gcode")
+PATHS_COLOURS = ("error", "angle")  # NAME_paths.png: segments coloured by director error or printed direction
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}$")
 
 
@@ -113,6 +114,9 @@ class CalibrationConfig:
 @dataclass(frozen=True, kw_only=True)
 class OutputsConfig:
     want: tuple[str, ...] = _f(("gcode", "paths", "prediction", "preview", "mesh"), choices=OUTPUTS)
+    paths_layer: int = _f(0, min=0, max=999, doc="the layer NAME_paths.png draws (0 = the first)")
+    paths_colour: str = _f("error", choices=PATHS_COLOURS,
+                           doc="NAME_paths.png colours segments by director error or printed direction")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -403,6 +407,10 @@ def scene_from_dict(data: dict, *, base_dir: Path = Path("."), default_name: str
                      extra={"want": default_want} if "want" not in data.get("outputs", {}) else None)
     if len(set(outputs.want)) != len(outputs.want):
         raise SceneError(f"outputs.want lists an output twice: {list(outputs.want)}")
+    layers = (fold or pattern).layers if (fold or pattern) else 1
+    if outputs.paths_layer >= layers:
+        raise SceneError(f"outputs.paths_layer = {outputs.paths_layer} but the print has {layers} layer"
+                         f"{'s' if layers > 1 else ''}: choose 0 to {layers - 1}")
     slice_config = _build(SliceConfig, data.get("slice", {}), "slice")
     printer = _printer(data.get("printer", {}))
     source = fold or pattern

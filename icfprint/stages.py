@@ -268,7 +268,8 @@ def run_paths_plot(scene: Scene, results: Mapping[str, Any]) -> bytes:
     from .plot import figure_png
     from .plot.paths import paths_figure
 
-    return figure_png(paths_figure(results["slice"]["toolpaths"], director_field(results["geometry"])))
+    return figure_png(paths_figure(results["slice"]["toolpaths"], director_field(results["geometry"]),
+                                   layer=scene.outputs.paths_layer, colour_by=scene.outputs.paths_colour))
 
 
 def run_mesh_export(scene: Scene, results: Mapping[str, Any]):

@@ -168,3 +168,24 @@ def test_shell_profile_panel(s_plus):
     relaxed = [ln for ln in ax.lines if "relaxed" in ln.get_label()][0]
     wedge = [ln for ln in ax.lines if "wedge" in ln.get_label()][0]
     assert np.allclose(relaxed.get_xdata(), wedge.get_xdata(), atol=1e-12)
+
+
+def test_paths_png_draws_the_layer_and_colouring_the_scene_asks_for(monkeypatch, tmp_path):
+    """``[outputs] paths_layer`` and ``paths_colour`` reach the paths figure (issue 6: layer selectable)."""
+    import icfprint.plot.paths as paths_plot
+    from icfprint.cli import main
+
+    seen = {}
+    real = paths_plot.paths_figure
+
+    def spy(toolpaths, field, **kw):
+        seen.update(kw, n_layers=toolpaths.n_layers)
+        return real(toolpaths, field, **kw)
+
+    monkeypatch.setattr(paths_plot, "paths_figure", spy)
+    scene = tmp_path / "two.toml"
+    scene.write_text('name = "two"\n[pattern]\nkind = "radial"\nshape = { kind = "disk", radius_mm = 1.5 }\n'
+                     'layers = 2\n[outputs]\nwant = ["paths"]\npaths_layer = 1\npaths_colour = "angle"\n')
+    assert main(["run", str(scene), "--out", str(tmp_path)]) == 0
+    assert seen == {"layer": 1, "colour_by": "angle", "n_layers": 2}
+    assert (tmp_path / "two_paths.png").read_bytes().startswith(b"\x89PNG")

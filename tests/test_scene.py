@@ -88,6 +88,11 @@ def test_print_config_round_trips(scene):
      "0.1 mm (marlin's cross-section needs width >= height): use width_range low >= 0.5"),
     ({"fold": {"type": "S+", "straight_width_mm": 2}}, "only used by A+/A- folds"),
     ({"fold": 3}, "fold must be a table"),
+    ({"fold": {"layers": 4}, "outputs": {"paths_layer": 4}},
+     "outputs.paths_layer = 4 but the print has 4 layers: choose 0 to 3"),
+    ({"pattern": {"kind": "radial", "shape": {"kind": "disk", "radius_mm": 2}}, "outputs": {"paths_layer": 1}},
+     "outputs.paths_layer = 1 but the print has 1 layer: choose 0 to 0"),
+    ({"outputs": {"paths_colour": "red"}}, "outputs.paths_colour = 'red' is not valid; choose one of: error, angle"),
 ])
 def test_bad_scenes_name_the_key(data, needle):
     with pytest.raises(SceneError) as info:

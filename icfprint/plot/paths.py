@@ -8,9 +8,8 @@ import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
+from ..scene import PATHS_COLOURS as COLOUR_BY
 from . import plan_view
-
-COLOUR_BY = ("error", "angle")
 
 
 def paths_figure(toolpaths, field, *, layer: int = 0, colour_by: str = "error", size_in: float = 7.0) -> Figure:
