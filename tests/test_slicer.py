@@ -24,13 +24,17 @@ def _quality(field, **kw):
     return tp, slice_quality(tp, field)
 
 
-def _short_paths_touch_boundary(tp, field, min_path, tol):
+def _short_paths_touch_boundary(tp, field, min_path, tol, line_width=0.2):
     """Paths shorter than min_path must be forced by the shape: both ends within tol of the boundary (the
-    streamline through a corner is shorter than min_path there)."""
+    streamline through a corner is shorter than min_path there), or forced by the field: a closed ring
+    (round a +1 defect) at least pi x line width long, printed once (it used to go round three times
+    to reach min_path, a pile-up at the defect)."""
     boundary = field.shape.boundary
     lengths = tp.path_lengths()
     for p in np.flatnonzero(lengths < min_path - 1e-9):
         path = tp.path(p)
+        if np.array_equal(path[0], path[-1]) and lengths[p] >= np.pi * line_width:
+            continue
         if not all(boundary.distance(Point(end)) <= tol for end in (path[0], path[-1])):
             return False
     return True
@@ -655,10 +659,35 @@ def test_strip_narrower_than_two_lines_along_the_director_is_not_printed_twice(w
 def test_no_blob_path_in_a_defect_core(centre, spacing):
     """A line traced between two defect stops is a blob in the +1 defect's core (0.1 mm at the centre of
     an azimuthal disk at 0.4 mm spacing; a 0.23 mm near-circle of radius 0.04 mm with the defect 0.4 mm
-    from the edge). The shape does not force it: no path is shorter than min_path."""
+    from the edge). The shape does not force it: no open path is shorter than min_path. The innermost
+    closed ring round the defect may be (the field closes it: 0.66 mm at r = 0.1 mm here), printed once:
+    it used to go round three times (1.9 mm) before the tracer let it close, a pile-up at the defect."""
     field = D.azimuthal(shape=D.disk(radius_mm=4.0, centre_mm=centre))
     tp = slice_field(field, SliceSettings(spacing_mm=spacing))
-    assert tp.path_lengths().min() >= 1.0
+    for p, length in enumerate(tp.path_lengths()):
+        path = tp.path(p)
+        if length < 1.0:
+            assert np.array_equal(path[0], path[-1]) and length >= np.pi * 0.2
+        # no path winds round the defect more than once
+        turn = np.unwrap(np.arctan2(path[:, 1] - centre[1], path[:, 0] - centre[0]))
+        assert abs(turn[-1] - turn[0]) < 2.0 * np.pi * 1.05
+
+
+@pytest.mark.parametrize("radius, width", [(1.0, 0.2), (1.0, 0.3), (0.6, 0.2), (5.0, 0.2)])
+def test_small_azimuthal_disks_print_each_ring_once(radius, width):
+    """Fuzz round 8: the innermost ring round the +1 defect went round two or three times (r = 0.1 mm:
+    three turns, 8.7 % overlap), and an edge ring sampled at the disk polygon's 21 um vertices lost every
+    interior vertex in the bend and printed as a zero-length dot (r = 1, 0.3 mm lines: 50 % coverage).
+    Every path has length, none winds round the centre more than once, and the disk is covered."""
+    field = D.azimuthal(shape=D.disk(radius_mm=radius))
+    tp = slice_field(field, SliceSettings(line_width_mm=width, spacing_mm=width, layers=1))
+    q = slice_quality(tp, field)
+    for p, length in enumerate(tp.path_lengths()):
+        path = tp.path(p)
+        assert length >= np.pi * width
+        turn = np.unwrap(np.arctan2(path[:, 1], path[:, 0]))
+        assert abs(turn[-1] - turn[0]) < 2.0 * np.pi * 1.05
+    assert q["coverage"] > 0.98 and q["overlap"] < 0.01
 
 
 def test_same_rectangle_built_two_ways_slices_the_same_and_evenly():

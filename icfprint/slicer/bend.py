@@ -288,14 +288,22 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
 
 
 def _without_tiny_segments(line: np.ndarray, min_segment: float) -> np.ndarray:
-    """``line`` without the interior vertices that end a segment shorter than ``min_segment`` (the last
-    vertex stays; a short last segment drops the vertex before it instead)."""
+    """``line`` without interior vertices closer than ``min_segment`` to the last vertex kept (the first and
+    last vertex stay; a last vertex too close to the one kept before it replaces that one).
+
+    Counted from the last vertex kept, not per segment: an edge contour sampled at the boundary polygon's
+    own vertices (a 0.85 mm ring: 256 segments of 21 um, all under 0.1 x a 0.3 mm spacing) lost every
+    interior vertex and came out as a zero-length path."""
     if len(line) < 3:
         return line
     length = np.linalg.norm(np.diff(line, axis=0), axis=1)
-    keep = np.ones(len(line), dtype=bool)
-    keep[1:-1] = length[:-1] >= min_segment
-    if length[-1] < min_segment:
-        keep[-2] = False
-    keep[0] = keep[-1] = True
+    if length.min() >= min_segment:
+        return line
+    keep = [0]
+    for i in range(1, len(line) - 1):
+        if np.hypot(*(line[i] - line[keep[-1]])) >= min_segment:
+            keep.append(i)
+    if len(keep) > 1 and np.hypot(*(line[-1] - line[keep[-1]])) < min_segment:
+        keep.pop()
+    keep.append(len(line) - 1)
     return line[keep]

@@ -214,8 +214,14 @@ class Tracer:
         ys = [y0]
         x, y = x0, y0
         g_p = self.clearance(x, y, hx, hy)
+        # A loop closes when it comes back within 0.75 step of its seed after it has been more than twice
+        # that away (a ring round a +1 defect, of any radius that far from it), or after min_closure in
+        # any case. With min_closure alone, a ring shorter than it went round two or three times before
+        # closing (an azimuthal disk's innermost ring, r = 0.1 mm: three turns, printed three times over).
         min_closure = (int(4.0 * math.pi * half_width / step) + 4) * step
         close_r2 = (0.75 * step) ** 2
+        away_r2 = 4.0 * close_r2
+        away = False
         reason = "length"
         travelled = 0.0
         max_length = self.max_steps * step
@@ -245,7 +251,9 @@ class Tracer:
                 reason = "line"
                 break
             travelled += h
-            if closure and travelled >= min_closure and (qx - x0) ** 2 + (qy - y0) ** 2 < close_r2:
+            from_seed2 = (qx - x0) ** 2 + (qy - y0) ** 2
+            away = away or from_seed2 > away_r2
+            if closure and (away or travelled >= min_closure) and from_seed2 < close_r2:
                 xs.append(x0)
                 ys.append(y0)
                 return np.column_stack([xs, ys]), "closed"
