@@ -106,6 +106,7 @@ def test_mixed_e_modes_and_cold_extrusion():
     (11, "M722 T0 S1000 E500 P9000", "priming"),
     (7, "M221 T0 W0.2 Z0.1 S1", "flow"),
     (12, "M83", "unknown-command"),
+    (12, "G1 X10 Y10 F240 E1", "zero-length"),  # fuzz round 8: a zero-length path printed as a dot
 ])
 def test_hyrel_violations_are_located(line_no, new, code):
     result = check_gcode(edit(HYREL_OK, line_no, new), printer="hyrel-30m")

@@ -331,6 +331,9 @@ def _check_move(n, cmd, words, st, profile, dialect, limits, bore, max_area, rep
         extrudes = e != 0
         if extrudes and not st.flow_set:
             report(n, "flow", "printing move before the flow was set with M221")
+        if extrudes and cmd == "G1" and old == st.pos:
+            # the head dwells at the flow rate for the move's time: a blob (a zero-length path printed so)
+            report(n, "zero-length", "printing move (E1) that does not move: the ink piles up in place")
     else:
         if st.e_mode is None:
             report(n, "no-e-mode", "E used before M82 or M83 set the extrusion mode")
