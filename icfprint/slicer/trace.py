@@ -251,12 +251,13 @@ class Tracer:
                 reason = "line"
                 break
             travelled += h
-            from_seed2 = (qx - x0) ** 2 + (qy - y0) ** 2
-            away = away or from_seed2 > away_r2
-            if closure and (away or travelled >= min_closure) and from_seed2 < close_r2:
-                xs.append(x0)
-                ys.append(y0)
-                return np.column_stack([xs, ys]), "closed"
+            if closure:
+                from_seed2 = (qx - x0) ** 2 + (qy - y0) ** 2
+                away = away or from_seed2 > away_r2
+                if (away or travelled >= min_closure) and from_seed2 < close_r2:
+                    xs.append(x0)
+                    ys.append(y0)
+                    return np.column_stack([xs, ys]), "closed"
             xs.append(qx)
             ys.append(qy)
             x, y, hx, hy, g_p = qx, qy, k2x, k2y, g_q
