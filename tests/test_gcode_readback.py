@@ -9,8 +9,9 @@ minus the bed origin written in the header. The painter is written apart from
 read-back width (constant along the segment, as E per segment prints it; the slicer's rasteriser
 interpolates widths between vertices) plus the round join's sector on the outer side of each turn, a
 pixel counted once per path (no path here comes back over itself), the error at a pixel the mean over
-the segments covering it. Measured differences on the three cases below: coverage up to 0.13 %,
-overlap 0.11 %, spill 0.03 %, error 0.01 deg; the tolerances are about twice those.
+the segments covering it. Measured differences on the three cases below (and on the odd layer of
+the two with two layers): coverage up to 0.13 %, overlap 0.11 %, spill 0.03 %, error 0.01 deg; the
+tolerances are about twice those.
 """
 from __future__ import annotations
 
@@ -33,9 +34,10 @@ SPILL_TOL = 0.002
 ERROR_TOL_DEG = 0.05
 
 
-def read_extrusions(text: str) -> list[np.ndarray]:
-    """Extruded paths of the first printed layer, each (n, 3): x, y in the pattern's frame and the width
-    (mm) of the segment ending at that vertex (row 0 repeats row 1's)."""
+def read_extrusions(text: str, layer: int = 0) -> list[np.ndarray]:
+    """Extruded paths of printed layer ``layer`` (the layer-th height that is printed at), each (n, 3):
+    x, y in the pattern's frame and the width (mm) of the segment ending at that vertex (row 0 repeats
+    row 1's)."""
     dialect = re.search(r"^; dialect: (\S+)", text, re.M).group(1)
     ox, oy = (float(v) for v in re.search(r"origin on the bed: \[([-0-9.]+), ([-0-9.]+)\] mm", text).groups())
     if dialect == "marlin":
@@ -44,7 +46,7 @@ def read_extrusions(text: str) -> list[np.ndarray]:
         height = float(re.search(r"first layer ([0-9.]+) mm", text).group(1))
     x = y = z = 0.0
     width = None
-    first_z = None
+    heights = []  # the heights printed at, in order
     paths, current = [], []
     for line in parse_gcode_lines(text, include_comments=False):
         command, params = line.command, line.params
@@ -58,11 +60,14 @@ def read_extrusions(text: str) -> list[np.ndarray]:
         extrudes = command == ("G", 1) and e > 0.0 and length > 0.0
         assert not (command == ("G", 0) and "E" in params), "a travel move extrudes"
         if extrudes:
-            first_z = nz if first_z is None else first_z
-            if nz == first_z:
+            if nz not in heights:
+                heights.append(nz)
+            if heights.index(nz) == layer:
                 if dialect == "marlin":
+                    # the layer height above the one below (the first layer's from the header)
+                    h = height if layer == 0 else nz - heights[layer - 1]
                     area = e * bore / (length * flow)
-                    width = height + (area - math.pi * height ** 2 / 4.0) / height
+                    width = h + (area - math.pi * h ** 2 / 4.0) / h
                 if not current:
                     current = [[x - ox, y - oy, width]]
                 current.append([nx - ox, ny - oy, width])
@@ -134,13 +139,13 @@ HOLE = [[0.6, 0.6], [1.4, 0.6], [1.4, 1.4], [0.6, 1.4]]
 CASES = {
     # an L-shaped plate with a square hole, a uniform director at 30 deg, Marlin, constant width (bent)
     "uniform_l_marlin": (
-        {"pattern": {"kind": "uniform", "angle_deg": 30.0, "layers": 1, "layer_height_mm": 0.1,
+        {"pattern": {"kind": "uniform", "angle_deg": 30.0, "layers": 2, "layer_height_mm": 0.1,
                      "shape": {"kind": "polygon", "points_mm": L_SHAPE, "holes_mm": [HOLE]}},
          "printer": {"profile": "marlin"}},
         Polygon(L_SHAPE, [HOLE]), _uniform_angle(30.0)),
     # a radial disk (+1 defect), Hyrel, constant width
     "radial_hyrel": (
-        {"pattern": {"kind": "radial", "layers": 1, "layer_height_mm": 0.1,
+        {"pattern": {"kind": "radial", "layers": 2, "layer_height_mm": 0.1,
                      "shape": {"kind": "disk", "radius_mm": 2.5}},
          "printer": {"profile": "hyrel-30m"}},
         Point(0.0, 0.0).buffer(2.5, quad_segs=64), lambda x, y: np.arctan2(y, x)),
@@ -160,21 +165,28 @@ def _write_scene(path, name, body) -> None:
                                    "outputs": {"want": ["gcode"]}}))
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
-def test_gcode_read_back_prints_what_the_report_says(tmp_path, name):
+@pytest.mark.parametrize("name, layer", [(name, 0) for name in sorted(CASES)]
+                         + [("uniform_l_marlin", 1), ("radial_hyrel", 1)])
+def test_gcode_read_back_prints_what_the_report_says(tmp_path, name, layer):
+    """Layer 0 against the report's slice section; layer 1 (re-sliced half a spacing over) against its
+    ``offset_layer`` (on Marlin its widths read back with the layer height above layer 0)."""
     body, shape, angle = CASES[name]
     scene = tmp_path / f"{name}.toml"
     _write_scene(scene, name, body)
     assert main(["run", str(scene), "--out", str(tmp_path)]) == 0
     report = json.loads((tmp_path / f"{name}.json").read_text())["slice"]
-    paths = read_extrusions((tmp_path / f"{name}.gcode").read_text())
+    paths = read_extrusions((tmp_path / f"{name}.gcode").read_text(), layer)
     if shape is None:  # the arc strip: its shape and S22 from the rect the scene gave, independently
         w = 1.5
         shape = shapely.box(0.0, 0.0, 5.0, w)
         angle = lambda x, y: 0.5 * np.arccos(np.clip(2.0 * y / w - 1.0, -1.0, 1.0))  # noqa: E731
         ys = np.concatenate([p[:, 1] for p in paths])
         assert ys.min() > -0.2 and ys.max() < w + 0.2, "the arc strip is not at y in [0, w]"
-    assert len(paths) == report["paths"]
+    if layer == 0:
+        assert len(paths) == report["paths_per_layer"][0]
+    else:
+        assert len(paths) == report["paths_per_layer"][1]
+        report = report["offset_layer"]
     measured = paint_metrics(paths, shape, angle)
     assert abs(measured["coverage"] - report["coverage"]) <= COVERAGE_TOL
     assert abs(measured["overlap"] - report["overlap"]) <= OVERLAP_TOL
