@@ -21,6 +21,7 @@ MAX_TURN_PER_STEP_RAD = math.radians(35.0)
 MIN_ORDER = 0.3
 # Above this turn of the director within one step, the step is refined fourfold.
 FINE_TURN_RAD = math.radians(1.0)
+CLOSE_MISS_RATIO = 0.05  # x step: how far beside its seed a loop may pass and still close (see trace)
 # A band this little past the boundary still fits: a line half a width from an edge it runs along has
 # its band's side on the edge to rounding, and stopped there mid-way (a strip across the director lost
 # its first line in two 0.2 mm pieces).
@@ -214,14 +215,16 @@ class Tracer:
         ys = [y0]
         x, y = x0, y0
         g_p = self.clearance(x, y, hx, hy)
-        # A loop closes when it comes back within 0.75 step of its seed after it has been more than twice
-        # that away (a ring round a +1 defect, of any radius that far from it), or after min_closure in
-        # any case. With min_closure alone, a ring shorter than it went round two or three times before
-        # closing (an azimuthal disk's innermost ring, r = 0.1 mm: three turns, printed three times over).
-        min_closure = (int(4.0 * math.pi * half_width / step) + 4) * step
-        close_r2 = (0.75 * step) ** 2
-        away_r2 = 4.0 * close_r2
-        away = False
+        # A loop closes when, having turned round (accumulated turn >= 1.5 pi; a hairpin turns by pi), it
+        # crosses its seed's normal heading the seed's way at most CLOSE_MISS_RATIO x step from the seed: a
+        # closed streamline comes back to within a micrometre (RK2 drift under 1 um for rings of r =
+        # 0.04-1 mm at 0.1 mm steps), a spiral misses by its pitch (23-140 um at 3 deg). Before, any return
+        # within 0.75 step after 4 pi half widths closed: a 3 deg spiral closed into a false ring with a
+        # 60 deg seam, a hairpin round a saddle closed, and a ring shorter than that went round two or
+        # three times first (an azimuthal disk's innermost ring printed thrice).
+        seed_x, seed_y = hx, hy
+        turned = 0.0
+        miss = CLOSE_MISS_RATIO * step
         reason = "length"
         travelled = 0.0
         max_length = self.max_steps * step
@@ -252,12 +255,16 @@ class Tracer:
                 break
             travelled += h
             if closure:
-                from_seed2 = (qx - x0) ** 2 + (qy - y0) ** 2
-                away = away or from_seed2 > away_r2
-                if (away or travelled >= min_closure) and from_seed2 < close_r2:
-                    xs.append(x0)
-                    ys.append(y0)
-                    return np.column_stack([xs, ys]), "closed"
+                turned += math.atan2(hx * k2y - hy * k2x, hx * k2x + hy * k2y)
+                if abs(turned) >= 1.5 * math.pi:
+                    along_p = (x - x0) * seed_x + (y - y0) * seed_y
+                    along_q = (qx - x0) * seed_x + (qy - y0) * seed_y
+                    if along_p < 0.0 <= along_q:
+                        t = along_p / (along_p - along_q)  # where the step crosses the seed's normal
+                        if math.hypot(x + t * (qx - x) - x0, y + t * (qy - y) - y0) <= miss:
+                            xs.append(x0)
+                            ys.append(y0)
+                            return np.column_stack([xs, ys]), "closed"
             xs.append(qx)
             ys.append(qy)
             x, y, hx, hy, g_p = qx, qy, k2x, k2y, g_q
