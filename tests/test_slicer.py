@@ -785,3 +785,42 @@ def test_azimuthal_rim_contour_is_a_closed_ring():
     ring = tp.path(longest)
     assert np.allclose(ring[0], ring[-1], atol=1e-9)
     assert tp.path_lengths()[longest] == pytest.approx(2 * math.pi * 4.9, rel=2e-3)
+
+
+def test_unbent_paths_keep_no_step_the_g_code_would_round_away():
+    """Unbent lines kept the traced partial steps, down to 5e-9 mm; written to 0.1 um, two consecutive
+    vertices came out as the same point, a print move that does not move (review of the eighth pass: a
+    uniform field at 123 deg in a quadrilateral, Hyrel, rejected by ``icfprint check``). Every step is
+    now at least slicer.MIN_STEP_MM (1 um), and the file passes the checker."""
+    from icfprint.gcode import PROFILES, check_gcode, plan_moves, write_gcode
+    from icfprint.slicer import MIN_STEP_MM
+
+    quad = shapely.Polygon([(0.0, 0.0), (4.5742, -0.3084), (4.6047, 2.1913), (-0.4184, 2.8552)])
+    field = D.uniform(shape=quad, angle_rad=math.radians(122.99164308058629))
+    tp = slice_field(field, SliceSettings(bend_max_turn_deg=0.0, layers=2))
+    assert tp.segment_lengths().min() >= MIN_STEP_MM
+    profile = PROFILES["hyrel-30m"]
+    text = write_gcode(plan_moves(tp, profile, line_width_mm=0.2, layer_height_mm=0.1), profile, params={},
+                       title="quad")
+    assert check_gcode(text, printer=profile).ok
+
+
+def test_kept_vertices_counts_from_the_last_vertex_kept():
+    """A ring sampled at 21 um keeps a vertex about every min_step and stays closed (a per-segment rule
+    dropped every interior vertex: a zero-length path); a line of tiny steps keeps its two ends; a
+    line with no short step is untouched; no kept step is shorter than min_step except the last one
+    when the line itself is shorter."""
+    from icfprint.slicer.fill import kept_vertices
+
+    angle = np.linspace(0.0, 2.0 * np.pi, 257)
+    ring = 0.85 * np.column_stack([np.cos(angle), np.sin(angle)])
+    ring[-1] = ring[0]
+    kept = ring[kept_vertices(ring, 0.03)]
+    steps = np.linalg.norm(np.diff(kept, axis=0), axis=1)
+    assert np.array_equal(kept[0], kept[-1]) and steps.min() >= 0.03 and len(kept) > 0.8 * 2 * np.pi * 0.85 / 0.042
+    tiny = np.column_stack([np.linspace(0.0, 0.01, 6), np.zeros(6)])
+    assert kept_vertices(tiny, 0.03).tolist() == [0, 5]
+    plain = np.column_stack([np.arange(5) * 0.1, np.zeros(5)])
+    assert kept_vertices(plain, 0.03).tolist() == [0, 1, 2, 3, 4]
+    two = plain[:2]
+    assert kept_vertices(two, 1.0).tolist() == [0, 1]

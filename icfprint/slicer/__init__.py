@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, ON_EDGE_RATIO, clamp_into_shape,
-                   fill_streamlines, polyline_length, stretch_to_min_path)
+                   fill_streamlines, kept_vertices, polyline_length, stretch_to_min_path)
 from .grid import sample_field
 from .layers import assemble, offset_seeds
 from .order import link_paths, order_paths, splice_facing_ends
@@ -30,6 +30,9 @@ EDGE_RUN_RATIO = 2.0
 # at all, it prints about as much as layer 0 (a 1 mm strip: 4 lines to 5, 0.8); where it does not, it
 # prints stubs (a 0.25 mm strip: two 0.15 mm pieces, 0.03). Half sits well between.
 OFFSET_MIN_LENGTH_RATIO = 0.5
+# The shortest step a path keeps (mm): ten times the 0.1 um the G-code writer rounds X and Y to, so every
+# written print move moves
+MIN_STEP_MM = 1e-3
 
 
 class ShapeTooSmall(ValueError):
@@ -94,6 +97,12 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     chains = stretch_to_min_path(chains, grid, s.min_path_mm, within=LENGTH_SLACK_RATIO * s.spacing_mm,
                                  on_edge=ON_EDGE_RATIO * s.line_width_mm)
     chains = clamp_into_shape(chains, field.shape, grid)
+    # G-code coordinates are written to 0.1 um: a step under a micrometre (unbent lines keep the traced
+    # partial steps, down to 5e-9 mm) could round to a move that does not move, a blob and an error for
+    # ``icfprint check`` (review of the eighth pass: 3 of 60 random unbent slices)
+    kept = [kept_vertices(c, MIN_STEP_MM) for c in chains]
+    chains = [c[k] for c, k in zip(chains, kept)]
+    chain_widths = [w[k] for w, k in zip(chain_widths, kept)]
     xmin, ymin, _, _ = field.bounds
     order, flipped, _ = order_paths(chains, start=(xmin, ymin))
     out_lines = [chains[p][::-1] if f else chains[p] for p, f in zip(order, flipped)]

@@ -32,7 +32,7 @@ import scipy.sparse as sparse
 from scipy.linalg.lapack import dpttrf, dpttrs
 from scipy.sparse.linalg import LinearOperator, cg, splu
 
-from .fill import ON_EDGE_RATIO, densify, line_owner, polyline_length, stretch_to_min_path
+from .fill import ON_EDGE_RATIO, densify, kept_vertices, line_owner, polyline_length, stretch_to_min_path
 from .grid import FieldGrid
 from .spacing import LeastSquares, half_extents, keep_ends_on_boundary, line_normals, neighbour_seams
 
@@ -264,8 +264,8 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
     are moved out along their tangents by what it lost."""
     if not lines:
         return lines
-    lines = [_without_tiny_segments(densify(l, BEND_VERTEX_SPACING * spacing), BEND_MIN_SEGMENT * spacing)
-             for l in lines]
+    lines = [densify(l, BEND_VERTEX_SPACING * spacing) for l in lines]
+    lines = [l[kept_vertices(l, BEND_MIN_SEGMENT * spacing)] for l in lines]
     long_enough = [polyline_length(l) >= min_path for l in lines]
     shifts = bend_shifts(lines, grid, spacing=spacing, line_width=line_width, max_mean_turn_deg=max_mean_turn_deg,
                          held=[not k for k in long_enough])
@@ -285,25 +285,3 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
                                               within=BEND_MAX_SHIFT_RATIO * spacing, on_edge=on_edge)):
         out[k] = m
     return out
-
-
-def _without_tiny_segments(line: np.ndarray, min_segment: float) -> np.ndarray:
-    """``line`` without interior vertices closer than ``min_segment`` to the last vertex kept (the first and
-    last vertex stay; a last vertex too close to the one kept before it replaces that one).
-
-    Counted from the last vertex kept, not per segment: an edge contour sampled at the boundary polygon's
-    own vertices (a 0.85 mm ring: 256 segments of 21 um, all under 0.1 x a 0.3 mm spacing) lost every
-    interior vertex and came out as a zero-length path."""
-    if len(line) < 3:
-        return line
-    length = np.linalg.norm(np.diff(line, axis=0), axis=1)
-    if length.min() >= min_segment:
-        return line
-    keep = [0]
-    for i in range(1, len(line) - 1):
-        if np.hypot(*(line[i] - line[keep[-1]])) >= min_segment:
-            keep.append(i)
-    if len(keep) > 1 and np.hypot(*(line[-1] - line[keep[-1]])) < min_segment:
-        keep.pop()
-    keep.append(len(line) - 1)
-    return line[keep]

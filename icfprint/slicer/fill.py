@@ -31,6 +31,7 @@ distance: tracing stops there) and "near" (within ``insert_ratio x spacing``: no
 from __future__ import annotations
 
 import itertools
+import math
 from collections import deque
 
 import numpy as np
@@ -79,6 +80,30 @@ def polyline_length(p: np.ndarray) -> float:
 def arc_lengths(p: np.ndarray) -> np.ndarray:
     """Arc length from the first vertex to each vertex of a polyline (n,)."""
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+
+
+def kept_vertices(line: np.ndarray, min_step: float) -> np.ndarray:
+    """Indices of the vertices of ``line`` to keep so that none is closer than ``min_step`` to the one kept
+    before it: the first and last vertex stay (a last vertex too close to the one kept before it replaces
+    that one).
+
+    Counted from the last vertex kept, not per segment: an edge contour sampled at the boundary polygon's
+    own vertices (a 0.85 mm ring: 256 segments of 21 um) lost every interior vertex to a per-segment rule
+    and came out as a zero-length path. A Python loop, run only for the few lines with a short step."""
+    n = len(line)
+    if n < 3 or np.linalg.norm(np.diff(line, axis=0), axis=1).min() >= min_step:
+        return np.arange(n)
+    pts = line.tolist()
+    keep = [0]
+    for i in range(1, n - 1):
+        (x, y), (kx, ky) = pts[i], pts[keep[-1]]
+        if math.hypot(x - kx, y - ky) >= min_step:
+            keep.append(i)
+    (x, y), (kx, ky) = pts[-1], pts[keep[-1]]
+    if len(keep) > 1 and math.hypot(x - kx, y - ky) < min_step:
+        keep.pop()
+    keep.append(n - 1)
+    return np.asarray(keep)
 
 
 def line_owner(lines: list[np.ndarray]) -> np.ndarray:
