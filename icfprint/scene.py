@@ -407,21 +407,29 @@ def scene_from_dict(data: dict, *, base_dir: Path = Path("."), default_name: str
                      extra={"want": default_want} if "want" not in data.get("outputs", {}) else None)
     if len(set(outputs.want)) != len(outputs.want):
         raise SceneError(f"outputs.want lists an output twice: {list(outputs.want)}")
-    layers = (fold or pattern).layers if (fold or pattern) else 1
-    if outputs.paths_layer >= layers:
-        raise SceneError(f"outputs.paths_layer = {outputs.paths_layer} but the print has {layers} layer"
-                         f"{'s' if layers > 1 else ''}: choose 0 to {layers - 1}")
     slice_config = _build(SliceConfig, data.get("slice", {}), "slice")
     printer = _printer(data.get("printer", {}))
     source = fold or pattern
     _check_width_range(slice_config, printer, source.layer_height_mm if source else 0.0)
-    return Scene(
+    scene = Scene(
         name=name, material=material, fold=fold, pattern=pattern, ridge=ridge,
         predict=_build(PredictConfig, data.get("predict", {}), "predict"),
         slice=slice_config, printer=printer,
         calibration=_build(CalibrationConfig, data.get("calibration", {}), "calibration"),
         outputs=outputs, base_dir=base_dir, calibration_only="calibration" in data and not sources,
     )
+    _check_paths_layer(scene)
+    return scene
+
+
+def _check_paths_layer(scene: Scene) -> None:
+    """``outputs.paths_layer`` must be a layer the scene prints (a ridge or calibration scene slices no
+    pattern: the key is not used there)."""
+    if scene.ridge is not None or scene.calibration_only:
+        return
+    if scene.outputs.paths_layer >= scene.layers:
+        raise SceneError(f"outputs.paths_layer = {scene.outputs.paths_layer} but the print has {scene.layers} "
+                         f"layer{'s' if scene.layers > 1 else ''}: choose 0 to {scene.layers - 1}")
 
 
 def _check_width_range(s: SliceConfig, printer: PrinterProfile, layer_height_mm: float) -> None:

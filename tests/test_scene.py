@@ -100,6 +100,14 @@ def test_bad_scenes_name_the_key(data, needle):
     assert needle in str(info.value)
 
 
+def test_paths_layer_is_checked_only_where_a_pattern_is_sliced():
+    """A ridge or calibration scene slices no pattern, so outputs.paths_layer is not used there; a fold
+    with four layers takes 0 to 3."""
+    assert scene_from_dict({"ridge": {}, "outputs": {"paths_layer": 1}}).outputs.paths_layer == 1
+    assert scene_from_dict({"calibration": {}, "outputs": {"paths_layer": 3}}).calibration_only
+    assert scene_from_dict({"fold": {"layers": 4}, "outputs": {"paths_layer": 3}}).outputs.paths_layer == 3
+
+
 def test_a_thin_width_range_is_fine_where_one_width_is_printed():
     # hyrel-30m prints constant width (the variable widths are never printed), and constant width
     # never uses the range

@@ -8,7 +8,7 @@ import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
-from ..scene import PATHS_COLOURS as COLOUR_BY
+from ..scene import PATHS_COLOURS
 from . import plan_view
 
 
@@ -19,8 +19,8 @@ def paths_figure(toolpaths, field, *, layer: int = 0, colour_by: str = "error", 
     ``"angle"`` by the printed direction (deg, -90..90, cyclic colour map). Travel moves between
     consecutive paths of the layer are dashed grey.
     """
-    if colour_by not in COLOUR_BY:
-        raise ValueError(f"colour_by must be one of {COLOUR_BY}, got {colour_by!r}")
+    if colour_by not in PATHS_COLOURS:
+        raise ValueError(f"colour_by must be one of {PATHS_COLOURS}, got {colour_by!r}")
     layers = np.asarray(toolpaths.layer)
     if toolpaths.n_paths and not (0 <= layer < toolpaths.n_layers):
         raise ValueError(f"layer must be in [0, {toolpaths.n_layers - 1}], got {layer!r}")
