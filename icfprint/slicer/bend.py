@@ -271,8 +271,13 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
                          held=[not k for k in long_enough])
     moved = [l + d[:, None] * line_normals(l) for l, d in zip(lines, shifts)]
     for k, (l, m) in enumerate(zip(lines, moved)):
-        if len(l) > 2 and np.array_equal(l[0], l[-1]):
+        ring = len(l) > 2 and np.array_equal(l[0], l[-1])
+        if ring:
             m[-1] = m[0]  # a ring stays closed (the end normals differ in their one-sided differences)
+            if polyline_length(m) < min_path:
+                # a ring has no free end to stretch: moved towards its centre it came out shorter than
+                # min_path (an azimuthal disk's r = 0.16 mm ring at 0.3 mm lines: 1.02 -> 0.88 mm)
+                moved[k] = l.copy()
         if np.any(np.einsum("ij,ij->i", np.diff(l, axis=0), np.diff(m, axis=0)) <= 0.0):
             moved[k] = l.copy()  # a segment turned round: this line stays unbent rather than fold over
     on_edge = ON_EDGE_RATIO * line_width

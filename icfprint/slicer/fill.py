@@ -45,6 +45,9 @@ HARD_RATIO = 0.45  # x spacing: the closest a line lengthened to min_path may co
 HOLE_RATIO = 0.7  # x spacing: a region this far from every line after the fill gets a hole-filling seed
 HOLE_MIN_RATIO = 0.5  # x min_path: shortest hole-filling line with an end on the boundary (shape corners)
 MIN_PATH_MARGIN = 1e-3  # mm added to lines that measure min_path to float precision (see stretch_to_length)
+# x line width: the radius of the ring re-seeded round a +1 defect whose own ring was too small to print;
+# its band covers the core to 0.05 width from the defect (at 0.5 the ring measured just under pi widths)
+CORE_RING_RATIO = 0.55
 # x spacing: only paths this close under min_path + margin are stretched. Variable-width recentring moves
 # vertices by up to 0.1 spacing, which shortened a curved min_path line by 7 um (S+ 10 x 30 mm: 0.993 mm).
 LENGTH_SLACK_RATIO = 0.1
@@ -351,7 +354,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     queue: deque[np.ndarray] = deque()
     short_reasons: dict[int, tuple[str, str]] = {}  # accepted index -> stop reasons, lines under min_path
 
-    def try_seed(x: float, y: float, corner_ok: bool = False) -> None:
+    def try_seed(x: float, y: float, corner_ok: bool = False, core: bool = False) -> None:
         if rasters.is_near(x, y):
             return
         dx, dy, order = tracer.director(x, y, 1.0, 0.0)
@@ -359,6 +362,16 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
             return
         line, why, seed_index = tracer.streamline(x, y, dx, dy)
         closed = why[0] == "closed"
+        if closed and not core and polyline_length(line) < np.pi * line_width:
+            # A ring round a +1 defect too small to print (under half a width across): the ring about the
+            # same centre CORE_RING_RATIO x width out covers the defect's core instead (an azimuthal disk
+            # 13 um off its defect got no core ring and a 0.2 mm hole at the centre).
+            cx, cy = line[:-1].mean(axis=0)
+            r = math.hypot(x - cx, y - cy)
+            if r > 0.0:
+                scale = CORE_RING_RATIO * line_width / r
+                try_seed(cx + (x - cx) * scale, cy + (y - cy) * scale, corner_ok, core=True)
+            return
         if not closed and "line" in why and polyline_length(line) < min_path:
             line, why = _lengthen(line, why, seed_index, hard_tracer, x, y, dx, dy, min_path)
         # A short line is legitimate only where the shape itself is small: both ends on the boundary.
