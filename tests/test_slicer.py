@@ -833,3 +833,22 @@ def test_kept_vertices_counts_from_the_last_vertex_kept():
     assert kept_vertices(plain, 0.03).tolist() == [0, 1, 2, 3, 4]
     two = plain[:2]
     assert kept_vertices(two, 1.0).tolist() == [0, 1]
+
+
+def test_slicing_leaves_no_reference_cycle_holding_its_rasters():
+    """A fill closure that called itself was a reference cycle: each slice's occupancy rasters stayed
+    alive until the garbage collector ran (the bench's peak memory 750 -> 906 MB on the 100 mm radial
+    sliced twice). With the collector off, nothing of a finished slice may survive by refcount alone."""
+    import gc
+
+    from icfprint.slicer import fill
+
+    field = D.azimuthal(shape=D.disk(radius_mm=1.0, centre_mm=(0.0123, 0.005)))  # the core ring is re-seeded
+    gc.collect()
+    gc.disable()
+    try:
+        slice_field(field, SliceSettings(layers=1))
+        alive = [o for o in gc.get_objects() if isinstance(o, fill._Rasters)]
+    finally:
+        gc.enable()
+    assert alive == []

@@ -354,24 +354,27 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     queue: deque[np.ndarray] = deque()
     short_reasons: dict[int, tuple[str, str]] = {}  # accepted index -> stop reasons, lines under min_path
 
-    def try_seed(x: float, y: float, corner_ok: bool = False, core: bool = False) -> None:
-        if rasters.is_near(x, y):
-            return
-        dx, dy, order = tracer.director(x, y, 1.0, 0.0)
-        if order <= 0.0 or tracer.clearance(x, y, dx, dy) < -FIT_TOLERANCE_MM:
-            return
-        line, why, seed_index = tracer.streamline(x, y, dx, dy)
-        closed = why[0] == "closed"
-        if closed and not core and polyline_length(line) < np.pi * line_width:
+    def try_seed(x: float, y: float, corner_ok: bool = False) -> None:
+        # (a loop, not a recursive call: a closure that calls itself is a reference cycle, which kept the
+        # last slice's rasters alive until the garbage collector ran, 150 MB on the 100 mm radial)
+        for core in (False, True):
+            if rasters.is_near(x, y):
+                return
+            dx, dy, order = tracer.director(x, y, 1.0, 0.0)
+            if order <= 0.0 or tracer.clearance(x, y, dx, dy) < -FIT_TOLERANCE_MM:
+                return
+            line, why, seed_index = tracer.streamline(x, y, dx, dy)
+            closed = why[0] == "closed"
+            if core or not closed or polyline_length(line) >= np.pi * line_width:
+                break
             # A ring round a +1 defect too small to print (under half a width across): the ring about the
             # same centre CORE_RING_RATIO x width out covers the defect's core instead (an azimuthal disk
             # 13 um off its defect got no core ring and a 0.2 mm hole at the centre).
-            cx, cy = line[:-1].mean(axis=0)
+            cx, cy = line[:-1].mean(axis=0).tolist()
             r = math.hypot(x - cx, y - cy)
-            if r > 0.0:
-                scale = CORE_RING_RATIO * line_width / r
-                try_seed(cx + (x - cx) * scale, cy + (y - cy) * scale, corner_ok, core=True)
-            return
+            if r == 0.0:
+                return
+            x, y = cx + (x - cx) * CORE_RING_RATIO * line_width / r, cy + (y - cy) * CORE_RING_RATIO * line_width / r
         if not closed and "line" in why and polyline_length(line) < min_path:
             line, why = _lengthen(line, why, seed_index, hard_tracer, x, y, dx, dy, min_path)
         # A short line is legitimate only where the shape itself is small: both ends on the boundary.
