@@ -15,6 +15,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from icfprint import director as D  # noqa: E402
@@ -118,19 +120,33 @@ def scan_variable(baseline: float):
 
 
 def speed(baseline: float):
+    """The issue's speed targets. The fold is sliced three times and its median reported: single runs on
+    the shared machine vary by about 10 %, as much as the margin to the target (the 100 mm radial, 20-30 s
+    a run, once)."""
     print("\n### speed targets\n")
-    print("| case | target s | slice s | x baseline | raster s | paths | coverage % | overlap % | error deg |"
-          "\n|---|---|---|---|---|---|---|---|---|")
-    cases = [("S+ fold 40 x 13 mm", lambda: fold("S+", length=40.0), 1.0),
-             ("radial 100 x 100 mm", lambda: D.radial(shape=D.rect(size_mm=(100.0, 100.0), corner_mm=(-50.0, -50.0))), 20.0)]
-    for name, make, target in cases:
+    print("| case | target s | runs | slice s (median) | slice s (min-max) | x baseline | raster s | paths | "
+          "coverage % | overlap % | error deg |\n|---|---|---|---|---|---|---|---|---|---|---|")
+    cases = [("S+ fold 40 x 13 mm", lambda: fold("S+", length=40.0), 1.0, 3),
+             ("radial 100 x 100 mm", lambda: D.radial(shape=D.rect(size_mm=(100.0, 100.0), corner_mm=(-50.0, -50.0))),
+              20.0, 1)]
+    for name, make, target, runs in cases:
         field = make()
         for label, settings in (("", SliceSettings()), (", unbent", UNBENT)):
             q, ts, tr = measure(field, settings)
-            print(f"| {name}{label} | {target:.0f} | {ts:.2f} | {ts / baseline:.1f} | {tr:.2f} | {q['paths']} | "
+            times = [ts] + [measure_slice(field, settings) for _ in range(runs - 1)]
+            median = float(np.median(times))
+            print(f"| {name}{label} | {target:.0f} | {runs} | {median:.2f} | {min(times):.2f}-{max(times):.2f} | "
+                  f"{median / baseline:.1f} | {tr:.2f} | {q['paths']} | "
                   f"{100 * q['coverage']:.1f} | {100 * q['overlap']:.1f} | {q['angle_error_deg']:.2f} |", flush=True)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(f"\npeak resident memory of this process: {peak_mb:.0f} MB (target <= 1024 MB)")
+
+
+def measure_slice(field, settings) -> float:
+    """Wall time of one slice (no quality raster)."""
+    t0 = time.perf_counter()
+    slice_field(field, settings)
+    return time.perf_counter() - t0
 
 
 def main(argv=None) -> int:
