@@ -150,11 +150,9 @@ def test_bend_budget_is_validated(bad):
         SliceSettings(bend_max_turn_deg=bad)
 
 
-def test_conjugate_gradients_match_a_direct_sparse_solve():
-    """The two-level preconditioned CG against scipy's direct solver on the same normal equations, for
-    the arc strip's traced lines (the stiffest bench case): within 1e-5 of the largest shift."""
-    from scipy.sparse.linalg import spsolve
-
+def _arc_strip_normal_equations():
+    """The arc strip's traced lines (the stiffest bench case) with their grid and the bend's normal
+    matrices: spacing data (and its right-hand side) and turn."""
     import icfprint.slicer.bend as bend
 
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
@@ -163,6 +161,17 @@ def test_conjugate_gradients_match_a_direct_sparse_solve():
     n = sum(len(l) for l in lines)
     data, rhs = bend._spacing_equations(lines, grid, spacing=SPACING, line_width=0.2).normal_equations(n)
     turn, _ = bend._turn_equations(lines, grid, SPACING)[0].normal_equations(n)
+    return lines, grid, data, rhs, turn
+
+
+def test_conjugate_gradients_match_a_direct_sparse_solve():
+    """The two-level preconditioned CG against scipy's direct solver on the same normal equations, for
+    the arc strip's traced lines (the stiffest bench case): within 1e-5 of the largest shift."""
+    from scipy.sparse.linalg import spsolve
+
+    import icfprint.slicer.bend as bend
+
+    lines, grid, data, rhs, turn = _arc_strip_normal_equations()
     direct = spsolve((data + bend.BEND_WEIGHT_MM ** 2 * turn).tocsc(), rhs)
     # a budget the starting weight meets: one weight, solved to BEND_RTOL
     fitted = np.concatenate(bend_shifts(lines, grid, spacing=SPACING, line_width=0.2, max_mean_turn_deg=45.0))
@@ -179,12 +188,8 @@ def test_line_level_preconditioner_solves_each_lines_tridiagonal_part():
     import icfprint.slicer.bend as bend
     from icfprint.slicer.fill import line_owner
 
-    field = D.arc_strip(length_mm=10.0, width_mm=2.0)
-    grid = _grid(field)
-    lines = _lines_the_bend_receives(field, grid)
-    n = sum(len(l) for l in lines)
-    data, _ = bend._spacing_equations(lines, grid, spacing=SPACING, line_width=0.2).normal_equations(n)
-    turn, _ = bend._turn_equations(lines, grid, SPACING)[0].normal_equations(n)
+    lines, _, data, _, turn = _arc_strip_normal_equations()
+    n = data.shape[0]
     owner = line_owner(lines)
     weight = 0.7
     coo = (data + weight ** 2 * turn).tocoo()
