@@ -228,3 +228,41 @@ def test_narrow_arc_strips_are_not_made_worse(width):
     unbent = slice_quality(slice_field(field, SliceSettings(bend_max_turn_deg=0.0)), field)
     assert bent["coverage"] > unbent["coverage"] - 0.005
     assert bent["angle_error_deg"] < unbent["angle_error_deg"] + 0.5
+
+
+@pytest.mark.parametrize("make, width", [
+    # a 0.6 deg spiral: an open line near its centre was pulled inwards from 1.32 to 0.49 mm
+    (lambda: D.DirectorField(regions=(D.DirectorRegion(
+        polygon=D.rect(size_mm=(3.30606, 3.30606), corner_mm=(-1.65303, -1.65303)),
+        angle=lambda x, y: np.arctan2(np.asarray(y) + 0.39958, np.asarray(x) + 0.26976) + 0.5 * np.pi
+        + math.radians(0.6), label="spiral"),), name="spiral"), 0.34),
+    # 0.352 mm lines (pi widths above min_path): a ring shrank from 1.72 to 1.09 mm, under pi widths
+    (lambda: D.azimuthal(shape=D.disk(radius_mm=5.501), centre_mm=(0.7288, 0.9367)), 0.352)])
+def test_the_bend_never_shortens_a_line_under_its_floor(make, width):
+    """Fuzz round 9: what stretching could not give back, the bend took from lines' lengths. Every line
+    at least min_path long before the bend stays so after it, and every ring keeps pi line widths."""
+    import icfprint.slicer as slicer
+    from icfprint.slicer.fill import polyline_length
+
+    field = make()
+    settings = SliceSettings(line_width_mm=width, spacing_mm=width, layers=1)
+    grid = sample_field(field, cell_mm=width / 4, margin_mm=2 * width)  # as slice_field samples it
+    captured = {}
+    original = slicer.bend_lines  # slice_layer's own name for it
+
+    def spy(lines, grid, **kw):
+        captured["before"] = [l.copy() for l in lines]
+        captured["after"] = original(lines, grid, **kw)
+        return captured["after"]
+
+    slicer.bend_lines = spy
+    try:
+        slice_layer(field, settings, grid=grid)
+    finally:
+        slicer.bend_lines = original
+    for before, after in zip(captured["before"], captured["after"]):
+        length = polyline_length(before)
+        ring = len(before) > 2 and np.array_equal(before[0], before[-1])
+        floor = min(length, max(1.0, np.pi * width if ring else 0.0))
+        if length >= 1.0:
+            assert polyline_length(after) >= floor - 1e-6

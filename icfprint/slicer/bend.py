@@ -271,13 +271,8 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
                          held=[not k for k in long_enough])
     moved = [l + d[:, None] * line_normals(l) for l, d in zip(lines, shifts)]
     for k, (l, m) in enumerate(zip(lines, moved)):
-        ring = len(l) > 2 and np.array_equal(l[0], l[-1])
-        if ring:
+        if len(l) > 2 and np.array_equal(l[0], l[-1]):
             m[-1] = m[0]  # a ring stays closed (the end normals differ in their one-sided differences)
-            if polyline_length(m) < min_path:
-                # a ring has no free end to stretch: moved towards its centre it came out shorter than
-                # min_path (an azimuthal disk's r = 0.16 mm ring at 0.3 mm lines: 1.02 -> 0.88 mm)
-                moved[k] = l.copy()
         if np.any(np.einsum("ij,ij->i", np.diff(l, axis=0), np.diff(m, axis=0)) <= 0.0):
             moved[k] = l.copy()  # a segment turned round: this line stays unbent rather than fold over
     on_edge = ON_EDGE_RATIO * line_width
@@ -288,5 +283,18 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
     out = list(lines)
     for k, m in zip(long, stretch_to_min_path([moved[k] for k in long], grid, min_path,
                                               within=BEND_MAX_SHIFT_RATIO * spacing, on_edge=on_edge)):
-        out[k] = m
+        # what stretching cannot give back, the line keeps unbent: a ring has no free end (an azimuthal
+        # disk's r = 0.16 mm ring at 0.3 mm lines, moved inwards: 1.02 -> 0.88 mm; at 0.35 mm lines one
+        # fell under pi line widths), and an open line pulled towards a spiral's centre lost more than
+        # the stretch's reach (1.32 -> 0.49 mm, fuzz round 9)
+        out[k] = m if polyline_length(m) >= _length_floor(lines[k], min_path, line_width) else lines[k]
     return out
+
+
+def _length_floor(line: np.ndarray, min_path: float, line_width: float) -> float:
+    """The length a bent line must keep: min_path, and for a ring also the pi line widths a printable ring
+    has (the fill's rule), but never more than the traced line had (to rounding)."""
+    floor = min_path
+    if len(line) > 2 and np.array_equal(line[0], line[-1]):
+        floor = max(floor, np.pi * line_width)
+    return min(floor, polyline_length(line)) - 1e-9
