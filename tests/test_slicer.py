@@ -852,3 +852,24 @@ def test_slicing_leaves_no_reference_cycle_holding_its_rasters():
     finally:
         gc.enable()
     assert alive == []
+
+
+@pytest.mark.parametrize("variable_width", [False, True])
+def test_rings_stay_closed_and_are_not_continued_past_their_seam(variable_width):
+    """Fuzz round 9: extend_to_boundary took a contour ring's joined ends for two free ends and continued
+    it 0.6 mm past its seam along a hole's edge (printed twice, 1.11 turns); variable width's recentring
+    and end sliding opened every ring by up to 9 um, and shrank the core ring under pi line widths.
+    Every path of an off-centre azimuthal annulus winds at most once round the defect, and the rings of
+    a centred disk are all closed."""
+    centre = (-0.06335, 0.16509)
+    annulus = D.disk(radius_mm=3.7768).difference(D.disk(radius_mm=0.8103))
+    field = D.azimuthal(shape=annulus, centre_mm=centre)
+    tp = slice_field(field, SliceSettings(line_width_mm=0.242, spacing_mm=0.242, variable_width=variable_width))
+    for p in range(tp.n_paths):
+        path = tp.path(p)
+        turn = np.unwrap(np.arctan2(path[:, 1] - centre[1], path[:, 0] - centre[0]))
+        assert abs(turn[-1] - turn[0]) < 2.0 * np.pi * 1.01
+    disk = D.azimuthal(shape=D.disk(radius_mm=2.0))
+    tp = slice_field(disk, SliceSettings(variable_width=variable_width, layers=1))
+    assert all(np.array_equal(tp.path(p)[0], tp.path(p)[-1]) for p in range(tp.n_paths))
+    assert tp.path_lengths().min() > 0.9 * np.pi * 0.2  # the core ring (0.63 mm traced; 0.60 recentred)

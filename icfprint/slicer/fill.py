@@ -787,7 +787,10 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
     probe = ends[:, None, :] + t[None, :, None] * heads[:, None, :]
     d = grid.distance(probe)
     end_distance = grid.distance(ends)
-    has_heading = np.hypot(heads[:, 0], heads[:, 1]) > 0
+    # a ring's first and last vertex are one point, not two free ends: continued, a contour along a
+    # hole's edge went 0.6 mm past its own seam and printed it twice (fuzz round 9)
+    ring = np.repeat([len(l) > 2 and np.array_equal(l[0], l[-1]) for l in lines], 2)
+    has_heading = (np.hypot(heads[:, 0], heads[:, 1]) > 0) & ~ring
     candidate = (end_distance < near) & has_heading & (d <= 0.0).any(axis=1)
     k = np.argmax(d <= 0.0, axis=1)
     lo = np.where(k > 0, t[np.maximum(k - 1, 0)], 0.0)

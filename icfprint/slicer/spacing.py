@@ -137,21 +137,29 @@ def recentre(lines: list[np.ndarray], extents, *, fraction: float, smooth_vertic
     out = []
     for line, (el, er) in zip(lines, extents):
         limit = np.full(len(line), max_shift)
+        ring = len(line) > 2 and np.array_equal(line[0], line[-1])
         if end_shift is not None and len(line) > 1:
             arc = arc_lengths(line)
-            limit[np.minimum(arc, arc[-1] - arc) < end_length] = end_shift
+            if not ring:  # a ring has no ends
+                limit[np.minimum(arc, arc[-1] - arc) < end_length] = end_shift
             if len(line) > 2:
                 # a move of d along the normal changes the length of a line of curvature k by a fraction
-                # k d: loops round a +1 defect are kept from shrinking
+                # k d: loops round a +1 defect are kept from shrinking (a ring by that alone: floored at
+                # end_shift, the r = 0.1 mm core ring of an azimuthal disk shrank 0.63 -> 0.51 mm, under
+                # the pi line widths a printable ring has, fuzz round 9)
                 t = np.gradient(line, axis=0)
                 heading = np.unwrap(np.arctan2(t[:, 1], t[:, 0]))
                 curvature = np.abs(np.gradient(heading)) / np.maximum(np.gradient(arc), 1e-12)
                 bend_limit = curvature_shift / np.maximum(curvature, 1e-12)
-                limit = np.minimum(limit, np.maximum(end_shift, bend_limit))
+                limit = np.minimum(limit, bend_limit if ring else np.maximum(end_shift, bend_limit))
         shift = np.clip(0.5 * (el - er) * fraction, -limit, limit)  # positive: towards the left
         if smooth_vertices > 0 and len(shift) > 3:
-            shift = gaussian_filter1d(shift, smooth_vertices, mode="nearest")
-        out.append(line + shift[:, None] * line_normals(line))
+            # a ring's shifts are smoothed round its seam (both ends are one point), a line's up to its ends
+            shift = gaussian_filter1d(shift, smooth_vertices, mode="wrap" if ring else "nearest")
+        moved = line + shift[:, None] * line_normals(line)
+        if ring:
+            moved[-1] = moved[0]  # a ring stays closed (its end normals are one-sided differences)
+        out.append(moved)
     return out
 
 
@@ -167,8 +175,8 @@ def keep_ends_on_boundary(before: list[np.ndarray], after: list[np.ndarray], gri
     out = [a.copy() for a in after]
     ends, tangents, where, end_segment = [], [], [], []
     for k, (b, a) in enumerate(zip(before, after)):
-        if len(a) < 2:
-            continue
+        if len(a) < 2 or (len(b) > 2 and np.array_equal(b[0], b[-1])):
+            continue  # a ring has no free end to slide
         for end, inner in ((0, 1), (-1, -2)):
             ends.append(b[end])
             t = a[end] - a[inner]
