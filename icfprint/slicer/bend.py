@@ -32,7 +32,8 @@ import scipy.sparse as sparse
 from scipy.linalg.lapack import dpttrf, dpttrs
 from scipy.sparse.linalg import LinearOperator, cg, splu
 
-from .fill import ON_EDGE_RATIO, densify, kept_vertices, line_owner, polyline_length, stretch_to_min_path
+from .fill import (ON_EDGE_RATIO, densify, is_ring, kept_vertices, line_owner, polyline_length,
+                   stretch_to_min_path)
 from .grid import FieldGrid
 from .spacing import LeastSquares, half_extents, keep_ends_on_boundary, line_normals, neighbour_seams
 
@@ -199,7 +200,7 @@ def _turn_equations(lines: list[np.ndarray], grid: FieldGrid, spacing: float):
     # a ring's first and last vertex are one point: tied as stiffly as the stiffest turn
     first = np.cumsum([0] + [len(l) for l in lines[:-1]])
     last = first + np.array([len(l) for l in lines]) - 1
-    ring = np.array([len(l) > 2 and np.array_equal(l[0], l[-1]) for l in lines], dtype=bool)
+    ring = np.array([is_ring(l) for l in lines], dtype=bool)
     system.add([(first[ring], 1.0 / floor), (last[ring], -1.0 / floor)], np.zeros(int(ring.sum())))
     return system, along, segment, (per_length, g)
 
@@ -271,7 +272,7 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
                          held=[not k for k in long_enough])
     moved = [l + d[:, None] * line_normals(l) for l, d in zip(lines, shifts)]
     for k, (l, m) in enumerate(zip(lines, moved)):
-        if len(l) > 2 and np.array_equal(l[0], l[-1]):
+        if is_ring(l):
             m[-1] = m[0]  # a ring stays closed (the end normals differ in their one-sided differences)
         if np.any(np.einsum("ij,ij->i", np.diff(l, axis=0), np.diff(m, axis=0)) <= 0.0):
             moved[k] = l.copy()  # a segment turned round: this line stays unbent rather than fold over
@@ -295,6 +296,6 @@ def _length_floor(line: np.ndarray, min_path: float, line_width: float) -> float
     """The length a bent line must keep: min_path, and for a ring also the pi line widths a printable ring
     has (the fill's rule), but never more than the traced line had (to rounding)."""
     floor = min_path
-    if len(line) > 2 and np.array_equal(line[0], line[-1]):
+    if is_ring(line):
         floor = max(floor, np.pi * line_width)
     return min(floor, polyline_length(line)) - 1e-9

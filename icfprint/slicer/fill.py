@@ -85,6 +85,11 @@ def arc_lengths(p: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
 
 
+def is_ring(line: np.ndarray) -> bool:
+    """A closed ring: more than two vertices, the last one the first (its two ends are one point)."""
+    return len(line) > 2 and bool(np.array_equal(line[0], line[-1]))
+
+
 def kept_vertices(line: np.ndarray, min_step: float) -> np.ndarray:
     """Indices of the vertices of ``line`` to keep so that none is closer than ``min_step`` to the one kept
     before it: the first and last vertex stay (a last vertex too close to the one kept before it replaces
@@ -374,7 +379,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
             r = math.hypot(x - cx, y - cy)
             if r == 0.0:
                 return
-            x, y = cx + (x - cx) * CORE_RING_RATIO * line_width / r, cy + (y - cy) * CORE_RING_RATIO * line_width / r
+            scale = CORE_RING_RATIO * line_width / r
+            x, y = cx + (x - cx) * scale, cy + (y - cy) * scale
         if not closed and "line" in why and polyline_length(line) < min_path:
             line, why = _lengthen(line, why, seed_index, hard_tracer, x, y, dx, dy, min_path)
         # A short line is legitimate only where the shape itself is small: both ends on the boundary.
@@ -440,7 +446,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
             # the inset boundary's two long sides (or one thin loop's way out and back) lie closer than
             # the termination distance and were both printed (99 % overlap on a 0.21 mm strip).
             # (a closed ring meets itself at its seam by construction: not clipped there, as in try_seed)
-            ring = len(edge_run) > 2 and np.array_equal(edge_run[0], edge_run[-1])
+            ring = is_ring(edge_run)
             valid = ((np.ones(len(edge_run), dtype=bool) if ring else _self_clearance(edge_run, d_test))
                      & ~rasters.lookup(rasters.blocked, edge_run))
             for a, b in _valid_runs(valid):
@@ -789,7 +795,7 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
     end_distance = grid.distance(ends)
     # a ring's first and last vertex are one point, not two free ends: continued, a contour along a
     # hole's edge went 0.6 mm past its own seam and printed it twice (fuzz round 9)
-    ring = np.repeat([len(l) > 2 and np.array_equal(l[0], l[-1]) for l in lines], 2)
+    ring = np.repeat([is_ring(l) for l in lines], 2)
     has_heading = (np.hypot(heads[:, 0], heads[:, 1]) > 0) & ~ring
     candidate = (end_distance < near) & has_heading & (d <= 0.0).any(axis=1)
     k = np.argmax(d <= 0.0, axis=1)

@@ -24,7 +24,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.sparse.linalg import cg
 from scipy.spatial import cKDTree
 
-from .fill import ON_EDGE_RATIO, arc_lengths, densify, line_owner
+from .fill import ON_EDGE_RATIO, arc_lengths, densify, is_ring, line_owner
 from .grid import FieldGrid
 
 _SAMPLES = 8  # probes per side out to the cap; then bisection
@@ -137,7 +137,7 @@ def recentre(lines: list[np.ndarray], extents, *, fraction: float, smooth_vertic
     out = []
     for line, (el, er) in zip(lines, extents):
         limit = np.full(len(line), max_shift)
-        ring = len(line) > 2 and np.array_equal(line[0], line[-1])
+        ring = is_ring(line)
         if end_shift is not None and len(line) > 1:
             arc = arc_lengths(line)
             if not ring:  # a ring has no ends
@@ -175,7 +175,7 @@ def keep_ends_on_boundary(before: list[np.ndarray], after: list[np.ndarray], gri
     out = [a.copy() for a in after]
     ends, tangents, where, end_segment = [], [], [], []
     for k, (b, a) in enumerate(zip(before, after)):
-        if len(a) < 2 or (len(b) > 2 and np.array_equal(b[0], b[-1])):
+        if len(a) < 2 or is_ring(b):
             continue  # a ring has no free end to slide
         for end, inner in ((0, 1), (-1, -2)):
             ends.append(b[end])
