@@ -37,6 +37,7 @@ from collections import deque
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import kernels
 from .grid import FieldGrid, clamp
 from .trace import FIT_TOLERANCE_MM, Tracer, boundary_inset, unblocked_tracer
 
@@ -183,25 +184,12 @@ class _Rasters:
         return raster.reshape(-1).take(i * raster.shape[1] + j)
 
     def paint(self, polyline: np.ndarray) -> None:
-        pts = densify(polyline, 0.7 * self.cell)
-        i, j = self.cells(pts)
-        nx, ny = self.blocked.shape
-        # consecutive dense points mostly share a cell: stamp each cell's disk once (same union)
-        flat = np.unique(i * ny + j)
-        i, j = flat // ny, flat % ny
+        i, j = self.cells(densify(polyline, 0.7 * self.cell))
         layers = [(self.blocked, self.blocked_disk), (self.hard, self.hard_disk)]
         if not self.near_same:
             layers.append((self.near, self.near_disk))
-        reach = max(int(np.abs(di).max()) for _, (di, _dj) in layers)
-        if i.min() >= reach and i.max() < nx - reach and j.min() >= reach and j.max() < ny - reach:
-            # no disk reaches the raster's edge (the usual case: the grid has a margin): flat offsets
-            for raster, (di, dj) in layers:
-                raster.reshape(-1)[(flat[:, None] + (di * ny + dj)[None, :]).ravel()] = True
-            return
         for raster, (di, dj) in layers:
-            ii = clamp(i[:, None] + di[None, :], 0, nx - 1).ravel()
-            jj = clamp(j[:, None] + dj[None, :], 0, ny - 1).ravel()
-            raster[ii, jj] = True
+            kernels.stamp_disks(raster, i, j, di, dj)
 
     def near_index(self, points: np.ndarray) -> np.ndarray:
         """Flat index into the 'near' raster of each point (n, 2), rounded as ``is_near`` rounds; -1 outside."""
@@ -971,9 +959,8 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
     direction = np.concatenate([normal, -normal])
     base = np.concatenate([line, line])
     # distance to the next line's blocked zone along the normal (inf if none within 2 spacings)
-    pts = base[:, None, :] + probes[None, :, None] * direction[:, None, :]
-    hit = rasters.lookup(rasters.blocked, pts)
-    first = np.where(hit.any(axis=1), probes[np.argmax(hit, axis=1)], np.inf)
+    first = kernels.first_blocked(rasters.blocked, rasters.origin[0], rasters.origin[1], rasters.cell,
+                                  base, direction, probes)
     gap = first + d_test  # centre of the neighbour line
     offset = np.where(gap < 2.0 * spacing, 0.5 * gap, spacing)
     seeds = base + offset[:, None] * direction

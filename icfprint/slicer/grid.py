@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from . import kernels
+
 
 # 30 M cells: about 1 GB for the field grid and the two occupancy rasters (4x finer, bool); a 100 x 100 mm
 # pattern at 0.2 mm spacing needs 4 M.
@@ -50,23 +52,11 @@ class FieldGrid:
         return (clamp(np.rint(fx).astype(np.intp), 0, nx - 1), clamp(np.rint(fy).astype(np.intp), 0, ny - 1))
 
     def _bilinear(self, arrays, points):
-        fx, fy = self.cell_coordinates(points)
+        points = np.asarray(points, dtype=float)
+        flat_points = np.ascontiguousarray(points.reshape(-1, 2))
         nx, ny = self.shape
-        fx = clamp(fx, 0.0, nx - 1.000001)
-        fy = clamp(fy, 0.0, ny - 1.000001)
-        i0 = fx.astype(np.intp)
-        j0 = fy.astype(np.intp)
-        tx, ty = fx - i0, fy - j0
-        w00, w10, w01, w11 = (1 - tx) * (1 - ty), tx * (1 - ty), (1 - tx) * ty, tx * ty
-        # flat indices of the four corners (one take per corner is cheaper than 2-d fancy indexing)
-        k00 = i0 * ny + j0
-        k10 = k00 + ny
-        out = []
-        for a in arrays:
-            flat = a.ravel()
-            out.append(flat.take(k00) * w00 + flat.take(k10) * w10 + flat.take(k00 + 1) * w01
-                       + flat.take(k10 + 1) * w11)
-        return out
+        return [kernels.bilinear(a.reshape(-1), self.origin[0], self.origin[1], self.cell_mm, nx, ny,
+                                 flat_points).reshape(points.shape[:-1]) for a in arrays]
 
     def doubled(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Interpolated (cos 2psi, sin 2psi) at points (..., 2) (not normalised: small near a defect)."""

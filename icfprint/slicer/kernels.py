@@ -1,0 +1,218 @@
+"""Compiled inner loops of the slicer (numba): the streamline tracer's step loop and the painting of
+accepted lines into the fill's occupancy rasters.
+
+Jobard-Lefer filling is sequential by nature (each new line must see every line accepted before it),
+so these loops cannot be vectorised across lines; in pure Python they were a quarter of the slice of a
+100 x 100 mm radial pattern (tracing 3.1 s, painting 2.0 s of 26 s). numba compiles them once per
+install (``cache=True``) from the same arithmetic, without fastmath, so results follow IEEE rounding
+as the Python loop did.
+
+Stop reasons returned by :func:`trace_streamline` are small integers; ``STOP_REASONS`` names them.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+STOP_REASONS = ("length", "boundary", "line", "defect", "closed")
+_LENGTH, _BOUNDARY, _LINE, _DEFECT, _CLOSED = range(5)
+
+
+@njit(cache=True, inline="always")
+def _cell(x, y, ox, oy, inv_h, nx1, ny1, ny):
+    """Flat index of the grid cell holding (x, y) (clamped to the grid) and the offsets inside it."""
+    fx = (x - ox) * inv_h
+    fy = (y - oy) * inv_h
+    fx = 0.0 if fx < 0.0 else (nx1 if fx > nx1 else fx)
+    fy = 0.0 if fy < 0.0 else (ny1 if fy > ny1 else fy)
+    i = int(fx)
+    j = int(fy)
+    return i * ny + j, fx - i, fy - j
+
+
+@njit(cache=True)
+def director_at(c2, s2, geometry, x, y, rx, ry):
+    """Bilinear (cos 2psi, sin 2psi) at (x, y) turned into the unit director agreeing in sign with
+    (rx, ry), and the order |(cos 2psi, sin 2psi)| (which falls towards 0 at a defect's core)."""
+    ox, oy, inv_h, nx1, ny1, ny = geometry[0], geometry[1], geometry[2], geometry[3], geometry[4], int(geometry[5])
+    k, tx, ty = _cell(x, y, ox, oy, inv_h, nx1, ny1, ny)
+    w00 = (1.0 - tx) * (1.0 - ty)
+    w10 = tx * (1.0 - ty)
+    w01 = (1.0 - tx) * ty
+    w11 = tx * ty
+    a = c2[k] * w00 + c2[k + ny] * w10 + c2[k + 1] * w01 + c2[k + ny + 1] * w11
+    b = s2[k] * w00 + s2[k + ny] * w10 + s2[k + 1] * w01 + s2[k + ny + 1] * w11
+    m = math.sqrt(a * a + b * b)
+    if m == 0.0:
+        return rx, ry, 0.0
+    a /= m
+    # psi = atan2(b, a) / 2 without trig: cos psi = sqrt((1 + cos 2psi)/2), sign of sin psi = sign of sin 2psi
+    u = 0.5 * (1.0 + a)
+    v = 0.5 * (1.0 - a)
+    dx = math.sqrt(u if u > 0.0 else 0.0)
+    dy = math.sqrt(v if v > 0.0 else 0.0)
+    if b < 0.0:
+        dy = -dy
+    if dx * rx + dy * ry < 0.0:
+        return -dx, -dy, m
+    return dx, dy, m
+
+
+@njit(cache=True)
+def distance_at(sd, geometry, x, y):
+    """Bilinear signed distance to the boundary (mm, positive inside)."""
+    ox, oy, inv_h, nx1, ny1, ny = geometry[0], geometry[1], geometry[2], geometry[3], geometry[4], int(geometry[5])
+    k, tx, ty = _cell(x, y, ox, oy, inv_h, nx1, ny1, ny)
+    return (sd[k] * (1.0 - tx) * (1.0 - ty) + sd[k + ny] * tx * (1.0 - ty)
+            + sd[k + 1] * (1.0 - tx) * ty + sd[k + ny + 1] * tx * ty)
+
+
+@njit(cache=True)
+def clearance_at(sd, geometry, half_width, x, y, dx, dy):
+    """Signed distance to the boundary minus the inset a band of ``half_width`` heading (dx, dy) needs
+    there (``trace.boundary_inset``: h |sin beta| for a band at angle beta to the inward normal)."""
+    d = distance_at(sd, geometry, x, y)
+    if d >= half_width:
+        return d - half_width  # never negative, and cheap: the exact inset does not matter here
+    e = 0.5 * geometry[6]
+    gx = distance_at(sd, geometry, x + e, y) - distance_at(sd, geometry, x - e, y)
+    gy = distance_at(sd, geometry, x, y + e) - distance_at(sd, geometry, x, y - e)
+    g = math.sqrt(gx * gx + gy * gy)
+    if g == 0.0:
+        return d
+    return d - half_width * abs(gx * dy - gy * dx) / g
+
+
+@njit(cache=True)
+def trace_streamline(c2, s2, sd, geometry, blocked, blocked_geometry, params, x0, y0, hx, hy, closure):
+    """Points (n, 2) of the streamline from (x0, y0) heading along +-(hx, hy), and the index of its stop
+    reason in ``STOP_REASONS`` (see ``trace.Tracer.trace`` for the rules).
+
+    ``geometry``: (ox, oy, 1 / cell, nx - 1.000001, ny - 1.000001, ny, cell) of the field grid;
+    ``blocked_geometry``: (ox, oy, 1 / cell, nx, ny) of the flat uint8 ``blocked`` raster;
+    ``params``: (step, half_width, max_length, cos max turn, cos fine turn, min order, fit tolerance,
+    closing miss).
+    """
+    step, half_width, max_length = params[0], params[1], params[2]
+    cos_turn, cos_fine, min_order, fit_tol, miss = params[3], params[4], params[5], params[6], params[7]
+    box, boy, inv_hb = blocked_geometry[0], blocked_geometry[1], blocked_geometry[2]
+    bnx, bny = int(blocked_geometry[3]), int(blocked_geometry[4])
+    out = np.empty((256, 2))
+    out[0, 0] = x0
+    out[0, 1] = y0
+    n = 1
+    x, y = x0, y0
+    g_p = clearance_at(sd, geometry, half_width, x, y, hx, hy)
+    seed_x, seed_y = hx, hy
+    turned = 0.0
+    reason = _LENGTH
+    travelled = 0.0
+    while travelled < max_length:
+        if n + 2 > out.shape[0]:
+            grown = np.empty((2 * out.shape[0], 2))
+            grown[:n] = out[:n]
+            out = grown
+        k1x, k1y, _ = director_at(c2, s2, geometry, x, y, hx, hy)
+        h = step
+        k2x, k2y, order = director_at(c2, s2, geometry, x + 0.5 * h * k1x, y + 0.5 * h * k1y, k1x, k1y)
+        if k1x * k2x + k1y * k2y < cos_fine:
+            h = 0.25 * step
+            k2x, k2y, order = director_at(c2, s2, geometry, x + 0.5 * h * k1x, y + 0.5 * h * k1y, k1x, k1y)
+        if order < min_order or k2x * hx + k2y * hy < cos_turn:
+            reason = _DEFECT
+            break
+        qx = x + h * k2x
+        qy = y + h * k2y
+        g_q = clearance_at(sd, geometry, half_width, qx, qy, k2x, k2y)
+        if g_q < -fit_tol:
+            t = g_p / (g_p - g_q) if g_p > g_q else 0.0
+            if t > 1e-9:
+                out[n, 0] = x + t * (qx - x)
+                out[n, 1] = y + t * (qy - y)
+                n += 1
+            reason = _BOUNDARY
+            break
+        bi = int((qx - box) * inv_hb + 0.5)
+        bj = int((qy - boy) * inv_hb + 0.5)
+        if bi < 0 or bj < 0 or bi >= bnx or bj >= bny or blocked[bi * bny + bj] != 0:
+            reason = _LINE
+            break
+        travelled += h
+        if closure:
+            turned += math.atan2(hx * k2y - hy * k2x, hx * k2x + hy * k2y)
+            if abs(turned) >= 1.5 * math.pi:
+                along_p = (x - x0) * seed_x + (y - y0) * seed_y
+                along_q = (qx - x0) * seed_x + (qy - y0) * seed_y
+                if along_p < 0.0 and along_q >= 0.0:
+                    t = along_p / (along_p - along_q)  # where the step crosses the seed's normal
+                    if math.hypot(x + t * (qx - x) - x0, y + t * (qy - y) - y0) <= miss:
+                        out[n, 0] = x0
+                        out[n, 1] = y0
+                        n += 1
+                        return out[:n].copy(), _CLOSED
+        out[n, 0] = qx
+        out[n, 1] = qy
+        n += 1
+        x, y, hx, hy, g_p = qx, qy, k2x, k2y, g_q
+    return out[:n].copy(), reason
+
+
+@njit(cache=True)
+def stamp_disks(raster, i, j, di, dj):
+    """Set the 2-D boolean ``raster`` at every cell (i + di, j + dj), clamped to the raster, for each
+    centre (i, j): the union of a disk of offsets (di, dj) stamped along a line. A centre equal to the
+    one before it (consecutive points of a densely sampled line share cells) is stamped once."""
+    nx, ny = raster.shape
+    for c in range(len(i)):
+        if c > 0 and i[c] == i[c - 1] and j[c] == j[c - 1]:
+            continue
+        for o in range(len(di)):
+            a = i[c] + di[o]
+            b = j[c] + dj[o]
+            a = 0 if a < 0 else (nx - 1 if a > nx - 1 else a)
+            b = 0 if b < 0 else (ny - 1 if b > ny - 1 else b)
+            raster[a, b] = True
+
+
+@njit(cache=True)
+def first_blocked(raster, ox, oy, cell, base, direction, probes):
+    """Per point k, the first of ``probes`` (increasing distances, mm) at which base[k] + probe x
+    direction[k] falls on a set cell of the 2-D ``raster`` (cells of ``cell`` mm from (ox, oy), nearest
+    cell centre, clamped to the raster); inf if none does."""
+    nx, ny = raster.shape
+    out = np.full(len(base), np.inf)
+    for k in range(len(base)):
+        for p in probes:
+            i = int(np.rint((base[k, 0] + p * direction[k, 0] - ox) / cell))
+            j = int(np.rint((base[k, 1] + p * direction[k, 1] - oy) / cell))
+            i = 0 if i < 0 else (nx - 1 if i > nx - 1 else i)
+            j = 0 if j < 0 else (ny - 1 if j > ny - 1 else j)
+            if raster[i, j]:
+                out[k] = p
+                break
+    return out
+
+
+@njit(cache=True)
+def bilinear(values, ox, oy, cell, nx, ny, points):
+    """Bilinear interpolation of the flat (nx x ny, C order) grid ``values`` at points (n, 2), cells of
+    ``cell`` mm from (ox, oy), clamped to the grid (the vectorised ``FieldGrid`` lookups)."""
+    out = np.empty(len(points))
+    for k in range(len(points)):
+        fx = (points[k, 0] - ox) / cell
+        fy = (points[k, 1] - oy) / cell
+        if not (math.isfinite(fx) and math.isfinite(fy)):
+            out[k] = np.nan  # (a cast of NaN to a cell index would read anywhere)
+            continue
+        fx = min(max(fx, 0.0), nx - 1.000001)
+        fy = min(max(fy, 0.0), ny - 1.000001)
+        i = int(fx)
+        j = int(fy)
+        tx = fx - i
+        ty = fy - j
+        c = i * ny + j
+        out[k] = (values[c] * ((1 - tx) * (1 - ty)) + values[c + ny] * (tx * (1 - ty))
+                  + values[c + 1] * ((1 - tx) * ty) + values[c + ny + 1] * (tx * ty))
+    return out

@@ -1,0 +1,120 @@
+"""The slicer's compiled loops (icfprint.slicer.kernels) against independent computations: analytic
+streamlines, scipy's grid interpolator, and brute-force numpy for the raster loops."""
+import math
+
+import numpy as np
+import pytest
+from scipy.interpolate import RegularGridInterpolator
+
+from icfprint import director as D
+from icfprint.slicer import kernels
+from icfprint.slicer.fill import _disk_offsets
+from icfprint.slicer.grid import sample_field
+from icfprint.slicer.trace import Tracer, unblocked_tracer
+
+
+def _grid(field, cell=0.02):
+    return sample_field(field, cell_mm=cell, margin_mm=0.3)
+
+
+def test_uniform_streamline_is_straight_and_stops_where_its_band_meets_the_edge():
+    # 30 deg across a 10 x 4 mm rectangle from its centre: a straight line of full steps until the band
+    # (half width h = 0.1 mm) would leave through the top edge y = 4. Its flat end's corner reaches the
+    # edge when the centre is h |sin beta| inside, beta = 60 deg the angle to the edge's normal.
+    angle = math.radians(30.0)
+    field = D.uniform(shape=D.rect(size_mm=(10.0, 4.0)), angle_rad=angle)
+    tracer = unblocked_tracer(_grid(field), step_mm=0.1, half_width_mm=0.1, max_length_mm=50.0)
+    pts, why = tracer.trace(5.0, 2.0, math.cos(angle), math.sin(angle), closure=False)
+    assert why == "boundary"
+    seg = np.diff(pts, axis=0)
+    # every full step along the director (to rounding: the field is sampled exactly, cos/sin of 2 psi)
+    np.testing.assert_allclose(np.arctan2(seg[:, 1], seg[:, 0]), angle, atol=1e-12)
+    np.testing.assert_allclose(np.hypot(seg[:-1, 0], seg[:-1, 1]), 0.1, rtol=1e-12)
+    exact_y = 4.0 - 0.1 * abs(math.sin(math.radians(60.0)))
+    # The stop is interpolated between the last two points' clearances, and the one still farther than h
+    # from the edge uses d - h (the cheap bound) instead of d - h |sin beta|: the line never ends past the
+    # exact point and at most h (1 - |sin beta|) = 13 um short of it (plus 1 um of bilinear distance).
+    assert exact_y - 0.1 * (1.0 - math.sin(math.radians(60.0))) - 1e-3 <= pts[-1, 1] <= exact_y + 1e-3
+
+
+def test_azimuthal_streamline_closes_on_a_circle_with_second_order_drift():
+    # psi = atan2 + pi/2: streamlines are circles about the centre. A midpoint step along a circle errs
+    # radially at fourth order in the step (its chord is symmetric about the midpoint's tangent), so over
+    # one turn (2 pi r / h steps) the radius drifts at third order: halving the step cuts the drift about
+    # eightfold (measured 7.8; accepted 6-10), and at 0.1 mm it is a few micrometres.
+    field = D.azimuthal(shape=D.disk(radius_mm=3.0))
+    grid = _grid(field, cell=0.005)
+    drifts = []
+    for step in (0.2, 0.1):
+        tracer = unblocked_tracer(grid, step_mm=step, half_width_mm=0.1, max_length_mm=20.0)
+        pts, why = tracer.trace(1.5, 0.0, 0.0, 1.0, closure=True)
+        assert why == "closed"
+        radius = np.hypot(pts[:, 0], pts[:, 1])
+        drifts.append(np.abs(radius - 1.5).max())
+        # one turn: the accumulated path is the circumference to the step's chord error
+        length = np.hypot(*np.diff(pts, axis=0).T).sum()
+        assert length == pytest.approx(2 * math.pi * 1.5, rel=5e-3)
+    assert drifts[1] < 1e-5
+    assert 6.0 < drifts[0] / drifts[1] < 10.0
+
+
+def test_streamline_stops_before_a_blocked_cell():
+    field = D.uniform(shape=D.rect(size_mm=(10.0, 4.0)), angle_rad=0.0)
+    grid = _grid(field)
+    cell = 0.025
+    blocked = np.zeros((int(11 / cell), int(5 / cell)), dtype=bool)
+    origin = (-0.5, -0.5)
+    blocked[int((7.0 - origin[0]) / cell):, :] = True  # everything from x = 7 mm on
+    tracer = Tracer(grid, blocked, origin, cell, step_mm=0.1, half_width_mm=0.1, max_length_mm=50.0)
+    pts, why = tracer.trace(2.0, 2.0, 1.0, 0.0, closure=False)
+    assert why == "line"
+    # the last point is clear, one more step would land on a blocked cell (nearest-centre rounding)
+    assert 7.0 - cell - 0.1 <= pts[-1, 0] < 7.0
+    assert not blocked[int(round((pts[-1, 0] - origin[0]) / cell)), int(round((pts[-1, 1] - origin[1]) / cell))]
+
+
+def test_bilinear_matches_scipy_regular_grid_interpolator():
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=(37, 23))
+    ox, oy, cell = -1.3, 0.4, 0.07
+    xs, ys = ox + cell * np.arange(37), oy + cell * np.arange(23)
+    pts = np.column_stack([rng.uniform(xs[0], xs[-1], 500), rng.uniform(ys[0], ys[-1], 500)])
+    ours = kernels.bilinear(values.reshape(-1), ox, oy, cell, 37, 23, pts)
+    theirs = RegularGridInterpolator((xs, ys), values)(pts)
+    np.testing.assert_allclose(ours, theirs, atol=1e-12)
+    # outside the grid: clamped to the edge value (as the tracer and the rasters expect), NaN stays NaN
+    far = np.array([[xs[0] - 5.0, ys[3]], [np.nan, 0.0]])
+    out = kernels.bilinear(values.reshape(-1), ox, oy, cell, 37, 23, far)
+    assert out[0] == pytest.approx(values[0, 3], abs=1e-9) and np.isnan(out[1])
+
+
+def test_stamp_disks_is_the_union_of_the_disks_clamped_to_the_raster():
+    rng = np.random.default_rng(4)
+    raster = np.zeros((40, 30), dtype=bool)
+    i = rng.integers(-3, 43, 60)
+    j = rng.integers(-3, 33, 60)
+    i[5], j[5] = i[4], j[4]  # a repeated centre
+    di, dj = _disk_offsets(4.2)
+    kernels.stamp_disks(raster, i, j, di, dj)
+    expected = np.zeros_like(raster)
+    for a, b in zip(i, j):
+        expected[np.clip(a + di, 0, 39), np.clip(b + dj, 0, 29)] = True
+    assert np.array_equal(raster, expected)
+
+
+def test_first_blocked_matches_a_brute_force_scan():
+    rng = np.random.default_rng(5)
+    raster = rng.random((50, 50)) < 0.02
+    ox, oy, cell = 0.0, 0.0, 0.1
+    base = rng.uniform(0.5, 4.5, (200, 2))
+    angle = rng.uniform(0, 2 * np.pi, 200)
+    direction = np.column_stack([np.cos(angle), np.sin(angle)])
+    probes = np.arange(0.05, 1.0, 0.05)
+    got = kernels.first_blocked(raster, ox, oy, cell, base, direction, probes)
+    pts = base[:, None, :] + probes[None, :, None] * direction[:, None, :]
+    ii = np.clip(np.rint((pts[..., 0] - ox) / cell).astype(int), 0, 49)
+    jj = np.clip(np.rint((pts[..., 1] - oy) / cell).astype(int), 0, 49)
+    hit = raster[ii, jj]
+    expected = np.where(hit.any(axis=1), probes[np.argmax(hit, axis=1)], np.inf)
+    assert np.array_equal(got, expected)
+    assert np.isinf(got).any() and np.isfinite(got).any()  # both outcomes exercised
