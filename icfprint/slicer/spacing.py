@@ -98,30 +98,31 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
     for side, key in ((1.0, "left"), (-1.0, "right")):
         direction = side * normal
 
-        def own(t):
-            probe = verts + t[:, None] * direction
+        def own(t, at):
+            """Whether the probes at distances t from the vertices ``at`` (indices) are theirs to paint."""
+            probe = verts[at] + t[:, None] * direction[at]
             _, idx = tree.query(probe, workers=-1)  # the same answer on every core count
             past_end = np.einsum("ij,ij->i", probe - all_dense[idx], outward[idx]) > 0.0
-            return ((owner[idx] == vid) | past_end) & (grid.distance(probe) > -outside_tolerance)
+            return ((owner[idx] == vid[at]) | past_end) & (grid.distance(probe) > -outside_tolerance)
 
+        # each probe is per vertex: only the vertices still open are probed (same extents, fewer queries)
         lo = np.zeros(len(verts))
         hi = np.full(len(verts), cap)
         found = np.zeros(len(verts), dtype=bool)
-        ts = np.linspace(cap / samples, cap, samples)
-        for t in ts:
-            todo = ~found
-            if not todo.any():
+        for t in np.linspace(cap / samples, cap, samples):
+            todo = np.flatnonzero(~found)
+            if not len(todo):
                 break
-            ok = own(np.full(len(verts), t))
-            newly = todo & ~ok
-            hi[newly] = t
-            found |= newly
-            lo[todo & ok] = t
+            ok = own(np.full(len(todo), t), todo)
+            hi[todo[~ok]] = t
+            found[todo[~ok]] = True
+            lo[todo[ok]] = t
+        at = np.flatnonzero(found)  # the others keep the cap: their bisection never changed the result
         for _ in range(bisections):
-            mid = 0.5 * (lo + hi)
-            ok = own(mid)
-            lo = np.where(ok, mid, lo)
-            hi = np.where(ok, hi, mid)
+            mid = 0.5 * (lo[at] + hi[at])
+            ok = own(mid, at)
+            lo[at] = np.where(ok, mid, lo[at])
+            hi[at] = np.where(ok, hi[at], mid)
         extent = np.where(found, 0.5 * (lo + hi), cap)
         out[key] = extent
     splits = np.cumsum([len(l) for l in lines])[:-1]
