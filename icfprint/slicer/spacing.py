@@ -80,7 +80,8 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
     dense = [densify(l, tree_step_ratio * spacing) for l in lines]
     owner = np.concatenate([np.full(len(d), k) for k, d in enumerate(dense)])
     all_dense = np.vstack(dense)
-    tree = cKDTree(all_dense)
+    # unbalanced and uncompacted: builds in about half the time, same nearest-neighbour answers
+    tree = cKDTree(all_dense, balanced_tree=False, compact_nodes=False)
     # Outward tangents at line ends: space beyond another line's flat end is not that line's to paint,
     # so a probe whose nearest vertex is an end it has passed counts as free.
     outward = np.zeros_like(all_dense)
@@ -307,7 +308,7 @@ def neighbour_seams(lines: list[np.ndarray], extents, grid: FieldGrid, *, spacin
     owner = line_owner(lines)
     local = np.concatenate([np.arange(len(l)) for l in lines])
     n = len(verts)
-    tree = cKDTree(verts)
+    tree = cKDTree(verts, balanced_tree=False, compact_nodes=False)  # (as in half_extents)
     along = np.flatnonzero(owner[:-1] == owner[1:])
     step = float(np.linalg.norm(verts[along + 1] - verts[along], axis=1).mean()) if len(along) else spacing
     self_reach = 2.0 * spacing  # a line's own vertices farther than this along it may be its neighbour
@@ -327,7 +328,7 @@ def neighbour_seams(lines: list[np.ndarray], extents, grid: FieldGrid, *, spacin
         edge_reach = _edge_reach(grid, verts[edge], direction[edge], e[edge])
         i = np.flatnonzero(found & ~at_edge & has_normal)
         probe = verts[i] + (2.0 * e[i])[:, None] * direction[i]
-        dist, j = tree.query(probe)
+        dist, j = tree.query(probe, workers=-1)
         other = (owner[j] != owner[i]) | (np.abs(local[j] - local[i]) * step > self_reach)
         keep = other & (dist < 0.5 * spacing)
         i, j = i[keep], j[keep]
