@@ -156,10 +156,12 @@ def main(argv=None) -> int:
     parser.add_argument("--speed", action="store_true", help="also the 40 x 13 mm fold and 100 x 100 mm radial")
     args = parser.parse_args(argv)
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
-    t0 = time.perf_counter()
-    slice_field(field, SliceSettings())
-    baseline = time.perf_counter() - t0
-    print(f"baseline: slicing the 10 x 2 mm arc strip took {baseline:.3f} s (shared 2-core machine)")
+    # The first slice in a process loads the compiled kernels (slicer.kernels, about 0.2 s; 5 s once
+    # after an install, when numba compiles them): timed apart, so that every row is a warm slice.
+    first = measure_slice(field, SliceSettings())
+    baseline = measure_slice(field, SliceSettings())
+    print(f"baseline: slicing the 10 x 2 mm arc strip took {baseline:.3f} s (shared 2-core machine); "
+          f"the process's first slice, loading the compiled kernels, {first:.3f} s")
     quality_tables(args.quick, baseline)
     if args.scan:
         scan(baseline)
