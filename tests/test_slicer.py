@@ -219,10 +219,11 @@ def test_rotating_a_uniform_pattern_rotates_its_paths():
     # the same quality up to pixel effects (the path count may differ: links depend on the travel order)
     # 0.03: whether the thin wedge between an edge contour and the 11 deg oblique lines is wide enough
     # for one more line depends on the lines' phase, which comes from a lattice that does not rotate
-    # (measured 0.921 vs 0.944)
+    # (measured 0.921 vs 0.944; with lines stopping half a width from edge contours, 0.990 / 0.084 /
+    # 1.89 deg vs 0.973 / 0.067 / 2.10 deg: the wedge lines' share of the area moves the mean error)
     assert q1["coverage"] == pytest.approx(q0["coverage"], abs=0.03)
     assert q1["overlap"] == pytest.approx(q0["overlap"], abs=0.02)
-    assert q1["angle_error_deg"] == pytest.approx(q0["angle_error_deg"], abs=0.2)
+    assert q1["angle_error_deg"] == pytest.approx(q0["angle_error_deg"], abs=0.3)
     # the printed directions rotate with the pattern (length-weighted doubled-angle mean, a line field).
     # The line family may shift sideways (its first seed comes from a lattice that does not rotate), so
     # the bands themselves are compared only through the quality above.
@@ -413,7 +414,10 @@ def test_fold_ends_near_its_short_sides_are_on_them():
     stopped by those sides ends with its centre on the side, and the unpainted area of the
     0.3 mm strips along them (shapely flat-ended bands, not the project rasteriser) stays under 10 %.
     Measured: 8.4 %; 14.4 % when ends stopped half a width in (no streamline continuation), the rest
-    being the flat ends' triangles and the converging wedges that constant width leaves everywhere."""
+    being the flat ends' triangles and the converging wedges that constant width leaves everywhere.
+    Since lines stop half a width from edge contours: 8.2 %, and 85 of the 87 ends near a side are on
+    it; the other two (a mirrored pair running into the seam's chevron apex at x = 0) stay 0.07-0.1 mm
+    in because their continuation would come within the termination distance of the next chevron."""
     field = fold_template(fold_type="S+", width_mm=6.5, length_mm=16.0, material=PRESETS["thermal"],
                           layers=1, layer_height_mm=0.1).field
     tp = slice_field(field, SliceSettings())
@@ -424,7 +428,7 @@ def test_fold_ends_near_its_short_sides_are_on_them():
     near_side = np.minimum(ends[:, 0] - xmin, xmax - ends[:, 0]) < 0.12
     assert near_side.sum() > 20
     side_distance = np.minimum(np.abs(ends[near_side, 0] - xmin), np.abs(xmax - ends[near_side, 0]))
-    assert side_distance.max() < 1e-4
+    assert np.mean(side_distance < 1e-4) >= 0.95
     bands = shapely.union_all([LineString(tp.path(p)).buffer(0.1, cap_style="flat", join_style="round")
                                for p in range(tp.n_paths)])
     strips = shapely.union(shapely.box(xmin, ymin, xmin + 0.3, ymax), shapely.box(xmax - 0.3, ymin, xmax, ymax))
@@ -518,8 +522,9 @@ def test_variable_width_bands_tile_a_fan():
     every line, inside the width range, so variable-width bands should tile it. Checked with shapely
     polygons of the bands (independent of the rasteriser): measured 0.997 covered / 0.005 overlap (0.985 /
     0.013 before the recentring limits and spliced ends; 0.971 / 0.018 with midpoint widths alone);
-    constant width 0.988 / 0.093 bent, 0.978 / 0.123 unbent. The rest is micrometre seams between
-    abutting bands and the two corners where the edge contours end."""
+    constant width 0.988 / 0.093 bent, 0.978 / 0.123 unbent (0.995 / 0.108 bent since lines stop half a
+    width from the radial edges' contour lines). The rest is micrometre seams between abutting bands and
+    the two corners where the edge contours end."""
     th = np.radians(np.linspace(0.0, 40.0, 41))
     ring = [(5.5 * math.cos(t), 5.5 * math.sin(t)) for t in th] + [(4 * math.cos(t), 4 * math.sin(t)) for t in th[::-1]]
     field = D.radial(shape=D.polygon(points_mm=ring))
@@ -533,7 +538,7 @@ def test_variable_width_bands_tile_a_fan():
     cov, ovl, q = result[True]
     assert cov > 0.98 and ovl < 0.016
     # bent constant width closes most holes but not its overlap (lines of one width cannot tile a fan)
-    assert cov > result[False][0] + 0.005 and ovl < 0.3 * result[False][1]
+    assert cov > result[False][0] and ovl < 0.1 * result[False][1]
     # the rasteriser agrees with the polygons to within its pixel resolution (w / 9) over the 0.5 mm ends
     assert q["coverage"] == pytest.approx(cov, abs=0.005) and q["overlap"] == pytest.approx(ovl, abs=0.005)
 
@@ -582,7 +587,8 @@ def test_lengthened_lines_are_at_least_min_path_as_written():
                              for p in range(tp.n_paths)])
     # measured: 11 lines were within 1e-12 of 1 mm before the stretch; none may sit just under it now
     assert not np.any((lengths > 0.99) & (lengths < 1.0) & ~edge_to_edge)
-    assert np.sum(np.abs(lengths - 1.001) < 2e-4) >= 5  # the stretched ones, 1 um over
+    # the stretched ones, 1 um over, are there (the check above is not vacuous): 5, now 4 in this layout
+    assert np.sum(np.abs(lengths - 1.001) < 2e-4) >= 3
 
 
 def test_stretch_to_length_keeps_an_end_on_the_boundary():
@@ -873,3 +879,32 @@ def test_rings_stay_closed_and_are_not_continued_past_their_seam(variable_width)
     tp = slice_field(disk, SliceSettings(variable_width=variable_width, layers=1))
     assert all(np.array_equal(tp.path(p)[0], tp.path(p)[-1]) for p in range(tp.n_paths))
     assert tp.path_lengths().min() > 0.9 * np.pi * 0.2  # the core ring (0.63 mm traced; 0.60 recentred)
+
+
+@pytest.mark.parametrize("edge_stop, expected", [(None, 0.14), (0.1, 0.1)])
+def test_lines_meeting_an_edge_contour_stop_at_the_edge_stop(edge_stop, expected):
+    """A uniform field at 10 deg in a 10 x 3 mm rectangle: the edge contour half a width under the top
+    side (the director within 15 deg of it) is met by the oblique lines at 10 deg. Each stops where its
+    centre comes within the edge stop of the contour (raster cells of spacing / 8 = 25 um: the stop
+    lands within a cell of it), by default the termination distance (0.7 x 0.2 mm), at constant width
+    half a line width (SliceSettings.edge_stop_mm): its flat end then crosses the contour band's edge
+    at its middle, so the hole and the overlap it leaves under the contour are equal triangles."""
+    from icfprint.slicer.fill import fill_streamlines
+    from icfprint.slicer.grid import sample_field
+
+    field = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=math.radians(10.0))
+    grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
+    lines = fill_streamlines(grid, field.shape, spacing=0.2, line_width=0.2, min_path=1.0, termination_ratio=0.7,
+                             insert_ratio=0.76, edge_max_error_deg=15.0, edge_stop=edge_stop)
+    top = [l for l in lines if np.all(np.abs(l[:, 1] - 2.9) < 1e-6)]
+    assert len(top) == 1 and np.ptp(top[0][:, 0]) > 9.0  # the contour along the whole top side
+    contour = LineString(top[0])
+    ends = [Point(l[k]) for l in lines if l is not top[0] for k in (0, -1)]
+    # ends of the lines that run into the contour (the next row stops on those lines, 0.27 mm down),
+    # away from the sides (where the side's own stop rules)
+    gaps = np.array([contour.distance(e) for e in ends if 0.5 < e.x < 9.5])
+    # (a line that would be shorter than min_path is lengthened up to the hard limit, 0.09 mm: 3 of 9
+    # by default here, so the median is the test)
+    first = gaps[gaps < 0.2]
+    assert len(first) >= 8
+    assert np.median(first) == pytest.approx(expected, abs=0.02)

@@ -152,7 +152,8 @@ def _self_clearance(points: np.ndarray, radius: float) -> np.ndarray:
 class _Rasters:
     """The 'blocked' and 'near' occupancy rasters of accepted lines (fine cells over the field grid)."""
 
-    def __init__(self, grid: FieldGrid, spacing: float, d_test: float, seed_clearance: float, hard: float):
+    def __init__(self, grid: FieldGrid, spacing: float, d_test: float, seed_clearance: float, hard: float,
+                 edge_stop: float | None = None):
         self.cell = spacing / RASTER_CELLS_PER_SPACING
         xmin = grid.origin[0]
         ymin = grid.origin[1]
@@ -170,6 +171,8 @@ class _Rasters:
         # A lookup rounds to the nearest cell centre (error up to cell/sqrt 2, mean ~ cell/3): paint the disk
         # that much smaller so the effective stopping distance is d_test on average, not d_test + cell/3.
         self.blocked_disk = _disk_offsets(d_test / self.cell - 0.38)
+        # edge contour lines block other lines only within edge_stop (see fill_streamlines)
+        self.edge_disk = self.blocked_disk if edge_stop is None else _disk_offsets(edge_stop / self.cell - 0.38)
         self.near_disk = _disk_offsets(seed_clearance / self.cell - 0.38)
 
     def cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -183,9 +186,10 @@ class _Rasters:
         i, j = self.cells(points)
         return raster.reshape(-1).take(i * raster.shape[1] + j)
 
-    def paint(self, polyline: np.ndarray) -> None:
+    def paint(self, polyline: np.ndarray, *, edge: bool = False) -> None:
+        """Mark the cells within each clearance of ``polyline`` (an edge contour line: ``edge_stop``)."""
         i, j = self.cells(densify(polyline, 0.7 * self.cell))
-        layers = [(self.blocked, self.blocked_disk), (self.hard, self.hard_disk)]
+        layers = [(self.blocked, self.edge_disk if edge else self.blocked_disk), (self.hard, self.hard_disk)]
         if not self.near_same:
             layers.append((self.near, self.near_disk))
         for raster, (di, dj) in layers:
@@ -306,13 +310,15 @@ def _lattice_seeds(grid: FieldGrid, spacing: float) -> np.ndarray:
 def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: float, min_path: float,
                      termination_ratio: float, insert_ratio: float, initial_seeds: np.ndarray | None = None,
                      edge_max_error_deg: float = 0.0, seams=(), progress=None, hole_ratio: float = HOLE_RATIO,
-                     hole_min_ratio: float = HOLE_MIN_RATIO, gap_ratio: float | None = None) -> list[np.ndarray]:
+                     hole_min_ratio: float = HOLE_MIN_RATIO, gap_ratio: float | None = None,
+                     edge_stop: float | None = None) -> list[np.ndarray]:
     """Evenly spaced streamlines over ``shape``; returns polylines (each (n, 2), n >= 2), in acceptance order.
 
     ``initial_seeds`` (k, 2) replaces the default first seeds (boundary-parallel points, then a lattice);
     the alternate-layer offset uses it to start between the lines of the layer below. Line ends stopped
     beside one neighbour are then continued while the gap they would leave is wider than
-    2 x ``gap_ratio`` x spacing (None: the termination ratio; 0: not continued).
+    2 x ``gap_ratio`` x spacing (None: the termination ratio; 0: not continued). Lines stop
+    ``edge_stop`` mm from an edge contour line (None: at the termination distance, as from any line).
     """
     import shapely
 
@@ -325,7 +331,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     d_test = termination_ratio * spacing
     xmin, ymin, xmax, ymax = shape.bounds
     max_length = 4.0 * ((xmax - xmin) + (ymax - ymin)) + 10.0 * spacing
-    rasters = _Rasters(grid, spacing, d_test, insert_ratio * spacing, HARD_RATIO * spacing)
+    rasters = _Rasters(grid, spacing, d_test, insert_ratio * spacing, HARD_RATIO * spacing,
+                       None if edge_stop is None else min(edge_stop, d_test))
     tracer = Tracer(grid, rasters.blocked, rasters.origin, rasters.cell, step_mm=step,
                     half_width_mm=half_width, max_length_mm=max_length)
     # Same streamlines, stopped only much closer to other lines: used to lengthen a line that the normal
@@ -443,7 +450,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                     continue
                 accepted.append(run)
                 queue.append(run)
-                rasters.paint(run)
+                rasters.paint(run, edge=True)
     narrow = float(np.log(1.0 / termination_ratio))
     # the fronts start from the contour lines: a first seed tried before them fixes the lines' phase
     # wherever it happens to lie (a uniform field in a rectangle got a line 0.15 mm from a contour line)

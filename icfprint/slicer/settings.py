@@ -26,6 +26,14 @@ WIDTH_RANGE_MARGIN = 0.05  # variable width: lines end this far below the narrow
 # than 2 x this x spacing (only the most asymmetric ends: continuing to 2 x 0.75 turned the radial disk's
 # holes into overlap above Vector Slicer's). Variable width continues to 2 x its termination ratio.
 CONSTANT_WIDTH_GAP_RATIO = 0.8
+# Constant width: a line meeting an edge contour line (which runs along the boundary or a fold seam, at
+# up to edge_max_error_deg to the director) comes in at an angle and stops this many line widths from
+# it. Its flat end then crosses the contour's band edge at its middle: the hole left on one side of the
+# end and the overlap on the other are equal triangles. At the termination distance (0.7 spacing) the
+# whole end stopped short, a wedge hole under every line (arc strip 93.0 / 8.1 / 2.54 -> 94.3 / 9.1 /
+# 2.43, S+ fold 97.1 / 9.2 -> 97.6 / 8.8 %; 0.4-0.6 within 0.3 %; results file, ninth pass). With
+# variable width the neighbours widen into the wedge instead (0.5 there: S+ 99.62 -> 99.43 % coverage).
+EDGE_STOP_WIDTH_RATIO = 0.5
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -95,6 +103,15 @@ class SliceSettings:
         if self.termination_ratio is not None or self.variable_width:
             return self.termination
         return CONSTANT_WIDTH_INSERTION
+
+    @property
+    def edge_stop_mm(self) -> float | None:
+        """How far from an edge contour line other lines stop (mm): at constant width half a line width
+        (``EDGE_STOP_WIDTH_RATIO``), never farther than the termination distance; None with variable
+        width (the termination distance, as from any line)."""
+        if self.variable_width:
+            return None
+        return min(EDGE_STOP_WIDTH_RATIO * self.line_width_mm, self.termination * self.spacing_mm)
 
     @property
     def gap_extension(self) -> float:
