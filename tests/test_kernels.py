@@ -118,3 +118,29 @@ def test_first_blocked_matches_a_brute_force_scan():
     expected = np.where(hit.any(axis=1), probes[np.argmax(hit, axis=1)], np.inf)
     assert np.array_equal(got, expected)
     assert np.isinf(got).any() and np.isfinite(got).any()  # both outcomes exercised
+
+
+def test_densify_matches_the_numpy_construction():
+    """ceil(L / max_step) equal parts per segment (at least one), original vertices kept: the kernel
+    against the same construction in numpy on random polylines with repeated vertices."""
+    rng = np.random.default_rng(6)
+    for trial in range(200):
+        p = np.cumsum(rng.normal(size=(int(rng.integers(2, 20)), 2)) * rng.uniform(0.001, 0.3), axis=0)
+        p[1 % len(p)] = p[0]  # a repeated vertex: a zero-length segment keeps one part
+        step = rng.uniform(0.005, 0.2)
+        seg = np.diff(p, axis=0)
+        count = np.maximum(np.ceil(np.linalg.norm(seg, axis=1) / step).astype(int), 1)
+        expected = np.vstack([p[i] + (np.arange(c) / c)[:, None] * seg[i] for i, c in enumerate(count)] + [p[-1:]])
+        got = kernels.densify(p, step)
+        np.testing.assert_allclose(got, expected, atol=1e-15)
+        assert np.all(np.linalg.norm(np.diff(got, axis=0), axis=1) <= step * (1 + 1e-12))
+
+
+def test_raster_lookup_rounds_to_the_nearest_cell_and_clamps():
+    rng = np.random.default_rng(7)
+    raster = rng.random((30, 20)) < 0.5
+    pts = rng.uniform(-1.0, 4.0, (400, 2))
+    got = kernels.raster_lookup(raster, 0.2, -0.1, 0.1, pts)
+    i = np.clip(np.rint((pts[:, 0] - 0.2) / 0.1).astype(int), 0, 29)
+    j = np.clip(np.rint((pts[:, 1] + 0.1) / 0.1).astype(int), 0, 19)
+    assert np.array_equal(got, raster[i, j])

@@ -69,12 +69,10 @@ def _disk_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
 
 def densify(polyline: np.ndarray, max_step: float) -> np.ndarray:
     """Insert points so that no segment is longer than max_step (keeps the original vertices)."""
-    seg = np.diff(polyline, axis=0)
-    length = np.linalg.norm(seg, axis=1)
-    count = np.maximum(np.ceil(length / max_step).astype(np.int64), 1)
-    base = np.repeat(np.arange(len(seg)), count)
-    t = (np.arange(len(base)) - np.repeat(np.cumsum(count) - count, count)) / count[base]
-    return np.vstack([polyline[base] + t[:, None] * seg[base], polyline[-1:]])
+    polyline = np.ascontiguousarray(polyline, dtype=float)
+    if len(polyline) < 2:
+        return polyline.copy()
+    return kernels.densify(polyline, float(max_step))
 
 
 def polyline_length(p: np.ndarray) -> float:
@@ -182,9 +180,11 @@ class _Rasters:
         return i, j
 
     def lookup(self, raster: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """``raster`` (one of this object's rasters) at the cells of points (..., 2), by a flat take."""
-        i, j = self.cells(points)
-        return raster.reshape(-1).take(i * raster.shape[1] + j)
+        """``raster`` (one of this object's rasters) at the cells of points (..., 2), as ``cells`` rounds."""
+        points = np.asarray(points, dtype=float)
+        flat = kernels.raster_lookup(raster, self.origin[0], self.origin[1], self.cell,
+                                     np.ascontiguousarray(points.reshape(-1, 2)))
+        return flat.reshape(points.shape[:-1])
 
     def paint(self, polyline: np.ndarray, *, edge: bool = False) -> None:
         """Mark the cells within each clearance of ``polyline`` (an edge contour line: ``edge_stop``)."""

@@ -216,3 +216,46 @@ def bilinear(values, ox, oy, cell, nx, ny, points):
         out[k] = (values[c] * ((1 - tx) * (1 - ty)) + values[c + ny] * (tx * (1 - ty))
                   + values[c + 1] * ((1 - tx) * ty) + values[c + ny + 1] * (tx * ty))
     return out
+
+
+@njit(cache=True)
+def densify(polyline, max_step):
+    """``polyline`` with points inserted so that no segment is longer than ``max_step`` (the original
+    vertices kept): a segment of length L gets ceil(L / max_step) equal parts (at least one)."""
+    n = len(polyline)
+    counts = np.empty(n - 1, dtype=np.int64)
+    total = 1
+    for i in range(n - 1):
+        dx = polyline[i + 1, 0] - polyline[i, 0]
+        dy = polyline[i + 1, 1] - polyline[i, 1]
+        c = int(math.ceil(math.sqrt(dx * dx + dy * dy) / max_step))
+        counts[i] = c if c > 1 else 1
+        total += counts[i]
+    out = np.empty((total, 2))
+    m = 0
+    for i in range(n - 1):
+        dx = polyline[i + 1, 0] - polyline[i, 0]
+        dy = polyline[i + 1, 1] - polyline[i, 1]
+        for k in range(counts[i]):
+            t = k / counts[i]
+            out[m, 0] = polyline[i, 0] + t * dx
+            out[m, 1] = polyline[i, 1] + t * dy
+            m += 1
+    out[m, 0] = polyline[n - 1, 0]
+    out[m, 1] = polyline[n - 1, 1]
+    return out
+
+
+@njit(cache=True)
+def raster_lookup(raster, ox, oy, cell, points):
+    """``raster`` (2-D) at the cells nearest to points (n, 2) (cells of ``cell`` mm from (ox, oy),
+    clamped to the raster)."""
+    nx, ny = raster.shape
+    out = np.empty(len(points), dtype=raster.dtype)
+    for k in range(len(points)):
+        i = int(np.rint((points[k, 0] - ox) / cell))
+        j = int(np.rint((points[k, 1] - oy) / cell))
+        i = 0 if i < 0 else (nx - 1 if i > nx - 1 else i)
+        j = 0 if j < 0 else (ny - 1 if j > ny - 1 else j)
+        out[k] = raster[i, j]
+    return out
