@@ -144,3 +144,21 @@ def test_raster_lookup_rounds_to_the_nearest_cell_and_clamps():
     i = np.clip(np.rint((pts[:, 0] - 0.2) / 0.1).astype(int), 0, 29)
     j = np.clip(np.rint((pts[:, 1] + 0.1) / 0.1).astype(int), 0, 19)
     assert np.array_equal(got, raster[i, j])
+
+
+def test_grids_the_kernels_cannot_read_are_refused():
+    """The compiled lookups read a cell's four nodes without bounds checks: a grid thinner than one cell
+    is refused when built (it read past its end), and a NaN seed is refused by the tracer."""
+    from icfprint.slicer.grid import FieldGrid
+
+    c = np.ones((1, 5))
+    with pytest.raises(ValueError, match="2 x 2"):
+        FieldGrid(origin=(0.0, 0.0), cell_mm=0.1, c2=c, s2=0 * c, inside=c > 0, signed_distance=c)
+    field = D.uniform(shape=D.rect(size_mm=(2.0, 1.0)), angle_rad=0.0)
+    tracer = unblocked_tracer(_grid(field), step_mm=0.1, half_width_mm=0.1, max_length_mm=5.0)
+    with pytest.raises(ValueError, match="finite"):
+        tracer.trace(float("nan"), 0.5, 1.0, 0.0, closure=False)
+    # points at +-inf clamp to the grid's edge (as numpy's clip did), NaN stays NaN
+    values = np.arange(15.0).reshape(3, 5)
+    out = kernels.bilinear(values.reshape(-1), 0.0, 0.0, 0.1, 3, 5, np.array([[np.inf, 0.2], [np.nan, 0.0]]))
+    assert out[0] == pytest.approx(values[2, 2], abs=1e-4) and np.isnan(out[1])

@@ -908,3 +908,27 @@ def test_lines_meeting_an_edge_contour_stop_at_the_edge_stop(edge_stop, expected
     first = gaps[gaps < 0.2]
     assert len(first) >= 8
     assert np.median(first) == pytest.approx(expected, abs=0.02)
+
+
+@pytest.mark.parametrize("width_mm", [0.3, 0.32, 0.33])
+@pytest.mark.parametrize("bend", [0.0, 0.8])
+def test_a_strip_under_two_widths_gets_one_contour_line(width_mm, bend):
+    """A strip along the director between 1.5 and 2 line widths wide: its two edge contours lie 0.10-0.13
+    mm apart, under the termination distance, so only one is printed. (Contour lines stop other lines at
+    half a width, but other contours at the termination distance: with both printed, fuzz round 10 found
+    38 % overlap unbent, and 24 % spill once the bend pushed them apart.)"""
+    field = D.uniform(shape=D.rect(size_mm=(6.0, width_mm)), angle_rad=0.0)
+    tp = slice_field(field, SliceSettings(bend_max_turn_deg=bend))
+    q = slice_quality(tp, field)
+    assert tp.n_paths == 1
+    assert q["overlap"] == 0.0 and q["spill"] == 0.0
+
+
+def test_seeds_keep_their_clearance_from_an_edge_contour():
+    """With termination = insertion (an explicit termination_ratio) the seed raster is the blocked one
+    unless contours block less: a 0.5 mm strip along the director at 0.9 takes its two contours and no
+    third line 0.1 mm from one of them (which overlapped 23 %)."""
+    field = D.uniform(shape=D.rect(size_mm=(6.0, 0.5)), angle_rad=0.0)
+    tp = slice_field(field, SliceSettings(bend_max_turn_deg=0.0, termination_ratio=0.9))
+    assert tp.n_paths == 2
+    assert slice_quality(tp, field)["overlap"] == 0.0

@@ -161,16 +161,21 @@ class _Rasters:
         nx = int(np.ceil((xmax - xmin) / self.cell)) + 1
         ny = int(np.ceil((ymax - ymin) / self.cell)) + 1
         self.blocked = np.zeros((nx, ny), dtype=bool)
+        # Edge contour lines block other lines only within edge_stop (see fill_streamlines), but keep seeds
+        # at the seed clearance and other contour lines at d_test like any line: then 'near' and the
+        # contours' own raster cannot be 'blocked' (a second contour 0.1 mm from the first in a 0.3 mm
+        # strip printed it twice, 24 % spill once bent apart; seeds were taken 0.1 mm from a contour)
+        edge_apart = edge_stop is not None and edge_stop < d_test - 1e-12
         # Equal clearances (the default) share one raster.
-        self.near_same = abs(seed_clearance - d_test) < 1e-12
+        self.near_same = abs(seed_clearance - d_test) < 1e-12 and not edge_apart
         self.near = self.blocked if self.near_same else np.zeros((nx, ny), dtype=bool)
+        self.edges = np.zeros((nx, ny), dtype=bool) if edge_apart else self.blocked
         self.hard = np.zeros((nx, ny), dtype=bool)
         self.hard_disk = _disk_offsets(hard / self.cell - 0.38)
         # A lookup rounds to the nearest cell centre (error up to cell/sqrt 2, mean ~ cell/3): paint the disk
         # that much smaller so the effective stopping distance is d_test on average, not d_test + cell/3.
         self.blocked_disk = _disk_offsets(d_test / self.cell - 0.38)
-        # edge contour lines block other lines only within edge_stop (see fill_streamlines)
-        self.edge_disk = self.blocked_disk if edge_stop is None else _disk_offsets(edge_stop / self.cell - 0.38)
+        self.edge_disk = _disk_offsets(edge_stop / self.cell - 0.38) if edge_apart else self.blocked_disk
         self.near_disk = _disk_offsets(seed_clearance / self.cell - 0.38)
 
     def cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -187,11 +192,14 @@ class _Rasters:
         return flat.reshape(points.shape[:-1])
 
     def paint(self, polyline: np.ndarray, *, edge: bool = False) -> None:
-        """Mark the cells within each clearance of ``polyline`` (an edge contour line: ``edge_stop``)."""
+        """Mark the cells within each clearance of ``polyline``: for an edge contour line, 'blocked' only
+        within ``edge_stop`` and 'edges' (the other contour lines' test) within d_test."""
         i, j = self.cells(densify(polyline, 0.7 * self.cell))
         layers = [(self.blocked, self.edge_disk if edge else self.blocked_disk), (self.hard, self.hard_disk)]
         if not self.near_same:
             layers.append((self.near, self.near_disk))
+        if edge and self.edges is not self.blocked:
+            layers.append((self.edges, self.blocked_disk))
         for raster, (di, dj) in layers:
             kernels.stamp_disks(raster, i, j, di, dj)
 
@@ -443,7 +451,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
             # (a closed ring meets itself at its seam by construction: not clipped there, as in try_seed)
             ring = is_ring(edge_run)
             valid = ((np.ones(len(edge_run), dtype=bool) if ring else _self_clearance(edge_run, d_test))
-                     & ~rasters.lookup(rasters.blocked, edge_run))
+                     & ~rasters.lookup(rasters.edges, edge_run))
             for a, b in _valid_runs(valid):
                 run = edge_run[a:b]
                 if b - a < 2 or polyline_length(run) < min_path:

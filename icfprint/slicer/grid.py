@@ -36,6 +36,18 @@ class FieldGrid:
     inside: np.ndarray  # (nx, ny) bool, cell centre inside the shape
     signed_distance: np.ndarray  # (nx, ny) mm to the boundary, > 0 inside
 
+    def __post_init__(self):
+        # the compiled lookups read the four nodes of a cell unchecked: at least one whole cell, and one
+        # contiguous float array per field (a 1 x n grid read past its end)
+        shape = np.shape(self.c2)
+        if len(shape) != 2 or min(shape) < 2:
+            raise ValueError(f"FieldGrid needs at least 2 x 2 nodes, got {shape}")
+        for name in ("c2", "s2", "signed_distance"):
+            value = np.ascontiguousarray(getattr(self, name), dtype=np.float64)
+            if value.shape != shape:
+                raise ValueError(f"FieldGrid.{name} has shape {value.shape}, c2 has {shape}")
+            object.__setattr__(self, name, value)
+
     @property
     def shape(self) -> tuple[int, int]:
         return self.c2.shape

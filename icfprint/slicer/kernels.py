@@ -203,8 +203,8 @@ def bilinear(values, ox, oy, cell, nx, ny, points):
     for k in range(len(points)):
         fx = (points[k, 0] - ox) / cell
         fy = (points[k, 1] - oy) / cell
-        if not (math.isfinite(fx) and math.isfinite(fy)):
-            out[k] = np.nan  # (a cast of NaN to a cell index would read anywhere)
+        if math.isnan(fx) or math.isnan(fy):
+            out[k] = np.nan  # (a cast of NaN to a cell index would read anywhere; +-inf clamps below)
             continue
         fx = min(max(fx, 0.0), nx - 1.000001)
         fy = min(max(fy, 0.0), ny - 1.000001)

@@ -99,6 +99,8 @@ class Tracer:
         60 deg seam, a hairpin round a saddle closed, and a ring shorter than that went round two or
         three times first (an azimuthal disk's innermost ring printed thrice).
         """
+        if not all(math.isfinite(v) for v in (x0, y0, hx, hy)):
+            raise ValueError(f"streamline seed and heading must be finite, got ({x0}, {y0}), ({hx}, {hy})")
         points, reason = kernels.trace_streamline(self.c2, self.s2, self.sd, self.geometry, self.blocked,
                                                   self.blocked_geometry, self.params, float(x0), float(y0),
                                                   float(hx), float(hy), bool(closure))
