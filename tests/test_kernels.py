@@ -162,3 +162,14 @@ def test_grids_the_kernels_cannot_read_are_refused():
     values = np.arange(15.0).reshape(3, 5)
     out = kernels.bilinear(values.reshape(-1), 0.0, 0.0, 0.1, 3, 5, np.array([[np.inf, 0.2], [np.nan, 0.0]]))
     assert out[0] == pytest.approx(values[2, 2], abs=1e-4) and np.isnan(out[1])
+
+
+def test_polyline_length_adds_as_numpy_does():
+    """Lengths decide min_path (a line lengthened to exactly 1 mm must not read 0.99999999999994):
+    the kernel sums the segment lengths in numpy's pairwise order, so it equals numpy's sum bit for bit,
+    across the block sizes where that order changes (8, 128 and their multiples), and loads from
+    numba's cache (a self-recursive version crashed the interpreter there)."""
+    rng = np.random.default_rng(8)
+    for n in [2, 3, 8, 9, 15, 16, 17, 128, 129, 130, 136, 255, 256, 257, 1000, 4097, 20001]:
+        p = np.cumsum(rng.normal(size=(n, 2)) * 10.0 ** rng.uniform(-3, 1), axis=0)
+        assert kernels.polyline_length(p) == float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())

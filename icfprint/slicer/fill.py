@@ -76,7 +76,8 @@ def densify(polyline: np.ndarray, max_step: float) -> np.ndarray:
 
 
 def polyline_length(p: np.ndarray) -> float:
-    return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
+    """Total length (mm); compiled: called thousands of times per slice on short lines."""
+    return kernels.polyline_length(np.ascontiguousarray(p, dtype=float)) if len(p) > 1 else 0.0
 
 
 def arc_lengths(p: np.ndarray) -> np.ndarray:

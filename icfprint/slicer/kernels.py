@@ -259,3 +259,92 @@ def raster_lookup(raster, ox, oy, cell, points):
         j = 0 if j < 0 else (ny - 1 if j > ny - 1 else j)
         out[k] = raster[i, j]
     return out
+
+
+@njit(cache=True)
+def _block_sum(values, start, n):
+    """numpy's summation of a block of at most 128 values: eight running sums, then the rest in turn."""
+    if n < 8:
+        total = 0.0
+        for i in range(start, start + n):
+            total += values[i]
+        return total
+    r0, r1, r2, r3 = values[start], values[start + 1], values[start + 2], values[start + 3]
+    r4, r5, r6, r7 = values[start + 4], values[start + 5], values[start + 6], values[start + 7]
+    i = 8
+    while i < n - n % 8:
+        r0 += values[start + i]
+        r1 += values[start + i + 1]
+        r2 += values[start + i + 2]
+        r3 += values[start + i + 3]
+        r4 += values[start + i + 4]
+        r5 += values[start + i + 5]
+        r6 += values[start + i + 6]
+        r7 += values[start + i + 7]
+        i += 8
+    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        total += values[start + i]
+        i += 1
+    return total
+
+
+@njit(cache=True)
+def _pairwise_sum(values, n):
+    """numpy's pairwise summation of values[:n] (the order ``ndarray.sum`` adds in, so lengths compared
+    with min_path agree with numpy's to the last bit): blocks of up to 128, halves (rounded down to a
+    multiple of 8) added recursively. The recursion runs on an explicit stack: numba's cache cannot
+    load a self-recursive function (it crashed the interpreter)."""
+    if n <= 128:
+        return _block_sum(values, 0, n)
+    first = np.empty(64, dtype=np.int64)  # per frame: start, length, stage (0 new, 1 left pending,
+    length = np.empty(64, dtype=np.int64)  # 2 right pending) and the left half's sum
+    stage = np.zeros(64, dtype=np.int64)
+    left = np.empty(64)
+    first[0], length[0], stage[0] = 0, n, 0
+    depth = 1
+    value = 0.0
+    returned = False  # a frame has just finished with ``value``
+    while True:
+        k = depth - 1
+        if returned:
+            if stage[k] == 1:  # the left half is done: keep it, do the right half
+                left[k] = value
+                stage[k] = 2
+                half = length[k] // 2
+                half -= half % 8
+                first[depth], length[depth], stage[depth] = first[k] + half, length[k] - half, 0
+                depth += 1
+                returned = False
+            else:  # both halves done
+                value = left[k] + value
+                depth -= 1
+                if depth == 0:
+                    return value
+            continue
+        if length[k] <= 128:
+            value = _block_sum(values, first[k], length[k])
+            depth -= 1
+            returned = True
+            if depth == 0:
+                return value
+            continue
+        half = length[k] // 2
+        half -= half % 8
+        stage[k] = 1
+        first[depth], length[depth], stage[depth] = first[k], half, 0
+        depth += 1
+
+
+@njit(cache=True)
+def polyline_length(polyline):
+    """Sum of a polyline's segment lengths, each sqrt(dx^2 + dy^2), added as numpy adds."""
+    n = len(polyline)
+    if n < 2:
+        return 0.0
+    lengths = np.empty(n - 1)
+    for i in range(n - 1):
+        dx = polyline[i + 1, 0] - polyline[i, 0]
+        dy = polyline[i + 1, 1] - polyline[i, 1]
+        lengths[i] = math.sqrt(dx * dx + dy * dy)
+    return _pairwise_sum(lengths, n - 1)
