@@ -733,7 +733,6 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
                      np.array([traced[key][0][0] for key in keys]), np.array([traced[key][1][0] for key in keys]))
         first_fits = dict(zip(keys, first.tolist()))
     out = []
-    chunk = 6
     for k, line in enumerate(lines):
         pieces = {}
         for at_end in (False, True):
@@ -744,12 +743,14 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
             if ext_raster[i[0], j[0]]:
                 continue
             n_ok = 1
+            size = 1  # most extensions stop at their second point: test one, then twice as many each time
             while n_ok < len(ext):
-                sl = slice(n_ok, n_ok + chunk)
+                sl = slice(n_ok, n_ok + size)
                 ok = allowed(k, at_end, ext[sl], normal[sl])
                 n_ok += int(np.argmin(ok)) if not ok.all() else len(ok)
                 if not ok.all():
                     break
+                size = min(2 * size, 8)
             piece = ext[:n_ok]
             pieces[at_end] = piece
             i, j = ext_cells(densify(piece, ext_cell) if len(piece) > 1 else piece)
