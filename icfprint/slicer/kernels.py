@@ -1,11 +1,15 @@
-"""Compiled inner loops of the slicer (numba): the streamline tracer's step loop and the painting of
-accepted lines into the fill's occupancy rasters.
+"""Compiled inner loops of the slicer (numba): the streamline tracer's step loop (``trace_streamline``
+with ``director_at`` and ``clearance_at``), stamping accepted lines into the fill's occupancy rasters
+(``stamp_disks``), the neighbour-seed probes (``first_blocked``), bilinear grid lookups (``bilinear``),
+``densify``, raster lookups and polyline lengths.
 
 Jobard-Lefer filling is sequential by nature (each new line must see every line accepted before it),
-so these loops cannot be vectorised across lines; in pure Python they were a quarter of the slice of a
-100 x 100 mm radial pattern (tracing 3.1 s, painting 2.0 s of 26 s). numba compiles them once per
-install (``cache=True``) from the same arithmetic, without fastmath, so results follow IEEE rounding
-as the Python loop did.
+so these loops cannot be vectorised across lines; in Python and numpy (thousands of calls on short
+arrays) they were a quarter of the slice of a 100 x 100 mm radial pattern (tracing 3.1 s, painting 2.0 s
+of 26 s). numba compiles them once per install (``cache=True``, about 5 s) from the same arithmetic,
+without fastmath, so results follow IEEE rounding as the numpy code did (polyline lengths even add in
+numpy's pairwise order). No kernel checks bounds: callers pass C-contiguous float arrays and grids of at
+least 2 x 2 nodes (``FieldGrid`` enforces it), and indices are clamped inside each kernel.
 
 Stop reasons returned by :func:`trace_streamline` are small integers; ``STOP_REASONS`` names them.
 """

@@ -80,7 +80,8 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
     dense = [densify(l, tree_step_ratio * spacing) for l in lines]
     owner = np.concatenate([np.full(len(d), k) for k, d in enumerate(dense)])
     all_dense = np.vstack(dense)
-    # unbalanced and uncompacted: builds in about half the time, same nearest-neighbour answers
+    # unbalanced and uncompacted: builds in about half the time, same nearest distances (a tie between two
+    # vertices may resolve to the other one)
     tree = cKDTree(all_dense, balanced_tree=False, compact_nodes=False)
     # Outward tangents at line ends: space beyond another line's flat end is not that line's to paint,
     # so a probe whose nearest vertex is an end it has passed counts as free.
