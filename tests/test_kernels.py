@@ -173,3 +173,40 @@ def test_polyline_length_adds_as_numpy_does():
     for n in [2, 3, 8, 9, 15, 16, 17, 128, 129, 130, 136, 255, 256, 257, 1000, 4097, 20001]:
         p = np.cumsum(rng.normal(size=(n, 2)) * 10.0 ** rng.uniform(-3, 1), axis=0)
         assert kernels.polyline_length(p) == float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+
+
+def test_seed_placement_matches_the_vectorised_rule():
+    """fill._neighbour_seeds' seed rule in numpy (as it was written before it was compiled) against the
+    two kernels: a seed at a spacing, or mid-gap when the next line is closer than two spacings; pulled
+    back onto the inset where its band would leave the shape if that keeps it 1.05 d_test from its line;
+    accepted only at least the insertion distance out, inside the shape, on a free 'near' cell."""
+    field = D.azimuthal(shape=D.disk(radius_mm=1.5))
+    grid = _grid(field, cell=0.05)
+    rng = np.random.default_rng(9)
+    n = 400
+    base = rng.uniform(-1.6, 1.6, (n, 2))
+    angle = rng.uniform(0, 2 * np.pi, n)
+    direction = np.column_stack([np.cos(angle), np.sin(angle)])
+    first = np.where(rng.random(n) < 0.5, rng.uniform(0.15, 0.4, n), np.inf)
+    spacing, d_test, min_offset = 0.2, 0.14, 0.76 * 0.2 - 1e-12
+    near = rng.random((140, 140)) < 0.3
+    nx, ny = grid.shape
+    sd = grid.signed_distance.reshape(-1)
+    offset, seeds, distance = kernels.seeds_beside(base, direction, first, spacing, d_test, sd, grid.origin[0],
+                                                   grid.origin[1], grid.cell_mm, nx, ny)
+    gap = first + d_test
+    offset0 = np.where(gap < 2 * spacing, 0.5 * gap, spacing)
+    seeds0 = base + offset0[:, None] * direction
+    assert np.array_equal(offset, offset0) and np.array_equal(seeds, seeds0)
+    assert np.array_equal(distance, grid.distance(seeds0))
+    clearance = distance - rng.uniform(0.0, 0.1, n)  # some seeds' bands leave the shape
+    ok = kernels.accept_seeds(seeds, direction, offset, clearance, distance, d_test, min_offset, sd, grid.origin[0],
+                              grid.origin[1], grid.cell_mm, nx, ny, near, -2.0, -2.0, 0.03)
+    pull = np.maximum(-clearance, 0.0)
+    ok0 = (offset0 + np.minimum(clearance, 0.0) >= d_test * 1.05) & (offset0 >= min_offset)
+    seeds1 = np.where(ok0[:, None], seeds0 - pull[:, None] * direction, seeds0)
+    i = np.clip(np.rint((seeds1[:, 0] + 2.0) / 0.03).astype(int), 0, 139)
+    j = np.clip(np.rint((seeds1[:, 1] + 2.0) / 0.03).astype(int), 0, 139)
+    ok0 &= ~near[i, j] & (grid.distance(seeds1) > 0.0)
+    assert np.array_equal(ok, ok0) and np.array_equal(seeds, seeds1)
+    assert ok.any() and not ok.all() and (ok0 & (pull > 0)).any()

@@ -978,22 +978,16 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
     # distance to the next line's blocked zone along the normal (inf if none within 2 spacings)
     first = kernels.first_blocked(rasters.blocked, rasters.origin[0], rasters.origin[1], rasters.cell,
                                   base, direction, probes)
-    gap = first + d_test  # centre of the neighbour line
-    offset = np.where(gap < 2.0 * spacing, 0.5 * gap, spacing)
-    seeds = base + offset[:, None] * direction
-    distance = grid.distance(seeds)
+    nx, ny = grid.shape
+    offset, seeds, distance = kernels.seeds_beside(base, direction, first, spacing, d_test, grid.signed_distance.reshape(-1),
+                                                   grid.origin[0], grid.origin[1], grid.cell_mm, nx, ny)
     g = distance.copy()
     close = g < half_width  # the inset is at most a half width: only seeds that close need it
     if close.any():
         g[close] -= boundary_inset(grid, seeds[close], grid.director(seeds[close]), half_width)
-    pull = np.maximum(-g, 0.0)
-    pulled = seeds - pull[:, None] * direction
-    ok = (offset + np.minimum(g, 0.0) >= d_test * 1.05) & (offset >= insert_ratio * spacing - 1e-12)
-    seeds = np.where(ok[:, None], pulled, seeds)
-    moved = ok & (pull > 0.0)  # only these seeds moved: the others keep the distance looked up above
-    if moved.any():
-        distance[moved] = grid.distance(seeds[moved])
-    ok &= ~rasters.lookup(rasters.near, seeds) & (distance > 0.0)
+    ok = kernels.accept_seeds(seeds, direction, offset, g, distance, d_test, insert_ratio * spacing - 1e-12,
+                              grid.signed_distance.reshape(-1), grid.origin[0], grid.origin[1], grid.cell_mm, nx, ny,
+                              rasters.near, rasters.origin[0], rasters.origin[1], rasters.cell)
     out = []
     for k, side in enumerate((1.0, -1.0)):
         part = slice(k * n, (k + 1) * n)

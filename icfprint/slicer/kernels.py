@@ -199,27 +199,79 @@ def first_blocked(raster, ox, oy, cell, base, direction, probes):
     return out
 
 
+@njit(cache=True, inline="always")
+def _bilinear_at(values, ox, oy, cell, nx, ny, x, y):
+    fx = (x - ox) / cell
+    fy = (y - oy) / cell
+    if math.isnan(fx) or math.isnan(fy):
+        return np.nan  # (a cast of NaN to a cell index would read anywhere; +-inf clamps below)
+    fx = min(max(fx, 0.0), nx - 1.000001)
+    fy = min(max(fy, 0.0), ny - 1.000001)
+    i = int(fx)
+    j = int(fy)
+    tx = fx - i
+    ty = fy - j
+    c = i * ny + j
+    return (values[c] * ((1 - tx) * (1 - ty)) + values[c + ny] * (tx * (1 - ty))
+            + values[c + 1] * ((1 - tx) * ty) + values[c + ny + 1] * (tx * ty))
+
+
 @njit(cache=True)
 def bilinear(values, ox, oy, cell, nx, ny, points):
     """Bilinear interpolation of the flat (nx x ny, C order) grid ``values`` at points (n, 2), cells of
     ``cell`` mm from (ox, oy), clamped to the grid (the vectorised ``FieldGrid`` lookups)."""
     out = np.empty(len(points))
     for k in range(len(points)):
-        fx = (points[k, 0] - ox) / cell
-        fy = (points[k, 1] - oy) / cell
-        if math.isnan(fx) or math.isnan(fy):
-            out[k] = np.nan  # (a cast of NaN to a cell index would read anywhere; +-inf clamps below)
-            continue
-        fx = min(max(fx, 0.0), nx - 1.000001)
-        fy = min(max(fy, 0.0), ny - 1.000001)
-        i = int(fx)
-        j = int(fy)
-        tx = fx - i
-        ty = fy - j
-        c = i * ny + j
-        out[k] = (values[c] * ((1 - tx) * (1 - ty)) + values[c + ny] * (tx * (1 - ty))
-                  + values[c + 1] * ((1 - tx) * ty) + values[c + ny + 1] * (tx * ty))
+        out[k] = _bilinear_at(values, ox, oy, cell, nx, ny, points[k, 0], points[k, 1])
     return out
+
+
+@njit(cache=True)
+def seeds_beside(base, direction, first, spacing, d_test, sd, ox, oy, cell, nx, ny):
+    """Jobard & Lefer's seed beside each point (``fill._neighbour_seeds``): at ``spacing`` along its
+    direction, or in the middle of the gap to the next line's blocked zone (starting ``first`` mm away,
+    d_test short of that line's centre) when that line is closer than two spacings. Returns the offsets,
+    the seeds and their signed distances to the boundary (bilinear on ``sd``, as ``FieldGrid.distance``)."""
+    n = len(base)
+    offset = np.empty(n)
+    seeds = np.empty((n, 2))
+    distance = np.empty(n)
+    for k in range(n):
+        gap = first[k] + d_test  # centre of the neighbour line
+        offset[k] = 0.5 * gap if gap < 2.0 * spacing else spacing
+        seeds[k, 0] = base[k, 0] + offset[k] * direction[k, 0]
+        seeds[k, 1] = base[k, 1] + offset[k] * direction[k, 1]
+        distance[k] = _bilinear_at(sd, ox, oy, cell, nx, ny, seeds[k, 0], seeds[k, 1])
+    return offset, seeds, distance
+
+
+@njit(cache=True)
+def accept_seeds(seeds, direction, offset, clearance, distance, d_test, min_offset, sd, ox, oy, cell, nx, ny,
+                 near, near_ox, near_oy, near_cell):
+    """Seeds beside a line that may be tried (``fill._neighbour_seeds``): one whose band would leave the
+    shape (``clearance`` < 0: its distance to the boundary less the inset its band needs) is pulled back
+    along its direction onto the inset when that keeps it d_test x 1.05 from its own line; a seed must
+    be at least ``min_offset`` from its line, inside the shape, and on a cell of ``near`` not yet set.
+    ``seeds`` is moved in place; returns the accepted flags."""
+    n = len(seeds)
+    ok = np.zeros(n, dtype=np.bool_)
+    nnx, nny = near.shape
+    for k in range(n):
+        g = clearance[k]
+        if not (offset[k] + min(g, 0.0) >= d_test * 1.05 and offset[k] >= min_offset):
+            continue
+        pull = max(-g, 0.0)
+        d = distance[k]
+        if pull > 0.0:
+            seeds[k, 0] = seeds[k, 0] - pull * direction[k, 0]
+            seeds[k, 1] = seeds[k, 1] - pull * direction[k, 1]
+            d = _bilinear_at(sd, ox, oy, cell, nx, ny, seeds[k, 0], seeds[k, 1])
+        i = int(np.rint((seeds[k, 0] - near_ox) / near_cell))
+        j = int(np.rint((seeds[k, 1] - near_oy) / near_cell))
+        i = 0 if i < 0 else (nnx - 1 if i > nnx - 1 else i)
+        j = 0 if j < 0 else (nny - 1 if j > nny - 1 else j)
+        ok[k] = (not near[i, j]) and d > 0.0
+    return ok
 
 
 @njit(cache=True)
