@@ -48,7 +48,7 @@ def test_hole_seeds_match_the_sorting_reference(seed, shape, min_gap, density):
     # the raster has half the grid's cell: every second raster cell is a grid node
     blocked = np.zeros((2 * nx, 2 * ny), dtype=bool)
     blocked[::2, ::2] = blocked_grid
-    rasters = types.SimpleNamespace(blocked=blocked)
+    rasters = types.SimpleNamespace(separation=blocked)
     got = _hole_seeds(grid, rasters, 0.15, min_gap, 0.1)
     want = _reference(grid, blocked_grid, 0.15, min_gap, 0.1)
     assert len(want) > 0

@@ -167,8 +167,9 @@ def test_grids_the_kernels_cannot_read_are_refused():
 def test_polyline_length_adds_as_numpy_does():
     """Lengths decide min_path (a line lengthened to exactly 1 mm must not read 0.99999999999994):
     the kernel sums the segment lengths in numpy's pairwise order, so it equals numpy's sum bit for bit,
-    across the block sizes where that order changes (8, 128 and their multiples), and loads from
-    numba's cache (a self-recursive version crashed the interpreter there)."""
+    across the block sizes where that order changes (8, 128 and their multiples). (Its recursion runs on
+    an explicit stack: a self-recursive version crashed the interpreter when loaded from numba's cache,
+    which test_kernels_load_from_a_fresh_cache covers.)"""
     rng = np.random.default_rng(8)
     for n in [2, 3, 8, 9, 15, 16, 17, 128, 129, 130, 136, 255, 256, 257, 1000, 4097, 20001]:
         p = np.cumsum(rng.normal(size=(n, 2)) * 10.0 ** rng.uniform(-3, 1), axis=0)
@@ -210,3 +211,40 @@ def test_seed_placement_matches_the_vectorised_rule():
     ok0 &= ~near[i, j] & (grid.distance(seeds1) > 0.0)
     assert np.array_equal(ok, ok0) and np.array_equal(seeds, seeds1)
     assert ok.any() and not ok.all() and (ok0 & (pull > 0)).any()
+
+
+def test_kernels_compile_where_numba_cannot_cache():
+    """A read-only install with no writable user cache directory: numba refuses cache=True at decoration
+    ("no locator available"), which failed every import of the slicer. ``kernels.compiled`` then
+    compiles without the cache; a function with no source file raises the same error. (In a process of
+    its own: numba's in-process compiler state from this fallback kept a later slice's rasters alive in
+    test_slicing_leaves_no_reference_cycle_holding_its_rasters.)"""
+    import subprocess
+    import sys
+
+    script = ("from icfprint.slicer import kernels; ns = {}; "
+              "exec(compile('def add_one(x):\\n    return x + 1\\n', '<no file>', 'exec'), ns); "
+              "print(kernels.compiled(ns['add_one'])(1))")
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.strip() == "2"
+
+
+@pytest.mark.slow
+def test_kernels_load_from_a_fresh_cache(tmp_path):
+    """Twice in new processes with an empty cache directory: the first compiles and writes the cache,
+    the second loads every kernel from it and gets the same slice (a cached self-recursive kernel once
+    crashed the second process)."""
+    import os
+    import subprocess
+    import sys
+
+    script = ("from icfprint import director as D; from icfprint.slicer import SliceSettings, slice_field; "
+              "t = slice_field(D.radial(shape=D.disk(radius_mm=1.5)), SliceSettings()); "
+              "print(len(t.points), float(t.points.sum()))")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    runs = [subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300)
+            for _ in range(2)]
+    assert [r.returncode for r in runs] == [0, 0], runs[-1].stderr[-2000:]
+    assert runs[0].stdout == runs[1].stdout
+    assert any(tmp_path.rglob("*.nbi"))  # the cache was written where it was told

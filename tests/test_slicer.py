@@ -881,20 +881,21 @@ def test_rings_stay_closed_and_are_not_continued_past_their_seam(variable_width)
     assert tp.path_lengths().min() > 0.9 * np.pi * 0.2  # the core ring (0.63 mm traced; 0.60 recentred)
 
 
-@pytest.mark.parametrize("edge_stop, expected", [(None, 0.14), (0.1, 0.1)])
-def test_lines_meeting_an_edge_contour_stop_at_the_edge_stop(edge_stop, expected):
+@pytest.mark.parametrize("spacing, edge_stop, expected", [(0.2, None, 0.14), (0.2, 0.1, 0.1), (0.3, 0.1, 0.135)])
+def test_lines_meeting_an_edge_contour_stop_at_the_edge_stop(spacing, edge_stop, expected):
     """A uniform field at 10 deg in a 10 x 3 mm rectangle: the edge contour half a width under the top
     side (the director within 15 deg of it) is met by the oblique lines at 10 deg. Each stops where its
-    centre comes within the edge stop of the contour (raster cells of spacing / 8 = 25 um: the stop
+    centre comes within the edge stop of the contour (raster cells of spacing / 8, 25-38 um: the stop
     lands within a cell of it), by default the termination distance (0.7 x 0.2 mm), at constant width
     half a line width (SliceSettings.edge_stop_mm): its flat end then crosses the contour band's edge
-    at its middle, so the hole and the overlap it leaves under the contour are equal triangles."""
+    at its middle, so the hole and the overlap it leaves under the contour are equal triangles. Never
+    nearer than the hard limit (0.45 x 0.3 mm at 0.3 mm spacing), which would clip the end back to it."""
     from icfprint.slicer.fill import fill_streamlines
     from icfprint.slicer.grid import sample_field
 
     field = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=math.radians(10.0))
     grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
-    lines = fill_streamlines(grid, field.shape, spacing=0.2, line_width=0.2, min_path=1.0, termination_ratio=0.7,
+    lines = fill_streamlines(grid, field.shape, spacing=spacing, line_width=0.2, min_path=1.0, termination_ratio=0.7,
                              insert_ratio=0.76, edge_max_error_deg=15.0, edge_stop=edge_stop)
     top = [l for l in lines if np.all(np.abs(l[:, 1] - 2.9) < 1e-6)]
     assert len(top) == 1 and np.ptp(top[0][:, 0]) > 9.0  # the contour along the whole top side
@@ -903,11 +904,12 @@ def test_lines_meeting_an_edge_contour_stop_at_the_edge_stop(edge_stop, expected
     # ends of the lines that run into the contour (the next row stops on those lines, 0.27 mm down),
     # away from the sides (where the side's own stop rules)
     gaps = np.array([contour.distance(e) for e in ends if 0.5 < e.x < 9.5])
-    # (a line that would be shorter than min_path is lengthened up to the hard limit, 0.09 mm: 3 of 9
-    # by default here, so the median is the test)
-    first = gaps[gaps < 0.2]
-    assert len(first) >= 8
-    assert np.median(first) == pytest.approx(expected, abs=0.02)
+    # (a line that would be shorter than min_path is lengthened up to the hard limit, 0.09 mm at 0.2 mm
+    # spacing: 3 of 9 by default here, so the median is the test; 15 um apart the three cases' windows
+    # do not overlap)
+    first = gaps[gaps < expected + 0.06]
+    assert len(first) >= 4  # 9 at 0.2 mm spacing, 5 at 0.3
+    assert np.median(first) == pytest.approx(expected, abs=0.015)
 
 
 @pytest.mark.parametrize("width_mm", [0.3, 0.32, 0.33])
@@ -932,3 +934,27 @@ def test_seeds_keep_their_clearance_from_an_edge_contour():
     tp = slice_field(field, SliceSettings(bend_max_turn_deg=0.0, termination_ratio=0.9))
     assert tp.n_paths == 2
     assert slice_quality(tp, field)["overlap"] == 0.0
+
+
+@pytest.mark.parametrize("gap_mm", [0.32, 0.33])
+def test_mid_gap_seeds_beside_an_edge_contour_sit_in_the_middle(gap_mm):
+    """A contour line blocks traces only half a width out, but the seeds beside a line 0.32-0.33 mm
+    under it must still measure the gap to its centre (the 'separation' raster): the seed goes to the
+    middle of the gap, within a raster cell (25 um: the probes step by a cell). Measured on the blocked
+    raster, the gap read 0.04 mm too wide and no seed was taken in 0.31-0.34 mm gaps (review of the edge
+    stop)."""
+    from icfprint.slicer.fill import _neighbour_seeds, _Rasters
+    from icfprint.slicer.grid import sample_field
+
+    field = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=0.0)
+    grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
+    rasters = _Rasters(grid, 0.2, 0.14, 0.152, 0.09, edge_stop=0.1)
+    xs = np.linspace(1.0, 9.0, 81)
+    contour = np.column_stack([xs, np.full_like(xs, 2.9)])
+    line = np.column_stack([xs, np.full_like(xs, 2.9 - gap_mm)])
+    rasters.paint(contour, edge=True)
+    rasters.paint(line)
+    seeds = np.array(_neighbour_seeds(line, grid, rasters, 0.2, 0.14, 0.1, 0.76, np.inf, {}))
+    above = seeds[seeds[:, 1] > line[0, 1]]
+    assert len(above) > 20
+    assert np.median(above[:, 1]) == pytest.approx(2.9 - 0.5 * gap_mm, abs=0.025)

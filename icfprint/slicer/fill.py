@@ -149,7 +149,10 @@ def _self_clearance(points: np.ndarray, radius: float) -> np.ndarray:
 
 
 class _Rasters:
-    """The 'blocked' and 'near' occupancy rasters of accepted lines (fine cells over the field grid)."""
+    """Occupancy rasters of accepted lines (fine cells over the field grid): 'blocked' (cells within the
+    termination distance d_test of a line, where traces stop), 'near' (within the seed clearance, where no
+    seed is tried), 'hard' (within the hard limit, how far a lengthened line may go), and 'separation'
+    (within d_test of every line: the distance to the next line that seeds and hole fills measure)."""
 
     def __init__(self, grid: FieldGrid, spacing: float, d_test: float, seed_clearance: float, hard: float,
                  edge_stop: float | None = None):
@@ -162,15 +165,17 @@ class _Rasters:
         nx = int(np.ceil((xmax - xmin) / self.cell)) + 1
         ny = int(np.ceil((ymax - ymin) / self.cell)) + 1
         self.blocked = np.zeros((nx, ny), dtype=bool)
-        # Edge contour lines block other lines only within edge_stop (see fill_streamlines), but keep seeds
-        # at the seed clearance and other contour lines at d_test like any line: then 'near' and the
-        # contours' own raster cannot be 'blocked' (a second contour 0.1 mm from the first in a 0.3 mm
-        # strip printed it twice, 24 % spill once bent apart; seeds were taken 0.1 mm from a contour)
+        # Edge contour lines stop other lines' traces at edge_stop (see fill_streamlines), but are as far
+        # from everything else as any line: seeds keep the seed clearance from them, the next contour and
+        # the seeds' gap measure see them d_test wide. So with a shorter edge stop 'near' and 'separation'
+        # are rasters of their own (sharing 'blocked', a second contour 0.1 mm from the first in a 0.3 mm
+        # strip printed it twice, 24 % spill once bent apart; seeds were taken 0.1 mm from a contour, and
+        # mid-gap seeds beside one sat 20 um off the middle, none at all in 0.31-0.34 mm gaps).
         edge_apart = edge_stop is not None and edge_stop < d_test - 1e-12
         # Equal clearances (the default) share one raster.
         self.near_same = abs(seed_clearance - d_test) < 1e-12 and not edge_apart
         self.near = self.blocked if self.near_same else np.zeros((nx, ny), dtype=bool)
-        self.edges = np.zeros((nx, ny), dtype=bool) if edge_apart else self.blocked
+        self.separation = np.zeros((nx, ny), dtype=bool) if edge_apart else self.blocked
         self.hard = np.zeros((nx, ny), dtype=bool)
         self.hard_disk = _disk_offsets(hard / self.cell - 0.38)
         # A lookup rounds to the nearest cell centre (error up to cell/sqrt 2, mean ~ cell/3): paint the disk
@@ -193,14 +198,14 @@ class _Rasters:
         return flat.reshape(points.shape[:-1])
 
     def paint(self, polyline: np.ndarray, *, edge: bool = False) -> None:
-        """Mark the cells within each clearance of ``polyline``: for an edge contour line, 'blocked' only
-        within ``edge_stop`` and 'edges' (the other contour lines' test) within d_test."""
+        """Mark the cells within each clearance of ``polyline`` (an edge contour line: 'blocked' only within
+        ``edge_stop``)."""
         i, j = self.cells(densify(polyline, 0.7 * self.cell))
         layers = [(self.blocked, self.edge_disk if edge else self.blocked_disk), (self.hard, self.hard_disk)]
         if not self.near_same:
             layers.append((self.near, self.near_disk))
-        if edge and self.edges is not self.blocked:
-            layers.append((self.edges, self.blocked_disk))
+        if self.separation is not self.blocked:
+            layers.append((self.separation, self.blocked_disk))
         for raster, (di, dj) in layers:
             kernels.stamp_disks(raster, i, j, di, dj)
 
@@ -340,8 +345,10 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     d_test = termination_ratio * spacing
     xmin, ymin, xmax, ymax = shape.bounds
     max_length = 4.0 * ((xmax - xmin) + (ymax - ymin)) + 10.0 * spacing
-    rasters = _Rasters(grid, spacing, d_test, insert_ratio * spacing, HARD_RATIO * spacing,
-                       None if edge_stop is None else min(edge_stop, d_test))
+    # never farther than the termination distance, nor nearer than the hard limit (which clips a line's
+    # end back to it: at 0.3 mm spacing and 0.2 mm lines, ends stood 0.144 mm off a contour, not 0.1)
+    edge_stop = None if edge_stop is None else min(max(edge_stop, HARD_RATIO * spacing), d_test)
+    rasters = _Rasters(grid, spacing, d_test, insert_ratio * spacing, HARD_RATIO * spacing, edge_stop)
     tracer = Tracer(grid, rasters.blocked, rasters.origin, rasters.cell, step_mm=step,
                     half_width_mm=half_width, max_length_mm=max_length)
     # Same streamlines, stopped only much closer to other lines: used to lengthen a line that the normal
@@ -452,7 +459,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
             # (a closed ring meets itself at its seam by construction: not clipped there, as in try_seed)
             ring = is_ring(edge_run)
             valid = ((np.ones(len(edge_run), dtype=bool) if ring else _self_clearance(edge_run, d_test))
-                     & ~rasters.lookup(rasters.edges, edge_run))
+                     & ~rasters.lookup(rasters.separation, edge_run))
             for a, b in _valid_runs(valid):
                 run = edge_run[a:b]
                 if b - a < 2 or polyline_length(run) < min_path:
@@ -743,7 +750,7 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
             if ext_raster[i[0], j[0]]:
                 continue
             n_ok = 1
-            size = 1  # most extensions stop at their second point: test one, then twice as many each time
+            size = 1  # most extensions stop at their second point: test one, then doubling up to eight
             while n_ok < len(ext):
                 sl = slice(n_ok, n_ok + size)
                 ok = allowed(k, at_end, ext[sl], normal[sl])
@@ -855,12 +862,12 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
 
 def _hole_seeds(grid: FieldGrid, rasters: _Rasters, d_test: float, min_gap: float, half_width: float) -> np.ndarray:
     """Centres of the unfilled regions, largest first: local maxima of the distance to the nearest line
-    (distance transform of the free cells of the blocked raster, plus d_test) that are at least
+    (distance transform of the free cells of the separation raster, plus d_test) that are at least
     ``min_gap`` from every line and inside the boundary by half a line width."""
     from scipy import ndimage
 
     # The rasters share the grid's origin with half its cell: every second raster cell is a grid node.
-    blocked = rasters.blocked[::2, ::2][:grid.shape[0], :grid.shape[1]]
+    blocked = rasters.separation[::2, ::2][:grid.shape[0], :grid.shape[1]]
     free = ~blocked
     if not free.any() or blocked.shape != grid.shape:
         return np.zeros((0, 2))
@@ -976,17 +983,18 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
     direction = np.concatenate([normal, -normal])
     base = np.concatenate([line, line])
     # distance to the next line's blocked zone along the normal (inf if none within 2 spacings)
-    first = kernels.first_blocked(rasters.blocked, rasters.origin[0], rasters.origin[1], rasters.cell,
+    first = kernels.first_blocked(rasters.separation, rasters.origin[0], rasters.origin[1], rasters.cell,
                                   base, direction, probes)
     nx, ny = grid.shape
-    offset, seeds, distance = kernels.seeds_beside(base, direction, first, spacing, d_test, grid.signed_distance.reshape(-1),
+    sd = grid.signed_distance.reshape(-1)
+    offset, seeds, distance = kernels.seeds_beside(base, direction, first, spacing, d_test, sd,
                                                    grid.origin[0], grid.origin[1], grid.cell_mm, nx, ny)
     g = distance.copy()
     close = g < half_width  # the inset is at most a half width: only seeds that close need it
     if close.any():
         g[close] -= boundary_inset(grid, seeds[close], grid.director(seeds[close]), half_width)
-    ok = kernels.accept_seeds(seeds, direction, offset, g, distance, d_test, insert_ratio * spacing - 1e-12,
-                              grid.signed_distance.reshape(-1), grid.origin[0], grid.origin[1], grid.cell_mm, nx, ny,
+    ok = kernels.accept_seeds(seeds, direction, offset, g, distance, d_test, insert_ratio * spacing - 1e-12, sd,
+                              grid.origin[0], grid.origin[1], grid.cell_mm, nx, ny,
                               rasters.near, rasters.origin[0], rasters.origin[1], rasters.cell)
     out = []
     for k, side in enumerate((1.0, -1.0)):

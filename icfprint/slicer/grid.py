@@ -16,7 +16,8 @@ from scipy import ndimage
 from . import kernels
 
 
-# 30 M cells: about 1 GB for the field grid and the two occupancy rasters (4x finer, bool); a 100 x 100 mm
+# 30 M cells: about 1.2 GB for the field grid (three float arrays and a mask, 25 bytes a cell) and the
+# fill's four occupancy rasters (bool, on cells half as wide: 16 bytes a grid cell); a 100 x 100 mm
 # pattern at 0.2 mm spacing needs 4 M.
 MAX_CELLS = 3.0e7
 
@@ -51,17 +52,6 @@ class FieldGrid:
     @property
     def shape(self) -> tuple[int, int]:
         return self.c2.shape
-
-    def cell_coordinates(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Fractional cell coordinates (fx, fy) of points (..., 2)."""
-        fx = (points[..., 0] - self.origin[0]) / self.cell_mm
-        fy = (points[..., 1] - self.origin[1]) / self.cell_mm
-        return fx, fy
-
-    def nearest_cell(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        fx, fy = self.cell_coordinates(points)
-        nx, ny = self.shape
-        return (clamp(np.rint(fx).astype(np.intp), 0, nx - 1), clamp(np.rint(fy).astype(np.intp), 0, ny - 1))
 
     def _bilinear(self, arrays, points):
         points = np.asarray(points, dtype=float)

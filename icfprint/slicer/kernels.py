@@ -6,10 +6,11 @@ with ``director_at`` and ``clearance_at``), stamping accepted lines into the fil
 Jobard-Lefer filling is sequential by nature (each new line must see every line accepted before it),
 so these loops cannot be vectorised across lines; in Python and numpy (thousands of calls on short
 arrays) they were a quarter of the slice of a 100 x 100 mm radial pattern (tracing 3.1 s, painting 2.0 s
-of 26 s). numba compiles them once per install (``cache=True``, about 5 s) from the same arithmetic,
+of 26 s). numba compiles them once (``cache=True``, 5-8 s; see ``compiled``) from the same arithmetic,
 without fastmath, so results follow IEEE rounding as the numpy code did (polyline lengths even add in
 numpy's pairwise order). No kernel checks bounds: callers pass C-contiguous float arrays and grids of at
-least 2 x 2 nodes (``FieldGrid`` enforces it), and indices are clamped inside each kernel.
+least 2 x 2 nodes (``FieldGrid`` enforces it), and every cell index is clamped to its grid inside the
+kernel (a NaN coordinate to cell 0).
 
 Stop reasons returned by :func:`trace_streamline` are small integers; ``STOP_REASONS`` names them.
 """
@@ -18,25 +19,50 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+import numba
 
 STOP_REASONS = ("length", "boundary", "line", "defect", "closed")
 _LENGTH, _BOUNDARY, _LINE, _DEFECT, _CLOSED = range(5)
 
 
-@njit(cache=True, inline="always")
+def compiled(function=None, **options):
+    """``numba.njit(cache=True)``, or without the cache where numba finds nowhere to write it (a read-only
+    install with no writable user cache directory raised at import, and every scene load with it): the
+    loops then compile in each process (5-8 s) instead of once."""
+    def wrap(f):
+        try:
+            return numba.njit(cache=True, **options)(f)
+        except RuntimeError:  # "cannot cache function ...: no locator available"
+            return numba.njit(cache=False, **options)(f)
+    return wrap if function is None else wrap(function)
+
+
+@compiled(inline="always")
+def _nearest(value, n):
+    """Index of the nearest of n cells to the fractional cell coordinate ``value``, clamped to 0..n-1
+    (numpy's rint: halves to even, as ``_Rasters.cells`` rounds); NaN goes to 0, never out of range."""
+    v = np.rint(value)
+    if not v >= 0.0:
+        return 0
+    if v > n - 1:
+        return n - 1
+    return int(v)
+
+
+@compiled(inline="always")
 def _cell(x, y, ox, oy, inv_h, nx1, ny1, ny):
     """Flat index of the grid cell holding (x, y) (clamped to the grid) and the offsets inside it."""
     fx = (x - ox) * inv_h
     fy = (y - oy) * inv_h
-    fx = 0.0 if fx < 0.0 else (nx1 if fx > nx1 else fx)
-    fy = 0.0 if fy < 0.0 else (ny1 if fy > ny1 else fy)
+    # (not >= rather than <: a NaN coordinate clamps to 0 instead of casting to an index anywhere)
+    fx = 0.0 if not fx >= 0.0 else (nx1 if fx > nx1 else fx)
+    fy = 0.0 if not fy >= 0.0 else (ny1 if fy > ny1 else fy)
     i = int(fx)
     j = int(fy)
     return i * ny + j, fx - i, fy - j
 
 
-@njit(cache=True)
+@compiled
 def director_at(c2, s2, geometry, x, y, rx, ry):
     """Bilinear (cos 2psi, sin 2psi) at (x, y) turned into the unit director agreeing in sign with
     (rx, ry), and the order |(cos 2psi, sin 2psi)| (which falls towards 0 at a defect's core)."""
@@ -64,7 +90,7 @@ def director_at(c2, s2, geometry, x, y, rx, ry):
     return dx, dy, m
 
 
-@njit(cache=True)
+@compiled
 def distance_at(sd, geometry, x, y):
     """Bilinear signed distance to the boundary (mm, positive inside)."""
     ox, oy, inv_h, nx1, ny1, ny = geometry[0], geometry[1], geometry[2], geometry[3], geometry[4], int(geometry[5])
@@ -73,7 +99,7 @@ def distance_at(sd, geometry, x, y):
             + sd[k + 1] * (1.0 - tx) * ty + sd[k + ny + 1] * tx * ty)
 
 
-@njit(cache=True)
+@compiled
 def clearance_at(sd, geometry, half_width, x, y, dx, dy):
     """Signed distance to the boundary minus the inset a band of ``half_width`` heading (dx, dy) needs
     there (``trace.boundary_inset``: h |sin beta| for a band at angle beta to the inward normal)."""
@@ -89,7 +115,7 @@ def clearance_at(sd, geometry, half_width, x, y, dx, dy):
     return d - half_width * abs(gx * dy - gy * dx) / g
 
 
-@njit(cache=True)
+@compiled
 def trace_streamline(c2, s2, sd, geometry, blocked, blocked_geometry, params, x0, y0, hx, hy, closure):
     """Points (n, 2) of the streamline from (x0, y0) heading along +-(hx, hy), and the index of its stop
     reason in ``STOP_REASONS`` (see ``trace.Tracer.trace`` for the rules).
@@ -163,7 +189,7 @@ def trace_streamline(c2, s2, sd, geometry, blocked, blocked_geometry, params, x0
     return out[:n].copy(), reason
 
 
-@njit(cache=True)
+@compiled
 def stamp_disks(raster, i, j, di, dj):
     """Set the 2-D boolean ``raster`` at every cell (i + di, j + dj), clamped to the raster, for each
     centre (i, j): the union of a disk of offsets (di, dj) stamped along a line. A centre equal to the
@@ -180,7 +206,7 @@ def stamp_disks(raster, i, j, di, dj):
             raster[a, b] = True
 
 
-@njit(cache=True)
+@compiled
 def first_blocked(raster, ox, oy, cell, base, direction, probes):
     """Per point k, the first of ``probes`` (increasing distances, mm) at which base[k] + probe x
     direction[k] falls on a set cell of the 2-D ``raster`` (cells of ``cell`` mm from (ox, oy), nearest
@@ -189,18 +215,18 @@ def first_blocked(raster, ox, oy, cell, base, direction, probes):
     out = np.full(len(base), np.inf)
     for k in range(len(base)):
         for p in probes:
-            i = int(np.rint((base[k, 0] + p * direction[k, 0] - ox) / cell))
-            j = int(np.rint((base[k, 1] + p * direction[k, 1] - oy) / cell))
-            i = 0 if i < 0 else (nx - 1 if i > nx - 1 else i)
-            j = 0 if j < 0 else (ny - 1 if j > ny - 1 else j)
+            i = _nearest((base[k, 0] + p * direction[k, 0] - ox) / cell, nx)
+            j = _nearest((base[k, 1] + p * direction[k, 1] - oy) / cell, ny)
             if raster[i, j]:
                 out[k] = p
                 break
     return out
 
 
-@njit(cache=True, inline="always")
+@compiled(inline="always")
 def _bilinear_at(values, ox, oy, cell, nx, ny, x, y):
+    """Bilinear lookup as ``FieldGrid`` does it (dividing by the cell; the tracer's ``_cell`` multiplies
+    by its inverse, as the scalar tracer did: each kernel keeps the rounding of the code it replaced)."""
     fx = (x - ox) / cell
     fy = (y - oy) / cell
     if math.isnan(fx) or math.isnan(fy):
@@ -216,7 +242,7 @@ def _bilinear_at(values, ox, oy, cell, nx, ny, x, y):
             + values[c + 1] * ((1 - tx) * ty) + values[c + ny + 1] * (tx * ty))
 
 
-@njit(cache=True)
+@compiled
 def bilinear(values, ox, oy, cell, nx, ny, points):
     """Bilinear interpolation of the flat (nx x ny, C order) grid ``values`` at points (n, 2), cells of
     ``cell`` mm from (ox, oy), clamped to the grid (the vectorised ``FieldGrid`` lookups)."""
@@ -226,7 +252,7 @@ def bilinear(values, ox, oy, cell, nx, ny, points):
     return out
 
 
-@njit(cache=True)
+@compiled
 def seeds_beside(base, direction, first, spacing, d_test, sd, ox, oy, cell, nx, ny):
     """Jobard & Lefer's seed beside each point (``fill._neighbour_seeds``): at ``spacing`` along its
     direction, or in the middle of the gap to the next line's blocked zone (starting ``first`` mm away,
@@ -245,7 +271,7 @@ def seeds_beside(base, direction, first, spacing, d_test, sd, ox, oy, cell, nx, 
     return offset, seeds, distance
 
 
-@njit(cache=True)
+@compiled
 def accept_seeds(seeds, direction, offset, clearance, distance, d_test, min_offset, sd, ox, oy, cell, nx, ny,
                  near, near_ox, near_oy, near_cell):
     """Seeds beside a line that may be tried (``fill._neighbour_seeds``): one whose band would leave the
@@ -266,15 +292,13 @@ def accept_seeds(seeds, direction, offset, clearance, distance, d_test, min_offs
             seeds[k, 0] = seeds[k, 0] - pull * direction[k, 0]
             seeds[k, 1] = seeds[k, 1] - pull * direction[k, 1]
             d = _bilinear_at(sd, ox, oy, cell, nx, ny, seeds[k, 0], seeds[k, 1])
-        i = int(np.rint((seeds[k, 0] - near_ox) / near_cell))
-        j = int(np.rint((seeds[k, 1] - near_oy) / near_cell))
-        i = 0 if i < 0 else (nnx - 1 if i > nnx - 1 else i)
-        j = 0 if j < 0 else (nny - 1 if j > nny - 1 else j)
+        i = _nearest((seeds[k, 0] - near_ox) / near_cell, nnx)
+        j = _nearest((seeds[k, 1] - near_oy) / near_cell, nny)
         ok[k] = (not near[i, j]) and d > 0.0
     return ok
 
 
-@njit(cache=True)
+@compiled
 def densify(polyline, max_step):
     """``polyline`` with points inserted so that no segment is longer than ``max_step`` (the original
     vertices kept): a segment of length L gets ceil(L / max_step) equal parts (at least one)."""
@@ -302,22 +326,20 @@ def densify(polyline, max_step):
     return out
 
 
-@njit(cache=True)
+@compiled
 def raster_lookup(raster, ox, oy, cell, points):
     """``raster`` (2-D) at the cells nearest to points (n, 2) (cells of ``cell`` mm from (ox, oy),
     clamped to the raster)."""
     nx, ny = raster.shape
     out = np.empty(len(points), dtype=raster.dtype)
     for k in range(len(points)):
-        i = int(np.rint((points[k, 0] - ox) / cell))
-        j = int(np.rint((points[k, 1] - oy) / cell))
-        i = 0 if i < 0 else (nx - 1 if i > nx - 1 else i)
-        j = 0 if j < 0 else (ny - 1 if j > ny - 1 else j)
+        i = _nearest((points[k, 0] - ox) / cell, nx)
+        j = _nearest((points[k, 1] - oy) / cell, ny)
         out[k] = raster[i, j]
     return out
 
 
-@njit(cache=True)
+@compiled
 def _block_sum(values, start, n):
     """numpy's summation of a block of at most 128 values: eight running sums, then the rest in turn."""
     if n < 8:
@@ -345,7 +367,7 @@ def _block_sum(values, start, n):
     return total
 
 
-@njit(cache=True)
+@compiled
 def _pairwise_sum(values, n):
     """numpy's pairwise summation of values[:n] (the order ``ndarray.sum`` adds in, so lengths compared
     with min_path agree with numpy's to the last bit): blocks of up to 128, halves (rounded down to a
@@ -392,7 +414,7 @@ def _pairwise_sum(values, n):
         depth += 1
 
 
-@njit(cache=True)
+@compiled
 def polyline_length(polyline):
     """Sum of a polyline's segment lengths, each sqrt(dx^2 + dy^2), added as numpy adds."""
     n = len(polyline)

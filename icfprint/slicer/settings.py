@@ -107,11 +107,11 @@ class SliceSettings:
     @property
     def edge_stop_mm(self) -> float | None:
         """How far from an edge contour line other lines stop (mm): at constant width half a line width
-        (``EDGE_STOP_WIDTH_RATIO``), never farther than the termination distance; None with variable
-        width (the termination distance, as from any line)."""
+        (``EDGE_STOP_WIDTH_RATIO``; the fill keeps it between its hard limit and the termination distance);
+        None with variable width (the termination distance, as from any line)."""
         if self.variable_width:
             return None
-        return min(EDGE_STOP_WIDTH_RATIO * self.line_width_mm, self.termination * self.spacing_mm)
+        return EDGE_STOP_WIDTH_RATIO * self.line_width_mm
 
     @property
     def gap_extension(self) -> float:

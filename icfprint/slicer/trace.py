@@ -57,16 +57,16 @@ class Tracer:
                  blocked_cell: float, *, step_mm: float, half_width_mm: float, max_length_mm: float):
         if not blocked.flags.c_contiguous:
             raise ValueError("blocked raster must be C-contiguous")
-        self.c2 = np.ascontiguousarray(grid.c2, dtype=np.float64).reshape(-1)
-        self.s2 = np.ascontiguousarray(grid.s2, dtype=np.float64).reshape(-1)
-        self.sd = np.ascontiguousarray(grid.signed_distance, dtype=np.float64).reshape(-1)
+        # flat views (FieldGrid holds C-contiguous float64 arrays)
+        self.c2 = grid.c2.reshape(-1)
+        self.s2 = grid.s2.reshape(-1)
+        self.sd = grid.signed_distance.reshape(-1)
         nx, ny = grid.shape
         self.geometry = np.array([grid.origin[0], grid.origin[1], 1.0 / grid.cell_mm, nx - 1.000001,
                                   ny - 1.000001, ny, grid.cell_mm])
         self.blocked = blocked.view(np.uint8).reshape(-1)
         self.blocked_geometry = np.array([blocked_origin[0], blocked_origin[1], 1.0 / blocked_cell,
                                           blocked.shape[0], blocked.shape[1]], dtype=float)
-        self.step = step_mm
         self.half_width = half_width_mm
         max_steps = int(math.ceil(max_length_mm / step_mm))
         self.params = np.array([step_mm, half_width_mm, max_steps * step_mm, math.cos(MAX_TURN_PER_STEP_RAD),
