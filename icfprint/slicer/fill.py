@@ -4,7 +4,8 @@ arbitrary density"), tuned for printing.
 * A queue of accepted lines; from every point of a line, a seed is tried at +-spacing on each side
   (in order along the line). A seed is used only if it is at least ~spacing from every accepted line
   and inside the boundary inset; its streamline is traced both ways until it comes closer than
-  ``termination_ratio x spacing`` to an accepted line, reaches the boundary inset or a defect.
+  ``termination_ratio x spacing`` to an accepted line (to an edge contour line: ``edge_stop``, half a
+  width at constant width), reaches the boundary inset or a defect.
 * A seed that would fall outside the boundary inset is pulled back onto it (if that keeps it farther
   than the termination distance from its source line), so the last line before an edge parallel to the
   director hugs the edge instead of leaving a sliver unprinted.
@@ -14,7 +15,7 @@ arbitrary density"), tuned for printing.
 * The first lines start half a line width inside the boundary wherever the director runs along it, then
   from a lattice over whatever is still free (other components, regions the front cannot reach).
 * Hole filling: seeds at the centres of the regions still farther than ``HOLE_RATIO x spacing`` from
-  every line (distance transform of the blocked raster), e.g. the arc strip's ends, whose streamlines
+  every line (distance transform of the separation raster), e.g. the arc strip's ends, whose streamlines
   enter through an edge no front reaches. Such a line with an end on the boundary may be as short as
   ``HOLE_MIN_RATIO x min_path`` when traced (the shape's corner makes it short); if a neighbour stopped
   its other end, that end is then lengthened along its streamline to min_path over the neighbour, so a
@@ -25,8 +26,10 @@ arbitrary density"), tuned for printing.
 * Ends stopped by the boundary are continued until the centre line is on it, straight or, where the
   line meets the edge at a shallow angle, along the streamline (``extend_to_boundary``).
 
-Accepted lines are painted into two rasters (cells of spacing/8): "blocked" (within the termination
-distance: tracing stops there) and "near" (within ``insert_ratio x spacing``: no seed there).
+Accepted lines are painted into occupancy rasters (cells of spacing/8; ``_Rasters`` says which is which):
+"blocked" (tracing stops there), "near" (no seed there), "hard" (a lengthened line's limit) and
+"separation" (every line at the termination distance, for the gaps seeds and hole fills measure). The
+sequential loops over them (tracing, stamping, probing) are compiled (``kernels``).
 """
 from __future__ import annotations
 
