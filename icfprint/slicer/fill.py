@@ -188,10 +188,13 @@ class _Rasters:
         self.near_disk = _disk_offsets(seed_clearance / self.cell - 0.38)
 
     def cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(i, j) of the cells nearest to points (..., 2), clamped to the rasters: the rounding every
+        raster lookup here uses (``kernels._nearest``)."""
+        points = np.asarray(points, dtype=float)
         nx, ny = self.blocked.shape
-        i = clamp(np.rint((points[..., 0] - self.origin[0]) / self.cell).astype(np.intp), 0, nx - 1)
-        j = clamp(np.rint((points[..., 1] - self.origin[1]) / self.cell).astype(np.intp), 0, ny - 1)
-        return i, j
+        i, j = kernels.nearest_cells(self.origin[0], self.origin[1], self.cell, nx, ny,
+                                     np.ascontiguousarray(points.reshape(-1, 2)))
+        return i.reshape(points.shape[:-1]), j.reshape(points.shape[:-1])
 
     def lookup(self, raster: np.ndarray, points: np.ndarray) -> np.ndarray:
         """``raster`` (one of this object's rasters) at the cells of points (..., 2), as ``cells`` rounds."""

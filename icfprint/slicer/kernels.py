@@ -327,6 +327,17 @@ def densify(polyline, max_step):
 
 
 @compiled
+def nearest_cells(ox, oy, cell, nx, ny, points):
+    """(i, j) of the raster cells (cells of ``cell`` mm from (ox, oy), nx x ny) nearest to points (n, 2)."""
+    i = np.empty(len(points), dtype=np.intp)
+    j = np.empty(len(points), dtype=np.intp)
+    for k in range(len(points)):
+        i[k] = _nearest((points[k, 0] - ox) / cell, nx)
+        j[k] = _nearest((points[k, 1] - oy) / cell, ny)
+    return i, j
+
+
+@compiled
 def raster_lookup(raster, ox, oy, cell, points):
     """``raster`` (2-D) at the cells nearest to points (n, 2) (cells of ``cell`` mm from (ox, oy),
     clamped to the raster)."""
