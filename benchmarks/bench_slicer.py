@@ -99,7 +99,7 @@ def scan(baseline: float):
     cases = scan_cases()
     for name, field in cases.items():
         for r in (0.6, 0.65, 0.7, 0.75, 0.8):
-            for b in (0.0, 0.8, 1.5):
+            for b in (0.0, 0.8, 1.6, 3.0):
                 s = replace(SliceSettings(), termination_ratio=r, insert_ratio=r + 0.06, bend_max_turn_deg=b)
                 q, _, _ = measure(field, s)
                 print(f"| {name} | {r:.2f} | {b:.1f} | {100 * q['coverage']:.1f} | {100 * q['overlap']:.1f} | "

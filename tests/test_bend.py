@@ -125,9 +125,13 @@ def test_the_mean_turn_stays_within_the_budget():
             start += len(line)
         return math.degrees(total / length)
 
-    assert mean_turn_deg(45.0) > 1.0
-    for budget in (1.0, 0.5):
-        assert mean_turn_deg(budget) <= 1.05 * budget
+    turns = {budget: mean_turn_deg(budget) for budget in (0.5, 1.0, 3.0, 45.0)}
+    assert turns[45.0] > 1.0
+    for budget in (0.5, 1.0, 3.0):
+        assert turns[budget] <= 1.05 * budget
+    # a larger budget bends more: the search starts lower for it (start_weight); it starts at the
+    # default's 0.5 mm/rad, a 3 deg budget would have bent no more than about 1.5 deg
+    assert turns[3.0] > 0.9 * 3.0 and turns[1.0] > 0.9 * 1.0
 
 
 def test_bending_trades_director_error_for_even_spacing_on_a_splayed_fold():
@@ -164,19 +168,38 @@ def _arc_strip_normal_equations():
     return lines, grid, data, rhs, turn
 
 
-def test_conjugate_gradients_match_a_direct_sparse_solve():
+@pytest.mark.parametrize("weight, tolerance", [(0.5, 1e-5), (0.1, 3e-5)])
+def test_conjugate_gradients_match_a_direct_sparse_solve(monkeypatch, weight, tolerance):
     """The two-level preconditioned CG against scipy's direct solver on the same normal equations, for
-    the arc strip's traced lines (the stiffest bench case): within 1e-5 of the largest shift."""
+    the arc strip's traced lines (the stiffest bench case), at the default starting weight and at the
+    lowest (``BEND_WEIGHT_MIN_MM``). CG stops at a relative residual of 1e-5 (``BEND_RTOL``); the
+    shifts' error is that times the system's conditioning, which the weaker turn term worsens: measured
+    4.5e-6 and 1.2e-5 of the largest shift."""
     from scipy.sparse.linalg import spsolve
 
     import icfprint.slicer.bend as bend
 
+    assert bend.BEND_WEIGHT_MM == 0.5 and bend.BEND_WEIGHT_MIN_MM == 0.1
     lines, grid, data, rhs, turn = _arc_strip_normal_equations()
-    direct = spsolve((data + bend.BEND_WEIGHT_MM ** 2 * turn).tocsc(), rhs)
-    # a budget the starting weight meets: one weight, solved to BEND_RTOL
+    direct = spsolve((data + weight ** 2 * turn).tocsc(), rhs)
+    # a budget the starting weight meets: that weight alone, solved to BEND_RTOL
+    monkeypatch.setattr(bend, "start_weight", lambda budget: weight)
     fitted = np.concatenate(bend_shifts(lines, grid, spacing=SPACING, line_width=0.2, max_mean_turn_deg=45.0))
     direct = np.clip(direct, -bend.BEND_MAX_SHIFT_RATIO * SPACING, bend.BEND_MAX_SHIFT_RATIO * SPACING)
-    assert np.abs(fitted - direct).max() < 1e-5 * np.abs(direct).max() + 1e-9
+    assert np.abs(fitted - direct).max() < tolerance * np.abs(direct).max() + 1e-9
+
+
+def test_the_starting_weight_follows_the_budget():
+    """``start_weight``: the default's 0.5 mm/rad at the default budget, lower for larger budgets by
+    the turn's law (mean added angle ~ weight^-0.75: twice the budget, 2^(-1/0.75) the weight), never
+    under the floor."""
+    import icfprint.slicer.bend as bend
+    from icfprint.slicer.settings import BEND_MAX_MEAN_TURN_DEG
+
+    assert bend.start_weight(BEND_MAX_MEAN_TURN_DEG) == pytest.approx(0.5)
+    assert bend.start_weight(2 * BEND_MAX_MEAN_TURN_DEG) == pytest.approx(0.5 * 2 ** (-1 / 0.75))
+    assert bend.start_weight(0.4) > 0.5
+    assert bend.start_weight(45.0) == bend.BEND_WEIGHT_MIN_MM
 
 
 def test_line_level_preconditioner_solves_each_lines_tridiagonal_part():

@@ -18,8 +18,9 @@ line leave the director by a little closes the wedge a line end leaves and sprea
   ``weight g (d_i + d_{i+1}) / 2 = 0`` (the director's turn across the move, g = d psi / d n): the angle
   the move adds to the traced streamline's, which followed the director, is their difference;
   ``weight`` (mm) trades one radian against that many mm of spacing error. It starts at
-  ``BEND_WEIGHT_MM`` and is raised until the length-weighted mean added angle is within the caller's
-  budget (``SliceSettings.bend_max_turn_deg``);
+  ``BEND_WEIGHT_MM`` for the default budget, lower for a larger one (``start_weight``), and is raised
+  until the length-weighted mean added angle is within the caller's budget
+  (``SliceSettings.bend_max_turn_deg``);
 * prior: ``BEND_PRIOR d_i = 0`` (a vertex with nothing in reach stays put).
 
 One linearisation: in the prototype a second, re-measuring the neighbours after the move, changed
@@ -35,6 +36,7 @@ from scipy.sparse.linalg import LinearOperator, cg, splu
 from .fill import (ON_EDGE_RATIO, densify, is_ring, kept_vertices, line_owner, polyline_length,
                    stretch_to_min_path)
 from .grid import FieldGrid
+from .settings import BEND_MAX_MEAN_TURN_DEG
 from .spacing import LeastSquares, half_extents, keep_ends_on_boundary, line_normals, neighbour_seams
 
 # An edge equation is written only where the line runs within this angle of the edge (the edge contours'
@@ -45,6 +47,10 @@ BEND_EDGE_MAX_ANGLE_DEG = 15.0
 # many rough solves may search for the weight that keeps the mean added angle within the budget
 BEND_WEIGHT_MM = 0.5
 BEND_WEIGHT_ROUNDS = 4
+# The lowest starting weight (budgets above about 4 deg start here): at 0.0023 mm/rad (a 45 deg budget
+# scaled by the turn's law) the conjugate gradients stalled 10 % short of the direct solve on the arc
+# strip, with nothing left to regularise the spacing equations but the prior
+BEND_WEIGHT_MIN_MM = 0.1
 # The mean added angle falls about as weight^-0.75 (the 40 x 13 mm S+ fold's turn: 1.27 deg at 0.5, 1.06
 # at 0.63; the arc strip's falls faster): the weight is moved by that law, then by the measured one (secant), to aim
 # 5 % inside the budget, until the turn is in the budget's top tenth (two or three solves)
@@ -205,11 +211,23 @@ def _turn_equations(lines: list[np.ndarray], grid: FieldGrid, spacing: float):
     return system, along, segment, (per_length, g)
 
 
+def start_weight(max_mean_turn_deg: float) -> float:
+    """The turn weight (mm/rad) the search starts from, and never goes below: ``BEND_WEIGHT_MM`` at the
+    default budget, scaled by the turn's law (mean added angle ~ weight^-``BEND_TURN_EXPONENT``) for
+    another budget. A pattern whose mean added angle is within the budget at this weight keeps it: the
+    azimuthal disk and the A- fold, under budget at 0.5, only gained error when the weight was lowered
+    to fill the budget (0.36 -> 0.42 and 0.77 -> 0.90 deg, coverage unchanged). Without the scaling a
+    budget above about 1.6 deg bent no more than 1.6 (the radial disk's turn at 0.5 mm/rad). Not below
+    ``BEND_WEIGHT_MIN_MM``."""
+    scaled = BEND_WEIGHT_MM * (max(max_mean_turn_deg, 1e-12) / BEND_MAX_MEAN_TURN_DEG) ** (-1.0 / BEND_TURN_EXPONENT)
+    return max(scaled, BEND_WEIGHT_MIN_MM)
+
+
 def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float,
                 max_mean_turn_deg: float, held=None) -> list[np.ndarray]:
     """Per line, the shift d (mm) of each vertex along its normal (the least squares in the module doc).
 
-    The turn weight starts at ``BEND_WEIGHT_MM`` and is raised (up to ``BEND_WEIGHT_ROUNDS`` solves)
+    The turn weight starts at ``start_weight`` and is raised (up to ``BEND_WEIGHT_ROUNDS`` solves)
     while the length-weighted mean of the added director error (``_turn_equations``) exceeds
     ``max_mean_turn_deg``: small or strongly splayed patterns would otherwise spend more director error
     than the even spacing is worth. ``held``: per line, True to keep it where it is (a strong prior)."""
@@ -238,19 +256,20 @@ def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, lin
 
     # The weight is searched on rough solves (their mean added angle is within a few % of the exact
     # one's), then the chosen weight is solved to BEND_RTOL from the rough solution.
-    log_weight, exponent = np.log(BEND_WEIGHT_MM), BEND_TURN_EXPONENT
+    log_weight, exponent = np.log(start_weight(max_mean_turn_deg)), BEND_TURN_EXPONENT
+    log_floor = log_weight
     tried = []  # (log weight, mean added angle, shifts)
     for _ in range(BEND_WEIGHT_ROUNDS):
         shift, mean_turn = solve(log_weight, tried[-1][2] if tried else None, BEND_SEARCH_RTOL)
         tried.append((log_weight, mean_turn, shift))
-        # done: within the budget at the starting weight (never lowered), or in its top tenth
+        # done: within the budget at the starting weight (never lowered below it), or in its top tenth
         if mean_turn == 0.0 or (mean_turn <= budget and (len(tried) == 1 or mean_turn >= BEND_BUDGET_LOW * budget)):
             break
         if len(tried) > 1:  # the turn's measured response to the weight (log-log secant)
             (w0, t0, _), (w1, t1, _) = tried[-2:]
             if w1 != w0 and t0 > 0.0 and t1 > 0.0:
                 exponent = float(np.clip((np.log(t0) - np.log(t1)) / (w1 - w0), 0.25, 4.0))
-        log_weight = max(log_weight + np.log(mean_turn / (BEND_BUDGET_AIM * budget)) / exponent, np.log(BEND_WEIGHT_MM))
+        log_weight = max(log_weight + np.log(mean_turn / (BEND_BUDGET_AIM * budget)) / exponent, log_floor)
     within = [t for t in tried if t[1] <= budget]
     log_weight, _, rough = max(within, key=lambda t: t[1]) if within else min(tried, key=lambda t: t[1])
     shift, _ = solve(log_weight, rough, BEND_RTOL)
