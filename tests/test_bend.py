@@ -226,7 +226,8 @@ def test_line_level_preconditioner_solves_each_lines_tridiagonal_part():
 
 @pytest.mark.parametrize("make", [lambda: D.arc_strip(length_mm=20.0, width_mm=5.0),
                                   lambda: D.radial(shape=D.disk(radius_mm=5.0))], ids=["arc 20x5", "radial r5"])
-def test_bent_paths_do_not_cross_themselves(make):
+@pytest.mark.parametrize("budget", [0.8, 45.0])  # the default, and the floor weight's largest shifts
+def test_bent_paths_do_not_cross_themselves(make, budget):
     """Review of the seventh pass: 6-10 deg kinks with 0.4-11 um segments beside spliced joins flipped
     round when their vertices moved along normals several degrees apart (arc 20 x 5 mm: 3 paths, radial
     r 5: 2). Tiny segments are dropped before bending and a line whose segment would turn round stays
@@ -234,7 +235,7 @@ def test_bent_paths_do_not_cross_themselves(make):
     from shapely.geometry import LineString
 
     field = make()
-    tp = slice_field(field, SliceSettings())
+    tp = slice_field(field, SliceSettings(bend_max_turn_deg=budget))
     for p in range(tp.n_paths):
         xy = tp.path(p)[:, :2]
         assert np.array_equal(xy[0], xy[-1]) or LineString(xy).is_simple, p
