@@ -37,6 +37,12 @@ def _short_paths_touch_boundary(tp, field, min_path, tol, line_width=0.2):
             continue
         if not all(boundary.distance(Point(end)) <= tol for end in (path[0], path[-1])):
             return False
+        # ... and crossing in from it, not running along an edge between two grazing stops (a 0.21 mm
+        # piece half a width off a 3 x 6 mm S+ fold's edge reached 0.011 mm deeper than its ends;
+        # corner lines reach 0.06-0.25 mm deeper)
+        depth = shapely.distance(boundary, shapely.points(path[:, :2]))
+        if depth.max() - depth[[0, -1]].max() < 0.1 * line_width:
+            return False
     return True
 
 
@@ -52,7 +58,7 @@ def _fold_field(kind, width=6.5, length=16.0):
 
 @pytest.mark.parametrize("pattern, variable_width", [
     ("arc", False), ("arc", True), ("radial", False), ("radial", True), ("azimuthal", False),
-    ("S+", False), ("S-", False), ("S-", True), ("A+", False), ("A-", False)])
+    ("S+", False), ("S-", False), ("S-", True), ("A+", False), ("A-", False), ("S+ 3x6", True)])
 def test_no_path_shorter_than_min_path_unless_the_shape_cuts_it(pattern, variable_width):
     """The issue's rule: no path shorter than min_path (1 mm) except where the shape itself is smaller.
     A hole-filling line in a corner, stopped by a converging neighbour, is lengthened along its
@@ -62,7 +68,11 @@ def test_no_path_shorter_than_min_path_unless_the_shape_cuts_it(pattern, variabl
     make = {"arc": lambda: D.arc_strip(length_mm=10.0, width_mm=2.0),
             "radial": lambda: D.radial(shape=D.disk(radius_mm=5.0)),
             "azimuthal": lambda: D.azimuthal(shape=D.disk(radius_mm=5.0))}
-    field = make[pattern]() if pattern in make else _fold_field(pattern)
+    if pattern in make:
+        field = make[pattern]()
+    else:
+        kind, *size = pattern.split()
+        field = _fold_field(kind, *(float(v) for v in size[0].split("x"))) if size else _fold_field(kind)
     tp = slice_field(field, SliceSettings(variable_width=variable_width))
     assert _short_paths_touch_boundary(tp, field, 1.0, tol=SHORT_PATH_END_TOL)
 

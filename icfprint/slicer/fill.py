@@ -61,6 +61,9 @@ ON_EDGE_RATIO = 1e-3  # x line width: a line end this close to the boundary ends
 # x line width: a line end this close to the boundary was stopped by it (its band touches the edge): such
 # an end may end a short line, and is never spliced to another
 AT_BOUNDARY_RATIO = 0.5 + ON_EDGE_RATIO
+# x the at-boundary distance: how much deeper than its ends a short line that the shape cuts short must
+# reach (half of half a width), see _drop_unforced_short_lines
+CROSS_IN_RATIO = 0.5
 
 
 def _disk_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
@@ -531,7 +534,11 @@ def _drop_unforced_short_lines(lines: list[np.ndarray], reasons: dict[int, tuple
     """``lines`` without those shorter than min_path that the shape does not force: a short line stays only
     if each end is at the boundary (within ``on_edge``: the caller passes half a width, where the band
     touches it, e.g. a line stopped by a hole's corner straight ahead) or at a defect, and not both at
-    defects.
+    defects, and if it crosses in from the boundary: somewhere its centre line is ``CROSS_IN_RATIO`` x
+    ``on_edge`` farther inside than at its farther end. A trace that runs along an edge half a width from
+    it and is stopped by that edge at both ends is not cut short by the shape (fuzz round 11: a 0.21 mm
+    piece along the right edge of a 3 x 6 mm S+ fold, across its seam, with variable width: 0.011 mm
+    deeper than its ends; corner lines on the bench patterns reach 0.06-0.25 mm deeper).
 
     ``try_seed`` already rejects what is known when a line is traced (a blob between two defect stops,
     0.1 mm at an azimuthal centre; a corner line whose lengthening failed); what only the final ends
@@ -541,9 +548,10 @@ def _drop_unforced_short_lines(lines: list[np.ndarray], reasons: dict[int, tuple
         line = lines[k]
         if polyline_length(line) >= min_path:
             continue
-        distance = grid.distance(line[[0, -1]])
-        forced = [w == "defect" or (w == "boundary" and abs(d) < on_edge) for w, d in zip(why, distance)]
-        if not all(forced) or why == ("defect", "defect"):
+        distance = grid.distance(line)
+        forced = [w == "defect" or (w == "boundary" and abs(d) < on_edge) for w, d in zip(why, distance[[0, -1]])]
+        crosses_in = "defect" in why or float(distance.max() - distance[[0, -1]].max()) > CROSS_IN_RATIO * on_edge
+        if not all(forced) or why == ("defect", "defect") or not crosses_in:
             drop.add(k)
     return [line for k, line in enumerate(lines) if k not in drop]
 
