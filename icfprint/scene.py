@@ -100,6 +100,11 @@ class SliceConfig:
     alternate_offset: bool = _f(True)
     bend_max_turn_deg: float = _f(0.8, min=0, max=45,
                                   doc="constant width: mean turn away from the director spent on even spacing; 0 = unbent")
+    termination_ratio: float | None = _f(None, min=0.3, max=1.0,
+                                         doc="x spacing: a line ends this close to another; default 0.7 (0.55 variable width)")
+    insert_ratio: float | None = _f(None, min=0.3, max=1.0,
+                                    doc="x spacing: a new line starts in a gap this wide on both sides; default 0.76 "
+                                        "(the termination ratio if that is set, or with variable width)")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -26,6 +26,29 @@ def test_slice_bend_budget_reaches_the_slicer_with_its_default():
         scene_from_dict({"slice": {"bend_max_turn_deg": 90}})
 
 
+def test_slice_termination_and_insertion_ratios_reach_the_slicer():
+    """Unset, the slicer's own defaults apply (0.7 / 0.76 at constant width, 0.55 with variable width);
+    set, they are passed through, within the slicer's range [0.3, 1]."""
+    from icfprint.stages import slice_settings
+
+    default = slice_settings(default_scene())
+    assert (default.termination, default.insertion) == (0.7, 0.76)
+    variable = slice_settings(scene_from_dict({"slice": {"variable_width": True}, "printer": {"profile": "marlin"}}))
+    assert (variable.termination, variable.insertion) == (0.55, 0.55)
+    tuned = slice_settings(scene_from_dict({"slice": {"termination_ratio": 0.65, "insert_ratio": 0.71}}))
+    assert (tuned.termination, tuned.insertion) == (0.65, 0.71)
+    alone = slice_settings(scene_from_dict({"slice": {"termination_ratio": 0.65}}))
+    assert (alone.termination, alone.insertion) == (0.65, 0.65)
+    for bad, message in ((0.2, "must be >= 0.3"), (1.5, "must be <= 1.0"), (True, "must be a number")):
+        with pytest.raises(SceneError, match=f"slice.termination_ratio {message}"):
+            scene_from_dict({"slice": {"termination_ratio": bad}})
+    with pytest.raises(SceneError, match="slice.insert_ratio"):
+        scene_from_dict({"slice": {"insert_ratio": 0.1}})
+    # dumped and reloaded, set or unset
+    for scene in (default_scene(), scene_from_dict({"slice": {"termination_ratio": 0.65}})):
+        assert scene_from_dict(tomllib.loads(dump_scene(scene)), base_dir=scene.base_dir) == scene
+
+
 def test_swelling_thickness_defaults_to_lambda_perp_and_can_be_overridden():
     s = scene_from_dict({"material": {"preset": "swelling"}})
     assert (s.material.lambda_par, s.material.lambda_perp, s.material.lambda_thick) == (0.9, 2.4, 2.4)
