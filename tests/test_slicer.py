@@ -265,6 +265,37 @@ def test_layers_stack_at_the_layer_height_with_alternate_offset():
     assert np.array_equal(same.path(0), same.path(same.n_paths // 2))
 
 
+def test_half_spacing_lock_moves_a_seed_to_half_a_spacing_from_the_line_below():
+    """Beside a straight line y = 0 at 0.2 mm spacing: a seed 0.08 mm above moves to 0.1 (a shift within
+    the 0.05 mm limit), one 0.01 mm above moves 0.05 to 0.06 (the limit), one below goes to the nearer
+    side (-0.1), one out of reach (farther than a spacing) stays; x is unchanged along the line."""
+    from icfprint.slicer.layers import HalfSpacingLock
+
+    lock = HalfSpacingLock([np.array([[0.0, 0.0], [4.0, 0.0]])], 0.2, 0.05)
+    for seed, expected in (((1.0, 0.08), (1.0, 0.1)), ((2.0, 0.01), (2.0, 0.06)),
+                           ((3.0, -0.13), (3.0, -0.1)), ((2.5, 0.5), (2.5, 0.5))):
+        assert np.allclose(lock(*seed), expected, atol=1e-12), seed
+
+
+def _stacked_share(tp, spacing=0.2):
+    """Independent of stages.stacked_share: odd-layer vertices within a quarter spacing of layer 0's
+    segments, by shapely distances."""
+    even = shapely.MultiLineString([tp.path(p)[:, :2] for p in np.flatnonzero(tp.layer == 0)])
+    odd = np.vstack([tp.path(p)[:, :2] for p in np.flatnonzero(tp.layer == 1)])
+    return float((shapely.distance(even, shapely.points(odd)) < 0.25 * spacing).mean())
+
+
+@pytest.mark.parametrize("fold, width_range", [((3.0, 8.0), (0.7, 1.4)), ((7.0, 14.0), (0.7, 1.4))])
+def test_odd_layers_of_variable_width_folds_lie_between_layer_0s_lines(fold, width_range):
+    """Fuzz round 11: with variable width at width_range 0.7-1.4 the odd layer of an S+ fold lay on layer
+    0's lines (3 x 8 mm: 0.98 of its vertices within a quarter spacing, 7 x 14: 0.82; 0.5 is an unrelated
+    phase) and the report blamed the shape. Every odd-layer seed is now moved to half a spacing from layer
+    0's nearest line: measured 0.15 and 0.21."""
+    field = _fold_field("S+", *fold)
+    tp = slice_field(field, SliceSettings(variable_width=True, width_range=width_range, layers=2))
+    assert _stacked_share(tp) < 0.35
+
+
 def test_variable_width_stays_in_range_and_reduces_overlap():
     field = D.radial(shape=D.disk(radius_mm=3.0))
     tc, qc = _quality(field)
@@ -766,22 +797,30 @@ def test_a_width_range_that_cannot_narrow_overlaps_no_more_than_constant_width()
 
 
 def test_lines_stopped_by_a_hole_straight_ahead_are_kept():
-    """On the odd layer of a field across two holes, lines offset half a spacing land on the holes' side
-    edges (x = 1, 3, 7, 9) and stop where their band meets a hole's bottom corner (y = 1), 0.1 mm short:
-    0.9 mm lines from the bottom edge that the holes cut short. The short-line rule dropped them
-    (layer-1 coverage 0.962 -> 0.938); a short line now stays if each end is within half a width of the
-    boundary. Checked directly at the rectangular hole (x = 1 and 3; the triangle's slanted sides let
-    the lines at 7 and 9 go on): each runs from y = 0 to within half a width of y = 1."""
+    """On the odd layer of a field across two holes, lines offset half a spacing run up beside the
+    rectangular hole's side edges (x = 1, 3) and stop where their band meets the hole's bottom corner
+    (y = 1), short of it: lines under 1 mm from the bottom edge that the hole cuts short. The short-line
+    rule dropped them (layer-1 coverage 0.962 -> 0.938); a short line now stays if each end is within
+    half a width of the boundary. Checked directly: every odd-layer line whose band reaches a corner's
+    x from below runs from y = 0 to within half a width of the hole, and one of them is under 1 mm (with
+    the odd layer's seeds locked to half a spacing from layer 0's lines, which under the hole run at
+    1.05 + 0.2 k: the one at x = 0.95, 0.92 mm)."""
     shape = D.polygon(points_mm=[(0, 0), (10, 0), (10, 6), (6, 6), (6, 3), (4, 3), (4, 6), (0, 6)],
                       holes_mm=[[(1, 1), (3, 1), (3, 2.5), (1, 2.5)], [(7, 1), (9, 1), (8, 2.5)]])
+    hole = shapely.Polygon([(1, 1), (3, 1), (3, 2.5), (1, 2.5)])
     field = D.uniform(shape=shape, angle_rad=math.pi / 2)
-    # unbent: bending moves the lines beside the holes off x = 1, 3 (this checks the fill's rule)
+    # unbent: bending moves the lines beside the holes (this checks the fill's rule)
     tp = slice_field(field, SliceSettings(layers=2, bend_max_turn_deg=0.0))
     odd = [tp.path(p) for p in np.flatnonzero(tp.layer == 1)]
+    short = 0
     for x in (1.0, 3.0):
-        below = [path for path in odd if np.allclose(path[:, 0], x, atol=1e-6) and path[:, 1].max() < 1.0]
-        assert len(below) == 1, x
-        assert below[0][:, 1].min() < 1e-6 and 0.9 - 1e-6 <= below[0][:, 1].max() < 1.0
+        below = [path for path in odd if np.abs(path[:, 0] - x).max() < 0.1 and path[:, 1].max() <= 1.0 + 1e-9]
+        assert below, x
+        for path in below:
+            top = path[np.argmax(path[:, 1])]
+            assert path[:, 1].min() < 1e-6 and hole.distance(Point(top)) <= 0.1 + 1e-6, x
+            short += path[:, 1].max() - path[:, 1].min() < 1.0 - 1e-6
+    assert short >= 1
 
 
 def test_links_do_not_run_along_a_hole_edge():

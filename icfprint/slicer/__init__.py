@@ -13,7 +13,7 @@ import numpy as np
 from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, ON_EDGE_RATIO, clamp_into_shape,
                    fill_streamlines, kept_vertices, polyline_length, stretch_to_min_path)
 from .grid import sample_field
-from .layers import assemble, offset_seeds
+from .layers import LOCK_SHIFT_RATIO, HalfSpacingLock, assemble, offset_seeds
 from .order import link_paths, order_paths, splice_facing_ends
 from .quality import PIXELS_PER_LINE, director_error_floor, paint, raster_metrics
 from .settings import SliceSettings
@@ -60,7 +60,7 @@ def region_seams(field) -> list:
     return out
 
 
-def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None, progress=None):
+def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None, seed_shift=None, progress=None):
     """One layer: (polylines, widths) in print order, each polyline (n, 2) and widths (n,)."""
     _check_field(field)
     s = settings
@@ -71,7 +71,7 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                              min_path=s.min_path_mm, termination_ratio=s.termination,
                              insert_ratio=s.insertion, edge_max_error_deg=s.edge_max_error_deg,
                              seams=region_seams(field),
-                             initial_seeds=initial_seeds, progress=progress,
+                             initial_seeds=initial_seeds, seed_shift=seed_shift, progress=progress,
                              gap_ratio=s.gap_extension, edge_stop=s.edge_stop_mm)
     if not lines:
         raise ShapeTooSmall(f"shape too small to slice: no path of line_width_mm = {s.line_width_mm} fits in "
@@ -111,13 +111,15 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
 
 
 def offset_layer(field, settings: SliceSettings, grid, even, progress=None):
-    """The odd layers' paths: re-sliced from seeds half a spacing beside the even layer's lines, or the
+    """The odd layers' paths: re-sliced from seeds half a spacing beside the even layer's lines (and with
+    every later seed moved to half a spacing from the nearest even line: ``HalfSpacingLock``), or the
     even layer itself where that does not fit (a strip narrower than about two lines has no room for
     the offset: the offset slice failed or printed two 0.15 mm stubs on a 0.25 mm strip). The offset
     layer is kept if it prints at least ``OFFSET_MIN_LENGTH_RATIO`` of the even layer's length."""
     try:
+        lock = HalfSpacingLock(even[0], settings.spacing_mm, LOCK_SHIFT_RATIO * settings.spacing_mm)
         odd = slice_layer(field, settings, grid=grid, initial_seeds=offset_seeds(even[0], settings.spacing_mm),
-                          progress=progress)
+                          seed_shift=lock, progress=progress)
     except ShapeTooSmall:
         return even
     length = sum(polyline_length(line) for line in odd[0])

@@ -334,11 +334,12 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                      termination_ratio: float, insert_ratio: float, initial_seeds: np.ndarray | None = None,
                      edge_max_error_deg: float = 0.0, seams=(), progress=None, hole_ratio: float = HOLE_RATIO,
                      hole_min_ratio: float = HOLE_MIN_RATIO, gap_ratio: float | None = None,
-                     edge_stop: float | None = None) -> list[np.ndarray]:
+                     edge_stop: float | None = None, seed_shift=None) -> list[np.ndarray]:
     """Evenly spaced streamlines over ``shape``; returns polylines (each (n, 2), n >= 2), in acceptance order.
 
     ``initial_seeds`` (k, 2) replaces the default first seeds (boundary-parallel points, then a lattice);
-    the alternate-layer offset uses it to start between the lines of the layer below. Line ends stopped
+    the alternate-layer offset uses it to start between the lines of the layer below, and ``seed_shift``
+    ((x, y) -> (x, y), applied to every seed before it is tried) to keep later lines there. Line ends stopped
     beside one neighbour are then continued while the gap they would leave is wider than
     2 x ``gap_ratio`` x spacing (None: the termination ratio; 0: not continued). Lines stop
     ``edge_stop`` mm from an edge contour line (None: at the termination distance, as from any line).
@@ -380,6 +381,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     short_reasons: dict[int, tuple[str, str]] = {}  # accepted index -> stop reasons, lines under min_path
 
     def try_seed(x: float, y: float, corner_ok: bool = False) -> None:
+        if seed_shift is not None:
+            x, y = seed_shift(x, y)
         # (a loop, not a recursive call: a closure that calls itself is a reference cycle, which kept the
         # last slice's rasters alive until the garbage collector ran, 150 MB on the 100 mm radial)
         for core in (False, True):

@@ -46,6 +46,52 @@ def assemble(layers: list[tuple[list[np.ndarray], list[np.ndarray]]], *, layer_h
                      layer_height_mm=float(layer_height_mm))
 
 
+# x spacing: the most HalfSpacingLock moves a seed. Share of odd-layer vertices within a quarter spacing of
+# layer 0's lines (0 offset, 0.5 random, 1 stacked), unlocked -> 0.25, 2 layers: S+ 6.5 x 16 constant
+# width 0.50 -> 0.44, variable width 0.78 -> 0.22, radial disk 0.49 -> 0.25 / 0.64 -> 0.28, A- 3 x 6
+# 0.71 -> 0.40 / 0.67 -> 0.17, S+ 3 x 8 variable width at width_range 0.7-1.4 0.98 -> 0.15 (fuzz round
+# 11). The odd layer's coverage / overlap at constant width: S+ 96.7 / 8.6 -> 95.4 / 6.2, radial
+# 96.1 / 11.1 -> 95.3 / 9.8 (moved seeds start nearer a neighbour); with variable width within 0.2 %.
+# Moving at most 0.4 locked no better (S+ 0.37, radial 0.22 / 0.34) and cost the arc strip's odd layer
+# 3 % coverage; falling back to the unmoved seed where the moved one is too near a line kept 0.8 %
+# coverage on S+ but let the arc strip's stacking rise 0.08 -> 0.52.
+LOCK_SHIFT_RATIO = 0.25
+
+
+class HalfSpacingLock:
+    """Moves a seed along the normal of the nearest line of the layer below to half a spacing from it
+    (by at most ``max_shift`` mm): the odd layer's seeds start between the lines below, not only its
+    first ones. Without it the offset held only as far as the first lines' fronts reached: every line
+    that a gap or a hole seeded later started where the field put it, and over a splayed pattern half
+    the odd layer (the folds up to 0.98) lay within a quarter spacing of layer 0's lines."""
+
+    def __init__(self, lines: list[np.ndarray], spacing: float, max_shift: float):
+        from scipy.spatial import cKDTree
+
+        from .fill import densify
+        from .spacing import line_normals
+
+        lines = [densify(line, 0.25 * spacing) for line in lines if len(line) >= 2]
+        self.points = np.vstack(lines) if lines else np.zeros((0, 2))
+        self.normals = np.vstack([line_normals(line) for line in lines]) if lines else np.zeros((0, 2))
+        self.tree = cKDTree(self.points) if lines else None
+        self.half = 0.5 * spacing
+        self.reach = spacing
+        self.max_shift = max_shift
+
+    def __call__(self, x: float, y: float) -> tuple[float, float]:
+        if self.tree is None:
+            return x, y
+        distance, k = self.tree.query((x, y), distance_upper_bound=self.reach)
+        if not np.isfinite(distance):
+            return x, y
+        nx, ny = self.normals[k]
+        offset = (x - self.points[k, 0]) * nx + (y - self.points[k, 1]) * ny
+        target = self.half if offset >= 0.0 else -self.half
+        shift = min(max(target - offset, -self.max_shift), self.max_shift)
+        return x + shift * nx, y + shift * ny
+
+
 def offset_seeds(lines: list[np.ndarray], spacing: float, every: int = 4) -> np.ndarray:
     """Seeds half a spacing to the left of a layer's lines (every ``every``-th vertex), for the next layer."""
     out = []
