@@ -164,9 +164,15 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
         # the odd layers differ from layer 0 (offset by half a spacing) unless the shape had no room
         odd = slice_quality(toolpaths, field, layer=1, line_width_mm=scene.slice.line_width_mm)
         quality["offset_layer"] = {key: odd[key] for key in ("coverage", "overlap", "spill", "angle_error_deg")}
-        if not layers_offset(toolpaths, 0, 1, spacing_mm=scene.slice.spacing_mm):
-            notes.append("slice.alternate_offset: this shape has no room for a layer offset by half a spacing "
-                         "(the odd layers' lines lie on layer 0's), so line seams stack")
+        stacked = stacked_share(toolpaths, 0, 1, spacing_mm=scene.slice.spacing_mm)
+        quality["offset_layer"]["stacked_share"] = stacked
+        if stacked >= OFFSET_SHARE:
+            if repeats_layer(toolpaths, 0, 1):
+                notes.append("slice.alternate_offset: this shape has no room for a layer offset by half a "
+                             "spacing (the odd layers repeat layer 0), so line seams stack")
+            else:
+                notes.append(f"slice.alternate_offset: {100 * stacked:.0f} % of the odd layers' vertices lie "
+                             "within a quarter spacing of layer 0's lines, so line seams stack there")
     low = low_coverage_note(quality["coverage"], scene.slice)
     if low:
         notes.append(low)
@@ -175,7 +181,7 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
 
 
 LOW_COVERAGE = 0.85  # below every bench pattern at the defaults (constant width: 0.92 or more)
-OFFSET_SHARE = 0.9  # see layers_offset
+OFFSET_SHARE = 0.9  # see stacked_share
 
 
 def low_coverage_note(coverage: float, s) -> str | None:
@@ -198,10 +204,17 @@ def low_coverage_note(coverage: float, s) -> str | None:
             + ": a smaller value prints more")
 
 
-def layers_offset(toolpaths, a: int, b: int, *, spacing_mm: float) -> bool:
-    """Whether layer b's lines are offset from layer a's: fewer than ``OFFSET_SHARE`` of b's vertices
-    lie within a quarter spacing of a's lines (offset lines sit half a spacing away; where the shape
-    has no room for the offset, the odd layer repeats layer 0 or its lines land on layer 0's)."""
+def repeats_layer(toolpaths, a: int, b: int) -> bool:
+    """Whether layer b prints exactly layer a's paths (the slicer's fallback where the offset does not fit)."""
+    paths_a, paths_b = np.flatnonzero(toolpaths.layer == a), np.flatnonzero(toolpaths.layer == b)
+    return len(paths_a) == len(paths_b) and all(
+        np.array_equal(toolpaths.path(p)[:, :2], toolpaths.path(q)[:, :2]) for p, q in zip(paths_a, paths_b))
+
+
+def stacked_share(toolpaths, a: int, b: int, *, spacing_mm: float) -> float:
+    """The share of layer b's vertices within a quarter spacing of layer a's lines: about 0 for lines
+    offset by half a spacing, 0.5 for an unrelated phase, 1 where b's lines lie on a's (a layer that
+    repeats a, or lines that landed there); the report warns from ``OFFSET_SHARE``."""
     from scipy.spatial import cKDTree
 
     from .slicer.fill import densify
@@ -211,7 +224,7 @@ def layers_offset(toolpaths, a: int, b: int, *, spacing_mm: float) -> bool:
     # vertices of a every 0.05 spacing: a vertex distance is then within 0.025 spacing of the line's
     tree = cKDTree(np.vstack([densify(line, 0.05 * spacing_mm) for line in lines_a]))
     near = tree.query(points_b, distance_upper_bound=0.25 * spacing_mm)[0] < np.inf
-    return bool(near.mean() < OFFSET_SHARE)
+    return float(near.mean())
 
 
 def director_field(geometry):

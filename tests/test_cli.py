@@ -139,6 +139,10 @@ def test_two_layer_strip_reports_its_offset_layer(width, repeats, offset_coverag
     # pixels of w/9 resolve 0.25 mm as 11 rows (9 painted: 81.8 %), 1 mm as 45 (36 painted: 80 %)
     assert report["slice"]["offset_layer"]["coverage"] == pytest.approx(offset_coverage, abs=0.02)
     assert any("alternate_offset" in w for w in report["warnings"]) == repeats
+    # the odd layer's vertices on layer 0's lines: all where it repeats layer 0, none half a spacing over
+    stacked = report["slice"]["offset_layer"]["stacked_share"]
+    assert stacked == 1.0 if repeats else stacked < 0.05
+    assert any("no room" in w for w in report["warnings"]) == repeats
     offset_row = [line for line in out.splitlines() if line.strip().startswith("offset layer")]
     assert len(offset_row) == 1
     assert f"{100 * report['slice']['offset_layer']['coverage']:.1f} %" in offset_row[0]
