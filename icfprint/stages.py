@@ -50,6 +50,12 @@ def physics_keys(scene: Scene) -> str:
     return f"{_source_keys(scene)}, material.lambda_par, material.lambda_perp, material.lambda_thick"
 
 
+def _geometry_keys(scene: Scene) -> str:
+    """A fold template's geometry depends on the material (its seam compatibility); a pattern's does not
+    (a NaN in a grid file was blamed on material.lambda_par, fuzz round 11)."""
+    return physics_keys(scene) if scene.fold is not None else _source_keys(scene)
+
+
 def _ridge_keys(scene: Scene) -> str:
     return f"{physics_keys(scene)}, predict.ridge, predict.tolerance"
 
@@ -304,7 +310,7 @@ def _ridge_needs(scene: Scene, want) -> tuple[str, ...]:
 
 STAGES: tuple[Stage, ...] = (
     Stage(name="geometry", needs=(), run=run_geometry, skip_reason=_needs_print_geometry,
-          label="fold template or director pattern, seam compatibility", blame=physics_keys),
+          label="fold template or director pattern, seam compatibility", blame=_geometry_keys),
     Stage(name="equilibrium", needs=("geometry",), run=run_equilibrium, skip_reason=_needs_fold,
           label="equilibrium ridge curvature and fold angles (predict.hinge)",
           blame=lambda scene: f"{physics_keys(scene)}, predict.hinge, predict.tolerance"),

@@ -653,6 +653,8 @@ def test_bad_npz_grid_is_bad_input(arrays, earlier_output, tmp_path):
     file = _npz(tmp_path / "pattern.npz", **arrays)
     code, _, err = cli(["slice", _grid_scene(tmp_path, file), "--out", out])
     assert_bad_input(code, err, [str(file), "pattern.file"])
+    # a pattern's geometry does not read the material: its keys are not offered as the cause (fuzz 11)
+    assert "material." not in err
     assert snapshot(out) == before
 
 
