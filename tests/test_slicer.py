@@ -272,9 +272,10 @@ def test_half_spacing_lock_moves_a_seed_to_half_a_spacing_from_the_line_below():
     from icfprint.slicer.layers import HalfSpacingLock
 
     lock = HalfSpacingLock([np.array([[0.0, 0.0], [4.0, 0.0]])], 0.2, 0.05)
-    for seed, expected in (((1.0, 0.08), (1.0, 0.1)), ((2.0, 0.01), (2.0, 0.06)),
-                           ((3.0, -0.13), (3.0, -0.1)), ((2.5, 0.5), (2.5, 0.5))):
-        assert np.allclose(lock(*seed), expected, atol=1e-12), seed
+    seeds = np.array([(1.0, 0.08), (2.0, 0.01), (3.0, -0.13), (2.5, 0.5)])
+    expected = np.array([(1.0, 0.1), (2.0, 0.06), (3.0, -0.1), (2.5, 0.5)])
+    assert np.allclose(lock(seeds), expected, atol=1e-12)
+    assert lock(np.zeros((0, 2))).shape == (0, 2)
 
 
 def _stacked_share(tp, spacing=0.2):

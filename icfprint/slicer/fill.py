@@ -339,7 +339,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
 
     ``initial_seeds`` (k, 2) replaces the default first seeds (boundary-parallel points, then a lattice);
     the alternate-layer offset uses it to start between the lines of the layer below, and ``seed_shift``
-    ((x, y) -> (x, y), applied to every seed before it is tried) to keep later lines there. Line ends stopped
+    (seeds (k, 2) -> moved seeds (k, 2), applied to every batch of seeds before they are tried) to keep
+    later lines there. Line ends stopped
     beside one neighbour are then continued while the gap they would leave is wider than
     2 x ``gap_ratio`` x spacing (None: the termination ratio; 0: not continued). Lines stop
     ``edge_stop`` mm from an edge contour line (None: at the termination distance, as from any line).
@@ -376,13 +377,13 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     else:
         first = [np.asarray(initial_seeds, dtype=float).reshape(-1, 2), _lattice_seeds(grid, 0.5 * spacing)]
     first_seeds = np.vstack(first)
+    if seed_shift is not None:
+        first_seeds = seed_shift(first_seeds)
     accepted: list[np.ndarray] = []
     queue: deque[np.ndarray] = deque()
     short_reasons: dict[int, tuple[str, str]] = {}  # accepted index -> stop reasons, lines under min_path
 
     def try_seed(x: float, y: float, corner_ok: bool = False) -> None:
-        if seed_shift is not None:
-            x, y = seed_shift(x, y)
         # (a loop, not a recursive call: a closure that calls itself is a reference cycle, which kept the
         # last slice's rasters alive until the garbage collector ran, 150 MB on the 100 mm radial)
         for core in (False, True):
@@ -452,9 +453,10 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                                      insert_ratio, window, cache)
             if not seeds:
                 continue
+            seeds = np.asarray(seeds) if seed_shift is None else seed_shift(np.asarray(seeds))
             # Most of a line's seeds fall near a line accepted from an earlier seed of the same batch:
             # their raster cells are computed at once (as ``_Rasters.is_near`` rounds them) and read live.
-            for (x, y), k in zip(seeds, rasters.near_index(np.asarray(seeds)).tolist()):
+            for (x, y), k in zip(seeds.tolist(), rasters.near_index(seeds).tolist()):
                 if k < 0 or near_flat[k]:
                     continue
                 try_seed(x, y)
@@ -514,6 +516,12 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
         free = index >= 0
         free[free] = ~rasters.near.reshape(-1)[index[free]]
         holes, index = holes[free], index[free]
+        if seed_shift is not None:  # only the free candidates: most were near a line already
+            holes = seed_shift(holes)
+            index = rasters.near_index(holes)
+            free = index >= 0
+            free[free] = ~rasters.near.reshape(-1)[index[free]]
+            holes, index = holes[free], index[free]
         for (x, y), k in zip(holes.tolist(), index.tolist()):
             if near_flat[k]:  # made near by a line accepted earlier in this loop
                 continue

@@ -47,14 +47,15 @@ def assemble(layers: list[tuple[list[np.ndarray], list[np.ndarray]]], *, layer_h
 
 
 # x spacing: the most HalfSpacingLock moves a seed. Share of odd-layer vertices within a quarter spacing of
-# layer 0's lines (0 offset, 0.5 random, 1 stacked), unlocked -> 0.25, 2 layers: S+ 6.5 x 16 constant
-# width 0.50 -> 0.44, variable width 0.78 -> 0.22, radial disk 0.49 -> 0.25 / 0.64 -> 0.28, A- 3 x 6
-# 0.71 -> 0.40 / 0.67 -> 0.17, S+ 3 x 8 variable width at width_range 0.7-1.4 0.98 -> 0.15 (fuzz round
-# 11). The odd layer's coverage / overlap at constant width: S+ 96.7 / 8.6 -> 95.4 / 6.2, radial
-# 96.1 / 11.1 -> 95.3 / 9.8 (moved seeds start nearer a neighbour); with variable width within 0.2 %.
-# Moving at most 0.4 locked no better (S+ 0.37, radial 0.22 / 0.34) and cost the arc strip's odd layer
-# 3 % coverage; falling back to the unmoved seed where the moved one is too near a line kept 0.8 %
-# coverage on S+ but let the arc strip's stacking rise 0.08 -> 0.52.
+# layer 0's lines (0 offset, 0.5 random, 1 stacked), unlocked -> 0.25, 2 layers, constant / variable
+# width: S+ 6.5 x 16 0.50 -> 0.38 / 0.78 -> 0.25, radial disk 0.49 -> 0.24 / 0.64 -> 0.30, arc strip
+# 0.18 -> 0.08 / 0.21 -> 0.17, S+ 3 x 8 variable width at width_range 0.7-1.4 0.98 -> 0.17 (fuzz round
+# 11). The odd layer's coverage / overlap at constant width: S+ 96.7 / 8.6 -> 96.1 / 7.0, radial
+# 96.1 / 11.1 -> 95.9 / 10.9; with variable width within 0.5 % (3 x 6 S+ 98.5 -> 97.5). Its slice
+# takes about a quarter longer (40 x 13 mm S+ 0.78 -> 0.98 s: more, shorter lines). Moving at most 0.4
+# locked no better (S+ 0.37, radial 0.22 / 0.34) and cost the arc strip's odd layer 3 % coverage;
+# falling back to the unmoved seed where the moved one is too near a line let the arc strip's stacking
+# rise 0.08 -> 0.52.
 LOCK_SHIFT_RATIO = 0.25
 
 
@@ -79,17 +80,19 @@ class HalfSpacingLock:
         self.reach = spacing
         self.max_shift = max_shift
 
-    def __call__(self, x: float, y: float) -> tuple[float, float]:
-        if self.tree is None:
-            return x, y
-        distance, k = self.tree.query((x, y), distance_upper_bound=self.reach)
-        if not np.isfinite(distance):
-            return x, y
-        nx, ny = self.normals[k]
-        offset = (x - self.points[k, 0]) * nx + (y - self.points[k, 1]) * ny
-        target = self.half if offset >= 0.0 else -self.half
-        shift = min(max(target - offset, -self.max_shift), self.max_shift)
-        return x + shift * nx, y + shift * ny
+    def __call__(self, seeds: np.ndarray) -> np.ndarray:
+        """The seeds (k, 2) moved; those farther than a spacing from every line below stay."""
+        seeds = np.asarray(seeds, dtype=float).reshape(-1, 2)
+        if self.tree is None or not len(seeds):
+            return seeds
+        distance, k = self.tree.query(seeds, distance_upper_bound=self.reach)
+        near = np.isfinite(distance)
+        k = np.where(near, k, 0)
+        normal = self.normals[k]
+        offset = np.einsum("ij,ij->i", seeds - self.points[k], normal)
+        target = np.where(offset >= 0.0, self.half, -self.half)
+        shift = np.where(near, np.clip(target - offset, -self.max_shift, self.max_shift), 0.0)
+        return seeds + shift[:, None] * normal
 
 
 def offset_seeds(lines: list[np.ndarray], spacing: float, every: int = 4) -> np.ndarray:
