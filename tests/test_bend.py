@@ -129,9 +129,11 @@ def test_the_mean_turn_stays_within_the_budget():
     assert turns[45.0] > 1.0
     for budget in (0.5, 1.0, 3.0):
         assert turns[budget] <= 1.05 * budget
-    # a larger budget bends more: the search starts lower for it (start_weight); it starts at the
-    # default's 0.5 mm/rad, a 3 deg budget would have bent no more than about 1.5 deg
-    assert turns[3.0] > 0.9 * 3.0 and turns[1.0] > 0.9 * 1.0
+    # every budget is used to its top tenth: a larger one because the search starts lower for it
+    # (start_weight; from the default's 0.5 mm/rad a 3 deg budget bent no more than about 1.5 deg), a
+    # smaller one because it starts at 0.5 and is raised (started higher, 0.2 deg was used to 0.135)
+    for budget in (0.5, 1.0, 3.0):
+        assert turns[budget] > 0.9 * budget, budget
 
 
 def test_bending_trades_director_error_for_even_spacing_on_a_splayed_fold():
@@ -190,15 +192,15 @@ def test_conjugate_gradients_match_a_direct_sparse_solve(monkeypatch, weight, to
 
 
 def test_the_starting_weight_follows_the_budget():
-    """``start_weight``: the default's 0.5 mm/rad at the default budget, lower for larger budgets by
-    the turn's law (mean added angle ~ weight^-0.75: twice the budget, 2^(-1/0.75) the weight), never
-    under the floor."""
+    """``start_weight``: the default's 0.5 mm/rad at the default budget and below it (the search raises
+    the weight from there), lower for larger budgets by the turn's law (mean added angle ~
+    weight^-0.75: twice the budget, 2^(-1/0.75) the weight), never under the floor."""
     import icfprint.slicer.bend as bend
     from icfprint.slicer.settings import BEND_MAX_MEAN_TURN_DEG
 
     assert bend.start_weight(BEND_MAX_MEAN_TURN_DEG) == pytest.approx(0.5)
     assert bend.start_weight(2 * BEND_MAX_MEAN_TURN_DEG) == pytest.approx(0.5 * 2 ** (-1 / 0.75))
-    assert bend.start_weight(0.4) > 0.5
+    assert bend.start_weight(0.4) == bend.start_weight(0.01) == 0.5
     assert bend.start_weight(45.0) == bend.BEND_WEIGHT_MIN_MM
 
 

@@ -47,7 +47,7 @@ BEND_EDGE_MAX_ANGLE_DEG = 15.0
 # many rough solves may search for the weight that keeps the mean added angle within the budget
 BEND_WEIGHT_MM = 0.5
 BEND_WEIGHT_ROUNDS = 4
-# The lowest starting weight (budgets above about 4 deg start here): at 0.0023 mm/rad (a 45 deg budget
+# The lowest starting weight (budgets above 0.8 x 5^0.75 = 2.7 deg start here): at 0.0023 mm/rad (a 45 deg budget
 # scaled by the turn's law) the conjugate gradients stalled 10 % short of the direct solve on the arc
 # strip, with nothing left to regularise the spacing equations but the prior
 BEND_WEIGHT_MIN_MM = 0.1
@@ -218,9 +218,11 @@ def start_weight(max_mean_turn_deg: float) -> float:
     azimuthal disk and the A- fold, under budget at 0.5, only gained error when the weight was lowered
     to fill the budget (0.36 -> 0.42 and 0.77 -> 0.90 deg, coverage unchanged). Without the scaling a
     budget above about 1.6 deg bent no more than 1.6 (the radial disk's turn at 0.5 mm/rad). Not below
-    ``BEND_WEIGHT_MIN_MM``."""
+    ``BEND_WEIGHT_MIN_MM``, and a smaller budget starts at ``BEND_WEIGHT_MM`` too (started higher, a
+    pattern within it at once kept the high weight and left the budget unused: the arc strip's mean
+    turn at a 0.2 deg budget 0.195 -> 0.135 deg, review)."""
     scaled = BEND_WEIGHT_MM * (max(max_mean_turn_deg, 1e-12) / BEND_MAX_MEAN_TURN_DEG) ** (-1.0 / BEND_TURN_EXPONENT)
-    return max(scaled, BEND_WEIGHT_MIN_MM)
+    return min(max(scaled, BEND_WEIGHT_MIN_MM), BEND_WEIGHT_MM)
 
 
 def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float,
