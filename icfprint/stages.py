@@ -203,6 +203,16 @@ def low_coverage_note(coverage: float, s) -> str | None:
     if s.spacing_mm > s.line_width_mm:
         causes.append(f"slice.spacing_mm = {s.spacing_mm:g} mm leaves {1 - s.line_width_mm / s.spacing_mm:.0%} "
                       f"between lines of slice.line_width_mm = {s.line_width_mm:g} mm")
+    # ratios set above the slicer's own defaults end lines earlier or start them later (review: a radial
+    # disk at termination_ratio = 1 printed 77 % and the note sent the user to min_path_mm, which made
+    # it worse)
+    from .slicer.settings import SliceSettings
+
+    default = SliceSettings(variable_width=s.variable_width, width_range=s.width_range)
+    for key, value, usual in (("termination_ratio", s.termination_ratio, default.termination),
+                              ("insert_ratio", s.insert_ratio, default.insertion)):
+        if value is not None and value > usual:
+            causes.append(f"slice.{key} = {value:g} is above the default {usual:g}")
     if not causes:
         return (f"slice: only {coverage:.1%} of the shape is printed: it is small or narrow for lines of "
                 f"slice.line_width_mm = {s.line_width_mm:g} mm")

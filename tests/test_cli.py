@@ -170,12 +170,13 @@ def test_calibration_scene_is_refused_by_the_scene_commands(command, capsys, tmp
 
 
 @pytest.mark.parametrize("slice_table, warned", [("min_path_mm = 5", True), ("", False),
-                                                 ("spacing_mm = 0.6", True)])
+                                                 ("spacing_mm = 0.6", True), ("termination_ratio = 1.0", True)])
 def test_a_sparse_slice_says_which_key_makes_it_sparse(slice_table, warned, capsys, tmp_path):
     """A 5 mm radial disk: with min_path_mm = 5 every radius is shorter than min_path and is dropped
-    (2.5 % printed, fuzz round 3: without a warning); 0.6 mm spacing of 0.2 mm lines prints a third. The
-    run succeeds (a sparse print may be intended) and the warning names the key; the defaults print
-    over 90 % and stay quiet."""
+    (2.5 % printed, fuzz round 3: without a warning); 0.6 mm spacing of 0.2 mm lines prints a third;
+    lines ended a whole spacing from each other print 77 % (the warning named only min_path_mm, and
+    lowering that printed less: review). The run succeeds (a sparse print may be intended) and the
+    warning names the key; the defaults print over 90 % and stay quiet."""
     scene = tmp_path / "disk.toml"
     scene.write_text(f'name = "disk"\n[pattern]\nkind = "radial"\n[slice]\n{slice_table}\n'
                      '[outputs]\nwant = ["gcode"]\n')
