@@ -148,6 +148,23 @@ def test_two_layer_strip_reports_its_offset_layer(width, repeats, offset_coverag
     assert f"{100 * report['slice']['offset_layer']['coverage']:.1f} %" in offset_row[0]
 
 
+def test_an_odd_layer_that_lands_on_layer_0_is_named_without_blaming_the_shape(capsys, tmp_path):
+    """A 10 x 0.3 mm strip along the director, variable width, 2 layers: the odd layer is re-sliced (it
+    does not repeat layer 0) but its one line lands within a quarter spacing of layer 0's (measured
+    share 0.96): the warning gives the share and does not say the shape has no room."""
+    scene = tmp_path / "strip.toml"
+    scene.write_text('name = "strip"\n[pattern]\nkind = "uniform"\nangle_deg = 0\nlayers = 2\n'
+                     'shape = { kind = "rect", size_mm = [10, 0.3] }\n[slice]\nvariable_width = true\n'
+                     '[printer]\nprofile = "marlin"\n[outputs]\nwant = ["gcode"]\n')
+    code, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    report = json.loads((tmp_path / "o" / "strip.json").read_text())
+    stacked = report["slice"]["offset_layer"]["stacked_share"]
+    assert stacked >= 0.9
+    notes = [w for w in report["warnings"] if "alternate_offset" in w]
+    assert len(notes) == 1 and f"{100 * stacked:.0f} %" in notes[0] and "no room" not in notes[0]
+
+
 def test_python_dash_m_runs_the_command_line():
     import subprocess
     import sys
