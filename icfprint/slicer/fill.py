@@ -227,6 +227,13 @@ class _Rasters:
         flat = np.floor(fi + 0.5).astype(np.intp) * ny + np.floor(fj + 0.5).astype(np.intp)
         return np.where(ok, flat, -1)
 
+    def free_of_lines(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The points (n, 2) inside the rasters and not 'near' a line, with their ``near_index``."""
+        index = self.near_index(points)
+        free = index >= 0
+        free[free] = ~self.near.reshape(-1)[index[free]]
+        return points[free], index[free]
+
     def is_near(self, x: float, y: float) -> bool:
         nx, ny = self.near.shape
         fi = (x - self.origin[0]) / self.cell
@@ -512,16 +519,9 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
         # min_gap < d_test makes every plateau cell a candidate (about 1e6 on a 100 x 100 mm pattern):
         # most are near a line already, and the near raster only grows, so those are dropped at once;
         # the rest meet the live lookup (as in ``grow``)
-        index = rasters.near_index(holes)
-        free = index >= 0
-        free[free] = ~rasters.near.reshape(-1)[index[free]]
-        holes, index = holes[free], index[free]
+        holes, index = rasters.free_of_lines(holes)
         if seed_shift is not None:  # only the free candidates: most were near a line already
-            holes = seed_shift(holes)
-            index = rasters.near_index(holes)
-            free = index >= 0
-            free[free] = ~rasters.near.reshape(-1)[index[free]]
-            holes, index = holes[free], index[free]
+            holes, index = rasters.free_of_lines(seed_shift(holes))
         for (x, y), k in zip(holes.tolist(), index.tolist()):
             if near_flat[k]:  # made near by a line accepted earlier in this loop
                 continue

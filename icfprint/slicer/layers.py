@@ -2,8 +2,11 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..toolpaths import Toolpaths
+from .fill import densify
+from .spacing import line_normals
 
 
 def layer_z(layer: np.ndarray, layer_height_mm: float) -> np.ndarray:
@@ -51,7 +54,7 @@ def assemble(layers: list[tuple[list[np.ndarray], list[np.ndarray]]], *, layer_h
 # width: S+ 6.5 x 16 0.50 -> 0.38 / 0.78 -> 0.25, radial disk 0.49 -> 0.24 / 0.64 -> 0.30, arc strip
 # 0.18 -> 0.08 / 0.21 -> 0.17, S+ 3 x 8 variable width at width_range 0.7-1.4 0.98 -> 0.17 (fuzz round
 # 11). The odd layer's coverage / overlap at constant width: S+ 96.7 / 8.6 -> 96.1 / 7.0, radial
-# 96.1 / 11.1 -> 95.9 / 10.9; with variable width within 0.5 % (3 x 6 S+ 98.5 -> 97.5). Its slice
+# 96.1 / 11.1 -> 95.9 / 10.9; with variable width within 0.5 % but the 3 x 6 S+ fold (98.4 -> 97.6). Its slice
 # takes about a quarter longer (40 x 13 mm S+ 0.78 -> 0.98 s: more, shorter lines). Moving at most 0.4
 # locked no better (S+ 0.37, radial 0.22 / 0.34) and cost the arc strip's odd layer 3 % coverage;
 # falling back to the unmoved seed where the moved one is too near a line let the arc strip's stacking
@@ -67,11 +70,6 @@ class HalfSpacingLock:
     the odd layer (the folds up to 0.98) lay within a quarter spacing of layer 0's lines."""
 
     def __init__(self, lines: list[np.ndarray], spacing: float, max_shift: float):
-        from scipy.spatial import cKDTree
-
-        from .fill import densify
-        from .spacing import line_normals
-
         lines = [densify(line, 0.25 * spacing) for line in lines if len(line) >= 2]
         self.points = np.vstack(lines) if lines else np.zeros((0, 2))
         self.normals = np.vstack([line_normals(line) for line in lines]) if lines else np.zeros((0, 2))
@@ -101,10 +99,7 @@ def offset_seeds(lines: list[np.ndarray], spacing: float, every: int = 4) -> np.
     for line in lines:
         if len(line) < 2:
             continue
-        t = np.gradient(line, axis=0)
-        n = np.linalg.norm(t, axis=1, keepdims=True)
-        t = t / np.where(n > 0, n, 1.0)
-        normal = np.stack([-t[:, 1], t[:, 0]], axis=1)
+        normal = line_normals(line)
         idx = np.arange(len(line) // 2 % every, len(line), every)
         out.append(line[idx] + 0.5 * spacing * normal[idx])
     return np.vstack(out) if out else np.zeros((0, 2))
