@@ -101,7 +101,8 @@ class SliceConfig:
     bend_max_turn_deg: float = _f(0.8, min=0, max=45,
                                   doc="constant width: mean turn away from the director spent on even spacing; 0 = unbent")
     termination_ratio: float | None = _f(None, min=0.3, max=1.0,
-                                         doc="x spacing: a line ends this close to another; default 0.7 (0.55 variable width)")
+                                         doc="x spacing: a line ends this close to another; default 0.7 "
+                                             "(variable width: 0.05 under the width range's low end, 0.55-0.75)")
     insert_ratio: float | None = _f(None, min=0.3, max=1.0,
                                     doc="x spacing: a new line starts in a gap this wide on both sides; default 0.76 "
                                         "(the termination ratio if that is set, or with variable width)")
