@@ -179,7 +179,7 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
             else:
                 notes.append(f"slice.alternate_offset: {100 * stacked:.0f} % of the odd layers' vertices lie "
                              "within a quarter spacing of layer 0's lines, so line seams stack there")
-    low = low_coverage_note(quality["coverage"], scene.slice)
+    low = low_coverage_note(quality["coverage"], scene.slice, variable_width=prints_variable_width(scene))
     if low:
         notes.append(low)
     quality["wall_s"] = wall
@@ -190,10 +190,11 @@ LOW_COVERAGE = 0.85  # below every bench pattern at the defaults (constant width
 OFFSET_SHARE = 0.9  # see stacked_share
 
 
-def low_coverage_note(coverage: float, s) -> str | None:
+def low_coverage_note(coverage: float, s, *, variable_width: bool) -> str | None:
     """A warning when the slice prints under ``LOW_COVERAGE`` of the shape, naming the keys that cause it
     (the run still succeeds: a sparse print can be intended). A min_path_mm longer than the pattern's
-    lines dropped 97 % of a 5 mm radial disk without a word (fuzz round 3)."""
+    lines dropped 97 % of a 5 mm radial disk without a word (fuzz round 3). ``variable_width``: whether
+    the paths were sliced at variable width (hyrel-30m slices constant width whatever the key says)."""
     if coverage >= LOW_COVERAGE:
         return None
     causes = []
@@ -208,7 +209,7 @@ def low_coverage_note(coverage: float, s) -> str | None:
     # it worse)
     from .slicer.settings import SliceSettings
 
-    default = SliceSettings(variable_width=s.variable_width, width_range=s.width_range)
+    default = SliceSettings(variable_width=variable_width, width_range=s.width_range)
     for key, value, usual in (("termination_ratio", s.termination_ratio, default.termination),
                               ("insert_ratio", s.insert_ratio, default.insertion)):
         if value is not None and value > usual:

@@ -347,9 +347,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     ``initial_seeds`` (k, 2) replaces the default first seeds (boundary-parallel points, then a lattice);
     the alternate-layer offset uses it to start between the lines of the layer below, and ``seed_shift``
     (seeds (k, 2) -> moved seeds (k, 2), applied to every batch of seeds before they are tried) to keep
-    later lines there. Line ends stopped
-    beside one neighbour are then continued while the gap they would leave is wider than
-    2 x ``gap_ratio`` x spacing (None: the termination ratio; 0: not continued). Lines stop
+    later lines there. Line ends stopped beside one neighbour are then continued while the gap they
+    would leave is wider than 2 x ``gap_ratio`` x spacing (None: the termination ratio; 0: not continued). Lines stop
     ``edge_stop`` mm from an edge contour line (None: at the termination distance, as from any line).
     """
     import shapely
