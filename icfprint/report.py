@@ -202,8 +202,10 @@ def summary(report: dict, files) -> str:
                                      f"{sl['angle_error_floor_deg']:.2f} deg)")]
         if "offset_layer" in sl:
             odd = sl["offset_layer"]
+            stacked = odd.get("stacked_share")
+            on_layer_0 = "" if stacked is None else f"; {100 * stacked:.0f} % within a quarter spacing of layer 0's lines"
             rows.append(("offset layer", f"{100 * odd['coverage']:.1f} % / {100 * odd['overlap']:.1f} %, "
-                                         f"{odd['angle_error_deg']:.2f} deg (odd layers)"))
+                                         f"{odd['angle_error_deg']:.2f} deg (odd layers{on_layer_0})"))
     if gc:
         rows.append(("print time", f"{gc['print_time_s'] / 60:.1f} min, ink {_fmt(gc['ink_volume_ul'])} uL"))
     rows.append(("files", ", ".join(str(f) for f in files)))

@@ -146,6 +146,7 @@ def test_two_layer_strip_reports_its_offset_layer(width, repeats, offset_coverag
     offset_row = [line for line in out.splitlines() if line.strip().startswith("offset layer")]
     assert len(offset_row) == 1
     assert f"{100 * report['slice']['offset_layer']['coverage']:.1f} %" in offset_row[0]
+    assert f"{100 * stacked:.0f} % within a quarter spacing of layer 0's lines" in offset_row[0]
 
 
 def test_an_odd_layer_that_lands_on_layer_0_is_named_without_blaming_the_shape(capsys, tmp_path):
