@@ -15,6 +15,17 @@ def run_cli(argv, capsys):
     return code, out, err
 
 
+def run_strip(tmp_path, capsys, width, slice_table=""):
+    """``icfprint run`` of a 10 mm marlin strip along the director, 2 layers: (stdout, report)."""
+    scene = tmp_path / "strip.toml"
+    scene.write_text(f'name = "strip"\n[pattern]\nkind = "uniform"\nangle_deg = 0\nlayers = 2\n'
+                     f'shape = {{ kind = "rect", size_mm = [10, {width}] }}\n[slice]\n{slice_table}\n'
+                     '[printer]\nprofile = "marlin"\n[outputs]\nwant = ["gcode"]\n')
+    code, out, err = run_cli(["run", str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    return out, json.loads((tmp_path / "o" / "strip.json").read_text())
+
+
 def test_print_config_without_scene_is_the_default_scene(capsys):
     code, out, err = run_cli(["run", "--print-config"], capsys)
     assert code == 0 and err == ""
@@ -129,13 +140,7 @@ def test_two_layer_strip_reports_its_offset_layer(width, repeats, offset_coverag
     slice.offset_layer says so; layer 0's numbers alone hid it). 0.25 mm wide: one line fits and an
     offset one does not (the offset slice used to fail, "shape too small", although one layer sliced):
     the odd layer's line lies on layer 0's and a warning says the seams stack; 0.2 / 0.25 = 80 %."""
-    scene = tmp_path / "strip.toml"
-    scene.write_text(f'name = "strip"\n[pattern]\nkind = "uniform"\nangle_deg = 0\nlayers = 2\n'
-                     f'shape = {{ kind = "rect", size_mm = [10, {width}] }}\n'
-                     '[printer]\nprofile = "marlin"\n[outputs]\nwant = ["gcode"]\n')
-    code, out, err = run_cli(["run", str(scene), "--out", str(tmp_path / "o")], capsys)
-    assert code == 0, err
-    report = json.loads((tmp_path / "o" / "strip.json").read_text())
+    out, report = run_strip(tmp_path, capsys, width)
     # pixels of w/9 resolve 0.25 mm as 11 rows (9 painted: 81.8 %), 1 mm as 45 (36 painted: 80 %)
     assert report["slice"]["offset_layer"]["coverage"] == pytest.approx(offset_coverage, abs=0.02)
     assert any("alternate_offset" in w for w in report["warnings"]) == repeats
@@ -153,13 +158,7 @@ def test_an_odd_layer_that_lands_on_layer_0_is_named_without_blaming_the_shape(c
     """A 10 x 0.3 mm strip along the director, variable width, 2 layers: the odd layer is re-sliced (it
     does not repeat layer 0) but its one line lands within a quarter spacing of layer 0's (measured
     share 0.96): the warning gives the share and does not say the shape has no room."""
-    scene = tmp_path / "strip.toml"
-    scene.write_text('name = "strip"\n[pattern]\nkind = "uniform"\nangle_deg = 0\nlayers = 2\n'
-                     'shape = { kind = "rect", size_mm = [10, 0.3] }\n[slice]\nvariable_width = true\n'
-                     '[printer]\nprofile = "marlin"\n[outputs]\nwant = ["gcode"]\n')
-    code, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "o")], capsys)
-    assert code == 0, err
-    report = json.loads((tmp_path / "o" / "strip.json").read_text())
+    _, report = run_strip(tmp_path, capsys, 0.3, "variable_width = true")
     stacked = report["slice"]["offset_layer"]["stacked_share"]
     assert stacked >= 0.9
     notes = [w for w in report["warnings"] if "alternate_offset" in w]
