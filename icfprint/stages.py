@@ -5,6 +5,7 @@ this module only adapts scene records to their arguments. The table order is a t
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, Mapping
 
@@ -161,8 +162,9 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
     from .slicer import slice_field, slice_quality
 
     field = director_field(results["geometry"])
+    settings = slice_settings(scene)
     start = time.perf_counter()
-    toolpaths = slice_field(field, slice_settings(scene))
+    toolpaths = slice_field(field, settings)
     wall = time.perf_counter() - start
     quality = dict(slice_quality(toolpaths, field, line_width_mm=scene.slice.line_width_mm))
     notes = []
@@ -179,7 +181,7 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
             else:
                 notes.append(f"slice.alternate_offset: {100 * stacked:.0f} % of the odd layers' vertices lie "
                              "within a quarter spacing of layer 0's lines, so line seams stack there")
-    low = low_coverage_note(quality["coverage"], scene.slice, variable_width=prints_variable_width(scene))
+    low = low_coverage_note(quality["coverage"], settings)
     if low:
         notes.append(low)
     quality["wall_s"] = wall
@@ -190,11 +192,11 @@ LOW_COVERAGE = 0.85  # below every bench pattern at the defaults (constant width
 OFFSET_SHARE = 0.9  # see stacked_share
 
 
-def low_coverage_note(coverage: float, s, *, variable_width: bool) -> str | None:
+def low_coverage_note(coverage: float, s) -> str | None:
     """A warning when the slice prints under ``LOW_COVERAGE`` of the shape, naming the keys that cause it
     (the run still succeeds: a sparse print can be intended). A min_path_mm longer than the pattern's
-    lines dropped 97 % of a 5 mm radial disk without a word (fuzz round 3). ``variable_width``: whether
-    the paths were sliced at variable width (hyrel-30m slices constant width whatever the key says)."""
+    lines dropped 97 % of a 5 mm radial disk without a word (fuzz round 3). ``s``: the SliceSettings the
+    paths were sliced with (``slice_settings``: hyrel-30m slices constant width whatever the key says)."""
     if coverage >= LOW_COVERAGE:
         return None
     causes = []
@@ -207,9 +209,7 @@ def low_coverage_note(coverage: float, s, *, variable_width: bool) -> str | None
     # ratios set above the slicer's own defaults end lines earlier or start them later (review: a radial
     # disk at termination_ratio = 1 printed 77 % and the note sent the user to min_path_mm, which made
     # it worse)
-    from .slicer.settings import SliceSettings
-
-    default = SliceSettings(variable_width=variable_width, width_range=s.width_range)
+    default = dataclasses.replace(s, termination_ratio=None, insert_ratio=None)
     for key, value, usual in (("termination_ratio", s.termination_ratio, default.termination),
                               ("insert_ratio", s.insert_ratio, default.insertion)):
         if value is not None and value > usual:
