@@ -590,7 +590,7 @@ def test_vectorised_raster_lookups_agree_with_the_scalar_ones():
     scalar is_near reads, or the speed-ups would change which seeds are tried. Independent reference: the
     scalar per-point is_near, on random points that include the raster's edges and outside it."""
     from icfprint.slicer.fill import _Rasters
-    from icfprint.slicer.grid import clamp, sample_field
+    from icfprint.slicer.grid import sample_field
 
     field = D.arc_strip(length_mm=3.0, width_mm=1.0)
     grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
@@ -606,8 +606,6 @@ def test_vectorised_raster_lookups_agree_with_the_scalar_ones():
     assert np.array_equal(batch, scalar)
     i, j = rasters.cells(pts)
     assert np.array_equal(rasters.lookup(rasters.blocked, pts), rasters.blocked[i, j])
-    x = np.array([-2.0, 0.5, np.nan, 7.0])
-    assert np.array_equal(clamp(x, 0.0, 1.0), np.clip(x, 0.0, 1.0), equal_nan=True)
 
 
 def test_lengthened_lines_are_at_least_min_path_as_written():

@@ -41,7 +41,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import kernels
-from .grid import FieldGrid, clamp
+from .grid import FieldGrid
 from .trace import FIT_TOLERANCE_MM, Tracer, boundary_inset, unblocked_tracer
 
 RASTER_CELLS_PER_SPACING = 8
@@ -348,8 +348,9 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     the alternate-layer offset uses it to start between the lines of the layer below, and ``seed_shift``
     (seeds (k, 2) -> moved seeds (k, 2), applied to every batch of seeds before they are tried) to keep
     later lines there. Line ends stopped beside one neighbour are then continued while the gap they
-    would leave is wider than 2 x ``gap_ratio`` x spacing (None: the termination ratio; 0: not continued). Lines stop
-    ``edge_stop`` mm from an edge contour line (None: at the termination distance, as from any line).
+    would leave is wider than 2 x ``gap_ratio`` x spacing (None: the termination ratio; 0: not continued).
+    Lines stop ``edge_stop`` mm from an edge contour line (None: at the termination distance, as from
+    any line).
     """
     import shapely
 
@@ -559,8 +560,9 @@ def _drop_unforced_short_lines(lines: list[np.ndarray], reasons: dict[int, tuple
         if polyline_length(line) >= min_path:
             continue
         distance = grid.distance(line)
-        forced = [w == "defect" or (w == "boundary" and abs(d) < on_edge) for w, d in zip(why, distance[[0, -1]])]
-        crosses_in = "defect" in why or float(distance.max() - distance[[0, -1]].max()) > CROSS_IN_RATIO * on_edge
+        ends = distance[[0, -1]]
+        forced = [w == "defect" or (w == "boundary" and abs(d) < on_edge) for w, d in zip(why, ends)]
+        crosses_in = "defect" in why or float(distance.max() - ends.max()) > CROSS_IN_RATIO * on_edge
         if not all(forced) or why == ("defect", "defect") or not crosses_in:
             drop.add(k)
     return [line for k, line in enumerate(lines) if k not in drop]
@@ -694,10 +696,9 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
     ext_raster = np.zeros((nx, ny), dtype=bool)
     di, dj = _disk_offsets(hard / ext_cell)
 
-    def ext_cells(pts):
-        i = clamp(np.rint((pts[:, 0] - grid.origin[0]) / ext_cell).astype(np.intp), 0, nx - 1)
-        j = clamp(np.rint((pts[:, 1] - grid.origin[1]) / ext_cell).astype(np.intp), 0, ny - 1)
-        return i, j
+    def ext_cells(pts):  # nearest cells, clamped (the rasters' rounding)
+        return kernels.nearest_cells(grid.origin[0], grid.origin[1], ext_cell, nx, ny,
+                                     np.ascontiguousarray(pts, dtype=float))
 
     def fits(k, at_end, pts, normal):
         """Per point (k, at_end: its line and end, scalars or one per point): the gap it leaves is wide
@@ -785,7 +786,7 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
             piece = ext[:n_ok]
             pieces[at_end] = piece
             i, j = ext_cells(densify(piece, ext_cell) if len(piece) > 1 else piece)
-            ext_raster[clamp(i[:, None] + di[None, :], 0, nx - 1), clamp(j[:, None] + dj[None, :], 0, ny - 1)] = True
+            kernels.stamp_disks(ext_raster, i, j, di, dj)
         if pieces:
             parts = []
             if False in pieces:

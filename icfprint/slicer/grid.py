@@ -22,12 +22,6 @@ from . import kernels
 MAX_CELLS = 3.0e7
 
 
-def clamp(values, low, high):
-    """``np.clip(values, low, high)`` for scalar bounds, without np.clip's per-call Python overhead (about
-    5 us: the tracer's neighbours call it ~10^5 times on small arrays); same values, NaN stays NaN."""
-    return np.minimum(np.maximum(values, low), high)
-
-
 @dataclass(frozen=True, kw_only=True, eq=False)
 class FieldGrid:
     origin: tuple[float, float]  # centre of cell [0, 0], mm
