@@ -203,7 +203,8 @@ def summary(report: dict, files) -> str:
         if "offset_layer" in sl:
             odd = sl["offset_layer"]
             stacked = odd.get("stacked_share")
-            on_layer_0 = "" if stacked is None else f"; {100 * stacked:.0f} % within a quarter spacing of layer 0's lines"
+            on_layer_0 = ("" if stacked is None
+                          else f"; {100 * stacked:.0f} % within a quarter spacing of layer 0's lines")
             rows.append(("offset layer", f"{100 * odd['coverage']:.1f} % / {100 * odd['overlap']:.1f} %, "
                                          f"{odd['angle_error_deg']:.2f} deg (odd layers{on_layer_0})"))
     if gc:

@@ -13,7 +13,7 @@ import numpy as np
 from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, ON_EDGE_RATIO, clamp_into_shape,
                    fill_streamlines, kept_vertices, polyline_length, stretch_to_min_path)
 from .grid import sample_field
-from .layers import LOCK_SHIFT_RATIO, HalfSpacingLock, assemble, offset_seeds
+from .layers import HalfSpacingLock, assemble, offset_seeds
 from .order import link_paths, order_paths, splice_facing_ends
 from .quality import PIXELS_PER_LINE, director_error_floor, paint, raster_metrics
 from .settings import SliceSettings
@@ -117,7 +117,7 @@ def offset_layer(field, settings: SliceSettings, grid, even, progress=None):
     the offset: the offset slice failed or printed two 0.15 mm stubs on a 0.25 mm strip). The offset
     layer is kept if it prints at least ``OFFSET_MIN_LENGTH_RATIO`` of the even layer's length."""
     try:
-        lock = HalfSpacingLock(even[0], settings.spacing_mm, LOCK_SHIFT_RATIO * settings.spacing_mm)
+        lock = HalfSpacingLock(even[0], settings.spacing_mm)
         odd = slice_layer(field, settings, grid=grid, initial_seeds=offset_seeds(even[0], settings.spacing_mm),
                           seed_shift=lock, progress=progress)
     except ShapeTooSmall:

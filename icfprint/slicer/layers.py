@@ -64,19 +64,19 @@ LOCK_SHIFT_RATIO = 0.25
 
 class HalfSpacingLock:
     """Moves a seed along the normal of the nearest line of the layer below to half a spacing from it
-    (by at most ``max_shift`` mm): the odd layer's seeds start between the lines below, not only its
+    (by at most ``max_shift_ratio`` x spacing): the odd layer's seeds start between the lines below, not only its
     first ones. Without it the offset held only as far as the first lines' fronts reached: every line
     that a gap or a hole seeded later started where the field put it, and over a splayed pattern half
     the odd layer (the folds up to 0.98) lay within a quarter spacing of layer 0's lines."""
 
-    def __init__(self, lines: list[np.ndarray], spacing: float, max_shift: float):
+    def __init__(self, lines: list[np.ndarray], spacing: float, max_shift_ratio: float = LOCK_SHIFT_RATIO):
         lines = [densify(line, 0.25 * spacing) for line in lines if len(line) >= 2]
         self.points = np.vstack(lines) if lines else np.zeros((0, 2))
         self.normals = np.vstack([line_normals(line) for line in lines]) if lines else np.zeros((0, 2))
         self.tree = cKDTree(self.points) if lines else None
         self.half = 0.5 * spacing
         self.reach = spacing
-        self.max_shift = max_shift
+        self.max_shift = max_shift_ratio * spacing
 
     def __call__(self, seeds: np.ndarray) -> np.ndarray:
         """The seeds (k, 2) moved; those farther than a spacing from every line below stay."""
