@@ -266,9 +266,9 @@ def test_layers_stack_at_the_layer_height_with_alternate_offset():
 
 
 def test_half_spacing_lock_moves_a_seed_to_half_a_spacing_from_the_line_below():
-    """Beside a straight line y = 0 at 0.2 mm spacing: a seed 0.08 mm above moves to 0.1 (a shift within
-    the limit, a quarter of 0.2 mm), one 0.01 mm above moves 0.05 to 0.06 (the limit), one below goes to the nearer
-    side (-0.1), one out of reach (farther than a spacing) stays; x is unchanged along the line."""
+    """Beside a straight line y = 0 at 0.2 mm spacing: a seed 0.08 mm above moves to 0.1 (within the
+    limit, a quarter of 0.2 mm), one 0.01 mm above moves 0.05 to 0.06 (the limit), one below goes to the
+    nearer side (-0.1), one out of reach (farther than a spacing) stays; x is unchanged along the line."""
     from icfprint.slicer.layers import HalfSpacingLock
 
     lock = HalfSpacingLock([np.array([[0.0, 0.0], [4.0, 0.0]])], 0.2, max_shift_ratio=0.25)
