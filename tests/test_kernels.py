@@ -37,7 +37,7 @@ def test_uniform_streamline_is_straight_and_stops_where_its_band_meets_the_edge(
     assert exact_y - 0.1 * (1.0 - math.sin(math.radians(60.0))) - 1e-3 <= pts[-1, 1] <= exact_y + 1e-3
 
 
-def test_azimuthal_streamline_closes_on_a_circle_with_second_order_drift():
+def test_azimuthal_streamline_closes_on_a_circle_with_third_order_drift():
     # psi = atan2 + pi/2: streamlines are circles about the centre. A midpoint step along a circle errs
     # radially at fourth order in the step (its chord is symmetric about the midpoint's tangent), so over
     # one turn (2 pi r / h steps) the radius drifts at third order: halving the step cuts the drift about
@@ -158,7 +158,8 @@ def test_grids_the_kernels_cannot_read_are_refused():
     tracer = unblocked_tracer(_grid(field), step_mm=0.1, half_width_mm=0.1, max_length_mm=5.0)
     with pytest.raises(ValueError, match="finite"):
         tracer.trace(float("nan"), 0.5, 1.0, 0.0, closure=False)
-    # points at +-inf clamp to the grid's edge (as numpy's clip did), NaN stays NaN
+    # points at +-inf clamp to the grid's edge (as numpy's clip did), NaN stays NaN; the clamp stops
+    # 1e-6 of a cell short of the last node, so the value is within 1e-6 x 5 (the step between nodes)
     values = np.arange(15.0).reshape(3, 5)
     out = kernels.bilinear(values.reshape(-1), 0.0, 0.0, 0.1, 3, 5, np.array([[np.inf, 0.2], [np.nan, 0.0]]))
     assert out[0] == pytest.approx(values[2, 2], abs=1e-4) and np.isnan(out[1])
