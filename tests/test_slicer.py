@@ -606,6 +606,10 @@ def test_vectorised_raster_lookups_agree_with_the_scalar_ones():
     assert np.array_equal(batch, scalar)
     i, j = rasters.cells(pts)
     assert np.array_equal(rasters.lookup(rasters.blocked, pts), rasters.blocked[i, j])
+    # one rounding rule for all: inside the rasters, the seed test reads the cell ``cells`` gives
+    inside = flat >= 0
+    assert np.array_equal(rasters.near[i[inside], j[inside]], scalar[inside])
+    assert np.array_equal(i[inside] * rasters.near.shape[1] + j[inside], flat[inside])
 
 
 def test_lengthened_lines_are_at_least_min_path_as_written():

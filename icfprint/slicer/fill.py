@@ -219,12 +219,13 @@ class _Rasters:
             kernels.stamp_disks(raster, i, j, di, dj)
 
     def near_index(self, points: np.ndarray) -> np.ndarray:
-        """Flat index into the 'near' raster of each point (n, 2), rounded as ``is_near`` rounds; -1 outside."""
+        """Flat index into the 'near' raster of each point (n, 2), rounded as ``cells`` and ``is_near`` round
+        (half to even); -1 outside."""
         nx, ny = self.near.shape
         fi = (points[:, 0] - self.origin[0]) / self.cell
         fj = (points[:, 1] - self.origin[1]) / self.cell
         ok = (-0.5 <= fi) & (fi < nx - 0.5) & (-0.5 <= fj) & (fj < ny - 0.5)
-        flat = np.floor(fi + 0.5).astype(np.intp) * ny + np.floor(fj + 0.5).astype(np.intp)
+        flat = np.rint(fi).astype(np.intp) * ny + np.rint(fj).astype(np.intp)
         return np.where(ok, flat, -1)
 
     def free_of_lines(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -235,12 +236,14 @@ class _Rasters:
         return points[free], index[free]
 
     def is_near(self, x: float, y: float) -> bool:
+        """Whether (x, y) is in a 'near' cell (rounded as ``cells`` rounds: Python's round, like numpy's
+        rint, takes halves to even); outside the rasters counts as near."""
         nx, ny = self.near.shape
         fi = (x - self.origin[0]) / self.cell
         fj = (y - self.origin[1]) / self.cell
         if not (-0.5 <= fi < nx - 0.5 and -0.5 <= fj < ny - 0.5):
             return True
-        return bool(self.near[int(fi + 0.5), int(fj + 0.5)])
+        return bool(self.near[round(fi), round(fj)])
 
 
 def _boundary_seeds(grid: FieldGrid, shape, half_width: float, every: float) -> np.ndarray:
