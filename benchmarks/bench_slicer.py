@@ -106,6 +106,62 @@ def scan(baseline: float):
                       f"{q['angle_error_deg']:.2f} | {q['paths']} | {q['min_path_mm']:.2f} |", flush=True)
 
 
+# Vector Slicer's figures from issue 6 (coverage %, overlap %, error deg; None: not given)
+VECTOR_SLICER_POINTS = {"arc strip 10x2": (96.5, 11.4, 3.8), "radial disk r5": (97.0, 11.0, None)}
+
+
+def beats(point, q) -> str:
+    """'yes' if the slice is strictly better than Vector Slicer's point on every metric it gives."""
+    cov, ovl, err = point
+    better = (100 * q["coverage"] > cov and 100 * q["overlap"] < ovl
+              and (err is None or q["angle_error_deg"] < err))
+    return "yes" if better else "no"
+
+
+def scan_seed_clearance(baseline: float):
+    """Near Vector Slicer's points: the termination ratio r with the seed clearance (insertion ratio) i
+    raised to 0.9, which on the arc strip gives points better than Vector Slicer's on all three metrics.
+    The same settings on both patterns: no one setting here beats it on both (see the step table)."""
+    print("\n### trade-off scan (constant width) near Vector Slicer's points: termination r, insertion i, bend b\n")
+    print("| pattern | r | i | b deg | coverage % | overlap % | error deg | paths | better than Vector Slicer |\n"
+          "|---|---|---|---|---|---|---|---|---|")
+    cases = {name: field for name, field in scan_cases().items() if name in VECTOR_SLICER_POINTS}
+    for name, field in cases.items():
+        for r in (0.66, 0.7):
+            for i in (r + 0.06, 0.9):
+                for b in (2.2, 2.8):
+                    s = replace(SliceSettings(), termination_ratio=r, insert_ratio=i, bend_max_turn_deg=b)
+                    q, _, _ = measure(field, s)
+                    print(f"| {name} | {r:.2f} | {i:.2f} | {b:.1f} | {100 * q['coverage']:.2f} | "
+                          f"{100 * q['overlap']:.2f} | {q['angle_error_deg']:.2f} | {q['paths']} | "
+                          f"{beats(VECTOR_SLICER_POINTS[name], q)} |", flush=True)
+
+
+def scan_termination_steps(baseline: float):
+    """Why the constant-width trade-off jumps between r = 0.67 and 0.68: the termination test reads a
+    boolean raster (cells of spacing / 8) painted with integer-offset disks, so the distance at which a
+    trace stops is a staircase in r. A diagnostic, not a setting: the raster's resolution is a module
+    constant, set here for the run and restored (16 cells cost about four times the stamping)."""
+    from icfprint.slicer import fill
+
+    print("\n### termination steps: the same scan at raster cells of spacing / 8 (default) and / 16 "
+          "(i = 0.9, b = 2.2 deg)\n")
+    print("| pattern | cells per spacing | r | coverage % | overlap % | error deg |\n|---|---|---|---|---|---|")
+    cases = {name: field for name, field in scan_cases().items() if name in VECTOR_SLICER_POINTS}
+    default = fill.RASTER_CELLS_PER_SPACING
+    try:
+        for cells in (default, 16):
+            fill.RASTER_CELLS_PER_SPACING = cells
+            for name, field in cases.items():
+                for r in (0.66, 0.67, 0.68, 0.69, 0.7):
+                    s = replace(SliceSettings(), termination_ratio=r, insert_ratio=0.9, bend_max_turn_deg=2.2)
+                    q, _, _ = measure(field, s)
+                    print(f"| {name} | {cells} | {r:.2f} | {100 * q['coverage']:.2f} | {100 * q['overlap']:.2f} | "
+                          f"{q['angle_error_deg']:.2f} |", flush=True)
+    finally:
+        fill.RASTER_CELLS_PER_SPACING = default
+
+
 def scan_variable(baseline: float):
     """Variable width: the termination ratio (lines end later, neighbours widen into the gap)."""
     print("\n### trade-off scan (variable width): termination ratio r (insertion = r)\n")
@@ -165,6 +221,8 @@ def main(argv=None) -> int:
     quality_tables(args.quick, baseline)
     if args.scan:
         scan(baseline)
+        scan_seed_clearance(baseline)
+        scan_termination_steps(baseline)
         scan_variable(baseline)
     if args.speed:
         speed(baseline)
