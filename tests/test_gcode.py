@@ -203,6 +203,41 @@ def test_marlin_e_is_line_volume_over_bore_area():
     assert all(p == pytest.approx(expect, abs=1e-6) for p in primes)
 
 
+@pytest.mark.parametrize("first", [0.1, 0.2, 0.3])
+def test_hyrel_flow_height_is_each_layers_own(first):
+    """Repetrel meters W x Z x S per mm with the Z of the last M221: the first layer (first_layer_height_mm)
+    and the layers above (the layer height, 0.3 here) each need their own (fuzz round 12: set once with
+    the layer height, a 0.1 mm first layer got three times its ink). Independent check from the parsed
+    file: at every printing move the flow's Z equals the thickness printed there (the nozzle's Z minus
+    the Z of the layer below), and the ink those moves meter, sum of W Z S length, equals the plan's."""
+    h = 0.3
+    tp = serpentine(h=h, layers=3)
+    profile = dataclasses.replace(PROFILES["hyrel-30m"], first_layer_height_mm=first)
+    plan = plan_moves(tp, profile, line_width_mm=W, layer_height_mm=h)
+    text = write_gcode(plan, profile, params={"name": "demo"}, title="demo")
+    flow_z = flow_w = flow_s = None
+    pos = [0.0, 0.0, 0.0]
+    heights = []  # nozzle heights printed at, in order
+    metered = 0.0
+    for line in parse(text):
+        cmd, params = f"{line.command[0]}{line.command[1]}", line.params
+        if cmd == "M221":
+            flow_w, flow_z, flow_s = float(params["W"]), float(params["Z"]), float(params["S"])
+        if cmd not in ("G0", "G1"):
+            continue
+        new = [float(params.get(a, v)) for a, v in zip("XYZ", pos)]
+        if cmd == "G1" and "E" in params:
+            if not heights or heights[-1] != new[2]:
+                heights.append(new[2])
+            below = heights[-2] if len(heights) > 1 else 0.0
+            assert flow_z == pytest.approx(new[2] - below, abs=1e-9)
+            metered += flow_w * flow_z * flow_s * math.dist(pos[:2], new[:2])
+        pos = new
+    assert heights == pytest.approx([first, first + h, first + 2 * h])
+    assert metered == pytest.approx(float(np.sum(plan.volume_mm3)), rel=1e-6)
+    assert text.count("M221") == (1 if first == h else 2)
+
+
 def test_marlin_start_sequence_and_klipper_standard_codes():
     _, _, text = make("marlin")
     code = [ln.split(";")[0].strip() for ln in text.splitlines() if ln.split(";")[0].strip()]

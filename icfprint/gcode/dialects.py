@@ -11,10 +11,12 @@ writer. Every command emitted:
   is fixed at zero in the firmware) with ``profile.tool_offset_mm`` (default zero: bed coordinates are
   the head's coordinates).
 * ``M109 T<tool> S<°C>`` head temperature, wait until reached; ``M104 T<tool> S0`` heater off.
-* ``M221 T<tool> W<width mm> Z<layer mm> S<multiplier> P<pulses per µl>`` flow, set once: Repetrel
+* ``M221 T<tool> W<width mm> Z<layer mm> S<multiplier> P<pulses per µl>`` flow: Repetrel
   meters W·Z·S µl per mm of every printing move itself (wiki "Flow Rate"; firmware M758 confirms that
   P is "steps per micro liter", as the lab's writer uses with 1297 for a KRA2 head; the wiki's prose
-  says pulses per nl, the firmware source is taken as authoritative).
+  says pulses per nl, the firmware source is taken as authoritative). Set at the start with the first
+  layer's height, and again before layer 1 where the layer height differs (set once with the layer
+  height, a 0.1 mm first layer under 0.3 mm layers got three times its ink, fuzz round 12).
 * ``G1 X Y F<mm/min> E1`` a printing move: on/off extrusion, E1 only marks the move as printing.
 * ``G0 X Y [Z] F<mm/min>`` travel and Z-hop moves (never with E).
 * ``M722 T<tool> S<pulses/s> E<pulses> P<ms>`` prime parameters before each path and
@@ -52,8 +54,7 @@ def start_lines(profile: PrinterProfile, *, line_width_mm: float, layer_height_m
                  f"M6 T{t} O1 X{num(profile.tool_offset_mm[0], 3)} Y{num(profile.tool_offset_mm[1], 3)} "
                  f"Z{num(profile.tool_offset_mm[2], 3)} ; tool {t}: offsets in register 1",
                  f"M109 T{t} S{num(profile.nozzle_temp_c, 1)} ; heat the head and wait",
-                 f"M221 T{t} W{num(line_width_mm, 4)} Z{num(layer_height_mm, 4)} S{num(profile.flow_multiplier, 4)} "
-                 f"P{num(profile.pulses_per_ul, 3)} ; flow: width, layer height, multiplier, pulses per ul"]
+                 hyrel_flow_line(profile, line_width_mm, layer_height_mm)]
         if profile.uv:
             lines.append(f"M106 T{t} S100 ; UV array on")
         return lines
@@ -65,6 +66,13 @@ def start_lines(profile: PrinterProfile, *, line_width_mm: float, layer_height_m
     if profile.uv:
         lines.append("M106 S255 ; UV array on (fan output)")
     return lines
+
+
+def hyrel_flow_line(profile: PrinterProfile, line_width_mm: float, layer_height_mm: float) -> str:
+    """The ``M221`` flow line for a layer of ``layer_height_mm``."""
+    return (f"M221 T{profile.tool} W{num(line_width_mm, 4)} Z{num(layer_height_mm, 4)} "
+            f"S{num(profile.flow_multiplier, 4)} P{num(profile.pulses_per_ul, 3)} "
+            "; flow: width, layer height, multiplier, pulses per ul")
 
 
 def end_lines(profile: PrinterProfile) -> list[str]:

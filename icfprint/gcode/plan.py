@@ -24,8 +24,9 @@ on the bed) and never rotated. The nozzle height of a path is ``toolpaths.z_mm``
 profile's first-layer height and every later layer keeps the scene's layer spacing.
 
 Ink per print move:
-* ``hyrel-30m``: V = W·Z·S·L (W = line width, Z = layer height, S = flow multiplier), the rectangle
-  Repetrel meters after ``M221`` (Hyrel wiki, "Flow Rate": width × height × distance).
+* ``hyrel-30m``: V = W·Z·S·L (W = line width, Z = the layer's height: ``first_layer_height_mm`` on
+  layer 0, S = flow multiplier), the rectangle Repetrel meters after ``M221`` (Hyrel wiki, "Flow Rate":
+  width × height × distance; the writer sets M221 again before layer 1 where the heights differ).
 * ``marlin``: V = A(w, h)·S·L with Slic3r's rounded-rectangle cross-section
   A = (w − h)·h + π(h/2)² (``line_cross_section``), w = mean width of the segment's two vertices,
   h = the layer's height; plunger travel E = V / (π d²/4), d = ``syringe_diameter_mm``.
@@ -172,9 +173,9 @@ def plan_moves(toolpaths: Toolpaths, profile: PrinterProfile, *, line_width_mm: 
                              f"(min width {width.min():g} mm, layer height {layer_height_mm:g} mm)")
         area = line_cross_section(seg_width, h_path[seg_path]) * profile.flow_multiplier
         nominal_area = line_cross_section(line_width_mm, h_path) * profile.flow_multiplier
-    else:
-        area = np.full(n_seg, line_width_mm * layer_height_mm * profile.flow_multiplier)
-        nominal_area = np.full(n_paths, line_width_mm * layer_height_mm * profile.flow_multiplier)
+    else:  # Repetrel meters W x Z per mm, Z the height M221 last set: the first layer's own (see dialects)
+        area = line_width_mm * h_path[seg_path] * profile.flow_multiplier
+        nominal_area = line_width_mm * h_path * profile.flow_multiplier
     seg_volume = area * seg_len
     bore = profile.bore_area_mm2
     if profile.dialect == "marlin" and np.any(area > profile.max_extrude_cross_section_mm2):

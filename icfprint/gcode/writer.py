@@ -96,6 +96,21 @@ def _event_lines(plan: MovePlan, profile: PrinterProfile) -> tuple[np.ndarray, n
     return plan.first_print, prime, plan.last_print + 1, unprime
 
 
+def _first_flow_height(plan: MovePlan, profile: PrinterProfile) -> float:
+    """Hyrel: the layer height the first M221 sets, the first layer's (plan.py meters layer 0's ink at it)."""
+    return profile.first_layer_height_mm if len(plan.layer) else plan.layer_height_mm
+
+
+def _flow_change(plan: MovePlan, profile: PrinterProfile) -> tuple[np.ndarray, np.ndarray]:
+    """Hyrel: an M221 with the layer height before the first path above layer 0, where the first layer's
+    height differs (rows, lines); nothing for marlin, whose E carries each segment's own volume."""
+    upper = np.flatnonzero(plan.layer > 0)
+    if plan.dialect != "hyrel-30m" or not len(upper) or abs(profile.first_layer_height_mm - plan.layer_height_mm) < 1e-12:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=object)
+    line = dialects.hyrel_flow_line(profile, plan.line_width_mm, plan.layer_height_mm)
+    return plan.block_start[upper[:1]], np.array([line], dtype=object)
+
+
 def write_gcode(plan: MovePlan, profile: PrinterProfile, *, params: Mapping[str, object], title: str,
                 path_comments: Mapping[int, str] | None = None, notes: Sequence[str] = ()) -> str:
     """Complete G-code text of ``plan`` for ``profile``'s dialect (ends with a newline).
@@ -153,19 +168,21 @@ def write_gcode(plan: MovePlan, profile: PrinterProfile, *, params: Mapping[str,
         feeds = np.rint(plan.feed_mm_s[after] * 60.0 * 10 ** F_DECIMALS).astype(np.int64)
         body[after[need]] = body[after[need]] + " F" + format_scaled(feeds[need], F_DECIMALS)
     at_prime, prime, at_unprime, unprime = _event_lines(plan, profile)
-    positions = np.concatenate([at_unprime, at_prime])
-    values = np.concatenate([unprime, prime])
+    at_flow, flow = _flow_change(plan, profile)
+    positions = np.concatenate([at_unprime, at_flow, at_prime])
+    values = np.concatenate([unprime, flow, prime])
     if path_comments:
         idx = np.array(sorted(path_comments), dtype=np.int64)
         if np.any((idx < 0) | (idx >= plan.n_paths)):
             raise ValueError(f"path_comments keys must be path indices in 0..{plan.n_paths - 1}")
         comments = np.array(["; " + sanitize_comment(path_comments[int(i)]) for i in idx], dtype=object)
-        positions = np.concatenate([at_unprime, plan.block_start[idx], at_prime])
-        values = np.concatenate([unprime, comments, prime])
-    # stable order for events at the same row: unprime of the previous path, comment, prime
+        positions = np.concatenate([at_unprime, at_flow, plan.block_start[idx], at_prime])
+        values = np.concatenate([unprime, flow, comments, prime])
+    # stable order for events at the same row: unprime of the previous path, flow, comment, prime
     order = np.argsort(positions, kind="stable")
     body = np.insert(body, positions[order], values[order])
-    start = dialects.start_lines(profile, line_width_mm=plan.line_width_mm, layer_height_mm=plan.layer_height_mm)
+    start = dialects.start_lines(profile, line_width_mm=plan.line_width_mm,
+                                 layer_height_mm=_first_flow_height(plan, profile))
     end = dialects.end_lines(profile)
     return "\n".join(header + start + body.tolist() + end) + "\n"
 
