@@ -67,8 +67,9 @@ def _slice_keys(scene: Scene) -> str:
 
 def _plan_keys(scene: Scene) -> str:
     source = "fold" if scene.fold is not None else "pattern"
-    return (f"printer.bed_size_mm, printer.origin_mm, printer.print_speed_mm_s, printer.priming_s, "
-            f"slice.line_width_mm, {source}.layer_height_mm")
+    return (f"printer.bed_size_mm, printer.origin_mm, printer.max_z_mm, printer.first_layer_height_mm, "
+            f"printer.print_speed_mm_s, printer.priming_s, slice.line_width_mm, {source}.layers, "
+            f"{source}.layer_height_mm")
 
 
 # ---------------------------------------------------------------------------------------------- stages

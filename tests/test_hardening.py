@@ -496,6 +496,20 @@ RUNTIME_REJECTS.append(("printer-speed-1e-300", SMALL_BODY + '[printer]\nprint_s
                         ["printer.print_speed_mm_s"], "print_speed_mm_s = 1e-300: IndexError in the writer, exit 1"))
 
 
+def test_a_part_too_tall_names_max_z_first(earlier_output, tmp_path):
+    """A part above printer.max_z_mm is blamed on that key (the message led with printer.bed_size_mm,
+    fuzz round 12), and the stage's list of keys to check has the ones that set the height."""
+    out, before = earlier_output
+    scene = tmp_path / "tall.toml"
+    scene.write_text('name = "small"\n[pattern]\nkind = "uniform"\nshape = { kind = "rect", size_mm = [3.0, 2.0] }\n'
+                     'layers = 3\nlayer_height_mm = 0.5\n[printer]\nmax_z_mm = 1.0\n[outputs]\nwant = ["gcode"]\n')
+    code, _, err = cli(["run", scene, "--out", out])
+    assert_bad_input(code, err)
+    assert err.startswith("error: printer.max_z_mm: "), err
+    assert all(k in err for k in ("pattern.layers", "printer.first_layer_height_mm")), err
+    assert snapshot(out) == before
+
+
 @pytest.mark.parametrize(
     "body, needles",
     [pytest.param(b, n, id=i) for i, b, n, _bug in RUNTIME_REJECTS])  # every bug recorded here is fixed

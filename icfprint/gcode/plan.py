@@ -291,20 +291,23 @@ def _check_fits(xy: np.ndarray, z_path: np.ndarray, profile: PrinterProfile, ori
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     size = hi - lo
     bed = np.asarray(profile.bed_size_mm)
-    problems = []
+    problems = []  # (the key at fault, what is wrong)
     for axis, name in enumerate("xy"):
         if size[axis] > bed[axis]:
-            problems.append(f"the part is {size[axis]:.3f} mm long in {name} but the bed is only {bed[axis]:g} mm "
-                            f"(too large by {size[axis] - bed[axis]:.3f} mm)")
+            problems.append(("printer.bed_size_mm", f"the part is {size[axis]:.3f} mm long in {name} but the bed is "
+                             f"only {bed[axis]:g} mm (too large by {size[axis] - bed[axis]:.3f} mm)"))
         elif lo[axis] < 0 or hi[axis] > bed[axis]:
             over = max(-lo[axis], hi[axis] - bed[axis])
-            problems.append(f"with printer.origin_mm = [{origin[0]:g}, {origin[1]:g}] the part spans "
-                            f"{lo[axis]:.3f}..{hi[axis]:.3f} mm in {name}, off the 0..{bed[axis]:g} mm bed by "
-                            f"{over:.3f} mm")
+            problems.append(("printer.origin_mm", f"with printer.origin_mm = [{origin[0]:g}, {origin[1]:g}] the "
+                             f"part spans {lo[axis]:.3f}..{hi[axis]:.3f} mm in {name}, off the 0..{bed[axis]:g} mm "
+                             f"bed by {over:.3f} mm"))
     if z_path.max() > profile.max_z_mm:
-        problems.append(f"the top layer is at z = {z_path.max():.3f} mm, above printer.max_z_mm = "
-                        f"{profile.max_z_mm:g} by {z_path.max() - profile.max_z_mm:.3f} mm")
+        # (the message named printer.bed_size_mm for a part too tall, fuzz round 12)
+        problems.append(("printer.max_z_mm", f"the top layer is at z = {z_path.max():.3f} mm, above "
+                         f"printer.max_z_mm = {profile.max_z_mm:g} by {z_path.max() - profile.max_z_mm:.3f} mm "
+                         "(fewer layers, a lower layer height or first layer, or a higher max_z_mm)"))
     if z_path.min() <= 0:
-        problems.append(f"the first layer is at z = {z_path.min():.3f} mm; nozzle heights must be > 0")
+        problems.append(("printer.first_layer_height_mm",
+                         f"the first layer is at z = {z_path.min():.3f} mm; nozzle heights must be > 0"))
     if problems:
-        raise ValueError("printer.bed_size_mm: the part does not fit: " + "; ".join(problems))
+        raise ValueError(f"{problems[0][0]}: the part does not fit: " + "; ".join(text for _, text in problems))
