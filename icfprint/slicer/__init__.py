@@ -86,8 +86,12 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                                         width_range=s.width_range)
     else:
         if s.bend_max_turn_deg > 0.0:
+            # An offset layer's lines keep half a spacing from the layer below, not a half width from the
+            # edge: pulled there too, a 2 mm strip at 0.3 mm spacing printed its odd layer on layer 0
+            # (fuzz round 12; the pull was one-sided, the edge distance inexact on one side only)
             lines = bend_lines(lines, grid, spacing=s.spacing_mm, line_width=s.line_width_mm,
-                               max_mean_turn_deg=s.bend_max_turn_deg, min_path=s.min_path_mm)
+                               max_mean_turn_deg=s.bend_max_turn_deg, min_path=s.min_path_mm,
+                               to_edges=seed_shift is None)
         widths = [np.full(len(l), s.line_width_mm) for l in lines]
     chains, chain_widths = link_paths(lines, grid, link_max_mm=s.link_max_mm,
                                       link_max_error_deg=s.link_max_error_deg,

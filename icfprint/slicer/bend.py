@@ -135,8 +135,9 @@ class _TwoLevel:
 
 
 def _spacing_equations(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
-                       line_width: float, held=None) -> LeastSquares:
-    """The seam, edge and prior equations of the module doc (unknowns: the flat vertex shifts)."""
+                       line_width: float, held=None, to_edges: bool = True) -> LeastSquares:
+    """The seam, edge and prior equations of the module doc (unknowns: the flat vertex shifts); without
+    the edge equations if not ``to_edges``."""
     cap = spacing  # neighbours up to two spacings away are seen (a line end's wedge is 2 r < 2 spacings)
     tolerance = BEND_OUTSIDE_TOLERANCE * line_width
     extents = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tolerance,
@@ -152,7 +153,7 @@ def _spacing_equations(lines: list[np.ndarray], grid: FieldGrid, *, spacing: flo
     system = LeastSquares()
     for side in neighbour_seams(lines, extents, grid, spacing=spacing, cap=cap, outside_tolerance=tolerance):
         edge = side.edge
-        keep = (to_edge[edge] > tolerance) & (to_edge[edge] >= along_cos * side.edge_reach)
+        keep = (to_edge[edge] > tolerance) & (to_edge[edge] >= along_cos * side.edge_reach) & to_edges
         system.add([(edge[keep], -side.sign)], 0.5 * line_width - side.edge_reach[keep])
         # nor past a neighbour's end: two lines ending obliquely on one edge are a spacing apart, but
         # each end is farther than that from the other's end (a uniform field at 27 deg drifted sideways)
@@ -226,17 +227,18 @@ def start_weight(max_mean_turn_deg: float) -> float:
 
 
 def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float,
-                max_mean_turn_deg: float, held=None) -> list[np.ndarray]:
+                max_mean_turn_deg: float, held=None, to_edges: bool = True) -> list[np.ndarray]:
     """Per line, the shift d (mm) of each vertex along its normal (the least squares in the module doc).
 
     The turn weight starts at ``start_weight`` and is raised (up to ``BEND_WEIGHT_ROUNDS`` solves)
     while the length-weighted mean of the added director error (``_turn_equations``) exceeds
     ``max_mean_turn_deg``: small or strongly splayed patterns would otherwise spend more director error
-    than the even spacing is worth. ``held``: per line, True to keep it where it is (a strong prior)."""
+    than the even spacing is worth. ``held``: per line, True to keep it where it is (a strong prior).
+    ``to_edges``: False drops the edge equations (an offset layer, whose lines keep to the layer below)."""
     n = sum(len(l) for l in lines)
     owner = line_owner(lines)
     data_matrix, rhs = _spacing_equations(lines, grid, spacing=spacing, line_width=line_width,
-                                          held=held).normal_equations(n)
+                                          held=held, to_edges=to_edges).normal_equations(n)
     turns, along, segment, (per_length, g) = _turn_equations(lines, grid, spacing)
     turn_matrix, _ = turns.normal_equations(n)
 
@@ -279,8 +281,9 @@ def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, lin
 
 
 def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float,
-               max_mean_turn_deg: float, min_path: float) -> list[np.ndarray]:
-    """``lines`` bent towards an even spacing (module doc). Ends that were on the boundary stay on it,
+               max_mean_turn_deg: float, min_path: float, to_edges: bool = True) -> list[np.ndarray]:
+    """``lines`` bent towards an even spacing (module doc; ``to_edges`` as in ``bend_shifts``). Ends that
+    were on the boundary stay on it,
     and a line at least ``min_path`` long stays so: bending a line shortens it where it moves towards
     its centre of curvature (a 1 mm line across the S+ fold's seam came out 0.976 mm), so its free ends
     are moved out along their tangents by what it lost."""
@@ -290,7 +293,7 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
     lines = [l[kept_vertices(l, BEND_MIN_SEGMENT * spacing)] for l in lines]
     long_enough = [polyline_length(l) >= min_path for l in lines]
     shifts = bend_shifts(lines, grid, spacing=spacing, line_width=line_width, max_mean_turn_deg=max_mean_turn_deg,
-                         held=[not k for k in long_enough])
+                         held=[not k for k in long_enough], to_edges=to_edges)
     moved = [l + d[:, None] * line_normals(l) for l, d in zip(lines, shifts)]
     for k, (l, m) in enumerate(zip(lines, moved)):
         if is_ring(l):
