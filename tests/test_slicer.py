@@ -1025,3 +1025,22 @@ def test_mid_gap_seeds_beside_an_edge_contour_sit_in_the_middle(gap_mm):
     above = seeds[seeds[:, 1] > line[0, 1]]
     assert len(above) > 20
     assert np.median(above[:, 1]) == pytest.approx(2.9 - 0.5 * gap_mm, abs=0.025)
+
+
+@pytest.mark.parametrize("spacing", [0.2, 0.3])
+def test_grid_distance_is_exact_within_a_spacing_and_a_quarter_of_a_straight_edge(spacing):
+    """The bend and the free-space probes compare the grid's signed distance with distances up to a
+    spacing (and a bit) from an edge; beyond the exact band it is a distance transform, off by up to half
+    a cell (0.0375 mm at 0.3 mm spacing, which decided the odd-layer drift of fuzz round 12). Independent
+    reference: shapely's distance to the boundary, at random points beside the long edges of a 4 x 2 mm
+    rectangle (clear of the corners, where bilinear interpolation rounds the distance's kink)."""
+    from icfprint.slicer.grid import sample_field
+
+    field = D.uniform(shape=D.rect(size_mm=(4.0, 2.0)), angle_rad=0.0)
+    grid = sample_field(field, cell_mm=spacing / 4, margin_mm=2 * spacing)  # as slice_layer samples it
+    rng = np.random.default_rng(5)
+    pts = rng.uniform([0.6, 0.0], [3.4, 2.0], size=(4000, 2))
+    exact = shapely.distance(field.shape.boundary, shapely.points(pts))
+    near = exact < 1.25 * spacing
+    # bilinear interpolation of a linear function is exact: only rounding remains
+    assert np.abs(grid.distance(pts[near]) - exact[near]).max() < 1e-9

@@ -20,6 +20,13 @@ from . import kernels
 # fill's four occupancy rasters (bool, on cells half as wide: 16 bytes a grid cell); a 100 x 100 mm
 # pattern at 0.2 mm spacing needs 4 M.
 MAX_CELLS = 3.0e7
+# cells: within this distance of the boundary the signed distance is the exact one (shapely); farther out
+# the distance transform, off by up to half a cell. The bend and the probes compare distances up to a
+# spacing (4 cells) from an edge: at 3 cells a line 0.25 mm from an edge (0.3 mm spacing) read 0.2375
+# on one side and 0.2417 on the other, and only one of the two passed the bend's along-the-edge test
+# (fuzz round 12). 6.5 covers 1.25 spacings (5 cells, the farthest the probes compare) and the
+# interpolation's next cell.
+EXACT_BAND_CELLS = 6.5
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -145,7 +152,7 @@ def sample_field(field, *, cell_mm: float, margin_mm: float) -> FieldGrid:
     signed = np.where(inside, d_in - 0.5 * cell_mm, -(d_out - 0.5 * cell_mm))
     # The transform is only good to half a cell; near the boundary (where paths end) use the exact
     # distance to the polygon boundary instead.
-    band = np.abs(signed) < 3.0 * cell_mm
+    band = np.abs(signed) < EXACT_BAND_CELLS * cell_mm
     exact = shapely.distance(shape.boundary, shapely.points(gx[band], gy[band]))
     signed[band] = np.where(inside[band], exact, -exact)
     return FieldGrid(origin=(float(x0), float(y0)), cell_mm=float(cell_mm), c2=c2, s2=s2, inside=inside,
