@@ -118,8 +118,6 @@ def build_report(scene: Scene, execution: Execution) -> tuple[dict, dict[str, by
         files[f"{scene.name}.stl"] = meshes["stl"]
         files[f"{scene.name}.ply"] = meshes["ply"]
 
-    for output, reason in plan.missing:
-        warnings.append(f"output {output!r} not produced: {reason}")
     report["stages"] = {"run": list(plan.run),
                         "skipped": [{"stage": s, "reason": r} for s, r in plan.skipped]}
     report["timings_s"] = dict(execution.timings_s)

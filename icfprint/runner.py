@@ -9,7 +9,7 @@ from typing import Sequence
 from . import report as report_mod
 from .output import prepare_out_dir, write_files
 from .pipeline import Plan, execute, plan_stages
-from .scene import Scene
+from .scene import Scene, SceneError
 from .stages import OUTPUTS_TABLE, STAGES
 
 
@@ -38,10 +38,25 @@ def explain(scene: Scene) -> str:
     return "\n".join(lines) + "\n"
 
 
+def unproducible(scene: Scene, plan: Plan) -> str | None:
+    """The bad-input message for a wanted output this scene cannot give (None if every one can): a run
+    that exited 0 with the G-code missing read as success to a script (fuzz round 12)."""
+    if not plan.missing:
+        return None
+    output, reason = plan.missing[0]
+    possible = plan_stages(STAGES, OUTPUTS_TABLE, tuple(OUTPUTS_TABLE), scene).produced
+    return (f"outputs.want: output {output!r} cannot be produced from this scene ({reason}); "
+            f"this scene can produce: {', '.join(possible) or 'nothing'}")
+
+
 def run_scene(scene: Scene, *, out_dir: str | Path = "gcode_out", progress: bool = False) -> RunResult:
-    """Run every stage the scene's wanted outputs need; write the report and files atomically."""
+    """Run every stage the scene's wanted outputs need; write the report and files atomically.
+    Raises SceneError (bad input) if a wanted output cannot be produced from the scene."""
     out = prepare_out_dir(out_dir)  # fail on a bad --out before spending time
     plan = plan_for(scene)
+    message = unproducible(scene, plan)
+    if message is not None:
+        raise SceneError(message)
     bar = _progress_bar(len(plan.run), progress)
     try:
         execution = execute(plan, STAGES, scene, on_stage=lambda name: _tick(bar, name))

@@ -471,6 +471,11 @@ RUNTIME_REJECTS = [
      "at commit 2e6b2b4 slicer/grid.py allocated a 20000 x 40000 float array (MemoryError, exit 1; OOM kill "
      "without a memory cap); with the grid-cell limit: 'shape 1000 x 2000 mm at spacing_mm / 4 ... needs 8e8 "
      "grid cells', which names spacing_mm but not fold.width_mm / fold.length_mm"),
+    ("gcode-of-a-bare-ridge", '[ridge]\nradius_mm = 1.0\n[outputs]\nwant = ["gcode"]\n', ["outputs.want"],
+     "a bare [ridge] scene asked for G-code exited 0 with a warning and wrote only the report (fuzz round 12)"),
+    ("prediction-of-a-pattern",
+     '[pattern]\nkind = "radial"\nshape = { kind = "disk", radius_mm = 2.0 }\n[outputs]\nwant = ["prediction"]\n',
+     ["outputs.want"], "a general pattern asked for a fold prediction exited 0 (fuzz round 12)"),
     ("spacing-1e-9", SMALL_BODY + '[slice]\nspacing_mm = 1e-9\n', ["slice.spacing_mm"], None),
     ("line-width-1e-9", SMALL_BODY + '[slice]\nline_width_mm = 1e-9\n', ["slice.line_width_mm"], None),
     ("shape-disk-with-size", '[pattern]\nkind = "radial"\nshape = { kind = "disk", radius_mm = 1.0, size_mm = [1, 2] }\n'
