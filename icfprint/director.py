@@ -464,6 +464,12 @@ def load_npz(path) -> DirectorField:
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ValueError(f"grid file {path!r} does not exist")
+    with open(path, "rb") as f:
+        magic = f.read(4)
+    # An .npz is a zip archive. numpy takes anything else for a pickle, and a text file was reported as
+    # "pickled (object) data ... allow_pickle=" (fuzz round 12).
+    if magic != b"PK\x03\x04":
+        raise ValueError(f"grid file {path!r} is not an .npz archive (a zip of arrays, as numpy.savez writes)")
     try:
         data = np.load(path, allow_pickle=False)
     except Exception as exc:  # numpy raises several types for corrupt files

@@ -685,6 +685,8 @@ def test_corrupt_npz_is_bad_input(content, tmp_path):
     code, _, err = cli(["slice", _grid_scene(tmp_path, file), "--out", tmp_path / "out"])
     assert_bad_input(code, err, [str(file), "pattern.file"])
     assert snapshot(tmp_path / "out") == {}
+    # a file that is no zip at all is said to be no .npz, not "pickled data" (fuzz round 12)
+    assert "pickle" not in err
 
 
 def _rewrite(name: str, change):
