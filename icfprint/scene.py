@@ -106,6 +106,9 @@ class SliceConfig:
     insert_ratio: float | None = _f(None, min=0.3, max=1.0,
                                     doc="x spacing: a new line starts in a gap this wide on both sides; default 0.76 "
                                         "(the termination ratio if that is set, or with variable width)")
+    edge_max_error_deg: float | None = _f(None, min=0, max=90,
+                                          doc="a contour line runs along an edge or seam where the director is "
+                                              "within this angle of it; default 15, 0 = no contours")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -2,6 +2,7 @@
 import math
 import tomllib
 
+import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
@@ -47,6 +48,33 @@ def test_slice_termination_and_insertion_ratios_reach_the_slicer():
     # dumped and reloaded, set or unset
     for scene in (default_scene(), scene_from_dict({"slice": {"termination_ratio": 0.65}})):
         assert scene_from_dict(tomllib.loads(dump_scene(scene)), base_dir=scene.base_dir) == scene
+
+
+def test_edge_contour_angle_is_a_scene_key():
+    """[slice] edge_max_error_deg: unset, the slicer's 15 deg; set, passed through (0 = no contours);
+    validated within [0, 90]; dumped and reloaded. End to end on a uniform field at 5 deg to a 3 x 1 mm
+    rectangle's long edges, which gets contour lines along them by default: at 0 it gets none, and its
+    mean error (independently: the angle of every printed segment against 5 deg) falls under 1 deg."""
+    from icfprint.slicer import SliceSettings, slice_field
+    from icfprint.stages import run_geometry, slice_settings
+
+    assert slice_settings(default_scene()).edge_max_error_deg == SliceSettings().edge_max_error_deg == 15.0
+    body = {"pattern": {"kind": "uniform", "angle_deg": 5.0, "shape": {"kind": "rect", "size_mm": [3.0, 1.0]}}}
+    off = scene_from_dict({**body, "slice": {"edge_max_error_deg": 0.0}})
+    assert slice_settings(off).edge_max_error_deg == 0.0
+    with pytest.raises(SceneError, match="slice.edge_max_error_deg must be <= 90"):
+        scene_from_dict({"slice": {"edge_max_error_deg": 91.0}})
+    assert scene_from_dict(tomllib.loads(dump_scene(off)), base_dir=off.base_dir) == off
+
+    def mean_error_deg(scene):
+        tp = slice_field(run_geometry(scene, {}), slice_settings(scene))
+        seg = np.diff(tp.points, axis=0)[tp.segment_mask()]
+        length = np.hypot(seg[:, 0], seg[:, 1])
+        err = np.abs((np.degrees(np.arctan2(seg[:, 1], seg[:, 0])) - 5.0 + 90.0) % 180.0 - 90.0)
+        return float(err @ length / length.sum())
+
+    assert mean_error_deg(scene_from_dict(body)) > 1.5  # measured 2.5: contours at 5 deg
+    assert mean_error_deg(off) < 1.0  # measured 0.6
 
 
 def test_swelling_thickness_defaults_to_lambda_perp_and_can_be_overridden():
