@@ -950,8 +950,9 @@ def test_rings_stay_closed_and_are_not_continued_past_their_seam(variable_width)
 
 @pytest.mark.parametrize("spacing, edge_stop, expected", [(0.2, None, 0.14), (0.2, 0.1, 0.1), (0.3, 0.1, 0.135)])
 def test_lines_meeting_an_edge_contour_stop_at_the_edge_stop(spacing, edge_stop, expected):
-    """A uniform field at 10 deg in a 10 x 3 mm rectangle: the edge contour half a width under the top
-    side (the director within 15 deg of it) is met by the oblique lines at 10 deg. Each stops where its
+    """A uniform field at 9 deg in a 10 x 3 mm rectangle: the edge contour half a width under the top
+    side (the director within 15 deg of it there, and within 9.6 deg on the edge) is met by the oblique
+    lines at 9 deg (at 10 deg, before contours needed the edge's own angle too). Each stops where its
     centre comes within the edge stop of the contour (raster cells of spacing / 8, 25-38 um: the stop
     lands within a cell of it), by default the termination distance (0.7 x 0.2 mm), at constant width
     half a line width (SliceSettings.edge_stop_mm): its flat end then crosses the contour band's edge
@@ -960,7 +961,7 @@ def test_lines_meeting_an_edge_contour_stop_at_the_edge_stop(spacing, edge_stop,
     from icfprint.slicer.fill import fill_streamlines
     from icfprint.slicer.grid import sample_field
 
-    field = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=math.radians(10.0))
+    field = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=math.radians(9.0))
     grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
     lines = fill_streamlines(grid, field.shape, spacing=spacing, line_width=0.2, min_path=1.0, termination_ratio=0.7,
                              insert_ratio=0.76, edge_max_error_deg=15.0, edge_stop=edge_stop)
@@ -1044,3 +1045,24 @@ def test_grid_distance_is_exact_within_a_spacing_and_a_quarter_of_a_straight_edg
     near = exact < 1.25 * spacing
     # bilinear interpolation of a linear function is exact: only rounding remains
     assert np.abs(grid.distance(pts[near]) - exact[near]).max() < 1e-9
+
+
+@pytest.mark.parametrize("angle_deg, contours", [(5.0, True), (12.0, False), (15.0, False)])
+def test_contours_only_where_a_line_end_could_not_reach_the_edge(angle_deg, contours):
+    """Fuzz round 12: a uniform field at 10-15 deg to a rectangle's long edges got contour lines along
+    them (within the 15 deg limit), which cost 2.3 deg of error and 6-9 % overlap on 10 x 3 mm for no
+    coverage. Contours are now printed only where the director's angle to the edge, extrapolated onto
+    it, is under 9.6 deg (a line end half a width in could not be followed onto the edge within 3
+    widths). Independent check:
+    length printed within 2 deg of the edges' direction and within a width of them, against the
+    length printed in all."""
+    field = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=np.radians(angle_deg))
+    tp = slice_field(field, SliceSettings())
+    seg = np.diff(tp.points, axis=0)[tp.segment_mask()]
+    mid = 0.5 * (tp.points[:-1] + tp.points[1:])[tp.segment_mask()]
+    length = np.hypot(seg[:, 0], seg[:, 1])
+    along = np.abs(np.degrees(np.arctan2(seg[:, 1], seg[:, 0]) + np.pi / 2) % 180.0 - 90.0) < 2.0
+    near = np.minimum(mid[:, 1], 3.0 - mid[:, 1]) < 0.2
+    share = length[along & near].sum() / length.sum()
+    # two contours along the 10 mm edges are ~20 mm of ~150 mm printed
+    assert (share > 0.08) if contours else (share < 0.01), share

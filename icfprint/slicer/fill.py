@@ -264,8 +264,35 @@ def _boundary_seeds(grid: FieldGrid, shape, half_width: float, every: float) -> 
     return pts[along]
 
 
-def _along_director_runs(grid: FieldGrid, pts: np.ndarray, cos_max: float, min_length: float, closed: bool):
-    """Stretches of a sampled curve where the director runs within arccos(cos_max) of the curve.
+def _reach_the_edge(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray, half_width: float) -> np.ndarray:
+    """Per point of an inset contour (half a width inside the boundary, ``tangents`` its direction),
+    whether streamlines there cross the edge steeply enough to be continued onto it within
+    ``BOUNDARY_FOLLOW_RATIO`` widths (``extend_to_boundary``), so that no contour line is needed: the
+    director's angle to the contour, extrapolated to the edge from the contour and a point a width
+    further in, at least arcsin(1 / (2 x BOUNDARY_FOLLOW_RATIO)) = 9.6 deg.
+
+    Extrapolated, not read on the edge: the grid holds the director at cell centres, and near an edge
+    that the field turns onto with an infinite gradient (the arc strip's y = w, 12.8 deg off at the
+    contour, 0 on the edge) the nearest centre inside read 9-11 deg. The angle alone does not tell either:
+    a uniform field at 10-15 deg to a 10 x 3 mm rectangle's long edges is within the contours' 15 deg,
+    and its contours printed 98.2-98.5 / 5.8-8.7 % / 2.3-2.4 deg against 98.5-98.7 / 0.8 / 0.3 without
+    (fuzz round 12), while the arc strip's top edge needs its contour."""
+    inward = grid.boundary_normal(points)
+    inner = points + 2.0 * half_width * inward
+
+    def angle(at):
+        return np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", grid.director(at), tangents)), 0.0, 1.0))
+
+    at_contour, further_in = angle(points), angle(inner)
+    at_edge = at_contour - 0.5 * (further_in - at_contour)  # linear in the distance from the edge
+    return at_edge >= np.arcsin(0.5 / BOUNDARY_FOLLOW_RATIO)
+
+
+def _along_director_runs(grid: FieldGrid, pts: np.ndarray, cos_max: float, min_length: float, closed: bool,
+                         edge_offset: float = 0.0):
+    """Stretches of a sampled curve where the director runs within arccos(cos_max) of the curve and (an
+    inset contour, ``edge_offset`` > 0 its distance from the boundary) the streamlines do not reach the
+    edge by themselves (``_reach_the_edge``).
 
     Tested per segment (director at its midpoint against its own direction), so a stretch ends exactly
     at a corner of the curve, which ``_sample`` keeps as a sample: a tangent by central differences
@@ -279,7 +306,10 @@ def _along_director_runs(grid: FieldGrid, pts: np.ndarray, cos_max: float, min_l
     if len(seg) == 0:
         return []
     tangent = seg / np.linalg.norm(seg, axis=1, keepdims=True)
-    along = np.abs(np.einsum("ij,ij->i", grid.director(0.5 * (pts[1:] + pts[:-1])), tangent)) >= cos_max
+    mid = 0.5 * (pts[1:] + pts[:-1])
+    along = np.abs(np.einsum("ij,ij->i", grid.director(mid), tangent)) >= cos_max
+    if edge_offset > 0.0 and along.any():
+        along[along] = ~_reach_the_edge(grid, mid[along], tangent[along], edge_offset)
     if closed and along.all():
         return [pts]  # a closed ring (e.g. an azimuthal disk's rim)
     if closed and along[0] and along[-1]:  # a stretch wrapping through the ring's start point
@@ -319,7 +349,8 @@ def edge_lines(grid: FieldGrid, shape, *, half_width: float, step: float, max_er
     cos_max = np.cos(np.radians(max_error_deg))
     for poly in getattr(inner, "geoms", [inner]):
         for ring in [poly.exterior, *poly.interiors]:
-            out.extend(_along_director_runs(grid, _sample(ring, step), cos_max, min_length, closed=True))
+            out.extend(_along_director_runs(grid, _sample(ring, step), cos_max, min_length, closed=True,
+                                            edge_offset=half_width))
     # Interior seams between regions (a fold's seam): the same grazing convergence happens there when the
     # director runs along the seam (S-, A-), so a line goes on the seam itself, clipped to the inset shape.
     for seam in seams:
