@@ -102,7 +102,9 @@ def _cmd_scene(args, want_override=None, drop=()) -> int:
             raise SceneError(f"--only {bad[0]!r} is not an output; valid outputs: {', '.join(OUTPUTS)}")
         want = tuple(dict.fromkeys(want_override))
     if drop:
-        want = tuple(w for w in want if w not in drop) or ("prediction",)
+        # nothing left (a scene that wants only G-code): a fold's prediction, a pattern's preview (a
+        # pattern has no prediction, and asking for one is refused as an output it cannot give)
+        want = tuple(w for w in want if w not in drop) or (("prediction",) if scene.fold is not None else ("preview",))
     scene = dataclasses.replace(scene, outputs=dataclasses.replace(scene.outputs, want=want))
     if getattr(args, "print_config", False):
         sys.stdout.write(dump_scene(scene))

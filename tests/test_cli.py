@@ -219,3 +219,15 @@ def test_a_sparse_slice_of_a_tiny_shape_blames_the_shape(capsys, tmp_path):
     notes = [w for w in report["warnings"] if w.startswith("slice: only")]
     assert report["slice"]["coverage"] < 0.85  # measured 49 %
     assert notes and "min_path_mm" not in notes[0] and "line_width_mm" in notes[0]
+
+
+def test_predict_of_a_pattern_that_wants_only_gcode_gives_its_preview(capsys, tmp_path):
+    """`icfprint predict` drops gcode and paths; with nothing left it used to ask for a fold prediction,
+    which a general pattern cannot give (refused as bad input since fuzz round 12): a pattern gets its
+    preview instead, a fold its prediction."""
+    scene = tmp_path / "p.toml"
+    scene.write_text('name = "p"\n[pattern]\nkind = "radial"\nshape = { kind = "disk", radius_mm = 2.0 }\n'
+                     '[outputs]\nwant = ["gcode"]\n')
+    code, _, err = run_cli(["predict", str(scene), "--out", str(tmp_path / "out")], capsys)
+    assert code == 0, err
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["p.json", "p_preview.png"]
