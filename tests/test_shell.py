@@ -458,3 +458,33 @@ def test_metric_hinge_says_how_far_s13_is_from_the_relaxed_seam():
         ref = shell.relax_shell(kappa_g=fold.kappa_g, widths_mm=fold.widths_mm, thickness_mm=fold.thickness_mm)
         assert printed[-1] == pytest.approx(abs(prediction.kappa - ref.kappa_seam) / ref.kappa_seam, abs=2e-3)
     assert printed[1] < 0.5 * printed[0]
+
+
+def test_a_weak_fold_is_not_reported_as_a_converged_flat_flank():
+    """Fuzz round 13: an S+ fold at lambda 0.9 / 0.901 (6.5 mm strips, 4 layers) "converged" to kappa
+    1.9e-5 /mm, under its own max|kappa_g| = 1.9e-4, so the bound clipped both cone angles to 0 (folded
+    flat) while the relaxed profile's chords stood at 90 deg (a flat band), and auto chose it over S13.
+    Such a solution now fails, and auto falls back to the closed form. Independent check of the
+    contradiction: the chord angle of the profile itself, from its mid-flank points. A real flat flank
+    (the A- thermal fold, chord 31 deg off the bound's 180) still converges."""
+    import dataclasses
+
+    from icfprint.folds import fold_template
+    from icfprint.materials import PRESETS
+    from icfprint.predict.hinge import predict_fold
+    from icfprint.scene import default_scene
+
+    weak = dataclasses.replace(PRESETS["thermal"], lambda_par=0.9, lambda_perp=0.901, lambda_thick=1 / (0.9 * 0.901))
+    fold = fold_template(fold_type="S+", width_mm=6.5, length_mm=16.0, material=weak, layers=4, layer_height_mm=0.1)
+    r = relax_shell(kappa_g=fold.kappa_g, widths_mm=fold.widths_mm, thickness_mm=fold.thickness_mm)
+    mid = 0.5 * fold.widths_mm[0]
+    chord = math.degrees(math.atan2(np.interp(mid, r.s_mm, r.Z_mm), -(np.interp(mid, r.s_mm, r.R_mm) - np.interp(0.0, r.s_mm, r.R_mm))))
+    assert r.kappa < max(abs(k) for k in fold.kappa_g) and abs(chord - 90.0) < 1.0  # the contradiction
+    assert not r.success and "not the cone" in r.message
+    scene = default_scene()
+    auto = predict_fold(fold, dataclasses.replace(scene.predict, hinge="auto"))
+    assert auto.hinge == "metric" and any("shell model failed" in w for w in auto.warnings)
+    strong = fold_template(fold_type="A-", width_mm=6.5, length_mm=16.0, material=PRESETS["thermal"], layers=4,
+                           layer_height_mm=0.1)
+    r = relax_shell(kappa_g=strong.kappa_g, widths_mm=strong.widths_mm, thickness_mm=strong.thickness_mm)
+    assert r.success and r.bound_active, r.message

@@ -119,8 +119,8 @@ def shell_prediction(fold, result) -> FoldPrediction:
     if turns > 1.0:
         warnings.append(f"the fold closes on itself (turns = {turns:.2f}): self-contact is not modelled")
     if not result.success:
-        warnings.append(f"shell relaxation did not converge: {result.message}")
-    if result.bound_active:
+        warnings.append(f"shell relaxation failed: {result.message}")
+    elif result.bound_active:
         warnings.append("a flank lies flat on the ridge plane in the shell solution (|kappa_g| Q >= 1)")
     profile = {"s_mm": np.asarray(result.s_mm), "R_mm": np.asarray(result.R_mm), "Z_mm": np.asarray(result.Z_mm)}
     return FoldPrediction(hinge="shell", kappa=kappa, alpha=tuple(section["alpha"]), section=section,

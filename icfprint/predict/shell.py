@@ -65,6 +65,12 @@ def closed_form_kappa(kappa_g, widths, thickness, *, narrow: bool = False):
 
 
 RICHARDSON_SAFETY = 2.0
+# deg: where the bound |κ_gi| Q ≥ 1 clips a flank's cone angle to 0 or 180 (the flank flat on the ridge
+# plane), the relaxed profile's chord seam → mid-flank must lie within this of it, or the solution is not
+# that cone and is reported as failed. Fuzz round 13: weak folds (λ⊥ − λ∥ = 0.001-0.016 on 6.5 mm, 0.4 mm
+# flanks) "converged" to Q 20-260 times the closed form's with chords at 90 deg (a flat vertical band)
+# and alpha clipped to 0, which auto then chose; a real flat flank (A- thermal) lies 31 deg off.
+BOUND_CHORD_TOLERANCE_DEG = 45.0
 
 
 def _flank_nodes(width, ell, n):
@@ -329,9 +335,6 @@ def relax_shell(*, kappa_g, widths_mm, thickness_mm: float, tolerance: float = 1
     s, x, seam = data["s"], data["x"], data["seam"]
     R, Z = x[0::2], x[1::2]
     Q = Q_f
-    if success:
-        messages.append(f"converged: {len(s)} nodes, {2 * m:.1f} nodes per f at the seam, "
-                        f"estimated relative error of kappa {estimate:.1e}")
     R_seam = R[seam]
     alpha = tuple(math.acos(min(1.0, max(-1.0, k * Q))) for k in kappa_g)
     alpha_seam = tuple(math.acos(min(1.0, max(-1.0, k * R_seam))) for k in kappa_g)
@@ -341,6 +344,15 @@ def relax_shell(*, kappa_g, widths_mm, thickness_mm: float, tolerance: float = 1
     chord1 = math.atan2(mid1[1] - Z[seam], -(mid1[0] - R_seam))
     chord2 = math.atan2(-(mid2[1] - Z[seam]), -(mid2[0] - R_seam))
     bound_active = any(abs(k) * Q >= 1.0 for k in kappa_g)
+    off = [abs(math.degrees(c - a)) for k, a, c in zip(kappa_g, alpha, (chord1, chord2)) if abs(k) * Q >= 1.0]
+    if success and off and max(off) > BOUND_CHORD_TOLERANCE_DEG:
+        success = False
+        messages.append(f"the relaxed profile is not the cone its kappa gives: a flank the bound |kappa_g| Q >= 1 "
+                        f"lays flat runs {max(off):.0f} deg off that (kappa {1.0 / Q:.3g} /mm against the closed "
+                        f"form's {kappa_cf:.3g}); the fold is too weak for this flank width and thickness")
+    if success:
+        messages.append(f"converged: {len(s)} nodes, {2 * m:.1f} nodes per f at the seam, "
+                        f"estimated relative error of kappa {estimate:.1e}")
     e = data["energy"]
     extra = {"nodes": int(len(s)), "nodes_per_f": float(2 * m), "f_mm": float(f),
              "coarse_kappa": float(1.0 / Q_c) if success or Q_c > 0 else float("nan"),
