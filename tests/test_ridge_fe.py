@@ -209,3 +209,32 @@ def test_report_section():
 def test_bad_input_raises_value_error(kwargs, name):
     with pytest.raises(ValueError, match=name):
         relax_ridge_fe(**kwargs)
+
+
+def test_a_failed_refinement_reports_the_last_converged_one(monkeypatch):
+    """Fuzz round 13: at tolerance 2e-7 the S- ridge's third refinement did not converge and the report
+    gave that failed solve's energy (3.08 against 0.046) with the previous round's error estimate
+    (7e-7). Now the last converged round is reported, with its own estimate and success False. The
+    failure is forced on the second round's coarse solve (the first round made too coarse to meet the
+    tolerance); the expected energy is the first round's fine solve, recorded as it is computed."""
+    import dataclasses
+
+    import icfprint.predict.ridge_fe as fe
+
+    energies = []
+    real = fe._solve
+
+    def failing_second_round(*args, **kwargs):
+        rho, res, data = real(*args, **kwargs)
+        energies.append(rho)
+        if len(energies) == 3:  # the second round's coarse solve
+            res = dataclasses.replace(res, success=False, message="forced failure")
+        return rho, res, data
+
+    monkeypatch.setattr(fe, "_solve", failing_second_round)
+    monkeypatch.setattr(fe, "_M_AT_1E4", 1.0)  # a first mesh too coarse for the tolerance: a second round
+    r = relax_ridge_fe(**FIG_S5, tolerance=1e-7)
+    assert len(energies) == 4 and not r.success
+    assert "forced failure" in r.message and "previous refinement" in r.message
+    assert r.energy_per_length == energies[1]  # the first round's fine solve, not the failed round's
+    assert 1e-7 < r.error_estimate < 1e-2  # the first round's own estimate: above the tolerance, finite

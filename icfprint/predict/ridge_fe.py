@@ -280,6 +280,7 @@ def relax_ridge_fe(*, radius_mm: float, thickness_mm: float, alpha=(0.3 * math.p
     success = True
     messages = []
     estimate = np.inf
+    last_good = None  # the last round whose two solves converged
     for _round in range(_MAX_ROUNDS):
         rho_c, res_c, data_c = _solve(radius_mm, thickness_mm, alpha, f, L, m, energy_scale)
         rho_f, res_f, data = _solve(radius_mm, thickness_mm, alpha, f, L, 2 * m, energy_scale,
@@ -288,11 +289,20 @@ def relax_ridge_fe(*, radius_mm: float, thickness_mm: float, alpha=(0.3 * math.p
         if not (res_c.success and res_f.success):
             success = False
             messages.append(res_c.message if not res_c.success else res_f.message)
+            if last_good is not None:
+                # report the last converged round and its own estimate, not the failed solve's energy
+                # (fuzz round 13: S- at tolerance 2e-7 gave 3.08 for 0.046 with an estimate of 7e-7)
+                rho_c, rho_f, data, m, estimate = last_good
+                messages.append(f"reported: the previous refinement ({2 * m:.1f} nodes per f), estimated "
+                                f"relative error {estimate:.1e}, above the tolerance {tolerance:.1e}")
+            else:
+                estimate = np.inf
             break
         # relative to |ρ_r|, floored at 1e-3 of S38 with a unit (cos α1 + cos α2): for (nearly) flat
         # folds ρ_r → 0 and what remains (~1e-5 of that unit) is the far field's bending relaxation
         denom = max(abs(rho_f), 1e-3 * energy_unit)
         estimate = abs(rho_f - rho_c) / 3.0 / denom  # Richardson, h ratio 2, h² rate
+        last_good = (rho_c, rho_f, data, m, estimate)
         if estimate <= tolerance:
             break
         m = _nodes_per_f(m * min(4.0, max(1.3, 1.2 * math.sqrt(estimate / tolerance))))
