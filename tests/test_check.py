@@ -149,3 +149,39 @@ def test_a_file_without_moves_is_an_error():
     result = check_gcode(text, printer="marlin")
     assert not result.ok and result.moves == 0
     assert [f.code for f in result.findings if f.severity == "error"] == ["no-moves"]
+
+
+MARLIN_RULE = ("; line volume = A x length x flow 1, A = (w - h) h + pi (h/2)^2, h = the layer height above "
+               "(first layer 0.1 mm), so w = h + (E x bore area / (length x flow) - pi h^2 / 4) / h\n")
+
+
+@pytest.mark.parametrize("scale, bad", [(1.0, False), (0.01, True), (10.0, True)])
+def test_marlin_e_must_imply_a_printable_width_by_the_files_own_rule(scale, bad):
+    """Fuzz round 13: every E x 0.01 (a negative width by the header's rule) or x 10 (a 1.8 mm line from a
+    0.26 mm nozzle) passed. Independent arithmetic: the 10 mm move's E = 0.01 mm of a 4.78 mm bore at
+    h = 0.1 mm is w = h + (E A_bore / L - pi h^2 / 4) / h = 0.201 mm; scaled, 0.021 and 1.8 mm fall
+    outside 0.25-4 x the nozzle."""
+    text = MARLIN_RULE + edit(MARLIN_OK, 10, f"G1 X20 Y10 E{0.01 * scale:.6f} F240")
+    result = check_gcode(text, printer="marlin")
+    assert (("implied-width", 11) in codes(result)) == bad, result.summary()
+
+
+def test_marlin_path_without_its_prime_prints_retracted():
+    """Fuzz round 13: deleting a path's prime (which undoes the last suck-back) passed; the path then
+    starts with the plunger 0.2 mm back. A second path after the first one's suck-back, with and without
+    its prime."""
+    second = "G0 X30 Y10 F1200\nG1 E0.2 F24\nG1 X40 Y10 E0.01 F240\nG1 E-0.2 F24\n"
+    primed = MARLIN_OK.replace("G0 Z1.1 F300\n", second + "G0 Z1.1 F300\n")
+    assert check_gcode(primed, printer="marlin").ok
+    unprimed = primed.replace("G0 X30 Y10 F1200\nG1 E0.2 F24\n", "G0 X30 Y10 F1200\n")
+    assert ("printing-retracted", 13) in codes(check_gcode(unprimed, printer="marlin"))
+
+
+def test_hyrel_heads_and_prime_parameters_are_tracked():
+    """Fuzz round 13: an M6 T1 mid-file printed with a head never heated nor given a flow, and a file
+    with no M722 at all printed dry; both passed."""
+    other_head = HYREL_OK.replace("M722 T0", "M6 T1 O1 X0 Y0 Z0\nM722 T0")
+    kinds = {c for c, _ in codes(check_gcode(other_head, printer="hyrel-30m"))}
+    assert {"flow", "cold-extrusion"} <= kinds
+    dry = HYREL_OK.replace("M722 T0 S1000 E500 P500\n", "")
+    assert ("no-prime", 11) in codes(check_gcode(dry, printer="hyrel-30m"))

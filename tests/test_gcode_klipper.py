@@ -92,4 +92,7 @@ def test_cross_section_limit_agrees_with_klipper(tmp_path, dx, e, accepted):
     assert (rc == 0) == accepted, log[-1500:]
     if not accepted:
         assert "Move exceeds maximum extrusion" in log
-    assert check_gcode(text, printer="marlin").ok == accepted
+    # (without the header's cross-section rule: the checker's own width test, 0.25-4 x the nozzle, refuses
+    # the 0.25 mm2 move that Klipper's limit lets through, a 2.5 mm line)
+    plain = "\n".join(ln for ln in text.split("\n") if "A = (w - h) h" not in ln)
+    assert check_gcode(plain, printer="marlin").ok == accepted

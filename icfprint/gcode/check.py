@@ -18,13 +18,17 @@ inside the writer's header block (a user string with a newline that escaped sani
 first, and a file may not mix them; extrude-only moves at most ``max_extrude_only_mm`` of plunger
 (Klipper ``max_extrude_only_distance``); the extrusion cross-section ΔE·(bore area)/move length at most
 4·nozzle_diameter² (``max_extrude_cross_section``); F > 0 before the first move; only commands from
-Klipper's list of standard G-codes. Klipper itself can also run the file in batch mode
+Klipper's list of standard G-codes; no printing move while the plunger is still sucked back (a retract
+not undone by a stationary push); and, where the header states the cross-section rule (this writer's
+files do), the width each printing move's E implies within 0.25-4 x the nozzle diameter. Klipper itself can also run the file in batch mode
 (``icfprint.gcode.klipper``, tests/test_gcode_klipper.py); this checker does not need it, and it
 also checks what batch mode skips (temperatures).
 
-``hyrel-30m`` additionally: ``G21`` before the first move, flow (``M221`` with W, Z, S, P) set before
-the first printing move, E on ``G1`` only as the on/off flag 0 or 1, ``M722``/``M721`` arguments
-non-negative and within the firmware's ranges (pulses ≤ 65535, prime preamble 0..5000 ms).
+``hyrel-30m`` additionally: ``G21`` before the first move, flow (``M221`` with W, Z, S, P) set for the
+selected head (``M6 T``; temperatures are per head too) before its first printing move, prime
+parameters (``M722``) stored before printing starts (a warning for a path without its own), E on ``G1``
+only as the on/off flag 0 or 1, ``M722``/``M721`` arguments non-negative and within the firmware's
+ranges (pulses ≤ 65535, prime preamble 0..5000 ms).
 """
 from __future__ import annotations
 
@@ -99,11 +103,24 @@ class _State:
     e_pos: float = 0.0
     pos: list = field(default_factory=lambda: [None, None, None])
     feed: float | None = None
-    waited_temp: float = 0.0
-    target_temp: float = 0.0
-    flow_set: bool = False
+    tool: int = 0  # hyrel: the head M6 selected (temperatures and flow are per head)
+    waited: dict = field(default_factory=dict)  # head -> temperature last waited for (M109)
+    target: dict = field(default_factory=dict)  # head -> heater target (M104 / M109)
+    flow: set = field(default_factory=set)  # heads whose flow M221 set
+    primes_stored: bool = False  # hyrel: an M722 since the last path started (its own prime parameters)
+    any_prime: bool = False  # hyrel: an M722 anywhere before
+    retracted_mm: float = 0.0  # marlin: plunger travel sucked back and not yet pushed back
+    print_z: list = field(default_factory=list)  # marlin: nozzle heights printed at, in order
     in_header: bool = False
     last_extruded: bool = False
+
+    @property
+    def waited_temp(self) -> float:
+        return self.waited.get(self.tool, 0.0)
+
+    @property
+    def target_temp(self) -> float:
+        return self.target.get(self.tool, 0.0)
 
 
 def detect_dialect(text: str) -> str | None:
@@ -160,6 +177,7 @@ def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_f
     lines = text.split("\n")
     if lines and lines[-1] == "":
         lines.pop()
+    line_rule = _line_rule(text) if dialect == "marlin" else None
     for n, raw in enumerate(lines, start=1):
         line = raw[:-1] if raw.endswith("\r") else raw
         if _SMUGGLE_RE.search(line):
@@ -238,7 +256,7 @@ def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_f
                     report(n, "negative", f"{cmd} {letter} = {words[letter]:g} must not be negative")
         if cmd in ("G0", "G1"):
             moves += 1
-            _check_move(n, cmd, words, st, profile, dialect, limits, bore, max_area, report)
+            _check_move(n, cmd, words, st, profile, dialect, limits, bore, max_area, report, line_rule)
             if st.last_extruded:
                 extruding += 1
                 for i in range(3):
@@ -268,9 +286,13 @@ def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_f
                 report(n, "mixed-e-mode", "the file mixes absolute (M82) and relative (M83) extrusion")
         elif cmd in ("M104", "M109"):
             temp = words.get("S", 0.0)
-            st.target_temp = temp
+            head = int(words.get("T", st.tool))
+            st.target[head] = temp
             if cmd == "M109":
-                st.waited_temp = temp
+                st.waited[head] = temp
+        elif cmd == "M6":
+            # (fuzz round 13: a head selected mid-file printed unheated and without a flow, unseen)
+            st.tool = int(words.get("T", st.tool))
         elif cmd == "M221" and dialect == "hyrel-30m":
             missing = [a for a in "WZSP" if a not in words]
             if missing:
@@ -278,8 +300,10 @@ def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_f
             elif min(words["W"], words["Z"], words["S"], words["P"]) <= 0:
                 report(n, "flow", "M221 W, Z, S and P must be > 0")
             else:
-                st.flow_set = True
+                st.flow.add(int(words.get("T", st.tool)))
         elif cmd in ("M721", "M722"):
+            if cmd == "M722":
+                st.primes_stored = st.any_prime = True
             if words.get("E", 0.0) > 65535 or words.get("E", 0.0) < 0:
                 report(n, "priming", f"{cmd} E (pulses) must be in 0..65535")
             p = words.get("P", 0.0)
@@ -289,7 +313,7 @@ def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_f
             pass  # negativity checked above
     if moves == 0:
         report(max(len(lines), 1), "no-moves", "the file has no move (G0/G1): nothing would be printed")
-    if st.target_temp > 0 and moves:
+    if any(t > 0 for t in st.target.values()) and moves:
         report(len(lines), "heater-on", "the head heater is still on at the end of the file", "warning")
     bounds = [lo, hi] if extruding else None
     ok = not any(f.severity == "error" for f in findings)
@@ -297,7 +321,8 @@ def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_f
                        findings=tuple(findings), bounds_mm=bounds, truncated=truncated)
 
 
-def _check_move(n, cmd, words, st, profile, dialect, limits, bore, max_area, report) -> None:
+def _check_move(n, cmd, words, st, profile, dialect, limits, bore, max_area, report, line_rule=None) -> None:
+    was_printing = st.last_extruded
     st.last_extruded = False
     if not st.homed:
         report(n, "not-homed", f"{cmd} move before homing (G28)")
@@ -329,8 +354,16 @@ def _check_move(n, cmd, words, st, profile, dialect, limits, bore, max_area, rep
         if e not in (0.0, 1.0):
             report(n, "hyrel-e", f"E = {e:g}: hyrel-30m uses E only as the on/off flag 0 or 1")
         extrudes = e != 0
-        if extrudes and not st.flow_set:
-            report(n, "flow", "printing move before the flow was set with M221")
+        if extrudes and st.tool not in st.flow:
+            report(n, "flow", f"printing move before the flow of head T{st.tool} was set with M221")
+        if extrudes and not was_printing:
+            # the firmware primes by itself when printing starts, with the parameters M722 stored last
+            if not st.any_prime:
+                report(n, "no-prime", "printing starts with no M722 prime parameters stored: the path starts dry")
+            elif not st.primes_stored:
+                report(n, "no-prime", "a path starts without its own M722 (the writer sets one per path; the "
+                       "firmware reuses the last)", "warning")
+            st.primes_stored = False
         if extrudes and cmd == "G1" and old == st.pos:
             # the head dwells at the flow rate for the move's time: a blob (a zero-length path printed so)
             report(n, "zero-length", "printing move (E1) that does not move: the ink piles up in place")
@@ -343,6 +376,17 @@ def _check_move(n, cmd, words, st, profile, dialect, limits, bore, max_area, rep
         extrudes = delta > 0
         moved = [(st.pos[i] - old[i]) if (old[i] is not None and st.pos[i] is not None) else 0.0 for i in range(3)]
         dist = math.sqrt(sum(d * d for d in moved))
+        if delta < 0:
+            st.retracted_mm -= delta
+        elif dist == 0.0:
+            st.retracted_mm = max(st.retracted_mm - delta, 0.0)  # a stationary push undoes a suck-back
+        elif st.retracted_mm > 1e-6:
+            # (fuzz round 13: a path whose prime was deleted started with the plunger still sucked back)
+            report(n, "printing-retracted", f"printing move with the plunger still {st.retracted_mm:g} mm sucked "
+                   "back: no prime undid the last retract")
+            st.retracted_mm = 0.0  # report once per retract
+        if extrudes and dist > 0.0 and line_rule is not None:
+            _check_implied_width(n, delta, dist, st, profile, bore, line_rule, report)
         if dist == 0.0:
             if abs(delta) > profile.max_extrude_only_mm:
                 report(n, "extrude-only", f"extrude-only move of {abs(delta):g} mm exceeds "
@@ -363,3 +407,45 @@ def _check_move(n, cmd, words, st, profile, dialect, limits, bore, max_area, rep
         if st.pos[2] is not None and st.pos[2] <= 0:
             report(n, "outside-bed", "extrusion at or below the bed (Z <= 0)")
         st.last_extruded = True
+
+
+# Implied widths outside this range of the nozzle diameter are refused: the file's E does not print a line
+# (fuzz round 13: every E x 0.01 implied a negative width, x 10 a 1.7 mm line from a 0.26 mm nozzle).
+IMPLIED_WIDTH_RANGE = (0.25, 4.0)
+IMPLIED_WIDTH_MIN_MOVE_MM = 0.05  # shorter moves: E's written decimals make the width too coarse to judge
+
+
+def _line_rule(text: str) -> tuple[float, float] | None:
+    """(flow multiplier, first layer height) from a marlin header that states its cross-section rule
+    ("A = (w - h) h + pi (h/2)^2 ... first layer H mm"), None if the file does not say."""
+    head = text[:20000]
+    if "A = (w - h) h + pi (h/2)^2" not in head:
+        return None
+    flow = re.search(r"x flow ([0-9.]+),", head)
+    first = re.search(r"first layer ([0-9.]+) mm", head)
+    if not (flow and first):
+        return None
+    return float(flow.group(1)), float(first.group(1))
+
+
+def _check_implied_width(n, delta, dist, st, profile, bore, line_rule, report) -> None:
+    """The line width a printing move's E implies by the header's rule, w = h + (V / L - pi h^2 / 4) / h
+    with V = E x bore area / flow and h the layer's height (the first layer's from the header, then the
+    rise from the layer below), within IMPLIED_WIDTH_RANGE of the nozzle."""
+    flow, first = line_rule
+    z = st.pos[2]
+    if z is None:
+        return
+    if not st.print_z or st.print_z[-1] != z:
+        st.print_z.append(z)
+    if dist < IMPLIED_WIDTH_MIN_MOVE_MM:
+        return
+    below = [h for h in st.print_z[:-1] if h < z]
+    h = z - max(below) if below else first
+    if h <= 0:
+        return
+    width = h + (delta * bore / (dist * flow) - math.pi * h * h / 4.0) / h
+    lo, hi = (r * profile.nozzle_diameter_mm for r in IMPLIED_WIDTH_RANGE)
+    if not lo <= width <= hi:
+        report(n, "implied-width", f"E implies a {width:.3g} mm line at layer height {h:.3g} mm (the header's "
+               f"rule), outside {lo:.3g}..{hi:.3g} mm for a {profile.nozzle_diameter_mm:g} mm nozzle")
