@@ -6,7 +6,8 @@ rectangle filled with parallel lines along x (length sx) at its spacing, printed
 line its own path so that every line start is primed with the sample's priming duration. Samples are
 ``gap_mm`` apart; priming blocks are ``2·gap_mm`` apart so the blocks read as groups. A purge line
 runs under the whole grid, ``gap_mm`` below it, printed first at the profile's speed and priming.
-The grid is centred on the bed; if it does not fit (bed minus a 2 mm margin), a ValueError lists the
+The grid is centred on the bed, or its lower left corner (the purge line's start) put at the profile's
+``origin_mm`` if that is set; if it does not fit (bed minus a 2 mm margin), a ValueError lists the
 values whose samples would fall off.
 
 Every sample's block in the G-code starts with ``; sample ID speed_mm_s=… spacing_mm=… priming_s=…``
@@ -118,7 +119,15 @@ def calibration_job(*, speeds_mm_s: Sequence[float] | None = None, spacings_mm: 
     usable = bed - 2 * BED_MARGIN_MM
     if width > usable[0] or height > usable[1]:
         raise ValueError(_misfit_message(corners, sample, width, height, usable, bed, primings, spacings))
-    offset = (bed - np.array([width, height])) / 2.0
+    if profile.origin_mm is None:
+        offset = (bed - np.array([width, height])) / 2.0
+    else:  # the grid's lower left corner (the purge line's start), as a pattern's (0, 0) lands there
+        # (fuzz round 13: an explicit printer.origin_mm was ignored and the grid centred anyway)
+        offset = np.asarray(profile.origin_mm, dtype=float)
+        if np.any(offset < 0) or np.any(offset + np.array([width, height]) > bed):
+            raise ValueError(f"printer.origin_mm = [{offset[0]:g}, {offset[1]:g}] puts the {width:.1f} x {height:.1f} mm "
+                             f"calibration grid off the {bed[0]:g} x {bed[1]:g} mm bed: choose an origin within "
+                             f"[0, {bed[0] - width:.1f}] x [0, {bed[1] - height:.1f}] mm, or leave it unset (centred)")
 
     paths, speed_of_path, prime_of_path, comments, samples = [], [], [], {}, []
     # purge line first, gap below the grid, along its whole width

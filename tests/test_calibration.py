@@ -131,6 +131,30 @@ def test_grid_that_does_not_fit_names_the_values():
         calibration_job(profile="ender")
 
 
+def test_an_explicit_origin_puts_the_grid_there():
+    """Fuzz round 13: printer.origin_mm was ignored and the grid centred anyway. Set, it is where the
+    grid's lower left corner (the purge line's start) lands: independently, the lowest x and y of the
+    parsed G-code's printing moves (and their starting points) are the origin, and every sample moved
+    by origin - centred corner; an origin that puts the grid off the bed names printer.origin_mm."""
+    import dataclasses
+
+    centred = calibration_job()
+    shifted = calibration_job(profile=dataclasses.replace(PROFILES["hyrel-30m"], origin_mm=(20.0, 20.0)))
+    x = y = 0.0
+    lows = []
+    for line in parse_gcode_lines(shifted.gcode, include_comments=False):
+        if line.command in (("G", 0), ("G", 1)):
+            nx, ny = float(line.params.get("X", x)), float(line.params.get("Y", y))
+            if line.command == ("G", 1) and line.params.get("E"):
+                lows.append((min(x, nx), min(y, ny)))
+            x, y = nx, ny
+    assert np.min(lows, axis=0) == pytest.approx([20.0, 20.0], abs=1e-6)
+    move = np.array([[a.x_mm - b.x_mm, a.y_mm - b.y_mm] for a, b in zip(shifted.samples, centred.samples)])
+    assert np.allclose(move, move[0]) and not np.allclose(move[0], 0.0)
+    with pytest.raises(ValueError, match="printer.origin_mm"):
+        calibration_job(profile=dataclasses.replace(PROFILES["hyrel-30m"], origin_mm=(190.0, 20.0)))
+
+
 def test_calibration_is_deterministic():
     a = calibration_job(speeds_mm_s=[3, 5], profile="marlin")
     b = calibration_job(speeds_mm_s=[3, 5], profile="marlin")
