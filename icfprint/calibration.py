@@ -70,6 +70,10 @@ def _values(name: str, values, default, *, positive: bool) -> tuple[float, ...]:
     for v in vals:
         if not math.isfinite(v) or (v <= 0 if positive else v < 0):
             raise ValueError(f"{name} values must be finite and {'> 0' if positive else '>= 0'}, got {v!r}")
+    twice = sorted({v for v in vals if vals.count(v) > 1})
+    if twice and name != "sample_mm":  # (a square sample is fine; a repeated speed prints a sample twice)
+        raise ValueError(f"{name} lists {', '.join(f'{v:g}' for v in twice)} more than once: each value is one "
+                         "row or column of samples")
     return vals
 
 

@@ -129,6 +129,10 @@ def test_grid_that_does_not_fit_names_the_values():
         calibration_job(spacings_mm=[float("nan")])
     with pytest.raises(ValueError, match="hyrel-30m, marlin"):
         calibration_job(profile="ender")
+    # a repeated value printed the same sample twice (fuzz round 13); a square sample is fine
+    with pytest.raises(ValueError, match="speeds_mm_s lists 2 more than once"):
+        calibration_job(speeds_mm_s=[2, 2, 4])
+    assert len(calibration_job(sample_mm=[6, 6], speeds_mm_s=[2]).samples) == 6
 
 
 def test_an_explicit_origin_puts_the_grid_there():
