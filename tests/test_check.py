@@ -185,3 +185,31 @@ def test_hyrel_heads_and_prime_parameters_are_tracked():
     assert {"flow", "cold-extrusion"} <= kinds
     dry = HYREL_OK.replace("M722 T0 S1000 E500 P500\n", "")
     assert ("no-prime", 11) in codes(check_gcode(dry, printer="hyrel-30m"))
+
+
+def test_implied_width_reads_the_files_own_bore_and_nozzle(tmp_path):
+    """Review: a scene with a 14.5 mm syringe wrote valid marlin G-code that the width check failed on
+    every move (it used the default profile's 4.78 mm bore). The header states the bore area and the
+    nozzle; the file sliced with them passes, and the same file with E x 10 still fails."""
+    from icfprint.cli import main
+
+    scene = tmp_path / "s.toml"
+    scene.write_text('name = "s"\n[pattern]\nkind = "uniform"\nangle_deg = 0\n'
+                     'shape = { kind = "rect", size_mm = [6, 3] }\n[printer]\nprofile = "marlin"\n'
+                     'syringe_diameter_mm = 14.5\n[outputs]\nwant = ["gcode"]\n')
+    assert main(["slice", str(scene), "--out", str(tmp_path)]) == 0
+    text = (tmp_path / "s.gcode").read_text()
+    assert "E = line volume / 165.129964 mm2" in text  # pi 7.25^2: the file's own bore
+    assert check_gcode(text, printer="marlin").ok
+    import re
+
+    scaled = re.sub(r"^(G1 X\S+ Y\S+ E)(\S+)", lambda m: f"{m.group(1)}{10 * float(m.group(2)):.6f}", text,
+                    flags=re.MULTILINE)
+    assert "implied-width" in {f.code for f in check_gcode(scaled, printer="marlin").findings}
+
+
+def test_a_move_with_e0_after_a_retract_is_not_printing():
+    """Review: 'G1 X.. E0' (relative: no extrusion) after a suck-back was reported as printing while
+    retracted; only a move that extrudes is."""
+    text = MARLIN_OK.replace("G0 Z1.1 F300\n", "G1 X30 Y10 E0 F1200\nG0 Z1.1 F300\n")
+    assert check_gcode(text, printer="marlin").ok

@@ -110,7 +110,7 @@ class _State:
     primes_stored: bool = False  # hyrel: an M722 since the last path started (its own prime parameters)
     any_prime: bool = False  # hyrel: an M722 anywhere before
     retracted_mm: float = 0.0  # marlin: plunger travel sucked back and not yet pushed back
-    print_z: list = field(default_factory=list)  # marlin: nozzle heights printed at, in order
+    layer_height: dict = field(default_factory=dict)  # marlin: printing height -> its layer's thickness
     in_header: bool = False
     last_extruded: bool = False
 
@@ -380,7 +380,7 @@ def _check_move(n, cmd, words, st, profile, dialect, limits, bore, max_area, rep
             st.retracted_mm -= delta
         elif dist == 0.0:
             st.retracted_mm = max(st.retracted_mm - delta, 0.0)  # a stationary push undoes a suck-back
-        elif st.retracted_mm > 1e-6:
+        elif extrudes and st.retracted_mm > 1e-6:  # (not a move with E0: it prints nothing)
             # (fuzz round 13: a path whose prime was deleted started with the plunger still sucked back)
             report(n, "printing-retracted", f"printing move with the plunger still {st.retracted_mm:g} mm sucked "
                    "back: no prime undid the last retract")
@@ -415,9 +415,21 @@ IMPLIED_WIDTH_RANGE = (0.25, 4.0)
 IMPLIED_WIDTH_MIN_MOVE_MM = 0.05  # shorter moves: E's written decimals make the width too coarse to judge
 
 
-def _line_rule(text: str) -> tuple[float, float] | None:
-    """(flow multiplier, first layer height) from a marlin header that states its cross-section rule
-    ("A = (w - h) h + pi (h/2)^2 ... first layer H mm"), None if the file does not say."""
+@dataclass(frozen=True)
+class _LineRule:
+    """What a marlin header says turns E into a line: its cross-section rule's flow multiplier and
+    first-layer height, the bore area E is divided by, and the nozzle (the file's own printer, which a
+    scene may have changed from the profile's: a 14.5 mm syringe read as the default 4.78 mm one made
+    every line of a valid file 0.04 mm wide, review)."""
+    flow: float
+    first_layer_mm: float
+    bore_mm2: float | None  # None: the checker's profile's
+    nozzle_mm: float | None
+
+
+def _line_rule(text: str) -> _LineRule | None:
+    """The header's cross-section rule ("A = (w - h) h + pi (h/2)^2 ... first layer H mm"), None if the
+    file does not state one."""
     head = text[:20000]
     if "A = (w - h) h + pi (h/2)^2" not in head:
         return None
@@ -425,27 +437,32 @@ def _line_rule(text: str) -> tuple[float, float] | None:
     first = re.search(r"first layer ([0-9.]+) mm", head)
     if not (flow and first):
         return None
-    return float(flow.group(1)), float(first.group(1))
+    bore = re.search(r"E = line volume / ([0-9.]+) mm2", head)
+    nozzle = re.search(r"^;\s+printer\.nozzle_diameter_mm = ([0-9.]+)\s*$", head, re.MULTILINE)
+    return _LineRule(flow=float(flow.group(1)), first_layer_mm=float(first.group(1)),
+                     bore_mm2=float(bore.group(1)) if bore else None,
+                     nozzle_mm=float(nozzle.group(1)) if nozzle else None)
 
 
-def _check_implied_width(n, delta, dist, st, profile, bore, line_rule, report) -> None:
+def _check_implied_width(n, delta, dist, st, profile, bore, rule: _LineRule, report) -> None:
     """The line width a printing move's E implies by the header's rule, w = h + (V / L - pi h^2 / 4) / h
     with V = E x bore area / flow and h the layer's height (the first layer's from the header, then the
-    rise from the layer below), within IMPLIED_WIDTH_RANGE of the nozzle."""
-    flow, first = line_rule
+    rise from the layer printed below), within IMPLIED_WIDTH_RANGE of the nozzle."""
     z = st.pos[2]
     if z is None:
         return
-    if not st.print_z or st.print_z[-1] != z:
-        st.print_z.append(z)
+    if z not in st.layer_height:  # a new printing height: its layer is the rise from the one below
+        below = [h for h in st.layer_height if h < z]
+        st.layer_height[z] = z - max(below) if below else rule.first_layer_mm
     if dist < IMPLIED_WIDTH_MIN_MOVE_MM:
         return
-    below = [h for h in st.print_z[:-1] if h < z]
-    h = z - max(below) if below else first
+    h = st.layer_height[z]
     if h <= 0:
         return
-    width = h + (delta * bore / (dist * flow) - math.pi * h * h / 4.0) / h
-    lo, hi = (r * profile.nozzle_diameter_mm for r in IMPLIED_WIDTH_RANGE)
+    bore = rule.bore_mm2 if rule.bore_mm2 is not None else bore
+    nozzle = rule.nozzle_mm if rule.nozzle_mm is not None else profile.nozzle_diameter_mm
+    width = h + (delta * bore / (dist * rule.flow) - math.pi * h * h / 4.0) / h
+    lo, hi = (r * nozzle for r in IMPLIED_WIDTH_RANGE)
     if not lo <= width <= hi:
         report(n, "implied-width", f"E implies a {width:.3g} mm line at layer height {h:.3g} mm (the header's "
-               f"rule), outside {lo:.3g}..{hi:.3g} mm for a {profile.nozzle_diameter_mm:g} mm nozzle")
+               f"rule), outside {lo:.3g}..{hi:.3g} mm for a {nozzle:g} mm nozzle")
