@@ -488,3 +488,9 @@ def test_a_weak_fold_is_not_reported_as_a_converged_flat_flank():
                            layer_height_mm=0.1)
     r = relax_shell(kappa_g=strong.kappa_g, widths_mm=strong.widths_mm, thickness_mm=strong.thickness_mm)
     assert r.success and r.bound_active, r.message
+    # a thick fold whose bound is active and whose chords lie 75 deg off its cone angle is a valid solve
+    # (kappa 0.8 x the closed form's; review: the first version of the rule refused it)
+    thick = fold_template(fold_type="S+", width_mm=3.0, length_mm=16.0, material=PRESETS["thermal"], layers=7,
+                          layer_height_mm=0.1)
+    r = relax_shell(kappa_g=thick.kappa_g, widths_mm=thick.widths_mm, thickness_mm=thick.thickness_mm)
+    assert r.bound_active and r.success, r.message

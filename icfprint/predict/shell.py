@@ -71,6 +71,10 @@ RICHARDSON_SAFETY = 2.0
 # flanks) "converged" to Q 20-260 times the closed form's with chords at 90 deg (a flat vertical band)
 # and alpha clipped to 0, which auto then chose; a real flat flank (A- thermal) lies 31 deg off.
 BOUND_CHORD_TOLERANCE_DEG = 45.0
+# ... and only where kappa = 1/Q is under this fraction of the closed form's: thick folds' chords lie far
+# from their cone angles too (S+ thermal 3 mm x 7 layers: 75 deg, with kappa 0.8 x the closed form's, a
+# valid solve, review), the weak folds' kappa is 0.004-0.1 x it
+BOUND_KAPPA_RATIO = 0.2
 
 
 def _flank_nodes(width, ell, n):
@@ -344,8 +348,9 @@ def relax_shell(*, kappa_g, widths_mm, thickness_mm: float, tolerance: float = 1
     chord1 = math.atan2(mid1[1] - Z[seam], -(mid1[0] - R_seam))
     chord2 = math.atan2(-(mid2[1] - Z[seam]), -(mid2[0] - R_seam))
     bound_active = any(abs(k) * Q >= 1.0 for k in kappa_g)
-    off = [abs(math.degrees(c - a)) for k, a, c in zip(kappa_g, alpha, (chord1, chord2)) if abs(k) * Q >= 1.0]
-    if success and off and max(off) > BOUND_CHORD_TOLERANCE_DEG:
+    off = [abs(math.degrees(math.remainder(c - a, 2.0 * math.pi)))
+           for k, a, c in zip(kappa_g, alpha, (chord1, chord2)) if abs(k) * Q >= 1.0]
+    if success and off and max(off) > BOUND_CHORD_TOLERANCE_DEG and 1.0 / Q < BOUND_KAPPA_RATIO * kappa_cf:
         success = False
         messages.append(f"the relaxed profile is not the cone its kappa gives: a flank the bound |kappa_g| Q >= 1 "
                         f"lays flat runs {max(off):.0f} deg off that (kappa {1.0 / Q:.3g} /mm against the closed "
