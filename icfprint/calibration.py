@@ -171,6 +171,8 @@ def calibration_job(*, speeds_mm_s: Sequence[float] | None = None, spacings_mm: 
               "calibration.priming_s": list(primings), "calibration.sample_mm": list(sample),
               "calibration.gap_mm": float(gap_mm), "slice.line_width_mm": float(line_width_mm),
               "layer_height_mm": float(layer_height_mm), "printer.profile": profile.name, "samples": len(samples)}
+    if profile.origin_mm is not None:  # (the header's "origin on the bed" is the bed frame's, 0 0)
+        params["printer.origin_mm"] = [float(v) for v in profile.origin_mm]
     gcode = write_gcode(plan, bed_profile, params=params, title=title, path_comments=comments)
     csv = calibration_csv(samples)
     from .plot.calibration import calibration_figure

@@ -468,7 +468,7 @@ def load_npz(path) -> DirectorField:
         magic = f.read(4)
     # An .npz is a zip archive. numpy takes anything else for a pickle, and a text file was reported as
     # "pickled (object) data ... allow_pickle=" (fuzz round 12).
-    if magic != b"PK\x03\x04":
+    if magic not in (b"PK\x03\x04", b"PK\x05\x06"):  # (the second: an empty archive, numpy.savez())
         raise ValueError(f"grid file {path!r} is not an .npz archive (a zip of arrays, as numpy.savez writes)")
     try:
         data = np.load(path, allow_pickle=False)

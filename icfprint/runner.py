@@ -31,10 +31,13 @@ def explain(scene: Scene) -> str:
     lines += [f"  {name:<12} {labels[name]}" for name in plan.run] or ["  (nothing)"]
     lines.append("skipped:")
     lines += [f"  {name:<12} {reason}" for name, reason in plan.skipped] or ["  (nothing)"]
-    for output, reason in plan.missing:
-        lines.append(f"output {output!r} cannot be produced: {reason}")
-    files = [f"{scene.name}.json"] + [f for o in plan.produced for f in report_mod.output_files(scene.name, o)]
-    lines.append(f"files: {', '.join(files)}")
+    refused = unproducible(scene, plan)
+    if refused is not None:  # what run would say (exit 2), and that it writes nothing
+        lines.append(f"refused: {refused}")
+        lines.append("files: none (the run stops before any stage)")
+    else:
+        files = [f"{scene.name}.json"] + [f for o in plan.produced for f in report_mod.output_files(scene.name, o)]
+        lines.append(f"files: {', '.join(files)}")
     return "\n".join(lines) + "\n"
 
 

@@ -157,6 +157,7 @@ def test_an_explicit_origin_puts_the_grid_there():
     assert np.allclose(move, move[0]) and not np.allclose(move[0], 0.0)
     with pytest.raises(ValueError, match="printer.origin_mm"):
         calibration_job(profile=dataclasses.replace(PROFILES["hyrel-30m"], origin_mm=(190.0, 20.0)))
+    assert ";   printer.origin_mm = [20.0, 20.0]" in shifted.gcode or ";   printer.origin_mm = [20, 20]" in shifted.gcode
 
 
 def test_calibration_is_deterministic():
