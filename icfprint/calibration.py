@@ -58,7 +58,7 @@ class CalibrationJob:
     purge_mm: tuple[tuple[float, float], tuple[float, float]]
 
 
-def _values(name: str, values, default, *, positive: bool) -> tuple[float, ...]:
+def _values(name: str, values, default, *, positive: bool, distinct: bool = True) -> tuple[float, ...]:
     if values is None:
         return tuple(default)
     try:
@@ -71,7 +71,7 @@ def _values(name: str, values, default, *, positive: bool) -> tuple[float, ...]:
         if not math.isfinite(v) or (v <= 0 if positive else v < 0):
             raise ValueError(f"{name} values must be finite and {'> 0' if positive else '>= 0'}, got {v!r}")
     twice = sorted({v for v in vals if vals.count(v) > 1})
-    if twice and name != "sample_mm":  # (a square sample is fine; a repeated speed prints a sample twice)
+    if distinct and twice:  # a repeated speed, spacing or priming prints the same samples twice
         raise ValueError(f"{name} lists {', '.join(f'{v:g}' for v in twice)} more than once: each value is one "
                          "row or column of samples")
     return vals
@@ -105,7 +105,7 @@ def calibration_job(*, speeds_mm_s: Sequence[float] | None = None, spacings_mm: 
     speeds = _values("speeds_mm_s", speeds_mm_s, DEFAULT_SPEEDS_MM_S, positive=True)
     spacings = _values("spacings_mm", spacings_mm, DEFAULT_SPACINGS_MM, positive=True)
     primings = _values("priming_s", priming_s, DEFAULT_PRIMING_S, positive=False)
-    sample = _values("sample_mm", sample_mm, (10.0, 5.0), positive=True)
+    sample = _values("sample_mm", sample_mm, (10.0, 5.0), positive=True, distinct=False)  # (square is fine)
     if len(sample) != 2:
         raise ValueError(f"sample_mm must be [x, y], got {sample_mm!r}")
     if isinstance(gap_mm, bool) or not isinstance(gap_mm, (int, float)) or not math.isfinite(gap_mm) or gap_mm < 0:

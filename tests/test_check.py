@@ -213,3 +213,16 @@ def test_a_move_with_e0_after_a_retract_is_not_printing():
     retracted; only a move that extrudes is."""
     text = MARLIN_OK.replace("G0 Z1.1 F300\n", "G1 X30 Y10 E0 F1200\nG0 Z1.1 F300\n")
     assert check_gcode(text, printer="marlin").ok
+
+
+def test_hyrel_second_head_set_up_properly_passes_and_a_path_without_its_m722_warns():
+    """Review: a correct two-head file (M6 T1 then M109 T1, M221 T1) must pass, and the per-path M722
+    warning was untested. A second path on head 1, with its own set-up; then the same with its M722
+    removed: a warning (the firmware reuses the last parameters), still ok."""
+    second = ("M6 T1 O1 X0 Y0 Z0\nM109 T1 S80\nM221 T1 W0.2 Z0.1 S1 P1000\nG0 X10 Y12 F1200\n"
+              "M722 T1 S1000 E500 P500\nG1 X20 Y12 F240 E1\nM721 T1 S1000 E500 P500\nM104 T1 S0\n")
+    two = HYREL_OK.replace("M104 T0 S0\n", "M104 T0 S0\n" + second)
+    assert check_gcode(two, printer="hyrel-30m").ok, check_gcode(two, printer="hyrel-30m").summary()
+    bare = two.replace("M722 T1 S1000 E500 P500\n", "")
+    result = check_gcode(bare, printer="hyrel-30m")
+    assert result.ok and any(f.code == "no-prime" and f.severity == "warning" for f in result.findings)
