@@ -410,6 +410,7 @@ def scene_from_dict(data: dict, *, base_dir: Path = Path("."), default_name: str
         fold = FoldConfig()
     if fold is not None and fold.straight_width_mm is not None and fold.type in ("S+", "S-"):
         raise SceneError(f"fold.straight_width_mm is only used by A+/A- folds, not {fold.type}")
+    _check_sprung_keys(data.get("predict", {}))
     default_want = ("ridge",) if ridge is not None else (
         ("gcode", "paths", "preview") if pattern is not None else OutputsConfig().want)
     outputs = _build(OutputsConfig, data.get("outputs", {}), "outputs",
@@ -516,6 +517,21 @@ def _plain(value):
     return value
 
 
+SPRUNG_ONLY = ("hinge_angle_deg", "hinge_stiffness")  # [predict] keys only the sprung hinge reads
+
+
+def _check_sprung_keys(table) -> None:
+    """The sprung hinge's own keys set for another hinge are refused: they would be silently ignored
+    (fuzz round 13: hinge_stiffness with hinge = "metric")."""
+    if not isinstance(table, dict):
+        return  # (the table's own type error is reported by _build)
+    hinge = table.get("hinge", PredictConfig().hinge)
+    unused = [k for k in SPRUNG_ONLY if k in table]
+    if unused and hinge != "sprung":
+        raise SceneError(f"predict.{unused[0]} is only used with predict.hinge = \"sprung\", not {hinge!r}: "
+                         f"remove it or set hinge = \"sprung\"")
+
+
 def scene_to_dict(scene: Scene) -> dict[str, Any]:
     """The fully resolved scene as plain TOML-able data (None values omitted: they mean 'default')."""
     out: dict[str, Any] = {"name": scene.name}
@@ -527,6 +543,9 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
             out[key] = _plain(getattr(scene, key))
     for key in ("predict", "slice"):
         out[key] = _plain(getattr(scene, key))
+    if scene.predict.hinge != "sprung":  # (refused there on loading: see _check_sprung_keys)
+        for key in SPRUNG_ONLY:
+            out["predict"].pop(key)
     printer = _plain(scene.printer)
     printer.pop("dialect")
     out["printer"] = {"profile": printer.pop("name"), **printer}

@@ -286,7 +286,9 @@ def valid_documents(draw):
                         "alpha_deg": [draw(st.floats(1e-3, 180)), draw(st.floats(1e-3, 180))]}
     doc["predict"] = {"hinge": draw(st.sampled_from(["free", "sprung", "metric", "shell", "auto"])),
                       "ridge": draw(st.sampled_from(["none", "analytic", "thin", "fe", "auto"])),
-                      "tolerance": draw(st.floats(1e-7, 0.1)), "hinge_angle_deg": draw(st.floats(0, 360))}
+                      "tolerance": draw(st.floats(1e-7, 0.1))}
+    if doc["predict"]["hinge"] == "sprung":  # (the sprung hinge's own key, refused for the others)
+        doc["predict"]["hinge_angle_deg"] = draw(st.floats(0, 360))
     doc["slice"] = {"line_width_mm": draw(pos(10)), "spacing_mm": draw(pos(10)),
                     "variable_width": draw(st.booleans()), "alternate_offset": draw(st.booleans())}
     doc["printer"] = {"profile": draw(st.sampled_from(["hyrel-30m", "marlin"]))}

@@ -221,3 +221,18 @@ def test_every_numeric_printer_field_has_bounds():
     unbounded = [f.name for f in dataclasses.fields(PrinterProfile)
                  if f.name not in ("name", "dialect", *_PRINTER_BOUNDS) and hints[f.name] is not bool]
     assert unbounded == []
+
+
+def test_sprung_hinge_keys_are_refused_for_another_hinge():
+    """Fuzz round 13: hinge_stiffness with hinge = "metric" was accepted and silently ignored. Refused,
+    naming the key and the hinge; with hinge = "sprung" accepted; dumped scenes of other hinges leave the
+    two keys out, so --print-config still loads back."""
+    with pytest.raises(SceneError, match='predict.hinge_stiffness is only used with predict.hinge = "sprung", not \'metric\''):
+        scene_from_dict({"predict": {"hinge": "metric", "hinge_stiffness": 0.5}})
+    with pytest.raises(SceneError, match="predict.hinge_angle_deg"):
+        scene_from_dict({"predict": {"hinge_angle_deg": 120.0}})  # the default hinge is metric
+    sprung = scene_from_dict({"predict": {"hinge": "sprung", "hinge_stiffness": 0.5, "hinge_angle_deg": 120.0}})
+    assert (sprung.predict.hinge_stiffness, sprung.predict.hinge_angle_deg) == (0.5, 120.0)
+    for scene in (sprung, default_scene()):
+        assert scene_from_dict(tomllib.loads(dump_scene(scene)), base_dir=scene.base_dir) == scene
+    assert "hinge_stiffness" not in dump_scene(default_scene())
