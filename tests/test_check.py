@@ -208,6 +208,21 @@ def test_implied_width_reads_the_files_own_bore_and_nozzle(tmp_path):
     assert "implied-width" in {f.code for f in check_gcode(scaled, printer="marlin").findings}
 
 
+def test_lines_wider_than_the_nozzle_that_the_scene_asked_for_pass(tmp_path):
+    """The width test is relative to the file's stated line width: 1.2 mm lines (a scene's choice) from
+    the 0.26 mm nozzle failed the first version, measured against the nozzle, though the tool wrote them."""
+    from icfprint.cli import main
+
+    scene = tmp_path / "w.toml"
+    scene.write_text('name = "w"\n[pattern]\nkind = "uniform"\nangle_deg = 0\n'
+                     'shape = { kind = "rect", size_mm = [20, 10] }\nlayer_height_mm = 0.3\n'
+                     '[slice]\nline_width_mm = 1.2\nspacing_mm = 1.2\n[printer]\nprofile = "marlin"\n'
+                     '[outputs]\nwant = ["gcode"]\n')
+    assert main(["slice", str(scene), "--out", str(tmp_path)]) == 0
+    text = (tmp_path / "w.gcode").read_text()
+    assert "; line width: 1.2 mm" in text and check_gcode(text, printer="marlin").ok
+
+
 def test_a_move_with_e0_after_a_retract_is_not_printing():
     """Review: 'G1 X.. E0' (relative: no extrusion) after a suck-back was reported as printing while
     retracted; only a move that extrudes is."""

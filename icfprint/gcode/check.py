@@ -20,7 +20,8 @@ first, and a file may not mix them; extrude-only moves at most ``max_extrude_onl
 4·nozzle_diameter² (``max_extrude_cross_section``); F > 0 before the first move; only commands from
 Klipper's list of standard G-codes; no printing move while the plunger is still sucked back (a retract
 not undone by a stationary push); and, where the header states the cross-section rule (this writer's
-files do), the width each printing move's E implies within 0.25-4 x the nozzle diameter. Klipper itself can also run the file in batch mode
+files do), the width each printing move's E implies within 0.25-4 x the stated line width (else the
+nozzle diameter). Klipper itself can also run the file in batch mode
 (``icfprint.gcode.klipper``, tests/test_gcode_klipper.py); this checker does not need it, and it
 also checks what batch mode skips (temperatures).
 
@@ -409,8 +410,10 @@ def _check_move(n, cmd, words, st, profile, dialect, limits, bore, max_area, rep
         st.last_extruded = True
 
 
-# Implied widths outside this range of the nozzle diameter are refused: the file's E does not print a line
-# (fuzz round 13: every E x 0.01 implied a negative width, x 10 a 1.7 mm line from a 0.26 mm nozzle).
+# Implied widths outside this range of the file's stated line width (else of the nozzle diameter) are
+# refused: the file's E does not print the line it says (fuzz round 13: every E x 0.01 implied a negative
+# width, x 10 a 1.7 mm line for 0.2 mm lines). Relative to the stated width, not the nozzle: a scene may
+# ask for lines wider than the nozzle (1.2 mm from 0.26 mm), and the checker must pass what the tool wrote.
 IMPLIED_WIDTH_RANGE = (0.25, 4.0)
 IMPLIED_WIDTH_MIN_MOVE_MM = 0.05  # shorter moves: E's written decimals make the width too coarse to judge
 
@@ -425,6 +428,7 @@ class _LineRule:
     first_layer_mm: float
     bore_mm2: float | None  # None: the checker's profile's
     nozzle_mm: float | None
+    line_width_mm: float | None  # the header's "line width" (variable widths are 0.6-1.4 x it)
 
 
 def _line_rule(text: str) -> _LineRule | None:
@@ -439,15 +443,18 @@ def _line_rule(text: str) -> _LineRule | None:
         return None
     bore = re.search(r"E = line volume / ([0-9.]+) mm2", head)
     nozzle = re.search(r"^;\s+printer\.nozzle_diameter_mm = ([0-9.]+)\s*$", head, re.MULTILINE)
+    width = re.search(r"^; line width: ([0-9.]+) mm", head, re.MULTILINE)
     return _LineRule(flow=float(flow.group(1)), first_layer_mm=float(first.group(1)),
                      bore_mm2=float(bore.group(1)) if bore else None,
-                     nozzle_mm=float(nozzle.group(1)) if nozzle else None)
+                     nozzle_mm=float(nozzle.group(1)) if nozzle else None,
+                     line_width_mm=float(width.group(1)) if width else None)
 
 
 def _check_implied_width(n, delta, dist, st, profile, bore, rule: _LineRule, report) -> None:
     """The line width a printing move's E implies by the header's rule, w = h + (V / L - pi h^2 / 4) / h
     with V = E x bore area / flow and h the layer's height (the first layer's from the header, then the
-    rise from the layer printed below), within IMPLIED_WIDTH_RANGE of the nozzle."""
+    rise from the layer printed below), within IMPLIED_WIDTH_RANGE of the stated line width (else of the
+    nozzle)."""
     z = st.pos[2]
     if z is None:
         return
@@ -460,9 +467,13 @@ def _check_implied_width(n, delta, dist, st, profile, bore, rule: _LineRule, rep
     if h <= 0:
         return
     bore = rule.bore_mm2 if rule.bore_mm2 is not None else bore
-    nozzle = rule.nozzle_mm if rule.nozzle_mm is not None else profile.nozzle_diameter_mm
+    if rule.line_width_mm is not None:
+        scale, what = rule.line_width_mm, f"the file's {rule.line_width_mm:g} mm lines"
+    else:
+        scale = rule.nozzle_mm if rule.nozzle_mm is not None else profile.nozzle_diameter_mm
+        what = f"a {scale:g} mm nozzle"
     width = h + (delta * bore / (dist * rule.flow) - math.pi * h * h / 4.0) / h
-    lo, hi = (r * nozzle for r in IMPLIED_WIDTH_RANGE)
+    lo, hi = (r * scale for r in IMPLIED_WIDTH_RANGE)
     if not lo <= width <= hi:
         report(n, "implied-width", f"E implies a {width:.3g} mm line at layer height {h:.3g} mm (the header's "
-               f"rule), outside {lo:.3g}..{hi:.3g} mm for a {nozzle:g} mm nozzle")
+               f"rule), outside {lo:.3g}..{hi:.3g} mm for {what}")
