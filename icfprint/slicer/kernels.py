@@ -164,9 +164,10 @@ def trace_streamline(c2, s2, sd, geometry, blocked, blocked_geometry, params, x0
                 n += 1
             reason = _BOUNDARY
             break
-        bi = int((qx - box) * inv_hb + 0.5)
-        bj = int((qy - boy) * inv_hb + 0.5)
-        if bi < 0 or bj < 0 or bi >= bnx or bj >= bny or blocked[bi * bny + bj] != 0:
+        # nearest cell, halves to even as every raster read rounds (``_nearest``); off the raster: a line
+        fi = np.rint((qx - box) * inv_hb)
+        fj = np.rint((qy - boy) * inv_hb)
+        if not (0.0 <= fi < bnx and 0.0 <= fj < bny) or blocked[int(fi) * bny + int(fj)] != 0:
             reason = _LINE
             break
         travelled += h
