@@ -454,7 +454,8 @@ def _check_implied_width(n, delta, dist, st, profile, bore, rule: _LineRule, rep
     """The line width a printing move's E implies by the header's rule, w = h + (V / L - pi h^2 / 4) / h
     with V = E x bore area / flow and h the layer's height (the first layer's from the header, then the
     rise from the layer printed below), within IMPLIED_WIDTH_RANGE of the stated line width (else of the
-    nozzle)."""
+    nozzle). The header's rule inverted here, not ``plan.line_cross_section`` called: the checker reads
+    only the file."""
     z = st.pos[2]
     if z is None:
         return

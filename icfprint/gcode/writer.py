@@ -96,11 +96,6 @@ def _event_lines(plan: MovePlan, profile: PrinterProfile) -> tuple[np.ndarray, n
     return plan.first_print, prime, plan.last_print + 1, unprime
 
 
-def _first_flow_height(plan: MovePlan, profile: PrinterProfile) -> float:
-    """Hyrel: the layer height the first M221 sets, the first layer's (plan.py meters layer 0's ink at it)."""
-    return profile.first_layer_height_mm if len(plan.layer) else plan.layer_height_mm
-
-
 def _flow_change(plan: MovePlan, profile: PrinterProfile) -> tuple[np.ndarray, np.ndarray]:
     """Hyrel: an M221 with the layer height before the first path above layer 0, where the first layer's
     height differs (rows, lines); nothing for marlin, whose E carries each segment's own volume."""
@@ -181,8 +176,10 @@ def write_gcode(plan: MovePlan, profile: PrinterProfile, *, params: Mapping[str,
     # stable order for events at the same row: unprime of the previous path, flow, comment, prime
     order = np.argsort(positions, kind="stable")
     body = np.insert(body, positions[order], values[order])
+    # hyrel: the first M221 sets the first layer's height (plan.py meters layer 0's ink at it; a plan
+    # always has a path, plan_moves refuses an empty one)
     start = dialects.start_lines(profile, line_width_mm=plan.line_width_mm,
-                                 layer_height_mm=_first_flow_height(plan, profile))
+                                 layer_height_mm=profile.first_layer_height_mm)
     end = dialects.end_lines(profile)
     return "\n".join(header + start + body.tolist() + end) + "\n"
 
