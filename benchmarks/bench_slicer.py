@@ -80,6 +80,15 @@ def quality_tables(quick: bool, baseline: float):
         for name, make in patterns(quick).items():
             q, ts, tr = measure(make(), settings)
             print(row(name, q, ts, tr, baseline), flush=True)
+    # [slice] serpentine: U-turns along the edges, against the default on a strip whose lines all cross it
+    print(f"\n### constant width, serpentine = true (U-turns along the edges)\n\n{HEADER}")
+    strip = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=np.pi / 2)
+    q, ts, tr = measure(strip, SliceSettings())
+    print(row("uniform strip 10x3 across, default", q, ts, tr, baseline), flush=True)
+    serpentine = SliceSettings(serpentine=True)
+    for name, make in {"uniform strip 10x3 across": lambda: strip, **patterns(quick)}.items():
+        q, ts, tr = measure(make(), serpentine)
+        print(row(name, q, ts, tr, baseline), flush=True)
     print("\nVector Slicer on the same patterns (issue 6):")
     for name, text in VECTOR_SLICER.items():
         print(f"- {name}: {text}")

@@ -98,6 +98,8 @@ class SliceConfig:
     variable_width: bool = _f(False)
     width_range: tuple[float, float] = _f((0.6, 1.4), gt=0, max=10)
     alternate_offset: bool = _f(True)
+    serpentine: bool = _f(False, doc="join neighbouring lines that end on one edge by a U-turn along it: fewer "
+                                     "starts and stops, but the turns run across the director")
     bend_max_turn_deg: float = _f(0.8, min=0, max=45,
                                   doc="constant width: mean turn away from the director spent on even spacing; 0 = unbent")
     termination_ratio: float | None = _f(None, min=0.3, max=1.0,

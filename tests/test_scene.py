@@ -77,6 +77,53 @@ def test_edge_contour_angle_is_a_scene_key():
     assert mean_error_deg(off) < 1.0  # measured 0.6
 
 
+def test_serpentine_is_a_scene_key_that_reaches_the_g_code():
+    """[slice] serpentine: off by default, validated as a boolean, dumped and reloaded. End to end on a
+    uniform strip with lines across it, read back from the written G-code by the independent parser
+    (gcodeparser): with it the printer travels between far fewer paths (a travel is a G0 between two
+    printing runs), and every printing move stays inside the part's outline on the bed."""
+    from gcodeparser import parse_gcode_lines
+
+    from icfprint.stages import run_geometry, run_plan, slice_settings
+    from icfprint.slicer import slice_field
+
+    assert slice_settings(default_scene()).serpentine is False
+    with pytest.raises(SceneError, match="slice.serpentine"):
+        scene_from_dict({"slice": {"serpentine": "yes"}})
+    body = {"pattern": {"kind": "uniform", "angle_deg": 90.0, "shape": {"kind": "rect", "size_mm": [6.0, 2.0]}},
+            "printer": {"profile": "marlin"}}
+    on = scene_from_dict({**body, "slice": {"serpentine": True}})
+    assert slice_settings(on).serpentine is True
+    assert scene_from_dict(tomllib.loads(dump_scene(on)), base_dir=on.base_dir) == on
+
+    def travels_and_extents(scene):
+        tp = slice_field(run_geometry(scene, {}), slice_settings(scene))
+        _, text = run_plan(scene, {"slice": {"toolpaths": tp}})
+        travels, printing, pos, extruded = 0, [], [0.0, 0.0], False
+        for line in parse_gcode_lines(text, include_comments=False):
+            cmd = f"{line.command[0]}{line.command[1]}"
+            if cmd not in ("G0", "G1"):
+                continue
+            new = [float(line.params.get(a, p)) for a, p in zip("XY", pos)]
+            moving = new != pos
+            if cmd == "G1" and float(line.params.get("E", 0.0)) > 0.0 and moving:
+                printing.append(new)
+                extruded = True
+            elif cmd == "G0" and moving and extruded:
+                travels += 1
+                extruded = False
+            pos = new
+        return travels, np.ptp(np.array(printing), axis=0), tp.n_paths
+
+    plain_travels, plain_extent, plain_paths = travels_and_extents(scene_from_dict(body))
+    travels, extent, paths = travels_and_extents(on)
+    assert plain_travels == plain_paths - 1 and travels == paths - 1
+    assert paths <= 0.2 * plain_paths
+    # the turns run along the edges (centre lines on them): the printed centre lines span the part's
+    # height edge to edge and its length less a line width (the outer lines half a width in), as without
+    assert np.allclose(extent, plain_extent, atol=1e-3) and np.allclose(extent, [6.0 - 0.2, 2.0], atol=1e-3)
+
+
 def test_swelling_thickness_defaults_to_lambda_perp_and_can_be_overridden():
     s = scene_from_dict({"material": {"preset": "swelling"}})
     assert (s.material.lambda_par, s.material.lambda_perp, s.material.lambda_thick) == (0.9, 2.4, 2.4)

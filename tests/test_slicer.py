@@ -1066,3 +1066,79 @@ def test_contours_only_where_a_line_end_could_not_reach_the_edge(angle_deg, cont
     share = length[along & near].sum() / length.sum()
     # two contours along the 10 mm edges are ~20 mm of ~150 mm printed
     assert (share > 0.08) if contours else (share < 0.01), share
+
+
+def _u_turn_segments(tp, field, max_turn_deg=45.0):
+    """Printed segments more than ``max_turn_deg`` off the director at their middle: (start, end) pairs.
+    On a uniform field only the U-turns between lines cross it (an independent reading of the links)."""
+    out = []
+    for p in range(tp.n_paths):
+        pts = tp.path(p)[:, :2]
+        seg = np.diff(pts, axis=0)
+        length = np.hypot(seg[:, 0], seg[:, 1])
+        mid = 0.5 * (pts[1:] + pts[:-1])
+        director = np.array([field.angle(x, y) for x, y in mid.tolist()])
+        cos = np.abs(seg[:, 0] * np.cos(director) + seg[:, 1] * np.sin(director)) / np.maximum(length, 1e-12)
+        for k in np.flatnonzero((cos < np.cos(np.radians(max_turn_deg))) & (length > 1e-6)):
+            out.append((pts[k], pts[k + 1]))
+    return out
+
+
+@pytest.mark.parametrize("angle_deg", [90.0, 60.0])
+def test_serpentine_joins_a_uniform_strip_by_u_turns_along_its_edges(angle_deg):
+    """[slice] serpentine: a 10 x 3 mm uniform strip with lines across it (90 deg: 50 separate lines by
+    default) prints as a few paths, each turn a straight link along the edge between neighbouring lines.
+    Checked independently of the linker: the segments that cross the director (read from the paths
+    and the field) are exactly the joins (default paths - serpentine paths of them), each between one
+    spacing and U_TURN_MAX_RATIO spacings (neighbours only: a line at 60 deg meets the edge 0.23 mm from
+    the next) with both ends on the boundary (within half a width: the band reaches the edge), and the
+    printed paths neither cross themselves nor each other."""
+    from shapely.strtree import STRtree
+
+    from icfprint.slicer.order import U_TURN_MAX_RATIO
+
+    field = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=math.radians(angle_deg))
+    plain = slice_field(field, SliceSettings())
+    tp = slice_field(field, SliceSettings(serpentine=True))
+    assert _u_turn_segments(plain, field) == []  # by default nothing crosses the director
+    # (at 60 deg 49 -> 9: the corner triangles' lines end on two different edges)
+    assert tp.n_paths <= 0.2 * plain.n_paths
+    turns = _u_turn_segments(tp, field)
+    # each turn joins two paths; the other joins are links along the director (corner pieces at 60 deg)
+    assert 0.85 * (plain.n_paths - tp.n_paths) <= len(turns) <= plain.n_paths - tp.n_paths
+    boundary = field.shape.boundary
+    for a, b in turns:
+        assert 0.5 * 0.2 <= math.dist(a, b) <= U_TURN_MAX_RATIO * 0.2 + 1e-9
+        assert boundary.distance(Point(a)) <= 0.1 + 1e-6 and boundary.distance(Point(b)) <= 0.1 + 1e-6
+    paths = [LineString(tp.path(p)[:, :2]) for p in range(tp.n_paths)]
+    assert all(path.is_simple for path in paths)
+    tree = STRtree(paths)
+    for k, path in enumerate(paths):
+        assert [int(j) for j in tree.query(path, predicate="intersects")] == [k]
+    # what a turn costs: the default strip's lines follow the director exactly; its turns cross it
+    q, q0 = slice_quality(tp, field), slice_quality(plain, field)
+    assert q["coverage"] >= q0["coverage"] - 0.005 and q["overlap"] <= q0["overlap"] + 0.02
+    assert q0["angle_error_deg"] < 0.05 and 0.5 < q["angle_error_deg"] < 3.0
+
+
+def test_serpentine_pairs_a_radial_disks_lines_at_the_rim_and_never_through_the_centre():
+    """On a radial disk the neighbouring radii that leave through the rim are joined there (hairpins):
+    about half as many paths, every turn within half a width of the rim, none near the +1 defect, and
+    no path crossing another (shapely)."""
+    from shapely.strtree import STRtree
+
+    field = D.radial(shape=D.disk(radius_mm=5.0))
+    plain = slice_field(field, SliceSettings())
+    tp = slice_field(field, SliceSettings(serpentine=True))
+    assert tp.n_paths < 0.65 * plain.n_paths
+    # the director is radial: a segment across it runs round the disk (but for the lines' last steps
+    # into the +1 defect, where every direction is within a few cells of every other)
+    turns = [(a, b) for a, b in _u_turn_segments(tp, field) if min(math.hypot(*a), math.hypot(*b)) > 0.5]
+    assert 0.85 * (plain.n_paths - tp.n_paths) <= len(turns) <= plain.n_paths - tp.n_paths
+    for a, b in turns:  # all at the rim
+        assert min(math.hypot(*a), math.hypot(*b)) > 5.0 - 0.1 - 1e-6
+    paths = [LineString(tp.path(p)[:, :2]) for p in range(tp.n_paths)]
+    assert all(path.is_simple for path in paths)
+    tree = STRtree(paths)
+    for k, path in enumerate(paths):
+        assert [int(j) for j in tree.query(path, predicate="intersects")] == [k]

@@ -97,7 +97,9 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                                       link_max_error_deg=s.link_max_error_deg,
                                       clearance_mm=s.termination * s.spacing_mm, widths=widths,
                                       edge_half_width=0.5 * s.line_width_mm,
-                                      edge_run_max_mm=EDGE_RUN_RATIO * s.spacing_mm)
+                                      edge_run_max_mm=EDGE_RUN_RATIO * s.spacing_mm,
+                                      u_turn_spacing=s.spacing_mm if s.serpentine else None,
+                                      on_edge=AT_BOUNDARY_RATIO * s.line_width_mm)
     chains = stretch_to_min_path(chains, grid, s.min_path_mm, within=LENGTH_SLACK_RATIO * s.spacing_mm,
                                  on_edge=ON_EDGE_RATIO * s.line_width_mm)
     chains = clamp_into_shape(chains, field.shape, grid)

@@ -37,6 +37,21 @@ SPLICE_TRIM_RATIO = 1.0
 # 69.5 deg zig-zag where two crossing lines' ends overlapped near a hole's apex).
 SPLICE_TURN_SLACK_DEG = 4.0
 
+# U-turns (``link_paths`` with ``u_turn_spacing``, the scene's ``[slice] serpentine``): two neighbouring
+# lines that leave through the same edge (outward headings within U_TURN_PARALLEL_DEG) are joined by a
+# straight link along it, centre line on the edge, so that a strip prints as one serpentine. The link
+# runs across the director (it cannot follow it), so it is an option: on a 10 x 3 mm uniform strip
+# across its length 50 paths became 2 at 1.4 deg mean director error (0 without) and 5 % spill (half of
+# each turn's band is outside); on the 6.5 x 16 mm S- fold 235 -> 130 paths, 1.15 -> 1.59 deg.
+U_TURN_PARALLEL_DEG = 30.0
+# x spacing: the longest U-turn (neighbours meeting an edge at 30 deg are 2 spacings apart along it); the
+# same as the longest run a link may have along an edge (slicer.EDGE_RUN_RATIO), so that a U-turn on a
+# hole's edge puts no more into the hole than any link may
+U_TURN_MAX_RATIO = 2.0
+U_TURN_MIN_RATIO = 0.5  # x spacing: ends closer than this are one line's, not two neighbours'
+# sorted after every link that follows the director: a U-turn is taken only where no such link is
+U_TURN_COST_OFFSET = 1.0e3
+
 
 def _end_heading(line: np.ndarray, at_end: bool) -> np.ndarray:
     """Unit direction in which the path leaves through that end (outwards)."""
@@ -67,6 +82,32 @@ class _Vertices:
         """Arc length from line end ``end`` (2k: start of line k, 2k + 1: its end) to each vertex."""
         k = end // 2
         return self.total[k] - self.arc[vertices] if end % 2 else self.arc[vertices]
+
+
+def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, vertices: _Vertices, ends: np.ndarray, *,
+                       spacing: float, on_edge: float, clearance_mm: float, edge_half_width: float | None,
+                       edge_run_max_mm: float) -> list[tuple[float, int, int]]:
+    """(cost, end, end) for every pair of ends of different lines that are both within ``on_edge`` of the
+    boundary, leave it in about the same direction (``U_TURN_PARALLEL_DEG``), lie ``U_TURN_MIN_RATIO`` to
+    ``U_TURN_MAX_RATIO`` spacings apart, and whose straight link is clear as any link must be
+    (``_link_is_clear``: inside the shape, along the edge no farther than ``edge_run_max_mm``, and
+    ``clearance_mm`` from every other line, so no line lies between the two). The cost sorts them after
+    every link that follows the director, nearest first."""
+    at_edge = np.abs(grid.distance(ends)) <= on_edge
+    pairs = cKDTree(ends).query_pairs(U_TURN_MAX_RATIO * spacing, output_type="ndarray")
+    if not len(pairs):
+        return []
+    e1, e2 = pairs[:, 0], pairs[:, 1]
+    heading = _end_headings(lines)
+    length = np.linalg.norm(ends[e2] - ends[e1], axis=1)
+    ok = ((e1 // 2 != e2 // 2) & at_edge[e1] & at_edge[e2] & (length >= U_TURN_MIN_RATIO * spacing)
+          & (np.einsum("ij,ij->i", heading[e1], heading[e2]) >= np.cos(np.radians(U_TURN_PARALLEL_DEG))))
+    out = []
+    for k in np.flatnonzero(ok):
+        a, b = int(e1[k]), int(e2[k])
+        if _link_is_clear(ends[a], ends[b], grid, vertices, (a, b), clearance_mm, edge_half_width, edge_run_max_mm):
+            out.append((U_TURN_COST_OFFSET + float(length[k]), a, b))
+    return out
 
 
 def _link_is_clear(a: np.ndarray, b: np.ndarray, grid: FieldGrid, vertices: _Vertices, ends: tuple[int, int],
@@ -163,13 +204,16 @@ class _Chains:
 
 def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, link_max_error_deg: float,
                clearance_mm: float, widths: list[np.ndarray] | None = None,
-               edge_half_width: float | None = None, edge_run_max_mm: float = np.inf):
+               edge_half_width: float | None = None, edge_run_max_mm: float = np.inf,
+               u_turn_spacing: float | None = None, on_edge: float = 0.0):
     """Join path ends by printed links; returns (chains, chain_widths), chains being new polylines.
 
     With ``edge_half_width``, a link may run with its centre within half of it of the boundary for at
     most ``edge_run_max_mm`` of its length (centred on the edge, half its band is printed outside).
     A link must also keep ``clearance_mm`` from every other path (it would print over it otherwise, e.g.
-    joining two radii of a radial pattern straight through the defect).
+    joining two radii of a radial pattern straight through the defect). With ``u_turn_spacing`` (the
+    line spacing), ends within ``on_edge`` of the boundary may also be joined by U-turns along it
+    (``_u_turn_candidates``), where no link that follows the director joins them.
     """
     n = len(lines)
     if n < 2:
@@ -202,6 +246,10 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
                                   edge_run_max_mm):
                 continue
             candidates.append((float(length[k]) * (1.0 + float(err[k]) / 10.0), e1, e2))
+    if u_turn_spacing is not None:
+        candidates += _u_turn_candidates(lines, grid, vertices, ends, spacing=u_turn_spacing, on_edge=on_edge,
+                                         clearance_mm=clearance_mm, edge_half_width=edge_half_width,
+                                         edge_run_max_mm=edge_run_max_mm)
     candidates.sort()
     chains = _Chains(n)
     for _, e1, e2 in candidates:

@@ -57,6 +57,8 @@ class SliceSettings:
       printed where the director runs within this angle of it (0 disables).
     * ``link_max_error_deg`` -- two path ends are joined by a printed link only if the mean angle
       between the link and the director along it stays below this; ``link_max_mm`` -- the longest link.
+    * ``serpentine`` -- also join neighbouring lines that end on the same edge by a U-turn link along it
+      (``order.link_paths``): far fewer starts and stops, but each turn runs across the director.
     * ``bend_max_turn_deg`` -- constant width: the traced lines are bent towards an even spacing
       (``bend.bend_lines``), adding at most this angle to the director on average (length-weighted mean
       of the segments' own turn less the director's turn across the move); 0 prints the streamlines
@@ -76,6 +78,7 @@ class SliceSettings:
     edge_max_error_deg: float = 15.0
     link_max_error_deg: float = 20.0
     link_max_mm: float = 2.0
+    serpentine: bool = False
     bend_max_turn_deg: float = BEND_MAX_MEAN_TURN_DEG
 
     @property
@@ -129,8 +132,8 @@ class SliceSettings:
         if not (isinstance(self.min_path_mm, (int, float)) and math.isfinite(self.min_path_mm)
                 and self.min_path_mm >= 0.0):
             raise ValueError(f"slice.min_path_mm must be a number >= 0, got {self.min_path_mm!r}")
-        if not isinstance(self.variable_width, bool) or not isinstance(self.alternate_offset, bool):
-            raise ValueError("slice.variable_width and slice.alternate_offset must be booleans")
+        if not all(isinstance(v, bool) for v in (self.variable_width, self.alternate_offset, self.serpentine)):
+            raise ValueError("slice.variable_width, slice.alternate_offset and slice.serpentine must be booleans")
         try:
             low, high = (float(v) for v in self.width_range)
         except (TypeError, ValueError):
