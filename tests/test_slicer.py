@@ -1142,3 +1142,62 @@ def test_serpentine_pairs_a_radial_disks_lines_at_the_rim_and_never_through_the_
     tree = STRtree(paths)
     for k, path in enumerate(paths):
         assert [int(j) for j in tree.query(path, predicate="intersects")] == [k]
+
+
+def _paths_simple_and_inside(tp, shape):
+    """(paths that cross or touch themselves, segments not inside ``shape`` within 1 um): shapely."""
+    cover = shape.buffer(1e-6)
+    crossing, outside = [], []
+    for p in range(tp.n_paths):
+        xy = tp.path(p)[:, :2]
+        if not LineString(xy).is_simple:
+            crossing.append(p)
+        outside += [(p, k) for k in range(len(xy) - 1) if not cover.covers(LineString(xy[k:k + 2]))]
+    return crossing, outside
+
+
+def test_serpentine_turns_only_between_ends_that_leave_through_the_edge():
+    """Fuzz round 14: an azimuthal field in a rectangle with a slot cut into its top edge (0.3 mm lines at
+    0.45 mm, variable width, unbent): a line passing 0.14 mm under the top edge, heading into the shape,
+    was joined to one leaving through the left edge (headings within 30 deg), and the 0.84 mm turn ran
+    back over the last 0.65 mm of its own line. Now both ends must leave through the edge and the turn
+    must turn from both. Checked with shapely: every path simple, as it is without the option."""
+    x1, x2, x3, y1, y2 = 6.342987418999447, 5.4380049612711705, 4.902802371163398, 3.6866524104671514, 2.397432814358978
+    shape = D.polygon(points_mm=[(0, 0), (x1, 0), (x1, y1), (x2, y1), (x2, y2), (x3, y2), (x3, y1), (0, y1)])
+    field = D.azimuthal(shape=shape, centre_mm=(shape.centroid.x, shape.centroid.y))
+    kw = dict(line_width_mm=0.3, spacing_mm=0.45, min_path_mm=0.0, variable_width=True, bend_max_turn_deg=0.0)
+    plain = slice_field(field, SliceSettings(**kw))
+    tp = slice_field(field, SliceSettings(serpentine=True, **kw))
+    assert tp.n_paths < plain.n_paths  # some turns are still taken
+    assert _paths_simple_and_inside(tp, field.shape)[0] == []
+
+
+def test_serpentine_turns_stay_inside_a_saw_tooth_edge():
+    """Fuzz round 14: a strip whose top edge has 0.18 mm teeth every 0.19 mm (uniform field at 80 deg):
+    turns between the lines ending in neighbouring valleys cut across the tooth between them, 17 um
+    outside, where the grid's interpolated distance said inside. The turn is now tested against the
+    shape itself. Checked with shapely: no segment outside, as without the option."""
+    length, height, half, amplitude = 6.116608, 2.545225, 0.096179, 0.177845
+    top, x, k = [], length, 0
+    while x > 0:
+        top.append((x, height + (amplitude if k % 2 else 0.0)))
+        x -= half
+        k += 1
+    top.append((0.0, height))
+    field = D.uniform(shape=D.polygon(points_mm=[(0, 0), (length, 0)] + top), angle_rad=math.radians(80.0))
+    tp = slice_field(field, SliceSettings(serpentine=True, min_path_mm=0.3))
+    assert tp.n_paths < 0.7 * slice_field(field, SliceSettings(min_path_mm=0.3)).n_paths
+    assert _paths_simple_and_inside(tp, field.shape) == ([], [])
+
+
+def test_serpentine_turn_does_not_go_back_over_a_lines_last_tiny_step():
+    """Fuzz round 14: variable-width lines on an arc strip at 0.16 mm spacing (0.2 mm lines) ended with a
+    1.2 um step along the bottom edge, and the turn from there ran back over it (the path touched
+    itself). Such a step is now dropped before the turn (``order.U_TURN_SHORT_STEP_RATIO``; at 0 both
+    cases here have a path that touches itself). The fuzz cases exactly: 0.16 as 0.2 x 0.8 rounds."""
+    for length, width, min_path in ((6.723014508163304, 3.8943761027593733, 1.0),
+                                    (6.692837815802234, 2.4350742999460353, 0.3)):
+        field = D.arc_strip(length_mm=length, width_mm=width)
+        tp = slice_field(field, SliceSettings(serpentine=True, spacing_mm=0.2 * 0.8, variable_width=True,
+                                              min_path_mm=min_path))
+        assert _paths_simple_and_inside(tp, field.shape)[0] == []

@@ -99,7 +99,7 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                                       edge_half_width=0.5 * s.line_width_mm,
                                       edge_run_max_mm=EDGE_RUN_RATIO * s.spacing_mm,
                                       u_turn_spacing=s.spacing_mm if s.serpentine else None,
-                                      on_edge=AT_BOUNDARY_RATIO * s.line_width_mm)
+                                      on_edge=AT_BOUNDARY_RATIO * s.line_width_mm, shape=field.shape)
     chains = stretch_to_min_path(chains, grid, s.min_path_mm, within=LENGTH_SLACK_RATIO * s.spacing_mm,
                                  on_edge=ON_EDGE_RATIO * s.line_width_mm)
     chains = clamp_into_shape(chains, field.shape, grid)

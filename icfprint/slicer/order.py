@@ -49,6 +49,14 @@ U_TURN_PARALLEL_DEG = 30.0
 # hole's edge puts no more into the hole than any link may
 U_TURN_MAX_RATIO = 2.0
 U_TURN_MIN_RATIO = 0.5  # x spacing: ends closer than this are one line's, not two neighbours'
+# Each end must leave through the edge, its heading at least this far from running along it (a line
+# that only passed near the edge, heading into the shape, was joined to one on the next side and the
+# link ran back over its own last 0.65 mm), and the link must turn at least this much from each heading
+# (neighbours meeting an edge at 30 deg turn by 30 deg)
+U_TURN_MIN_ANGLE_DEG = 20.0
+# x spacing: a line's last step this short is dropped before its U-turn (a variable-width line ended with
+# a 1.2 um step along the edge, and the turn went back over it: the path touched itself)
+U_TURN_SHORT_STEP_RATIO = 0.05
 # sorted after every link that follows the director: a U-turn is taken only where no such link is
 U_TURN_COST_OFFSET = 1.0e3
 
@@ -84,27 +92,41 @@ class _Vertices:
         return self.total[k] - self.arc[vertices] if end % 2 else self.arc[vertices]
 
 
-def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, vertices: _Vertices, ends: np.ndarray, *,
+def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices: _Vertices, ends: np.ndarray, *,
                        spacing: float, on_edge: float, clearance_mm: float, edge_half_width: float | None,
                        edge_run_max_mm: float) -> list[tuple[float, int, int]]:
     """(cost, end, end) for every pair of ends of different lines that are both within ``on_edge`` of the
-    boundary, leave it in about the same direction (``U_TURN_PARALLEL_DEG``), lie ``U_TURN_MIN_RATIO`` to
-    ``U_TURN_MAX_RATIO`` spacings apart, and whose straight link is clear as any link must be
-    (``_link_is_clear``: inside the shape, along the edge no farther than ``edge_run_max_mm``, and
-    ``clearance_mm`` from every other line, so no line lies between the two). The cost sorts them after
-    every link that follows the director, nearest first."""
-    at_edge = np.abs(grid.distance(ends)) <= on_edge
+    boundary and leave through it (``U_TURN_MIN_ANGLE_DEG``), in about the same direction
+    (``U_TURN_PARALLEL_DEG``), lie ``U_TURN_MIN_RATIO`` to ``U_TURN_MAX_RATIO`` spacings apart, and whose
+    straight link turns from both headings, lies inside ``shape`` (exactly: the grid's interpolated
+    distance cut the valleys of a 0.19 mm saw-tooth edge by 17 um) and is clear as any link must be
+    (``_link_is_clear``: along the edge no farther than ``edge_run_max_mm``, and ``clearance_mm`` from
+    every other line, so no line lies between the two). The cost sorts them after every link that follows
+    the director, nearest first."""
+    import shapely
+
     pairs = cKDTree(ends).query_pairs(U_TURN_MAX_RATIO * spacing, output_type="ndarray")
     if not len(pairs):
         return []
-    e1, e2 = pairs[:, 0], pairs[:, 1]
     heading = _end_headings(lines)
-    length = np.linalg.norm(ends[e2] - ends[e1], axis=1)
-    ok = ((e1 // 2 != e2 // 2) & at_edge[e1] & at_edge[e2] & (length >= U_TURN_MIN_RATIO * spacing)
-          & (np.einsum("ij,ij->i", heading[e1], heading[e2]) >= np.cos(np.radians(U_TURN_PARALLEL_DEG))))
+    # leaving through the edge: a step of on_edge along the heading goes at least sin(min angle) of it out
+    sin_min = np.sin(np.radians(U_TURN_MIN_ANGLE_DEG))
+    depth = grid.distance(ends)
+    leaves = (np.abs(depth) <= on_edge) & (grid.distance(ends + on_edge * heading) <= depth - sin_min * on_edge)
+    e1, e2 = pairs[:, 0], pairs[:, 1]
+    chord = ends[e2] - ends[e1]
+    length = np.linalg.norm(chord, axis=1)
+    along = np.abs(np.stack([np.einsum("ij,ij->i", chord, heading[e1]), np.einsum("ij,ij->i", chord, heading[e2])]))
+    ok = ((e1 // 2 != e2 // 2) & leaves[e1] & leaves[e2] & (length >= U_TURN_MIN_RATIO * spacing)
+          & (np.einsum("ij,ij->i", heading[e1], heading[e2]) >= np.cos(np.radians(U_TURN_PARALLEL_DEG)))
+          & (along.max(axis=0) <= np.cos(np.radians(U_TURN_MIN_ANGLE_DEG)) * length))
+    inside = shape.buffer(1e-9)
+    shapely.prepare(inside)
     out = []
     for k in np.flatnonzero(ok):
         a, b = int(e1[k]), int(e2[k])
+        if not inside.covers(shapely.LineString([ends[a], ends[b]])):
+            continue
         if _link_is_clear(ends[a], ends[b], grid, vertices, (a, b), clearance_mm, edge_half_width, edge_run_max_mm):
             out.append((U_TURN_COST_OFFSET + float(length[k]), a, b))
     return out
@@ -205,15 +227,15 @@ class _Chains:
 def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, link_max_error_deg: float,
                clearance_mm: float, widths: list[np.ndarray] | None = None,
                edge_half_width: float | None = None, edge_run_max_mm: float = np.inf,
-               u_turn_spacing: float | None = None, on_edge: float = 0.0):
+               u_turn_spacing: float | None = None, on_edge: float = 0.0, shape=None):
     """Join path ends by printed links; returns (chains, chain_widths), chains being new polylines.
 
     With ``edge_half_width``, a link may run with its centre within half of it of the boundary for at
     most ``edge_run_max_mm`` of its length (centred on the edge, half its band is printed outside).
     A link must also keep ``clearance_mm`` from every other path (it would print over it otherwise, e.g.
     joining two radii of a radial pattern straight through the defect). With ``u_turn_spacing`` (the
-    line spacing), ends within ``on_edge`` of the boundary may also be joined by U-turns along it
-    (``_u_turn_candidates``), where no link that follows the director joins them.
+    line spacing) and ``shape``, ends within ``on_edge`` of the boundary may also be joined by U-turns
+    along it (``_u_turn_candidates``), where no link that follows the director joins them.
     """
     n = len(lines)
     if n < 2:
@@ -247,15 +269,39 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
                 continue
             candidates.append((float(length[k]) * (1.0 + float(err[k]) / 10.0), e1, e2))
     if u_turn_spacing is not None:
-        candidates += _u_turn_candidates(lines, grid, vertices, ends, spacing=u_turn_spacing, on_edge=on_edge,
+        candidates += _u_turn_candidates(lines, grid, shape, vertices, ends, spacing=u_turn_spacing, on_edge=on_edge,
                                          clearance_mm=clearance_mm, edge_half_width=edge_half_width,
                                          edge_run_max_mm=edge_run_max_mm)
     candidates.sort()
     chains = _Chains(n)
-    for _, e1, e2 in candidates:
+    u_turn_ends = []
+    for cost, e1, e2 in candidates:
         if chains.can_join(e1, e2):
             chains.join(e1, e2)
+            if cost >= U_TURN_COST_OFFSET:
+                u_turn_ends += [e1, e2]
+    if u_turn_ends:
+        lines, widths = _drop_short_last_steps(lines, widths, u_turn_ends, U_TURN_SHORT_STEP_RATIO * u_turn_spacing)
     return chains.walk(lines, widths)
+
+
+def _drop_short_last_steps(lines, widths, ends, shorter_than: float):
+    """Copies of ``lines`` (and ``widths``) with the last vertex at each of ``ends`` dropped where it is
+    under ``shorter_than`` from the one before it (a line keeps two vertices)."""
+    lines = list(lines)
+    widths = None if widths is None else list(widths)
+    for e in ends:
+        k, at_end = e // 2, e % 2 == 1
+        line = lines[k]
+        if len(line) < 3:
+            continue
+        last, before = (line[-1], line[-2]) if at_end else (line[0], line[1])
+        if np.hypot(*(last - before)) < shorter_than:
+            cut = slice(0, -1) if at_end else slice(1, None)
+            lines[k] = line[cut]
+            if widths is not None:
+                widths[k] = widths[k][cut]
+    return lines, widths
 
 
 def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, shape, *, spacing: float, clearance_mm: float,
