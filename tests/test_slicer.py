@@ -1201,3 +1201,39 @@ def test_serpentine_turn_does_not_go_back_over_a_lines_last_tiny_step():
         tp = slice_field(field, SliceSettings(serpentine=True, spacing_mm=0.2 * 0.8, variable_width=True,
                                               min_path_mm=min_path))
         assert _paths_simple_and_inside(tp, field.shape)[0] == []
+
+
+@pytest.mark.parametrize("serpentine", [False, True])
+def test_a_ring_the_edge_clips_keeps_its_two_ends_apart(serpentine):
+    """Fuzz round 15: an azimuthal field whose defect is 0.23 mm from a rectangle's left edge (0.3 mm
+    lines at 0.286 mm, two layers): a ring round it, clipped by the edge into an open line, stopped a
+    half width short of the edge at both ends, heading towards each other; both continued straight to
+    the edge, they crossed, and the path printed over itself (with or without serpentine). Now only
+    ends whose continuation crosses nothing are continued (``fill.extend_to_boundary``). Checked with
+    shapely: every path simple and inside."""
+    field = D.azimuthal(shape=D.rect(size_mm=(4.0, 2.0)), centre_mm=(0.23, 1.0))
+    tp = slice_field(field, SliceSettings(serpentine=serpentine, line_width_mm=0.3, spacing_mm=0.286, layers=2))
+    assert _paths_simple_and_inside(tp, field.shape) == ([], [])
+
+
+def test_a_thin_strips_clipped_ring_does_not_become_a_path_crossing_itself():
+    """Fuzz round 14: an azimuthal field centred in a 6 x 0.52 mm strip, three layers, serpentine: the
+    ring of radius 0.26 mm is cut by both long edges into two arcs; their ends at the top edge stopped
+    10 um apart heading towards each other, both were continued to the edge and crossed, and the link
+    along the bottom edge made the two arcs one path crossing itself. Continuations that meet another
+    line's are dropped. Checked with shapely: every path simple and inside."""
+    length, height = 6.028020747969303, 0.5176220898117152
+    field = D.azimuthal(shape=D.rect(size_mm=(length, height)), centre_mm=(0.5 * length, 0.5 * height))
+    tp = slice_field(field, SliceSettings(serpentine=True, layers=3))
+    assert _paths_simple_and_inside(tp, field.shape) == ([], [])
+
+
+@pytest.mark.parametrize("centre, height", [((0.3, 1.0), 2.0), ((0.3, 1.08), 2.5)])
+def test_bending_never_makes_a_line_cross_itself(centre, height):
+    """Fuzz round 15: an azimuthal field 0.3 mm from a rectangle's edge (0.3 mm lines at 0.404 mm,
+    serpentine, two layers): on the odd layer a ring clipped by the edge, its ends 27 um apart there,
+    had them moved across each other by the bend (each by its own neighbours; the bend's segment test
+    sees one segment at a time). Such a line now stays unbent. Checked with shapely."""
+    field = D.azimuthal(shape=D.rect(size_mm=(4.0, height)), centre_mm=centre)
+    tp = slice_field(field, SliceSettings(serpentine=True, line_width_mm=0.3, spacing_mm=0.404, layers=2))
+    assert _paths_simple_and_inside(tp, field.shape)[0] == []

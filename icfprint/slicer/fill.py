@@ -902,20 +902,54 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
             if not np.any(near_other):  # all or nothing: a cut-short continuation ends nowhere useful
                 followed[int(e)] = path
                 taken = np.vstack([taken, path])
+    def extended(line, a, b, ends_moved):
+        line = line.copy()
+        # The end vertex itself moves along its own segment (a micro-segment would paint a round join)
+        if a in ends_moved and candidate[a] and lo[a] > 0.0:
+            line[0] = new_end[a]
+        if b in ends_moved and candidate[b] and lo[b] > 0.0:
+            line[-1] = new_end[b]
+        if a in ends_moved and a in followed:
+            line = np.vstack([followed[a][::-1], line])
+        if b in ends_moved and b in followed:
+            line = np.vstack([line, followed[b]])
+        return line
+
+    import shapely
+
+    # What each continued end adds; two that meet, or one that meets another line, are both dropped: the
+    # two ends of a ring that a thin strip's edges clip into two arcs (an azimuthal field in a 0.52 mm
+    # strip) stopped 10 um apart heading towards each other, and continued to the edge they crossed.
+    added = {e: np.vstack([ends[e], followed[e]]) if e in followed else np.vstack([ends[e], new_end[e]])
+             for e in range(len(ends)) if e in followed or (candidate[e] and lo[e] > 0.0)}
+    keys = list(added)
+    clash = set()
+    if keys:
+        pieces = shapely.linestrings(np.vstack([added[e] for e in keys]),
+                                     indices=np.repeat(np.arange(len(keys)), [len(added[e]) for e in keys]))
+        for i, j in shapely.STRtree(pieces).query(pieces, predicate="intersects").T:
+            if i < j:
+                clash.update((keys[i], keys[j]))
+        whole = [shapely.LineString(l) for l in lines]
+        for i, j in shapely.STRtree(whole).query(pieces, predicate="intersects").T:
+            if keys[i] // 2 != j:
+                clash.add(keys[i])
+
     out = []
     for k_line, line in enumerate(lines):
         a, b = 2 * k_line, 2 * k_line + 1
-        line = line.copy()
-        # The end vertex itself moves along its own segment (a micro-segment would paint a round join)
-        if candidate[a] and lo[a] > 0.0:
-            line[0] = new_end[a]
-        if candidate[b] and lo[b] > 0.0:
-            line[-1] = new_end[b]
-        if a in followed:
-            line = np.vstack([followed[a][::-1], line])
-        if b in followed:
-            line = np.vstack([line, followed[b]])
-        out.append(line)
+        new = extended(line, a, b, tuple(e for e in (a, b) if e not in clash))
+        # A ring round a defect that the edge clips (an azimuthal field 0.23 mm from an edge) leaves an
+        # open line whose two ends stop a half width from the edge, heading towards each other: both
+        # continued to the edge, they crossed (the path printed over itself). Then only one end is
+        # continued, or neither.
+        if (len(new) != len(line) or not np.array_equal(new, line)) and len(line) > 2 \
+                and not shapely.LineString(new).is_simple and shapely.LineString(line).is_simple:
+            for one in ((a,), (b,), ()):
+                new = extended(line, a, b, tuple(e for e in one if e not in clash))
+                if shapely.LineString(new).is_simple:
+                    break
+        out.append(new)
     return out
 
 

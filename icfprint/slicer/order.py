@@ -122,10 +122,21 @@ def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices
           & (along.max(axis=0) <= np.cos(np.radians(U_TURN_MIN_ANGLE_DEG)) * length))
     inside = shape.buffer(1e-9)
     shapely.prepare(inside)
+    skip = U_TURN_SHORT_STEP_RATIO * spacing
     out = []
     for k in np.flatnonzero(ok):
         a, b = int(e1[k]), int(e2[k])
         if not inside.covers(shapely.LineString([ends[a], ends[b]])):
+            continue
+        # The clearance test leaves out the joined lines' own vertices near the joined ends; a ring that
+        # the edge clips has its other end there too, and a turn from one ring end crossed the ring's
+        # first segment. So neither joined line may meet the turn but at its own end (the turn's first
+        # and last bit, as long as a short last step that is dropped before it, are left out), nor the
+        # other line (two lines that crossed near a thin strip's edge became one path crossing itself).
+        u = chord[k] / length[k]
+        inner = shapely.LineString([ends[a] + skip * u, ends[b] - skip * u])
+        line_a, line_b = shapely.LineString(lines[a // 2]), shapely.LineString(lines[b // 2])
+        if line_a.intersects(inner) or line_b.intersects(inner) or line_a.intersects(line_b):
             continue
         if _link_is_clear(ends[a], ends[b], grid, vertices, (a, b), clearance_mm, edge_half_width, edge_run_max_mm):
             out.append((U_TURN_COST_OFFSET + float(length[k]), a, b))
