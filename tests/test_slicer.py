@@ -1089,13 +1089,14 @@ def test_serpentine_joins_a_uniform_strip_by_u_turns_along_its_edges(angle_deg):
     """[slice] serpentine: a 10 x 3 mm uniform strip with lines across it (90 deg: 50 separate lines by
     default) prints as a few paths, each turn a straight link along the edge between neighbouring lines.
     Checked independently of the linker: the segments that cross the director (read from the paths
-    and the field) are exactly the joins (default paths - serpentine paths of them), each between one
-    spacing and U_TURN_MAX_RATIO spacings (neighbours only: a line at 60 deg meets the edge 0.23 mm from
-    the next) with both ends on the boundary (within half a width: the band reaches the edge), and the
-    printed paths neither cross themselves nor each other."""
+    and the field) are the joins (default paths - serpentine paths of them, less the few links along
+    the director), each U_TURN_MIN_RATIO to U_TURN_MAX_RATIO spacings long, the slicer's design limits
+    (neighbours only: a line at 60 deg meets the edge 0.23 mm from the next) with both ends on the
+    boundary (within half a width: the band reaches the edge), and the printed paths neither cross
+    themselves nor each other."""
     from shapely.strtree import STRtree
 
-    from icfprint.slicer.order import U_TURN_MAX_RATIO
+    from icfprint.slicer.order import U_TURN_MAX_RATIO, U_TURN_MIN_RATIO
 
     field = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=math.radians(angle_deg))
     plain = slice_field(field, SliceSettings())
@@ -1108,7 +1109,7 @@ def test_serpentine_joins_a_uniform_strip_by_u_turns_along_its_edges(angle_deg):
     assert 0.85 * (plain.n_paths - tp.n_paths) <= len(turns) <= plain.n_paths - tp.n_paths
     boundary = field.shape.boundary
     for a, b in turns:
-        assert 0.5 * 0.2 <= math.dist(a, b) <= U_TURN_MAX_RATIO * 0.2 + 1e-9
+        assert U_TURN_MIN_RATIO * 0.2 <= math.dist(a, b) <= U_TURN_MAX_RATIO * 0.2 + 1e-9
         assert boundary.distance(Point(a)) <= 0.1 + 1e-6 and boundary.distance(Point(b)) <= 0.1 + 1e-6
     paths = [LineString(tp.path(p)[:, :2]) for p in range(tp.n_paths)]
     assert all(path.is_simple for path in paths)
@@ -1118,22 +1119,30 @@ def test_serpentine_joins_a_uniform_strip_by_u_turns_along_its_edges(angle_deg):
     # what a turn costs: the default strip's lines follow the director exactly; its turns cross it
     q, q0 = slice_quality(tp, field), slice_quality(plain, field)
     assert q["coverage"] >= q0["coverage"] - 0.005 and q["overlap"] <= q0["overlap"] + 0.02
-    assert q0["angle_error_deg"] < 0.05 and 0.5 < q["angle_error_deg"] < 3.0
+    # measured 1.44 and 1.16 deg: 49 and 40 turns of w / 2 x 0.2-0.23 mm in-shape band at 60-90 deg
+    # over 30 mm^2, about 3 % of the strip at ~45 deg on average once the lines' passes are counted too
+    assert q0["angle_error_deg"] < 0.05 and 0.8 < q["angle_error_deg"] < 2.0
 
 
 def test_serpentine_pairs_a_radial_disks_lines_at_the_rim_and_never_through_the_centre():
     """On a radial disk the neighbouring radii that leave through the rim are joined there (hairpins):
-    about half as many paths, every turn within half a width of the rim, none near the +1 defect, and
-    no path crossing another (shapely)."""
+    about half as many paths, every turn within half a width of the rim, none through the +1 defect,
+    and no path crossing another (shapely)."""
     from shapely.strtree import STRtree
+
+    from icfprint.slicer.order import U_TURN_MIN_RATIO
 
     field = D.radial(shape=D.disk(radius_mm=5.0))
     plain = slice_field(field, SliceSettings())
     tp = slice_field(field, SliceSettings(serpentine=True))
     assert tp.n_paths < 0.65 * plain.n_paths
-    # the director is radial: a segment across it runs round the disk (but for the lines' last steps
-    # into the +1 defect, where every direction is within a few cells of every other)
-    turns = [(a, b) for a, b in _u_turn_segments(tp, field) if min(math.hypot(*a), math.hypot(*b)) > 0.5]
+    # The director is radial: a segment across it runs round the disk. Every one at least a U-turn's
+    # shortest is at the rim (measured: 72 joins, 72 such turns); the only others are a few lines' last
+    # steps into the defect (one, 0.03 mm), far shorter than any link.
+    crossing = _u_turn_segments(tp, field)
+    long_enough = [math.dist(a, b) >= U_TURN_MIN_RATIO * 0.2 - 1e-9 for a, b in crossing]
+    turns = [segment for segment, keep in zip(crossing, long_enough) if keep]
+    assert all(math.dist(a, b) < 0.05 for (a, b), keep in zip(crossing, long_enough) if not keep)
     assert 0.85 * (plain.n_paths - tp.n_paths) <= len(turns) <= plain.n_paths - tp.n_paths
     for a, b in turns:  # all at the rim
         assert min(math.hypot(*a), math.hypot(*b)) > 5.0 - 0.1 - 1e-6

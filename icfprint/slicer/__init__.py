@@ -14,7 +14,7 @@ from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, ON_EDGE_RA
                    fill_streamlines, kept_vertices, polyline_length, stretch_to_min_path)
 from .grid import sample_field
 from .layers import HalfSpacingLock, assemble, offset_seeds
-from .order import link_paths, order_paths, splice_facing_ends
+from .order import EDGE_RUN_RATIO, link_paths, order_paths, splice_facing_ends
 from .quality import PIXELS_PER_LINE, director_error_floor, paint, raster_metrics
 from .settings import SliceSettings
 from .bend import bend_lines
@@ -23,9 +23,6 @@ from .spacing import variable_widths
 __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
 
 GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm lines)
-# x spacing: the longest stretch of a link that may run with its centre within a quarter width of the
-# boundary (a U-turn link at an edge is about one spacing; a link along a hole's edge is not)
-EDGE_RUN_RATIO = 2.0
 # An offset layer printing less than this x the even layer's length is not used: where the offset fits
 # at all, it prints about as much as layer 0 (a 1 mm strip: 4 lines to 5, 0.8); where it does not, it
 # prints stubs (a 0.25 mm strip: two 0.15 mm pieces, 0.03). Half sits well between.

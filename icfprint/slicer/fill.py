@@ -849,6 +849,8 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
     long wedge, and following the streamline onto the edge prints most of it (S+ variable width: 99.35
     -> 99.50 % coverage, shortest path 0.52 -> 1.0 mm, benchmarks/results/slicer.md fifth pass).
     """
+    import shapely
+
     if not lines:
         return []
     ends, heads = [], []
@@ -915,8 +917,6 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
             line = np.vstack([line, followed[b]])
         return line
 
-    import shapely
-
     # What each continued end adds; two that meet, or one that meets another line, are both dropped: the
     # two ends of a ring that a thin strip's edges clip into two arcs (an azimuthal field in a 0.52 mm
     # strip) stopped 10 um apart heading towards each other, and continued to the edge they crossed.
@@ -943,8 +943,8 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
         # open line whose two ends stop a half width from the edge, heading towards each other: both
         # continued to the edge, they crossed (the path printed over itself). Then only one end is
         # continued, or neither.
-        if (len(new) != len(line) or not np.array_equal(new, line)) and len(line) > 2 \
-                and not shapely.LineString(new).is_simple and shapely.LineString(line).is_simple:
+        if (not np.array_equal(new, line) and not shapely.LineString(new).is_simple
+                and shapely.LineString(line).is_simple):
             for one in ((a,), (b,), ()):
                 new = extended(line, a, b, tuple(e for e in one if e not in clash))
                 if shapely.LineString(new).is_simple:

@@ -37,22 +37,25 @@ SPLICE_TRIM_RATIO = 1.0
 # 69.5 deg zig-zag where two crossing lines' ends overlapped near a hole's apex).
 SPLICE_TURN_SLACK_DEG = 4.0
 
+# x spacing: the longest stretch of a link that may run with its centre within a quarter width of the
+# boundary (a U-turn link at an edge is about one spacing; a link along a hole's edge is not)
+EDGE_RUN_RATIO = 2.0
+
 # U-turns (``link_paths`` with ``u_turn_spacing``, the scene's ``[slice] serpentine``): two neighbouring
 # lines that leave through the same edge (outward headings within U_TURN_PARALLEL_DEG) are joined by a
 # straight link along it, centre line on the edge, so that a strip prints as one serpentine. The link
-# runs across the director (it cannot follow it), so it is an option: on a 10 x 3 mm uniform strip
-# across its length 50 paths became 2 at 1.4 deg mean director error (0 without) and 5 % spill (half of
-# each turn's band is outside); on the 6.5 x 16 mm S- fold 235 -> 130 paths, 1.15 -> 1.59 deg.
+# runs across the director (it cannot follow it), so it is an option (what it costs: the results file,
+# twelfth pass).
 U_TURN_PARALLEL_DEG = 30.0
-# x spacing: the longest U-turn (neighbours meeting an edge at 30 deg are 2 spacings apart along it); the
-# same as the longest run a link may have along an edge (slicer.EDGE_RUN_RATIO), so that a U-turn on a
-# hole's edge puts no more into the hole than any link may
-U_TURN_MAX_RATIO = 2.0
+# x spacing: the longest U-turn is the longest run a link may have along an edge, so that a U-turn on a
+# hole's edge puts no more into the hole than any link may; neighbours that meet an edge at under 30 deg
+# are farther apart along it than that, and are not joined
+U_TURN_MAX_RATIO = EDGE_RUN_RATIO
 U_TURN_MIN_RATIO = 0.5  # x spacing: ends closer than this are one line's, not two neighbours'
-# Each end must leave through the edge, its heading at least this far from running along it (a line
-# that only passed near the edge, heading into the shape, was joined to one on the next side and the
-# link ran back over its own last 0.65 mm), and the link must turn at least this much from each heading
-# (neighbours meeting an edge at 30 deg turn by 30 deg)
+# Each end must leave through the edge, its heading at least this far from running along it or into the
+# shape (a line that only passed 0.14 mm under an edge, heading into the shape, was joined to one on the
+# next side and the link ran back over its own last 0.65 mm), and the link must turn at least this much
+# from each heading (it may not run back along a line)
 U_TURN_MIN_ANGLE_DEG = 20.0
 # x spacing: a line's last step this short is dropped before its U-turn (a variable-width line ended with
 # a 1.2 um step along the edge, and the turn went back over it: the path touched itself)
@@ -94,8 +97,8 @@ class _Vertices:
 
 def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices: _Vertices, ends: np.ndarray, *,
                        spacing: float, on_edge: float, clearance_mm: float, edge_half_width: float | None,
-                       edge_run_max_mm: float) -> list[tuple[float, int, int]]:
-    """(cost, end, end) for every pair of ends of different lines that are both within ``on_edge`` of the
+                       edge_run_max_mm: float) -> list[tuple[float, int, int, bool]]:
+    """(cost, end, end, True) for every pair of ends of different lines that are both within ``on_edge`` of the
     boundary and leave through it (``U_TURN_MIN_ANGLE_DEG``), in about the same direction
     (``U_TURN_PARALLEL_DEG``), lie ``U_TURN_MIN_RATIO`` to ``U_TURN_MAX_RATIO`` spacings apart, and whose
     straight link turns from both headings, lies inside ``shape`` (exactly: the grid's interpolated
@@ -139,7 +142,7 @@ def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices
         if line_a.intersects(inner) or line_b.intersects(inner) or line_a.intersects(line_b):
             continue
         if _link_is_clear(ends[a], ends[b], grid, vertices, (a, b), clearance_mm, edge_half_width, edge_run_max_mm):
-            out.append((U_TURN_COST_OFFSET + float(length[k]), a, b))
+            out.append((U_TURN_COST_OFFSET + float(length[k]), a, b, True))
     return out
 
 
@@ -248,6 +251,8 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
     line spacing) and ``shape``, ends within ``on_edge`` of the boundary may also be joined by U-turns
     along it (``_u_turn_candidates``), where no link that follows the director joins them.
     """
+    if u_turn_spacing is not None and (shape is None or not on_edge > 0.0):
+        raise ValueError("link_paths: U-turns need the shape and an on_edge distance > 0")
     n = len(lines)
     if n < 2:
         return list(lines), (list(widths) if widths is not None else None)
@@ -278,7 +283,7 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
             if not _link_is_clear(a[k], b[k], grid, vertices, (e1, e2), clearance_mm, edge_half_width,
                                   edge_run_max_mm):
                 continue
-            candidates.append((float(length[k]) * (1.0 + float(err[k]) / 10.0), e1, e2))
+            candidates.append((float(length[k]) * (1.0 + float(err[k]) / 10.0), e1, e2, False))
     if u_turn_spacing is not None:
         candidates += _u_turn_candidates(lines, grid, shape, vertices, ends, spacing=u_turn_spacing, on_edge=on_edge,
                                          clearance_mm=clearance_mm, edge_half_width=edge_half_width,
@@ -286,10 +291,10 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
     candidates.sort()
     chains = _Chains(n)
     u_turn_ends = []
-    for cost, e1, e2 in candidates:
+    for _, e1, e2, u_turn in candidates:
         if chains.can_join(e1, e2):
             chains.join(e1, e2)
-            if cost >= U_TURN_COST_OFFSET:
+            if u_turn:
                 u_turn_ends += [e1, e2]
     if u_turn_ends:
         lines, widths = _drop_short_last_steps(lines, widths, u_turn_ends, U_TURN_SHORT_STEP_RATIO * u_turn_spacing)
