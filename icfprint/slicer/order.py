@@ -95,14 +95,25 @@ class _Vertices:
         return self.total[k] - self.arc[vertices] if end % 2 else self.arc[vertices]
 
 
-def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices: _Vertices, ends: np.ndarray, *,
-                       spacing: float, on_edge: float, clearance_mm: float, edge_half_width: float | None,
-                       edge_run_max_mm: float) -> list[tuple[float, int, int, bool]]:
-    """(cost, end, end, True) for every pair of ends of different lines that are both within ``on_edge`` of the
-    boundary and leave through it (``U_TURN_MIN_ANGLE_DEG``), in about the same direction
-    (``U_TURN_PARALLEL_DEG``), lie ``U_TURN_MIN_RATIO`` to ``U_TURN_MAX_RATIO`` spacings apart, and whose
-    straight link turns from both headings, lies inside ``shape`` (exactly: the grid's interpolated
-    distance cut the valleys of a 0.19 mm saw-tooth edge by 17 um) and is clear as any link must be
+def _covering(shape):
+    """``shape`` grown by a nanometre and prepared: exact "lies inside" tests for joins (``covers``),
+    forgiving the rounding of points computed on the boundary."""
+    import shapely
+
+    inside = shape.buffer(1e-9)
+    shapely.prepare(inside)
+    return inside
+
+
+def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices: _Vertices, ends: np.ndarray,
+                       heading: np.ndarray, *, spacing: float, on_edge: float, clearance_mm: float,
+                       edge_half_width: float | None, edge_run_max_mm: float) -> list[tuple[float, int, int, bool]]:
+    """(cost, end, end, True) for every pair of ends of different lines (``heading``: every end's outward
+    heading, ``_end_headings``) that are both within ``on_edge`` of the boundary and leave through it
+    (``U_TURN_MIN_ANGLE_DEG``), in about the same direction (``U_TURN_PARALLEL_DEG``), lie
+    ``U_TURN_MIN_RATIO`` to ``U_TURN_MAX_RATIO`` spacings apart, and whose straight link turns from both
+    headings, lies inside ``shape`` (exactly: the grid's interpolated distance cut the valleys of a
+    0.19 mm saw-tooth edge by 17 um) and is clear as any link must be
     (``_link_is_clear``: along the edge no farther than ``edge_run_max_mm``, and ``clearance_mm`` from
     every other line, so no line lies between the two). The cost sorts them after every link that follows
     the director, nearest first."""
@@ -111,7 +122,6 @@ def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices
     pairs = cKDTree(ends).query_pairs(U_TURN_MAX_RATIO * spacing, output_type="ndarray")
     if not len(pairs):
         return []
-    heading = _end_headings(lines)
     # leaving through the edge: a step of on_edge along the heading goes at least sin(min angle) of it out
     sin_min = np.sin(np.radians(U_TURN_MIN_ANGLE_DEG))
     depth = grid.distance(ends)
@@ -123,8 +133,7 @@ def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices
     ok = ((e1 // 2 != e2 // 2) & leaves[e1] & leaves[e2] & (length >= U_TURN_MIN_RATIO * spacing)
           & (np.einsum("ij,ij->i", heading[e1], heading[e2]) >= np.cos(np.radians(U_TURN_PARALLEL_DEG)))
           & (along.max(axis=0) <= np.cos(np.radians(U_TURN_MIN_ANGLE_DEG)) * length))
-    inside = shape.buffer(1e-9)
-    shapely.prepare(inside)
+    inside = _covering(shape)
     skip = U_TURN_SHORT_STEP_RATIO * spacing
     out = []
     for k in np.flatnonzero(ok):
@@ -258,6 +267,8 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
         return list(lines), (list(widths) if widths is not None else None)
     vertices = _Vertices(lines)
     ends = np.array([[l[0], l[-1]] for l in lines]).reshape(-1, 2)  # end 2k = start of k, 2k+1 = end of k
+    # each end's heading once (an end is in many candidate pairs: ~50 per end on the 100 mm radial)
+    heading = _end_headings(lines)
     pairs = cKDTree(ends).query_pairs(link_max_mm, output_type="ndarray")
     pairs = pairs[(pairs[:, 0] // 2) != (pairs[:, 1] // 2)]
     candidates = []
@@ -265,8 +276,6 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
         a, b = ends[pairs[:, 0]], ends[pairs[:, 1]]
         length = np.linalg.norm(b - a, axis=1)
         chord = (b - a) / np.maximum(length, 1e-12)[:, None]
-        # each end's heading once (an end is in many candidate pairs: ~50 per end on the 100 mm radial)
-        heading = _end_headings(lines)
         h1 = heading[pairs[:, 0]]
         h2 = heading[pairs[:, 1]]
         # the link continues out of one end and into the other (no reversal)
@@ -285,9 +294,9 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
                 continue
             candidates.append((float(length[k]) * (1.0 + float(err[k]) / 10.0), e1, e2, False))
     if u_turn_spacing is not None:
-        candidates += _u_turn_candidates(lines, grid, shape, vertices, ends, spacing=u_turn_spacing, on_edge=on_edge,
-                                         clearance_mm=clearance_mm, edge_half_width=edge_half_width,
-                                         edge_run_max_mm=edge_run_max_mm)
+        candidates += _u_turn_candidates(lines, grid, shape, vertices, ends, heading, spacing=u_turn_spacing,
+                                         on_edge=on_edge, clearance_mm=clearance_mm,
+                                         edge_half_width=edge_half_width, edge_run_max_mm=edge_run_max_mm)
     candidates.sort()
     chains = _Chains(n)
     u_turn_ends = []
@@ -361,8 +370,7 @@ def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, shape, *, spaci
     arcs = vertices.arcs
     trimmed = [np.zeros(2) for _ in lines]  # arc length cut from (start, end) of each line
     cos_turn = np.cos(np.radians(SPLICE_TURN_DEG + SPLICE_TURN_SLACK_DEG))
-    inside = shape.buffer(1e-9)
-    shapely.prepare(inside)
+    inside = _covering(shape)
 
     def trimmed_end(e: int, cut: float):
         """Where end e lies after cutting ``cut`` from it and its outward heading there (over a quarter
