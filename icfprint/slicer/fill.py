@@ -943,8 +943,9 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
         # open line whose two ends stop a half width from the edge, heading towards each other: both
         # continued to the edge, they crossed (the path printed over itself). Then only one end is
         # continued, or neither.
+        # (a line only changes where an end was continued, so ``whole`` is built whenever this runs)
         if (not np.array_equal(new, line) and not shapely.LineString(new).is_simple
-                and shapely.LineString(line).is_simple):
+                and whole[k_line].is_simple):
             for one in ((a,), (b,), ()):
                 new = extended(line, a, b, tuple(e for e in one if e not in clash))
                 if shapely.LineString(new).is_simple:

@@ -60,7 +60,9 @@ U_TURN_MIN_ANGLE_DEG = 20.0
 # x spacing: a line's last step this short is dropped before its U-turn (a variable-width line ended with
 # a 1.2 um step along the edge, and the turn went back over it: the path touched itself)
 U_TURN_SHORT_STEP_RATIO = 0.05
-# sorted after every link that follows the director: a U-turn is taken only where no such link is
+# sorted after every link that follows the director: a U-turn is taken only where no such link is. (The
+# offset also rounds: turns of one strip whose lengths differ by under 1e-13 mm sort as equals, by end
+# index, which pairs a 60 deg strip's lines into 9 serpentines; sorted by exact length, 12.)
 U_TURN_COST_OFFSET = 1.0e3
 
 
@@ -115,8 +117,8 @@ def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices
     headings, lies inside ``shape`` (exactly: the grid's interpolated distance cut the valleys of a
     0.19 mm saw-tooth edge by 17 um) and is clear as any link must be
     (``_link_is_clear``: along the edge no farther than ``edge_run_max_mm``, and ``clearance_mm`` from
-    every other line, so no line lies between the two). The cost sorts them after every link that follows
-    the director, nearest first."""
+    every other line, so no line lies between the two). The cost (``U_TURN_COST_OFFSET`` + length) sorts
+    them after every link that follows the director, nearest first."""
     import shapely
 
     pairs = cKDTree(ends).query_pairs(U_TURN_MAX_RATIO * spacing, output_type="ndarray")
@@ -135,6 +137,13 @@ def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices
           & (along.max(axis=0) <= np.cos(np.radians(U_TURN_MIN_ANGLE_DEG)) * length))
     inside = _covering(shape)
     skip = U_TURN_SHORT_STEP_RATIO * spacing
+    polylines: dict[int, object] = {}  # each line's shapely form, built once (a line is in about two pairs)
+
+    def polyline(k: int):
+        if k not in polylines:
+            polylines[k] = shapely.LineString(lines[k])
+        return polylines[k]
+
     out = []
     for k in np.flatnonzero(ok):
         a, b = int(e1[k]), int(e2[k])
@@ -147,7 +156,7 @@ def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices
         # other line (two lines that crossed near a thin strip's edge became one path crossing itself).
         u = chord[k] / length[k]
         inner = shapely.LineString([ends[a] + skip * u, ends[b] - skip * u])
-        line_a, line_b = shapely.LineString(lines[a // 2]), shapely.LineString(lines[b // 2])
+        line_a, line_b = polyline(a // 2), polyline(b // 2)
         if line_a.intersects(inner) or line_b.intersects(inner) or line_a.intersects(line_b):
             continue
         if _link_is_clear(ends[a], ends[b], grid, vertices, (a, b), clearance_mm, edge_half_width, edge_run_max_mm):
