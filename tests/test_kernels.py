@@ -249,3 +249,27 @@ def test_kernels_load_from_a_fresh_cache(tmp_path):
     assert [r.returncode for r in runs] == [0, 0], runs[-1].stderr[-2000:]
     assert runs[0].stdout == runs[1].stdout
     assert any(tmp_path.rglob("*.nbi"))  # the cache was written where it was told
+
+
+def test_crossing_pairs_agree_with_shapely_on_random_polylines():
+    """``fill.crossing_pairs`` (the binned segment kernel) against shapely's "crosses" on 400 random
+    sets of random-walk polylines (2-8 lines of 2-12 vertices, plenty of crossings), and on lines that
+    only touch (an end on another line, a shared vertex, a collinear overlap): those do not cross."""
+    import shapely
+
+    from icfprint.slicer.fill import crossing_pairs
+
+    rng = np.random.default_rng(16)
+    crossings = 0
+    for _ in range(400):
+        lines = [np.cumsum(rng.normal(size=(int(rng.integers(2, 13)), 2)), axis=0) + rng.uniform(-3, 3, 2)
+                 for _ in range(int(rng.integers(2, 9)))]
+        geoms = [shapely.LineString(l) for l in lines]
+        i, j = shapely.STRtree(geoms).query(geoms, predicate="crosses")
+        expected = {(int(a), int(b)) for a, b in zip(i, j) if a < b}
+        assert crossing_pairs(lines) == expected
+        crossings += len(expected)
+    assert crossings > 500  # the sample exercises the kernel (812 crossing pairs)
+    touching = [np.array([[0.0, 0.0], [2.0, 0.0]]), np.array([[1.0, 0.0], [1.0, 1.0]]),
+                np.array([[2.0, 0.0], [3.0, 1.0]]), np.array([[0.5, 0.0], [1.5, 0.0], [1.5, -1.0]])]
+    assert crossing_pairs(touching) == set()

@@ -1246,3 +1246,110 @@ def test_bending_never_makes_a_line_cross_itself(centre, height):
     field = D.azimuthal(shape=D.rect(size_mm=(4.0, height)), centre_mm=centre)
     tp = slice_field(field, SliceSettings(serpentine=True, line_width_mm=0.3, spacing_mm=0.404, layers=2))
     assert _paths_simple_and_inside(tp, field.shape)[0] == []
+
+
+def _crossing_path_pairs(tp):
+    """Pairs of paths of one layer whose centre lines cross (shapely), and paths that cross themselves."""
+    pairs = []
+    for layer in np.unique(tp.layer):
+        index = [p for p in range(tp.n_paths) if tp.layer[p] == layer]
+        lines = [LineString(tp.path(p)[:, :2]) for p in index]
+        tree = shapely.STRtree(lines)
+        for a, b in zip(*tree.query(lines, predicate="crosses")):
+            if a < b:
+                pairs.append((index[a], index[b]))
+    return pairs, [p for p in range(tp.n_paths) if not LineString(tp.path(p)[:, :2]).is_simple]
+
+
+def test_lines_lengthened_to_min_path_do_not_cross_at_a_defect():
+    """Fuzz round 16: a radial field in an L-shape (0.217 mm lines at 0.155 mm, min_path 2 mm, unbent):
+    hole-filling lines from the boundary to the defect, 1.4-1.9 mm long, were lengthened to min_path over
+    their neighbours, straight through the defect (a radial line through its centre does not turn, so the
+    trace does not stop there), and 4 pairs crossed as diameters. Now a lengthening that crosses another
+    line is not taken: the line stays as traced, stopped by the defect. Checked with shapely; every path
+    at least half min_path (the hole filling's corner rule)."""
+    a, b, c, d = 3.0683064041145807, 1.7197069579273436, 1.3463522834719748, 4.226975662223918
+    shape = D.polygon(points_mm=[(0, 0), (a, 0), (a, b), (c, b), (c, d), (0, d)])
+    field = D.radial(shape=shape, centre_mm=(1.198244024103962, 1.6844282471906473))
+    tp = slice_field(field, SliceSettings(line_width_mm=0.217, spacing_mm=0.155, min_path_mm=2.0,
+                                          bend_max_turn_deg=0.0))
+    assert _crossing_path_pairs(tp) == ([], [])
+    lengths = [np.hypot(*np.diff(tp.path(p)[:, :2], axis=0).T).sum() for p in range(tp.n_paths)]
+    assert min(lengths) >= 0.5 * 2.0
+
+
+def test_variable_width_recentring_never_makes_paths_cross():
+    """Fuzz round 16: a radial field 0.08 mm inside a 1.84 x 5 mm rectangle's middle (0.329 mm lines at
+    0.277 mm, min_path 3 mm, variable width, three layers): lines converging on the defect were each
+    moved by their own neighbours' gaps, two pairs across each other and two lines across themselves.
+    Such a line now keeps its traced centre line (``fill.revert_new_crossings``). Checked with shapely."""
+    field = D.radial(shape=D.rect(size_mm=(1.8358277510037682, 5.0069391464410895)),
+                     centre_mm=(0.9179138755018841, 2.5034695732205443))
+    tp = slice_field(field, SliceSettings(line_width_mm=0.329, spacing_mm=0.277, min_path_mm=3.0,
+                                          variable_width=True, layers=3))
+    assert _crossing_path_pairs(tp) == ([], [])
+
+
+def test_revert_new_crossings_puts_back_only_the_lines_a_move_made_cross():
+    """Two parallel lines, one moved across the other, a third moved harmlessly, a fourth moved into a
+    loop: the crossing pair and the loop go back, the harmless move stays; a pair that crossed before
+    its move keeps the move."""
+    from icfprint.slicer.fill import revert_new_crossings
+
+    before = [np.array([[0.0, 0.0], [2.0, 0.0]]), np.array([[0.0, 1.0], [2.0, 1.0]]),
+              np.array([[0.0, 5.0], [2.0, 5.0]]), np.array([[0.0, 8.0], [1.0, 8.0], [2.0, 8.0], [3.0, 8.0]])]
+    after = [np.array([[0.0, 0.0], [2.0, 2.0]]), before[1].copy(), before[2] + [0.0, 0.1],
+             np.array([[0.0, 8.0], [2.0, 8.0], [1.0, 9.0], [1.0, 7.0]])]
+    out = revert_new_crossings(before, after)
+    assert out[0] is before[0] and out[2] is after[2] and out[3] is before[3]
+    crossed = [np.array([[0.0, 0.0], [2.0, 2.0]]), np.array([[0.0, 2.0], [2.0, 0.0]])]
+    moved = [c + [0.0, 0.05] for c in crossed]
+    out = revert_new_crossings(crossed, moved)
+    assert out[0] is moved[0] and out[1] is moved[1]
+
+
+def test_bending_never_makes_two_lines_cross():
+    """Fuzz round 16: a 4.58 x 2.62 mm arc strip (0.178 mm lines at 0.151 mm, min_path 3 mm, three
+    layers): the bend moved two line ends that met near the top edge across each other's lines, and
+    so did 6 more of 1182 random slices (ends meeting by holes, slots and fold seams). Lines that a move
+    makes cross stay as traced (``fill.revert_new_crossings``). Checked with shapely."""
+    field = D.arc_strip(length_mm=4.581666693214394, width_mm=2.62157044326857)
+    tp = slice_field(field, SliceSettings(line_width_mm=0.178, spacing_mm=0.151, min_path_mm=3.0, layers=3))
+    assert _crossing_path_pairs(tp) == ([], [])
+
+
+@pytest.mark.parametrize("centre_y", [8.170027515943343e-18, 0.0])
+def test_gap_extensions_never_make_a_line_cross_itself(centre_y):
+    """Fuzz round 16: an azimuthal field centred in a slot (a 3.67 mm segment buffered by 1.23 mm, 0.171 mm
+    lines at 0.145 mm, min_path 0, three layers): on an odd layer both ends of a ring the slot's edge had
+    cut were continued into the gap between them and crossed (the gap tests sample the continuation
+    point by point). The fuzz case's centre came out of a centroid as 8e-18. Checked with shapely."""
+    length, radius = 3.669515150472364, 1.2253064990270253
+    slot = LineString([(0, 0), (length, 0)]).buffer(radius, quad_segs=4)
+    field = D.azimuthal(shape=D.polygon(points_mm=list(slot.exterior.coords)[:-1]),
+                        centre_mm=(0.5 * length, centre_y))
+    tp = slice_field(field, SliceSettings(line_width_mm=0.171, spacing_mm=0.145, min_path_mm=0.0, layers=3))
+    assert _crossing_path_pairs(tp) == ([], [])
+
+
+def test_a_loop_smaller_than_the_self_clearance_is_cut_at_a_full_turn():
+    """Fuzz round 16: round an azimuthal defect (0.245 mm lines at 0.212 mm) a 0.3 mm spiral of radius
+    0.04 mm wound past its start and printed over itself: it comes back within pi x d_test along the
+    line, which ``_self_clearance`` takes for neighbours on one smooth stretch. The path exactly as
+    printed: now cut where it has turned a full turn, the rest is simple (shapely)."""
+    from icfprint.slicer.fill import _self_clearance
+
+    loop = np.array([[2.48873, 2.81903], [2.45479, 2.8155], [2.44273, 2.80511], [2.43529, 2.78811],
+                     [2.43476, 2.77101], [2.44435, 2.75742], [2.45637, 2.74782], [2.47115, 2.74615],
+                     [2.48738, 2.74794], [2.50097, 2.75489], [2.50986, 2.76701], [2.51066, 2.78298],
+                     [2.50414, 2.7979], [2.49391, 2.80725], [2.47954, 2.81072], [2.4639, 2.81155],
+                     [2.45192, 2.80758], [2.43383, 2.78048]])
+    assert not LineString(loop).is_simple
+    valid = _self_clearance(loop, 0.7 * 0.212)
+    kept = loop[valid]
+    assert 0 < len(kept) < len(loop) and np.all(valid[:len(kept)])  # a prefix
+    assert LineString(kept).is_simple
+    # a wide spiral that does not cross itself keeps every point (its pitch is beyond the clearance)
+    t = np.linspace(0.0, 6.0 * np.pi, 400)
+    spiral = np.c_[(1.0 + 0.1 * t) * np.cos(t), (1.0 + 0.1 * t) * np.sin(t)]
+    assert _self_clearance(spiral, 0.3).all()

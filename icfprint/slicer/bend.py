@@ -30,12 +30,11 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sparse
-import shapely
 from scipy.linalg.lapack import dpttrf, dpttrs
 from scipy.sparse.linalg import LinearOperator, cg, splu
 
 from .fill import (ON_EDGE_RATIO, densify, is_ring, kept_vertices, line_owner, polyline_length,
-                   stretch_to_min_path)
+                   revert_new_crossings, stretch_to_min_path)
 from .grid import FieldGrid
 from .settings import BEND_MAX_MEAN_TURN_DEG
 from .spacing import LeastSquares, half_extents, keep_ends_on_boundary, line_normals, neighbour_seams
@@ -314,19 +313,12 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
         # fell under pi line widths), and an open line pulled towards a spiral's centre lost more than
         # the stretch's reach (1.32 -> 0.49 mm, fuzz round 9)
         out[k] = m if polyline_length(m) >= _length_floor(lines[k], min_path, line_width) else lines[k]
-    # A line that bending makes cross itself stays unbent: a ring round a defect 0.3 mm from an edge,
-    # clipped by it into an open line with its ends 27 um apart there, had those ends moved across each
-    # other (each by its own neighbours' seams; the segment-turn test above sees each segment alone)
-    crossed = np.flatnonzero(~_simple(out) & _simple(lines))
-    for k in crossed:
-        out[k] = lines[k]
-    return out
-
-
-def _simple(lines: list[np.ndarray]) -> np.ndarray:
-    """Whether each polyline (n >= 2 vertices) does not cross or touch itself (shapely, one call)."""
-    index = np.repeat(np.arange(len(lines)), [len(l) for l in lines])
-    return shapely.is_simple(shapely.linestrings(np.vstack(lines), indices=index))
+    # A line that bending makes cross itself or another stays unbent: a ring round a defect 0.3 mm from an
+    # edge, clipped by it into an open line with its ends 27 um apart there, had those ends moved across
+    # each other (each by its own neighbours' seams; the segment-turn test above sees each segment
+    # alone), and ends meeting near holes, slots and seams were moved across each other's lines (fuzz
+    # round 16: 7 of 1182 random slices)
+    return revert_new_crossings(lines, out)
 
 
 def _length_floor(line: np.ndarray, min_path: float, line_width: float) -> float:

@@ -151,6 +151,16 @@ def _self_clearance(points: np.ndarray, radius: float) -> np.ndarray:
         far = np.abs(arc[pairs[:, 1]] - arc[pairs[:, 0]]) > np.pi * radius
         if far.any():
             valid[np.max(pairs[far], axis=1)] = False
+    # A loop smaller than that comes back within pi x radius along the line, which the pairs above take
+    # for neighbours: a 0.3 mm spiral of radius 0.04 mm round an azimuthal defect (0.245 mm lines) wound
+    # past its start and printed over itself (fuzz round 16). A line that crosses itself is cut where
+    # it has turned a full turn.
+    if turning.sum() >= 2.0 * np.pi and valid.all():
+        import shapely
+
+        if not shapely.LineString(points).is_simple:
+            full = int(np.searchsorted(np.cumsum(turning), 2.0 * np.pi))  # turning[i] is at vertex i + 1
+            valid[full + 1:] = False
     return valid
 
 
@@ -468,8 +478,17 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
             if corner and length < min_path and "line" in why:
                 # the seed is a vertex of the run (which the hard limit may have lengthened already)
                 at_seed = int(np.argmin(np.hypot(run[:, 0] - x, run[:, 1] - y)))
-                run, run_why = _lengthen(run, why, at_seed, free_tracer, x, y, dx, dy,
-                                         min_path + MIN_PATH_MARGIN, exact=True)
+                longer, longer_why = _lengthen(run, why, at_seed, free_tracer, x, y, dx, dy,
+                                               min_path + MIN_PATH_MARGIN, exact=True)
+                # Over its neighbours it runs alongside them. Streamlines of a smooth field never cross, so
+                # a lengthened line crosses another only through a defect or a seam, which the trace need
+                # not see (a radial line through its centre is straight: lines lengthened to min_path 2
+                # crossed there as diameters, 4 pairs, fuzz round 16). Then the defect is what makes it
+                # short: it stays as traced, its line-stopped end counted as a defect stop.
+                if _crosses_any(longer, accepted):
+                    run_why = tuple("defect" if w == "line" else w for w in why)
+                else:
+                    run, run_why = longer, longer_why
             ring = whole and closed and length >= np.pi * line_width
             # a line the shape cuts short still has to be longer than it is wide: shorter, it prints as a
             # blob (a 0.14-0.17 mm edge-to-edge stub in an S+ fold's corner, fuzz round 3)
@@ -830,7 +849,9 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
                 parts.append(pieces[True])
             line = np.vstack(parts)
         out.append(line)
-    return out
+    # The gap and raster tests sample the extension point by point: two ends of one line continued
+    # towards each other could still cross (an azimuthal ring clipped by a slot's edge, fuzz round 16)
+    return revert_new_crossings(lines, out)
 
 
 def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float, near: float,
@@ -990,6 +1011,79 @@ def _hole_seeds(grid: FieldGrid, rasters: _Rasters, d_test: float, min_gap: floa
     order = np.lexsort((i * ny + j, -room[i, j]))
     i, j = i[order], j[order]
     return np.stack([grid.origin[0] + i * grid.cell_mm, grid.origin[1] + j * grid.cell_mm], axis=1)
+
+
+def crossing_pairs(lines: list[np.ndarray]) -> set[tuple[int, int]]:
+    """Index pairs (i < j) of polylines whose centre lines cross, a segment of one strictly across a
+    segment of the other (a line of under 2 vertices crosses nothing). ``kernels.crossing_owner_pairs``:
+    shapely's STRtree took 1 s on the 2233 lines of a 100 mm radial square, most of it for the 450 000
+    neighbouring candidates; the kernel 0.09 s."""
+    if len(lines) < 2:
+        return set()
+    points = np.ascontiguousarray(np.vstack(lines), dtype=float)
+    if len(points) < 2:
+        return set()
+    xmin, ymin = points.min(axis=0)
+    xmax, ymax = points.max(axis=0)
+    steps = np.hypot(*np.diff(points, axis=0).T)
+    # cells about as wide as the segments (the median), but no more than about 4 M of them
+    cell = max(float(np.median(steps)) if len(steps) else 1.0, float(np.sqrt((xmax - xmin) * (ymax - ymin) / 4e6)), 1e-6)
+    pairs = kernels.crossing_owner_pairs(points, line_owner(lines), cell)
+    return set(map(tuple, pairs.tolist()))
+
+
+def revert_new_crossings(before: list[np.ndarray], after: list[np.ndarray]) -> list[np.ndarray]:
+    """``after`` (``before`` moved line by line) with every moved line that now crosses itself or another
+    line, where ``before`` did not, put back as it was in ``before``; repeated, since a line put back can
+    cross a neighbour's move (each round puts back at least one line)."""
+    import shapely
+
+    def simple(lines):  # per line; a line of under 2 vertices counts as simple
+        ok = np.ones(len(lines), dtype=bool)
+        real = [k for k, l in enumerate(lines) if len(l) >= 2]
+        if real:
+            index = np.repeat(np.arange(len(real)), [len(lines[k]) for k in real])
+            ok[real] = shapely.is_simple(shapely.linestrings(np.vstack([lines[k] for k in real]), indices=index))
+        return ok
+
+    if not before:
+        return list(after)
+    out = list(after)
+    was_simple = simple(before)
+    while True:
+        bad = set(np.flatnonzero(~simple(out) & was_simple).tolist())
+        pairs = sorted(crossing_pairs(out))
+        if pairs:
+            # only the pairs found crossing now are looked up before the move (a whole second query of
+            # every line costs as much again: 1.8 s on a 100 mm radial square's 2233 lines)
+            i, j = np.array(pairs).T
+            was = shapely.crosses([shapely.LineString(before[k]) for k in i.tolist()],
+                                  [shapely.LineString(before[k]) for k in j.tolist()])
+            for a, b_, w in zip(i.tolist(), j.tolist(), was.tolist()):
+                if not w:
+                    bad.update((a, b_))
+        bad = sorted(k for k in bad if out[k] is not before[k])
+        if not bad:
+            return out
+        for k in bad:
+            out[k] = before[k]
+
+
+def _crosses_any(line: np.ndarray, others: list[np.ndarray]) -> bool:
+    """Whether polyline ``line`` (n, 2) crosses any of ``others`` (shapely's "crosses": the centre lines
+    meet at a point; running alongside does not count). Candidates by bounding box first."""
+    import shapely
+
+    if not others:
+        return False
+    lo, hi = line.min(axis=0), line.max(axis=0)
+    boxes = np.array([np.concatenate([o.min(axis=0), o.max(axis=0)]) for o in others])
+    near = np.flatnonzero((boxes[:, 0] <= hi[0]) & (boxes[:, 2] >= lo[0])
+                          & (boxes[:, 1] <= hi[1]) & (boxes[:, 3] >= lo[1]))
+    if near.size == 0:
+        return False
+    mine = shapely.LineString(line)
+    return bool(shapely.crosses(mine, [shapely.LineString(others[k]) for k in near.tolist()]).any())
 
 
 def _lengthen(line, why, seed_index, hard_tracer, x, y, dx, dy, min_path, *, exact: bool = False):

@@ -438,3 +438,74 @@ def polyline_length(polyline):
         dy = polyline[i + 1, 1] - polyline[i, 1]
         lengths[i] = math.sqrt(dx * dx + dy * dy)
     return _pairwise_sum(lengths, n - 1)
+
+
+@compiled(inline="always")
+def _orientation(ax, ay, bx, by, cx, cy):
+    """Sign of the turn a -> b -> c: +1 left, -1 right, 0 collinear (exact for the float products)."""
+    v = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    return 1 if v > 0.0 else (-1 if v < 0.0 else 0)
+
+
+@compiled
+def crossing_owner_pairs(points, owner, cell):
+    """Owner pairs (a, b), a < b, of segments of different owners that cross properly (each segment's
+    end points strictly on opposite sides of the other; touching and collinear overlap do not count).
+
+    Segment k joins points k and k + 1 where ``owner[k] == owner[k + 1]`` (lines stacked, ``owner`` the
+    line of each point). Segments are binned into square cells of side ``cell`` by their bounding boxes,
+    and only segments sharing a cell are compared, so the work grows with the number of segments, not
+    their square. Returns (m, 2) int64, possibly with repeats (a pair met in several cells)."""
+    n = points.shape[0]
+    xmin, ymin, xmax, ymax = np.inf, np.inf, -np.inf, -np.inf
+    for k in range(n):
+        xmin = min(xmin, points[k, 0])
+        ymin = min(ymin, points[k, 1])
+        xmax = max(xmax, points[k, 0])
+        ymax = max(ymax, points[k, 1])
+    if n < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    nxc = int((xmax - xmin) / cell) + 1
+    nyc = int((ymax - ymin) / cell) + 1
+    start = np.zeros(nxc * nyc + 1, dtype=np.int64)
+    for sweep in range(2):  # count the segments per cell, then place them
+        if sweep == 1:
+            for c in range(nxc * nyc):
+                start[c + 1] += start[c]
+            entries = np.empty(start[nxc * nyc], dtype=np.int64)
+            fill = start[:-1].copy()
+        for k in range(n - 1):
+            if owner[k] != owner[k + 1]:
+                continue
+            i0 = int((min(points[k, 0], points[k + 1, 0]) - xmin) / cell)
+            i1 = int((max(points[k, 0], points[k + 1, 0]) - xmin) / cell)
+            j0 = int((min(points[k, 1], points[k + 1, 1]) - ymin) / cell)
+            j1 = int((max(points[k, 1], points[k + 1, 1]) - ymin) / cell)
+            for i in range(i0, i1 + 1):
+                for j in range(j0, j1 + 1):
+                    if sweep == 0:
+                        start[i * nyc + j + 1] += 1
+                    else:
+                        entries[fill[i * nyc + j]] = k
+                        fill[i * nyc + j] += 1
+    found = np.empty((64, 2), dtype=np.int64)
+    m = 0
+    for c in range(nxc * nyc):
+        for u in range(start[c], start[c + 1]):
+            k = entries[u]
+            ax, ay, bx, by = points[k, 0], points[k, 1], points[k + 1, 0], points[k + 1, 1]
+            for v in range(u + 1, start[c + 1]):
+                q = entries[v]
+                if owner[q] == owner[k]:
+                    continue
+                cx, cy, dx, dy = points[q, 0], points[q, 1], points[q + 1, 0], points[q + 1, 1]
+                if (_orientation(ax, ay, bx, by, cx, cy) * _orientation(ax, ay, bx, by, dx, dy) < 0
+                        and _orientation(cx, cy, dx, dy, ax, ay) * _orientation(cx, cy, dx, dy, bx, by) < 0):
+                    if m == found.shape[0]:
+                        grown = np.empty((2 * m, 2), dtype=np.int64)
+                        grown[:m] = found
+                        found = grown
+                    found[m, 0] = min(owner[k], owner[q])
+                    found[m, 1] = max(owner[k], owner[q])
+                    m += 1
+    return found[:m].copy()

@@ -24,7 +24,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.sparse.linalg import cg
 from scipy.spatial import cKDTree
 
-from .fill import ON_EDGE_RATIO, arc_lengths, densify, is_ring, line_owner
+from .fill import ON_EDGE_RATIO, arc_lengths, densify, is_ring, line_owner, revert_new_crossings
 from .grid import FieldGrid
 
 _SAMPLES = 8  # probes per side out to the cap; then bisection
@@ -431,7 +431,12 @@ def variable_widths(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
     recentred = recentre(lines, ext, fraction=1.0, smooth_vertices=spacing / max(step, 1e-9),
                          max_shift=max_shift_ratio * spacing, end_shift=RECENTRE_END_SHIFT_RATIO * spacing,
                          end_length=RECENTRE_END_LENGTH_RATIO * spacing, curvature_shift=RECENTRE_CURVATURE_SHIFT)
-    lines = keep_ends_on_boundary(lines, recentred, grid, reach=spacing, on_edge=ON_EDGE_RATIO * line_width)
+    recentred = keep_ends_on_boundary(lines, recentred, grid, reach=spacing, on_edge=ON_EDGE_RATIO * line_width)
+    # Each line moves by its own neighbours' gaps, so two ends that meet (lines converging on a +1 defect,
+    # a ring clipped by an edge) can be moved across each other or across their own line (radial fields,
+    # fuzz round 16: 6 of 237 random slices printed a path over another or over itself): such a line keeps
+    # its traced centre line.
+    lines = revert_new_crossings(lines, recentred)
     ext = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)
     midpoint = [np.clip(el + er, lo, hi) for el, er in ext]
     widths = seam_fitted_widths(lines, midpoint, ext, grid, spacing=spacing, cap=cap, outside_tolerance=tol,
