@@ -209,3 +209,28 @@ def test_recentring_moves_less_near_ends_and_on_tight_bends():
                      end_shift=0.1 * spacing, end_length=2.0 * spacing, curvature_shift=0.05)[0]
     shift = np.linalg.norm(moved - arc, axis=1)
     assert np.allclose(shift[90:110], 0.03, rtol=1e-3)
+
+
+def test_variable_width_keeps_the_direction_of_lines_ending_on_an_edge():
+    """On the arc strip's bottom edge psi' is infinite: the traced lines' last segments there run 5-9 deg
+    off the edge's normal, so a probe across a line's end vertex left the shape within 0.06 mm on one
+    side. That end read 0.063 mm of free space for 0.1, recentring moved it by a third of the
+    difference, and the lines' last 0.1 mm ran at 3.75 deg to the director (length-weighted), against
+    1.4 deg as traced (the trace's own step there). An end on the boundary now takes the free space of
+    the vertex next to it (``half_extents``): 1.85 deg. Bound 2.5: between the two."""
+    from icfprint.director import wrap_line_angle
+    from icfprint.slicer import SliceSettings, slice_field
+
+    field = D.arc_strip(length_mm=10.0, width_mm=2.0)
+    tp = slice_field(field, SliceSettings(variable_width=True))
+    errors, lengths = [], []
+    for p in range(tp.n_paths):
+        xy = tp.path(p)[:, :2]
+        a, b = xy[:-1], xy[1:]
+        mid, d = 0.5 * (a + b), b - a
+        low = mid[:, 1] < 0.1
+        errors.append(np.abs(wrap_line_angle(np.arctan2(d[low, 1], d[low, 0]) - field.angle(mid[low, 0], mid[low, 1]))))
+        lengths.append(np.hypot(d[low, 0], d[low, 1]))
+    errors, lengths = np.concatenate(errors), np.concatenate(lengths)
+    assert lengths.sum() > 4.0  # about 50 lines end on the bottom edge
+    assert np.degrees(np.sum(errors * lengths) / lengths.sum()) < 2.5

@@ -131,7 +131,18 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
         extent = np.where(found, 0.5 * (lo + hi), cap)
         out[key] = extent
     splits = np.cumsum([len(l) for l in lines])[:-1]
-    return list(zip(np.split(out["left"], splits), np.split(out["right"], splits)))
+    extents = list(zip(np.split(out["left"], splits), np.split(out["right"], splits)))
+    # An end on the boundary has the free space of the vertex next to it. Its own probes run at the angle
+    # the line meets the edge and leave the shape at once unless that is square: on the arc strip's bottom
+    # edge (psi' infinite there, the last segment 5-9 deg off the edge's normal) one side read 0.063 mm
+    # for 0.1, recentring moved the end by a third of that and turned the line's last 0.2 mm by 1.6 deg.
+    for line, (left, right) in zip(lines, extents):
+        if len(line) >= 3 and not is_ring(line):
+            on_edge = np.abs(grid.distance(line[[0, -1]])) <= outside_tolerance
+            for end, inner in ((0, 1), (-1, -2)):
+                if on_edge[end]:
+                    left[end], right[end] = left[inner], right[inner]
+    return extents
 
 
 def recentre(lines: list[np.ndarray], extents, *, fraction: float, smooth_vertices: float,
