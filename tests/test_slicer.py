@@ -1336,7 +1336,7 @@ def test_a_loop_smaller_than_the_self_clearance_is_cut_at_a_full_turn():
     """Fuzz round 16: round an azimuthal defect (0.245 mm lines at 0.212 mm) a 0.3 mm spiral of radius
     0.04 mm wound past its start and printed over itself: it comes back within pi x d_test along the
     line, which ``_self_clearance`` takes for neighbours on one smooth stretch. The path exactly as
-    printed: now cut where it has turned a full turn, the rest is simple (shapely)."""
+    printed: now cut before the first segment that crosses an earlier one; the rest is simple (shapely)."""
     from icfprint.slicer.fill import _self_clearance
 
     loop = np.array([[2.48873, 2.81903], [2.45479, 2.8155], [2.44273, 2.80511], [2.43529, 2.78811],

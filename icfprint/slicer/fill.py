@@ -152,16 +152,33 @@ def _self_clearance(points: np.ndarray, radius: float) -> np.ndarray:
         if far.any():
             valid[np.max(pairs[far], axis=1)] = False
     # A loop smaller than that comes back within pi x radius along the line, which the pairs above take
-    # for neighbours: a 0.3 mm spiral of radius 0.04 mm round an azimuthal defect (0.245 mm lines) wound
-    # past its start and printed over itself (fuzz round 16). A line that crosses itself is cut where
-    # it has turned a full turn.
-    if turning.sum() >= 2.0 * np.pi and valid.all():
+    # for neighbours: 0.3 mm loops of radius 0.04 mm round azimuthal defects (0.245 mm lines) came back
+    # across their own first segment and printed over themselves (fuzz round 16). A line that crosses
+    # itself is cut before the first segment that crosses an earlier one.
+    if valid.all():
         import shapely
 
         if not shapely.LineString(points).is_simple:
-            full = int(np.searchsorted(np.cumsum(turning), 2.0 * np.pi))  # turning[i] is at vertex i + 1
-            valid[full + 1:] = False
+            first = _first_self_crossing(points)
+            if first is not None:
+                valid[first + 1:] = False
     return valid
+
+
+def _first_self_crossing(points: np.ndarray) -> int | None:
+    """Index j of the first segment (points j, j + 1) strictly crossing an earlier, non-adjacent segment
+    of the polyline, or None (touching does not count)."""
+    a, b = points[:-1], points[1:]
+
+    def side(p, q, r):  # sign of the turn p -> q -> r, per row
+        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+
+    for j in range(2, len(a)):
+        c, d = a[:j - 1], b[:j - 1]
+        crossing = ((side(a[j], b[j], c) * side(a[j], b[j], d) < 0) & (side(c, d, a[j]) * side(c, d, b[j]) < 0))
+        if crossing.any():
+            return j
+    return None
 
 
 class _Rasters:
