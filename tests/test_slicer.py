@@ -1084,6 +1084,18 @@ def _u_turn_segments(tp, field, max_turn_deg=45.0):
     return out
 
 
+@pytest.mark.parametrize("angle_deg", [80.0, 70.0, 60.0, 30.0])
+def test_serpentine_takes_turns_in_order_along_each_edge(angle_deg):
+    """A 10 x 3 mm uniform strip with its lines across it at an angle: the turns taken in order along each
+    edge make one serpentine of every run of neighbouring lines, broken only where the lines' ends move
+    from one edge to the next at the corners (1-5 paths). Sorted by length, equal turns were taken in
+    end order, and the strip printed as 8, 11, 9 and 6 serpentines at 80, 70, 60 and 30 deg."""
+    field = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=math.radians(angle_deg))
+    tp = slice_field(field, SliceSettings(serpentine=True))
+    assert tp.n_paths <= 5
+    assert _crossing_path_pairs(tp) == ([], [])
+
+
 @pytest.mark.parametrize("angle_deg", [90.0, 60.0])
 def test_serpentine_joins_a_uniform_strip_by_u_turns_along_its_edges(angle_deg):
     """[slice] serpentine: a 10 x 3 mm uniform strip with lines across it (90 deg: 50 separate lines by
@@ -1102,7 +1114,6 @@ def test_serpentine_joins_a_uniform_strip_by_u_turns_along_its_edges(angle_deg):
     plain = slice_field(field, SliceSettings())
     tp = slice_field(field, SliceSettings(serpentine=True))
     assert _u_turn_segments(plain, field) == []  # by default nothing crosses the director
-    # (at 60 deg 49 -> 9: the corner triangles' lines end on two different edges)
     assert tp.n_paths <= 0.2 * plain.n_paths
     turns = _u_turn_segments(tp, field)
     # each turn joins two paths; the other joins are links along the director (corner pieces at 60 deg)

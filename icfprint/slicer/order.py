@@ -60,10 +60,6 @@ U_TURN_MIN_ANGLE_DEG = 20.0
 # x spacing: a line's last step this short is dropped before its U-turn (a variable-width line ended with
 # a 1.2 um step along the edge, and the turn went back over it: the path touched itself)
 U_TURN_SHORT_STEP_RATIO = 0.05
-# sorted after every link that follows the director: a U-turn is taken only where no such link is. (The
-# offset also rounds: turns of one strip whose lengths differ by under 1e-13 mm sort as equals, by end
-# index, which pairs a 60 deg strip's lines into 9 serpentines; sorted by exact length, 12.)
-U_TURN_COST_OFFSET = 1.0e3
 
 
 def _end_heading(line: np.ndarray, at_end: bool) -> np.ndarray:
@@ -109,16 +105,22 @@ def _covering(shape):
 
 def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices: _Vertices, ends: np.ndarray,
                        heading: np.ndarray, *, spacing: float, on_edge: float, clearance_mm: float,
-                       edge_half_width: float | None, edge_run_max_mm: float) -> list[tuple[float, int, int, bool]]:
-    """(cost, end, end, True) for every pair of ends of different lines (``heading``: every end's outward
+                       edge_half_width: float | None, edge_run_max_mm: float) -> list[tuple[tuple, int, int, bool]]:
+    """(sort key, end, end, True) for every pair of ends of different lines (``heading``: every end's outward
     heading, ``_end_headings``) that are both within ``on_edge`` of the boundary and leave through it
     (``U_TURN_MIN_ANGLE_DEG``), in about the same direction (``U_TURN_PARALLEL_DEG``), lie
     ``U_TURN_MIN_RATIO`` to ``U_TURN_MAX_RATIO`` spacings apart, and whose straight link turns from both
     headings, lies inside ``shape`` (exactly: the grid's interpolated distance cut the valleys of a
     0.19 mm saw-tooth edge by 17 um) and is clear as any link must be
     (``_link_is_clear``: along the edge no farther than ``edge_run_max_mm``, and ``clearance_mm`` from
-    every other line, so no line lies between the two). The cost (``U_TURN_COST_OFFSET`` + length) sorts
-    them after every link that follows the director, nearest first."""
+    every other line, so no line lies between the two).
+
+    The sort key is the turn's place along the boundary, (ring, arc position of its middle): the turns
+    are taken in order along each edge, so a turn joining lines k and k + 1 uses k + 1's end there and
+    the next one taken on that edge joins k + 2 and k + 3; the other edge's turns, which would close
+    k, k + 1 into a loop, are refused but for k + 1, k + 2. Each strip of lines becomes one serpentine.
+    (Sorted by length, turns of equal length fell in end order and a 10 x 3 mm strip at 80 deg printed
+    as 8 serpentines, at 70 deg as 11.)"""
     import shapely
 
     pairs = cKDTree(ends).query_pairs(U_TURN_MAX_RATIO * spacing, output_type="ndarray")
@@ -144,6 +146,7 @@ def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices
             polylines[k] = shapely.LineString(lines[k])
         return polylines[k]
 
+    rings = [ring for part in shapely.get_parts(shape) for ring in shapely.get_rings(part)]
     out = []
     for k in np.flatnonzero(ok):
         a, b = int(e1[k]), int(e2[k])
@@ -160,7 +163,9 @@ def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices
         if line_a.intersects(inner) or line_b.intersects(inner) or line_a.intersects(line_b):
             continue
         if _link_is_clear(ends[a], ends[b], grid, vertices, (a, b), clearance_mm, edge_half_width, edge_run_max_mm):
-            out.append((U_TURN_COST_OFFSET + float(length[k]), a, b, True))
+            middle = shapely.Point(0.5 * (ends[a] + ends[b]))
+            ring = int(np.argmin([r.distance(middle) for r in rings]))
+            out.append(((1, ring, float(rings[ring].project(middle))), a, b, True))
     return out
 
 
@@ -301,7 +306,8 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
             if not _link_is_clear(a[k], b[k], grid, vertices, (e1, e2), clearance_mm, edge_half_width,
                                   edge_run_max_mm):
                 continue
-            candidates.append((float(length[k]) * (1.0 + float(err[k]) / 10.0), e1, e2, False))
+            # sort key: every link that follows the director before any U-turn, shortest (and straightest) first
+            candidates.append(((0, float(length[k]) * (1.0 + float(err[k]) / 10.0), 0.0), e1, e2, False))
     if u_turn_spacing is not None:
         candidates += _u_turn_candidates(lines, grid, shape, vertices, ends, heading, spacing=u_turn_spacing,
                                          on_edge=on_edge, clearance_mm=clearance_mm,
