@@ -272,8 +272,11 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
     A link must also keep ``clearance_mm`` from every other path (it would print over it otherwise, e.g.
     joining two radii of a radial pattern straight through the defect). With ``u_turn_spacing`` (the
     line spacing) and ``shape``, ends within ``on_edge`` of the boundary may also be joined by U-turns
-    along it (``_u_turn_candidates``), where no link that follows the director joins them.
+    along it (``_u_turn_candidates``), where no link that follows the director joins them. With
+    ``shape``, a link that comes within two grid cells of the boundary must also lie inside it exactly.
     """
+    import shapely
+
     if u_turn_spacing is not None and (shape is None or not on_edge > 0.0):
         raise ValueError("link_paths: U-turns need the shape and an on_edge distance > 0")
     n = len(lines)
@@ -301,10 +304,16 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
         err = np.degrees(np.arccos(np.clip(np.abs(np.einsum("ikj,ij->ik", d, chord)), 0.0, 1.0))).mean(axis=1)
         err = np.where(length == 0.0, 0.0, err)
         ok &= err <= link_max_error_deg
+        inside = None if shape is None else _covering(shape)
+        near_edge = grid.distance(np.stack([a, 0.5 * (a + b), b], axis=1)).min(axis=1) < 2.0 * grid.cell_mm
         for k in np.flatnonzero(ok):
             e1, e2 = int(pairs[k, 0]), int(pairs[k, 1])
             if not _link_is_clear(a[k], b[k], grid, vertices, (e1, e2), clearance_mm, edge_half_width,
                                   edge_run_max_mm):
+                continue
+            # near the boundary the grid's interpolated distance may call inside what is not (it cut a
+            # 0.19 mm saw-tooth edge's valleys by 17 um): there the shape itself decides, as for U-turns
+            if inside is not None and near_edge[k] and not inside.covers(shapely.LineString([a[k], b[k]])):
                 continue
             # sort key: every link that follows the director before any U-turn, shortest (and straightest) first
             candidates.append(((0, float(length[k]) * (1.0 + float(err[k]) / 10.0), 0.0), e1, e2, False))
