@@ -1364,3 +1364,66 @@ def test_a_loop_smaller_than_the_self_clearance_is_cut_at_a_full_turn():
     t = np.linspace(0.0, 6.0 * np.pi, 400)
     spiral = np.c_[(1.0 + 0.1 * t) * np.cos(t), (1.0 + 0.1 * t) * np.sin(t)]
     assert _self_clearance(spiral, 0.3).all()
+
+
+def test_follow_the_edge_takes_a_segment_round_the_valley_it_cut():
+    """A segment between two vertices on the two flanks of a V notch cuts across the notch, outside the
+    shape: it now runs into the notch's tip and out again along the flanks, the width interpolated along
+    the segment; a segment inside is untouched, and a detour longer than allowed is not taken."""
+    from icfprint.slicer.fill import follow_the_edge
+    from icfprint.slicer.grid import sample_field
+
+    shape = D.polygon(points_mm=[(0, 0), (4, 0), (4, 2), (2.2, 2), (2.0, 1.6), (1.8, 2), (0, 2)])
+    field = D.uniform(shape=shape, angle_rad=0.0)
+    grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
+    p, q = np.array([1.9, 1.8]), np.array([2.1, 1.8])  # on the flanks, 0.2 mm above the tip
+    line = np.array([[1.0, 1.8], p, q, [3.0, 1.8]])
+    inner = np.array([[1.0, 1.0], [3.0, 1.0]])
+    lines, widths = follow_the_edge([line, inner], [np.array([0.2, 0.2, 0.3, 0.3]), np.array([0.2, 0.2])],
+                                    shape, grid, max_detour_mm=0.3)
+    assert lines[1] is inner
+    assert np.allclose(lines[0], [[1.0, 1.8], p, [2.0, 1.6], q, [3.0, 1.8]])
+    assert np.allclose(widths[0], [0.2, 0.2, 0.25, 0.3, 0.3])
+    assert shape.buffer(1e-9).covers(LineString(lines[0]))
+    # the detour adds 2 x hypot(0.1, 0.2) - 0.2 = 0.247 mm: over a 0.2 mm allowance it is left
+    lines, _ = follow_the_edge([line], [np.full(4, 0.2)], shape, grid, max_detour_mm=0.2)
+    assert np.array_equal(lines[0], line)
+
+
+def test_paths_follow_a_saw_tooth_edge_instead_of_cutting_its_valleys():
+    """Fuzz round 16: a uniform field at 30 deg in a shape with a saw-tooth top and a wavy bottom (0.382 mm
+    lines at 0.412 mm, variable width, min_path 3 mm): segments between vertices clamped onto
+    neighbouring teeth cut across the valleys, centre lines up to 62 um outside. Now every segment lies
+    on the shape (to 1 um, shapely)."""
+    length, height, period, amp = 3.749997335113553, 2.6742894250880216, 0.31322748618353574, 0.3681227307890778
+    top, x, i = [], length, 0
+    while x > 0:
+        top.append((x, height + (amp if i % 2 else 0.0)))
+        x -= period / 2
+        i += 1
+    top.append((0.0, height))
+    bottom = [(x, -amp * math.cos(2 * math.pi * x / period))
+              for x in np.linspace(0.0, length, max(8, int(length / period * 16)))]
+    field = D.uniform(shape=D.polygon(points_mm=bottom + top), angle_rad=math.radians(30.0))
+    tp = slice_field(field, SliceSettings(line_width_mm=0.382, spacing_mm=0.412, min_path_mm=3.0,
+                                          variable_width=True))
+    assert _paths_simple_and_inside(tp, field.shape) == ([], [])
+
+
+def test_a_link_near_the_edge_is_checked_against_the_shape_itself():
+    """Two lines along a uniform field end on the two flanks of a V notch 0.02 mm deep in the top edge,
+    between the grid's nodes (0.05 mm apart): the grid's interpolated distance calls the straight link
+    between them inside (+0.004 mm where it is 0.015 mm outside), so it was printed across the notch.
+    Near the boundary the shape itself now decides: the lines stay two paths."""
+    from icfprint.slicer.grid import sample_field
+    from icfprint.slicer.order import link_paths
+
+    cx, depth = 2.025, 0.02
+    shape = D.polygon(points_mm=[(0, 0), (4, 0), (4, 2), (cx + depth, 2), (cx, 2 - depth), (cx - depth, 2), (0, 2)])
+    grid = sample_field(D.uniform(shape=shape, angle_rad=0.0), cell_mm=0.05, margin_mm=0.4)
+    y = 2 - depth / 4
+    left, right = np.array([[0.5, y], [cx - 0.75 * depth, y]]), np.array([[cx + 0.75 * depth, y], [3.5, y]])
+    assert grid.distance(np.array([[cx, y]]))[0] > 0.0  # the interpolation's error this test is about
+    kw = dict(link_max_mm=2.0, link_max_error_deg=20.0, clearance_mm=0.14)
+    assert len(link_paths([left, right], grid, **kw)[0]) == 1  # without the shape: joined across the notch
+    assert len(link_paths([left, right], grid, shape=shape, **kw)[0]) == 2

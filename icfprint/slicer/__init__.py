@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, ON_EDGE_RATIO, clamp_into_shape,
-                   fill_streamlines, kept_vertices, polyline_length, stretch_to_min_path)
+                   fill_streamlines, follow_the_edge, kept_vertices, polyline_length, stretch_to_min_path)
 from .grid import sample_field
 from .layers import HalfSpacingLock, assemble, offset_seeds
 from .order import EDGE_RUN_RATIO, link_paths, order_paths, splice_facing_ends
@@ -22,6 +22,7 @@ from .spacing import variable_widths
 
 __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
 
+FOLLOW_EDGE_MAX_DETOUR_RATIO = 2.0  # x line width: the longest detour along the edge (fill.follow_the_edge)
 GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm lines)
 # An offset layer printing less than this x the even layer's length is not used: where the offset fits
 # at all, it prints about as much as layer 0 (a 1 mm strip: 4 lines to 5, 0.8); where it does not, it
@@ -100,6 +101,10 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     chains = stretch_to_min_path(chains, grid, s.min_path_mm, within=LENGTH_SLACK_RATIO * s.spacing_mm,
                                  on_edge=ON_EDGE_RATIO * s.line_width_mm)
     chains = clamp_into_shape(chains, field.shape, grid)
+    # (a detour into a wave of a wavy edge adds up to 0.56 mm at 0.4 mm lines; one round a slot deeper
+    # than a line width would run along the slot's edges over other lines' ends, and is not taken)
+    chains, chain_widths = follow_the_edge(chains, chain_widths, field.shape, grid,
+                                           max_detour_mm=FOLLOW_EDGE_MAX_DETOUR_RATIO * s.line_width_mm)
     # G-code coordinates are written to 0.1 um: a step under a micrometre (unbent lines keep the traced
     # partial steps, down to 5e-9 mm) could round to a move that does not move, a blob and an error for
     # ``icfprint check`` (review of the eighth pass: 3 of 60 random unbent slices)

@@ -674,6 +674,92 @@ def clamp_into_shape(lines: list[np.ndarray], shape, grid: FieldGrid) -> list[np
     return np.split(points, np.cumsum([len(l) for l in lines])[:-1])
 
 
+def follow_the_edge(lines: list[np.ndarray], widths: list[np.ndarray], shape, grid: FieldGrid, *,
+                    max_detour_mm: float) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """(lines, widths) where every segment that leaves ``shape`` between two vertices follows its boundary
+    instead: the boundary's vertices between where it leaves and where it comes back are inserted (the
+    shorter way round the ring), each with the width interpolated along the segment. A detour that would
+    be more than ``max_detour_mm`` longer than the straight piece it replaces is not taken (it would run
+    along the edge over other lines' ends).
+
+    ``clamp_into_shape`` moves vertices, not segments: on a saw-tooth or wavy edge the segment between two
+    vertices clamped onto neighbouring teeth cut across the valley between them, its centre line up to
+    62 um outside (0.38 mm lines, fuzz round 16). Only segments with an end within a grid cell of the
+    boundary (by the grid's distance) are checked, exactly with shapely."""
+    import shapely
+
+    cover = shape.buffer(1e-9)
+    shapely.prepare(cover)
+    rings = [ring for part in shapely.get_parts(shape) for ring in shapely.get_rings(part)]
+    out_lines, out_widths = [], []
+    for line, width in zip(lines, widths):
+        bad = []
+        if len(line) >= 2:
+            near = grid.distance(line) < grid.cell_mm
+            candidates = np.flatnonzero(near[:-1] | near[1:])
+            if len(candidates):
+                segments = shapely.linestrings(np.stack([line[candidates], line[candidates + 1]], axis=1))
+                bad = candidates[~shapely.covers(cover, segments)].tolist()
+        if not bad:
+            out_lines.append(line)
+            out_widths.append(width)
+            continue
+        points, point_widths, start = [], [], 0
+        for k in bad:
+            points.append(line[start:k + 1])
+            point_widths.append(width[start:k + 1])
+            detour = _edge_detour(line[k], line[k + 1], shape, rings, max_detour_mm)
+            if len(detour):
+                chord = line[k + 1] - line[k]
+                t = np.clip((detour - line[k]) @ chord / max(float(chord @ chord), 1e-300), 0.0, 1.0)
+                points.append(detour)
+                point_widths.append(width[k] + t * (width[k + 1] - width[k]))
+            start = k + 1
+        points.append(line[start:])
+        point_widths.append(width[start:])
+        out_lines.append(np.vstack(points))
+        out_widths.append(np.concatenate(point_widths))
+    return out_lines, out_widths
+
+
+def _edge_detour(p: np.ndarray, q: np.ndarray, shape, rings, max_extra: float) -> np.ndarray:
+    """The points (m, 2) that take segment p -> q along the boundary wherever it is outside ``shape``: for
+    each outside piece, where it leaves, the ring's vertices between (the shorter way) and where it comes
+    back, in order along p -> q (a piece whose detour is over ``max_extra`` longer than itself is left
+    as it is); p and q themselves are left out."""
+    import shapely
+
+    segment = shapely.LineString([p, q])
+    outside = shapely.get_parts(segment.difference(shape))
+    pieces = []
+    for piece in outside:
+        ends = shapely.get_coordinates(piece)[[0, -1]]
+        if piece.length <= 1e-12:
+            continue
+        along = [segment.project(shapely.Point(e)) for e in ends]
+        if along[0] > along[1]:
+            ends, along = ends[::-1], along[::-1]
+        pieces.append((along[0], ends))
+    out = []
+    for _, (leave, back) in sorted(pieces, key=lambda item: item[0]):
+        ring = min(rings, key=lambda r: r.distance(shapely.Point(leave)))
+        total = ring.length
+        s0, s1 = ring.project(shapely.Point(leave)), ring.project(shapely.Point(back))
+        vertices = shapely.get_coordinates(ring)[:-1]
+        at = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(shapely.get_coordinates(ring), axis=0).T))])[:-1]
+        forward = (s1 - s0) % total
+        if forward <= 0.5 * total:
+            offset, span = (at - s0) % total, forward
+        else:
+            offset, span = (s0 - at) % total, total - forward
+        if span - float(np.hypot(*(back - leave))) > max_extra:
+            continue
+        between = np.flatnonzero((offset > 1e-12) & (offset < span - 1e-12))
+        out += [leave] + [vertices[i] for i in between[np.argsort(offset[between])]] + [back]
+    out = [pt for pt in out if np.hypot(*(pt - p)) > 1e-12 and np.hypot(*(pt - q)) > 1e-12]
+    return np.array(out, dtype=float).reshape(-1, 2)
+
+
 def stretch_to_length(line: np.ndarray, length: float, *, within: float,
                       fixed: tuple[bool, bool] = (False, False)) -> np.ndarray:
     """``line`` with its ends moved out along their tangents so it is ``length`` long, if it is shorter

@@ -1,7 +1,8 @@
 """Compiled inner loops of the slicer (numba): the streamline tracer's step loop (``trace_streamline``
 with ``director_at`` and ``clearance_at``), stamping accepted lines into the fill's occupancy rasters
 (``stamp_disks``), the neighbour-seed probes (``first_blocked``), bilinear grid lookups (``bilinear``),
-``densify``, raster lookups and polyline lengths.
+``densify``, raster lookups, polyline lengths and the segments of different lines that cross
+(``crossing_owner_pairs``).
 
 Jobard-Lefer filling is sequential by nature (each new line must see every line accepted before it),
 so these loops cannot be vectorised across lines; in Python and numpy (thousands of calls on short

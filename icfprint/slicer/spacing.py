@@ -445,7 +445,7 @@ def variable_widths(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
     recentred = keep_ends_on_boundary(lines, recentred, grid, reach=spacing, on_edge=ON_EDGE_RATIO * line_width)
     # Each line moves by its own neighbours' gaps, so two ends that meet (lines converging on a +1 defect,
     # a ring clipped by an edge) can be moved across each other or across their own line (radial fields,
-    # fuzz round 16: 6 of 237 random slices printed a path over another or over itself): such a line keeps
+    # fuzz round 16: 3 of 293 random radial slices printed a path over another or over itself): such a line keeps
     # its traced centre line.
     lines = revert_new_crossings(lines, recentred)
     ext = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)
