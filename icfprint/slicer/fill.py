@@ -154,8 +154,9 @@ def _self_clearance(points: np.ndarray, radius: float) -> np.ndarray:
     # A loop smaller than that comes back within pi x radius along the line, which the pairs above take
     # for neighbours: 0.3 mm loops of radius 0.04 mm round azimuthal defects (0.245 mm lines) came back
     # across their own first segment and printed over themselves (fuzz round 16). A line that crosses
-    # itself is cut before the first segment that crosses an earlier one.
-    if valid.all():
+    # itself is cut before the first segment that crosses an earlier one (to cross itself a polyline
+    # must turn by more than pi).
+    if valid.all() and turning.sum() > np.pi:
         import shapely
 
         if not shapely.LineString(points).is_simple:
