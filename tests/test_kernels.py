@@ -254,7 +254,8 @@ def test_kernels_load_from_a_fresh_cache(tmp_path):
 def test_crossing_pairs_agree_with_shapely_on_random_polylines():
     """``fill.crossing_pairs`` (the binned segment kernel) against shapely's "crosses" on 400 random
     sets of random-walk polylines (2-8 lines of 2-12 vertices, plenty of crossings), and on lines that
-    only touch (an end on another line, a shared vertex, a collinear overlap): those do not cross."""
+    only touch (an end on another line, a shared vertex, a collinear overlap): those do not cross.
+    (A crossing exactly through a vertex, which shapely counts, is not seen: random floats never give one.)"""
     import shapely
 
     from icfprint.slicer.fill import crossing_pairs

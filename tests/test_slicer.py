@@ -1088,12 +1088,18 @@ def _u_turn_segments(tp, field, max_turn_deg=45.0):
 def test_serpentine_takes_turns_in_order_along_each_edge(angle_deg):
     """A 10 x 3 mm uniform strip with its lines across it at an angle: the turns taken in order along each
     edge make one serpentine of every run of neighbouring lines, broken only where the lines' ends move
-    from one edge to the next at the corners (1-5 paths). Sorted by length, equal turns were taken in
-    end order, and the strip printed as 8, 11, 9 and 6 serpentines at 80, 70, 60 and 30 deg."""
-    field = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=math.radians(angle_deg))
-    tp = slice_field(field, SliceSettings(serpentine=True))
-    assert tp.n_paths <= 5
-    assert _crossing_path_pairs(tp) == ([], [])
+    from one edge to the next at the corners (1-5 paths), however the rectangle was built (its ring's
+    first vertex and orientation). Sorted by length, equal turns were taken in end order, and the strip
+    printed as 8, 11, 9 and 6 serpentines at 80, 70, 60 and 30 deg; walked from the ring's first vertex,
+    the 60 deg strip was 1 path built by ``D.rect`` and 6 built from (0, 0) anticlockwise (review)."""
+    counts = set()
+    for shape in (D.rect(size_mm=(10.0, 3.0)), D.polygon(points_mm=[(0, 0), (10, 0), (10, 3), (0, 3)]),
+                  D.polygon(points_mm=[(5, 0), (0, 0), (0, 3), (10, 3), (10, 0)])):
+        field = D.uniform(shape=shape, angle_rad=math.radians(angle_deg))
+        tp = slice_field(field, SliceSettings(serpentine=True))
+        assert _crossing_path_pairs(tp) == ([], [])
+        counts.add(tp.n_paths)
+    assert len(counts) == 1 and counts.pop() <= 5
 
 
 @pytest.mark.parametrize("angle_deg", [90.0, 60.0])
@@ -1343,7 +1349,7 @@ def test_gap_extensions_never_make_a_line_cross_itself(centre_y):
     assert _crossing_path_pairs(tp) == ([], [])
 
 
-def test_a_loop_smaller_than_the_self_clearance_is_cut_at_a_full_turn():
+def test_a_loop_smaller_than_the_self_clearance_is_cut_before_it_crosses_itself():
     """Fuzz round 16: round an azimuthal defect (0.245 mm lines at 0.212 mm) a 0.3 mm spiral of radius
     0.04 mm wound past its start and printed over itself: it comes back within pi x d_test along the
     line, which ``_self_clearance`` takes for neighbours on one smooth stretch. The path exactly as
@@ -1427,3 +1433,23 @@ def test_a_link_near_the_edge_is_checked_against_the_shape_itself():
     kw = dict(link_max_mm=2.0, link_max_error_deg=20.0, clearance_mm=0.14)
     assert len(link_paths([left, right], grid, **kw)[0]) == 1  # without the shape: joined across the notch
     assert len(link_paths([left, right], grid, shape=shape, **kw)[0]) == 2
+
+
+def test_an_edge_detour_never_makes_a_path_cross_another():
+    """Review of fuzz round 16: on a saw-tooth top and wavy bottom (0.26 mm lines at 0.22 mm, serpentine,
+    min_path 0) a segment's detour along the edge ran through the end of a 0.06 mm path ending there,
+    and dropping a near-duplicate vertex then made the two cross. A detour that makes its path cross
+    another is not taken (``revert_new_crossings`` after ``follow_the_edge``). Checked with shapely."""
+    length, height, period, amp = 4.68752940018465, 1.7368214785601, 0.3614213990888536, 0.17616319489600124
+    top, x, i = [], length, 0
+    while x > 0:
+        top.append((x, height + (amp if i % 2 else 0.0)))
+        x -= period / 2
+        i += 1
+    top.append((0.0, height))
+    bottom = [(x, -amp * math.cos(2 * math.pi * x / period))
+              for x in np.linspace(0.0, length, max(8, int(length / period * 16)))]
+    field = D.uniform(shape=D.polygon(points_mm=bottom + top), angle_rad=2.1923456406118746)
+    tp = slice_field(field, SliceSettings(line_width_mm=0.2600609281073762, spacing_mm=0.22219371025180898,
+                                          min_path_mm=0.0, serpentine=True))
+    assert _crossing_path_pairs(tp) == ([], [])

@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, ON_EDGE_RATIO, clamp_into_shape,
-                   fill_streamlines, follow_the_edge, kept_vertices, polyline_length, stretch_to_min_path)
+                   fill_streamlines, follow_the_edge, kept_vertices, polyline_length, revert_new_crossings,
+                   stretch_to_min_path)
 from .grid import sample_field
 from .layers import HalfSpacingLock, assemble, offset_seeds
 from .order import EDGE_RUN_RATIO, link_paths, order_paths, splice_facing_ends
@@ -101,21 +102,35 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     chains = stretch_to_min_path(chains, grid, s.min_path_mm, within=LENGTH_SLACK_RATIO * s.spacing_mm,
                                  on_edge=ON_EDGE_RATIO * s.line_width_mm)
     chains = clamp_into_shape(chains, field.shape, grid)
+    chains, chain_widths = _without_tiny_steps(chains, chain_widths)
     # (a detour into a wave of a wavy edge adds up to 0.56 mm at 0.4 mm lines; one round a slot deeper
     # than a line width would run along the slot's edges over other lines' ends, and is not taken)
-    chains, chain_widths = follow_the_edge(chains, chain_widths, field.shape, grid,
-                                           max_detour_mm=FOLLOW_EDGE_MAX_DETOUR_RATIO * s.line_width_mm)
-    # G-code coordinates are written to 0.1 um: a step under a micrometre (unbent lines keep the traced
-    # partial steps, down to 5e-9 mm) could round to a move that does not move, a blob and an error for
-    # ``icfprint check`` (review of the eighth pass: 3 of 60 random unbent slices)
-    kept = [kept_vertices(c, MIN_STEP_MM) for c in chains]
-    chains = [c[k] for c, k in zip(chains, kept)]
-    chain_widths = [w[k] for w, k in zip(chain_widths, kept)]
+    followed, followed_widths = follow_the_edge(chains, chain_widths, field.shape, grid,
+                                                max_detour_mm=FOLLOW_EDGE_MAX_DETOUR_RATIO * s.line_width_mm)
+    changed = [k for k in range(len(chains)) if followed[k] is not chains[k]]
+    if changed:
+        steady = _without_tiny_steps([followed[k] for k in changed], [followed_widths[k] for k in changed])
+        for k, line, width in zip(changed, *steady):
+            followed[k], followed_widths[k] = line, width
+        # a detour runs along the edge, where other lines end: one that makes its path cross another (it
+        # passed through a 0.06 mm path's end on a saw-tooth edge, review of fuzz round 16) stays straight
+        kept = revert_new_crossings(chains, followed)
+        chain_widths = [followed_widths[k] if kept[k] is followed[k] else chain_widths[k] for k in range(len(chains))]
+        chains = kept
     xmin, ymin, _, _ = field.bounds
     order, flipped, _ = order_paths(chains, start=(xmin, ymin))
     out_lines = [chains[p][::-1] if f else chains[p] for p, f in zip(order, flipped)]
     out_widths = [chain_widths[p][::-1] if f else chain_widths[p] for p, f in zip(order, flipped)]
     return out_lines, out_widths
+
+
+def _without_tiny_steps(lines, widths):
+    """``lines`` and ``widths`` without the vertices ``kept_vertices`` drops at ``MIN_STEP_MM``: G-code
+    coordinates are written to 0.1 um, and a step under a micrometre (unbent lines keep the traced
+    partial steps, down to 5e-9 mm) could round to a move that does not move, a blob and an error for
+    ``icfprint check`` (review of the eighth pass: 3 of 60 random unbent slices)."""
+    kept = [kept_vertices(line, MIN_STEP_MM) for line in lines]
+    return [l[k] for l, k in zip(lines, kept)], [w[k] for w, k in zip(widths, kept)]
 
 
 def offset_layer(field, settings: SliceSettings, grid, even, progress=None):

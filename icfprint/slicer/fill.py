@@ -686,7 +686,8 @@ def follow_the_edge(lines: list[np.ndarray], widths: list[np.ndarray], shape, gr
     ``clamp_into_shape`` moves vertices, not segments: on a saw-tooth or wavy edge the segment between two
     vertices clamped onto neighbouring teeth cut across the valley between them, its centre line up to
     62 um outside (0.38 mm lines, fuzz round 16). Only segments with an end within a grid cell of the
-    boundary (by the grid's distance) are checked, exactly with shapely."""
+    boundary (by the grid's distance) are checked, exactly with shapely; a segment that jumps the gap
+    between two parts of a MultiPolygon gets nothing it can follow (its two crossing points only)."""
     import shapely
 
     cover = shape.buffer(1e-9)
@@ -1119,7 +1120,8 @@ def _hole_seeds(grid: FieldGrid, rasters: _Rasters, d_test: float, min_gap: floa
 
 def crossing_pairs(lines: list[np.ndarray]) -> set[tuple[int, int]]:
     """Index pairs (i < j) of polylines whose centre lines cross, a segment of one strictly across a
-    segment of the other (a line of under 2 vertices crosses nothing). ``kernels.crossing_owner_pairs``:
+    segment of the other (a line of under 2 vertices crosses nothing; a crossing exactly through a
+    vertex, which computed coordinates all but never give, is not seen). ``kernels.crossing_owner_pairs``:
     shapely's STRtree took 1 s on the 2233 lines of a 100 mm radial square, most of it for the 450 000
     neighbouring candidates; the kernel 0.09 s."""
     if len(lines) < 2:
@@ -1129,16 +1131,17 @@ def crossing_pairs(lines: list[np.ndarray]) -> set[tuple[int, int]]:
         return set()
     xmin, ymin = points.min(axis=0)
     xmax, ymax = points.max(axis=0)
-    steps = np.hypot(*np.diff(points, axis=0).T)
+    owner = line_owner(lines)
+    steps = np.hypot(*np.diff(points, axis=0).T)[owner[:-1] == owner[1:]]  # segments, not jumps between lines
     # cells about as wide as the segments (the median), but no more than about 4 M of them
     cell = max(float(np.median(steps)) if len(steps) else 1.0, float(np.sqrt((xmax - xmin) * (ymax - ymin) / 4e6)), 1e-6)
-    pairs = kernels.crossing_owner_pairs(points, line_owner(lines), cell)
+    pairs = kernels.crossing_owner_pairs(points, owner, cell)
     return set(map(tuple, pairs.tolist()))
 
 
 def revert_new_crossings(before: list[np.ndarray], after: list[np.ndarray]) -> list[np.ndarray]:
     """``after`` (``before`` moved line by line) with every moved line that now crosses itself or another
-    line, where ``before`` did not, put back as it was in ``before``; repeated, since a line put back can
+    line (``crossing_pairs``), where ``before`` did not, put back as it was in ``before``; repeated, since a line put back can
     cross a neighbour's move (each round puts back at least one line)."""
     import shapely
 

@@ -105,9 +105,9 @@ def _covering(shape):
 
 def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices: _Vertices, ends: np.ndarray,
                        heading: np.ndarray, *, spacing: float, on_edge: float, clearance_mm: float,
-                       edge_half_width: float | None, edge_run_max_mm: float) -> list[tuple[tuple, int, int, bool]]:
-    """(sort key, end, end, True) for every pair of ends of different lines (``heading``: every end's outward
-    heading, ``_end_headings``) that are both within ``on_edge`` of the boundary and leave through it
+                       edge_half_width: float | None, edge_run_max_mm: float) -> list[tuple[int, int]]:
+    """The pairs (end, end) of ends of different lines (``heading``: every end's outward heading,
+    ``_end_headings``) that are both within ``on_edge`` of the boundary and leave through it
     (``U_TURN_MIN_ANGLE_DEG``), in about the same direction (``U_TURN_PARALLEL_DEG``), lie
     ``U_TURN_MIN_RATIO`` to ``U_TURN_MAX_RATIO`` spacings apart, and whose straight link turns from both
     headings, lies inside ``shape`` (exactly: the grid's interpolated distance cut the valleys of a
@@ -115,12 +115,13 @@ def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices
     (``_link_is_clear``: along the edge no farther than ``edge_run_max_mm``, and ``clearance_mm`` from
     every other line, so no line lies between the two).
 
-    The sort key is the turn's place along the boundary, (ring, arc position of its middle): the turns
-    are taken in order along each edge, so a turn joining lines k and k + 1 uses k + 1's end there and
-    the next one taken on that edge joins k + 2 and k + 3; the other edge's turns, which would close
-    k, k + 1 into a loop, are refused but for k + 1, k + 2. Each strip of lines becomes one serpentine.
-    (Sorted by length, turns of equal length fell in end order and a 10 x 3 mm strip at 80 deg printed
-    as 8 serpentines, at 70 deg as 11.)"""
+    They come in walking order: ring by ring of the normalised shape, by the arc position of each turn's
+    middle, each ring from the widest gap between its turns. Taken in that order, a turn joining lines
+    k and k + 1 uses k + 1's end on that edge and the next one taken there joins k + 2 and k + 3; the
+    other edge's turns that would close k, k + 1 into a loop are refused but for k + 1, k + 2, so a strip
+    of lines becomes one serpentine. (Sorted by length, turns of equal length fell in end order and a
+    10 x 3 mm strip at 80 deg printed as 8 serpentines, at 70 deg as 11. Walked from the ring's first
+    vertex, the result hung on how the shape was built: 1 or 6 paths for one rectangle at 60 deg.)"""
     import shapely
 
     pairs = cKDTree(ends).query_pairs(U_TURN_MAX_RATIO * spacing, output_type="ndarray")
@@ -146,8 +147,9 @@ def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices
             polylines[k] = shapely.LineString(lines[k])
         return polylines[k]
 
-    rings = [ring for part in shapely.get_parts(shape) for ring in shapely.get_rings(part)]
-    out = []
+    # the normalised shape's rings: the same walk whatever vertex and orientation the shape was built with
+    rings = [ring for part in shapely.get_parts(shapely.normalize(shape)) for ring in shapely.get_rings(part)]
+    found: dict[int, list] = {}
     for k in np.flatnonzero(ok):
         a, b = int(e1[k]), int(e2[k])
         if not inside.covers(shapely.LineString([ends[a], ends[b]])):
@@ -165,8 +167,17 @@ def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices
         if _link_is_clear(ends[a], ends[b], grid, vertices, (a, b), clearance_mm, edge_half_width, edge_run_max_mm):
             middle = shapely.Point(0.5 * (ends[a] + ends[b]))
             ring = int(np.argmin([r.distance(middle) for r in rings]))
-            out.append(((1, ring, float(rings[ring].project(middle))), a, b, True))
-    return out
+            found.setdefault(ring, []).append((float(rings[ring].project(middle)), a, b))
+    walk = []
+    for ring in sorted(found):
+        turns = sorted(found[ring])
+        at = np.array([t[0] for t in turns])
+        # each ring's walk starts after its widest gap between turns (a corner, a side no turn is on), so
+        # that no run of turns along an edge is cut in two by where the ring happens to start
+        gaps = np.diff(np.append(at, at[0] + rings[ring].length))
+        first = (int(np.argmax(gaps)) + 1) % len(turns)
+        walk += [(a, b) for _, a, b in turns[first:] + turns[:first]]
+    return walk
 
 
 def _link_is_clear(a: np.ndarray, b: np.ndarray, grid: FieldGrid, vertices: _Vertices, ends: tuple[int, int],
@@ -215,6 +226,11 @@ class _Chains:
             self.parent[k] = self.parent[self.parent[k]]
             k = self.parent[k]
         return k
+
+    def copy(self) -> "_Chains":
+        other = _Chains(0)
+        other.parent, other.partner = list(self.parent), dict(self.partner)
+        return other
 
     def can_join(self, e1: int, e2: int) -> bool:
         return e1 not in self.partner and e2 not in self.partner and self._find(e1 // 2) != self._find(e2 // 2)
@@ -315,20 +331,30 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
             # 0.19 mm saw-tooth edge's valleys by 17 um): there the shape itself decides, as for U-turns
             if inside is not None and near_edge[k] and not inside.covers(shapely.LineString([a[k], b[k]])):
                 continue
-            # sort key: every link that follows the director before any U-turn, shortest (and straightest) first
-            candidates.append(((0, float(length[k]) * (1.0 + float(err[k]) / 10.0), 0.0), e1, e2, False))
-    if u_turn_spacing is not None:
-        candidates += _u_turn_candidates(lines, grid, shape, vertices, ends, heading, spacing=u_turn_spacing,
-                                         on_edge=on_edge, clearance_mm=clearance_mm,
-                                         edge_half_width=edge_half_width, edge_run_max_mm=edge_run_max_mm)
+            candidates.append((float(length[k]) * (1.0 + float(err[k]) / 10.0), e1, e2))
+    # every link that follows the director first, shortest (and straightest) first; a U-turn only where
+    # no such link joins the ends
     candidates.sort()
     chains = _Chains(n)
-    u_turn_ends = []
-    for _, e1, e2, u_turn in candidates:
+    for _, e1, e2 in candidates:
         if chains.can_join(e1, e2):
             chains.join(e1, e2)
-            if u_turn:
-                u_turn_ends += [e1, e2]
+    u_turn_ends = []
+    if u_turn_spacing is not None:
+        walk = _u_turn_candidates(lines, grid, shape, vertices, ends, heading, spacing=u_turn_spacing,
+                                  on_edge=on_edge, clearance_mm=clearance_mm,
+                                  edge_half_width=edge_half_width, edge_run_max_mm=edge_run_max_mm)
+        # walked both ways round the rings; the way that joins more (fewer paths) is kept, the first on a tie
+        best = None
+        for order in (walk, walk[::-1]):
+            trial, joined = chains.copy(), []
+            for e1, e2 in order:
+                if trial.can_join(e1, e2):
+                    trial.join(e1, e2)
+                    joined += [e1, e2]
+            if best is None or len(joined) > len(best[1]):
+                best = (trial, joined)
+        chains, u_turn_ends = best
     if u_turn_ends:
         lines, widths = _drop_short_last_steps(lines, widths, u_turn_ends, U_TURN_SHORT_STEP_RATIO * u_turn_spacing)
     return chains.walk(lines, widths)

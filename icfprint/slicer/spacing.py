@@ -135,7 +135,8 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
     # An end on the boundary has the free space of the vertex next to it. Its own probes run at the angle
     # the line meets the edge and leave the shape at once unless that is square: on the arc strip's bottom
     # edge (psi' infinite there, the last segment 5-9 deg off the edge's normal) one side read 0.063 mm
-    # for 0.1, recentring moved the end by a third of that and turned the line's last 0.2 mm by 1.6 deg.
+    # for 0.1, recentring moved the end by a third of that, and the lines' last 0.1 mm ran at 3.75 deg
+    # to the director (1.4 deg as traced; 1.85 now).
     for line, (left, right) in zip(lines, extents):
         if len(line) >= 3 and not is_ring(line):
             on_edge = np.abs(grid.distance(line[[0, -1]])) <= outside_tolerance
