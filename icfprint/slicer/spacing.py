@@ -137,12 +137,15 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
     # edge (psi' infinite there, the last segment 5-9 deg off the edge's normal) one side read 0.063 mm
     # for 0.1, recentring moved the end by a third of that, and the lines' last 0.1 mm ran at 3.75 deg
     # to the director (1.4 deg as traced; 1.85 now).
-    for line, (left, right) in zip(lines, extents):
-        if len(line) >= 3 and not is_ring(line):
-            on_edge = np.abs(grid.distance(line[[0, -1]])) <= outside_tolerance
-            for end, inner in ((0, 1), (-1, -2)):
-                if on_edge[end]:
-                    left[end], right[end] = left[inner], right[inner]
+    open_lines = [k for k, line in enumerate(lines) if len(line) >= 3 and not is_ring(line)]
+    if open_lines:
+        on_edge = np.abs(grid.distance(np.array([lines[k][[0, -1]] for k in open_lines]))) <= outside_tolerance
+        for k, (first, last) in zip(open_lines, on_edge.tolist()):
+            left, right = extents[k]
+            if first:
+                left[0], right[0] = left[1], right[1]
+            if last:
+                left[-1], right[-1] = left[-2], right[-2]
     return extents
 
 
