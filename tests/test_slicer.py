@@ -1396,12 +1396,9 @@ def test_follow_the_edge_takes_a_segment_round_the_valley_it_cut():
     assert np.array_equal(lines[0], line)
 
 
-def test_paths_follow_a_saw_tooth_edge_instead_of_cutting_its_valleys():
-    """Fuzz round 16: a uniform field at 30 deg in a shape with a saw-tooth top and a wavy bottom (0.382 mm
-    lines at 0.412 mm, variable width, min_path 3 mm): segments between vertices clamped onto
-    neighbouring teeth cut across the valleys, centre lines up to 62 um outside. Now every segment lies
-    on the shape (to 1 um, shapely)."""
-    length, height, period, amp = 3.749997335113553, 2.6742894250880216, 0.31322748618353574, 0.3681227307890778
+def _saw_and_wave(length, height, period, amp):
+    """The fuzz generator's shape: a saw-tooth top (teeth ``amp`` high, every half ``period``) over a
+    cosine bottom of amplitude ``amp``."""
     top, x, i = [], length, 0
     while x > 0:
         top.append((x, height + (amp if i % 2 else 0.0)))
@@ -1410,7 +1407,16 @@ def test_paths_follow_a_saw_tooth_edge_instead_of_cutting_its_valleys():
     top.append((0.0, height))
     bottom = [(x, -amp * math.cos(2 * math.pi * x / period))
               for x in np.linspace(0.0, length, max(8, int(length / period * 16)))]
-    field = D.uniform(shape=D.polygon(points_mm=bottom + top), angle_rad=math.radians(30.0))
+    return D.polygon(points_mm=bottom + top)
+
+
+def test_paths_follow_a_saw_tooth_edge_instead_of_cutting_its_valleys():
+    """Fuzz round 16: a uniform field at 30 deg in a shape with a saw-tooth top and a wavy bottom (0.382 mm
+    lines at 0.412 mm, variable width, min_path 3 mm): segments between vertices clamped onto
+    neighbouring teeth cut across the valleys, centre lines up to 62 um outside. Now every segment lies
+    on the shape (to 1 um, shapely)."""
+    length, height, period, amp = 3.749997335113553, 2.6742894250880216, 0.31322748618353574, 0.3681227307890778
+    field = D.uniform(shape=_saw_and_wave(length, height, period, amp), angle_rad=math.radians(30.0))
     tp = slice_field(field, SliceSettings(line_width_mm=0.382, spacing_mm=0.412, min_path_mm=3.0,
                                           variable_width=True))
     assert _paths_simple_and_inside(tp, field.shape) == ([], [])
@@ -1441,15 +1447,7 @@ def test_an_edge_detour_never_makes_a_path_cross_another():
     and dropping a near-duplicate vertex then made the two cross. A detour that makes its path cross
     another is not taken (``revert_new_crossings`` after ``follow_the_edge``). Checked with shapely."""
     length, height, period, amp = 4.68752940018465, 1.7368214785601, 0.3614213990888536, 0.17616319489600124
-    top, x, i = [], length, 0
-    while x > 0:
-        top.append((x, height + (amp if i % 2 else 0.0)))
-        x -= period / 2
-        i += 1
-    top.append((0.0, height))
-    bottom = [(x, -amp * math.cos(2 * math.pi * x / period))
-              for x in np.linspace(0.0, length, max(8, int(length / period * 16)))]
-    field = D.uniform(shape=D.polygon(points_mm=bottom + top), angle_rad=2.1923456406118746)
+    field = D.uniform(shape=_saw_and_wave(length, height, period, amp), angle_rad=2.1923456406118746)
     tp = slice_field(field, SliceSettings(line_width_mm=0.2600609281073762, spacing_mm=0.22219371025180898,
                                           min_path_mm=0.0, serpentine=True))
     assert _crossing_path_pairs(tp) == ([], [])

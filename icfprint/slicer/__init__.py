@@ -103,20 +103,8 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                                  on_edge=ON_EDGE_RATIO * s.line_width_mm)
     chains = clamp_into_shape(chains, field.shape, grid)
     chains, chain_widths = _without_tiny_steps(chains, chain_widths)
-    # (a detour into a wave of a wavy edge adds up to 0.56 mm at 0.4 mm lines; one round a slot deeper
-    # than a line width would run along the slot's edges over other lines' ends, and is not taken)
-    followed, followed_widths = follow_the_edge(chains, chain_widths, field.shape, grid,
-                                                max_detour_mm=FOLLOW_EDGE_MAX_DETOUR_RATIO * s.line_width_mm)
-    changed = [k for k in range(len(chains)) if followed[k] is not chains[k]]
-    if changed:
-        steady = _without_tiny_steps([followed[k] for k in changed], [followed_widths[k] for k in changed])
-        for k, line, width in zip(changed, *steady):
-            followed[k], followed_widths[k] = line, width
-        # a detour runs along the edge, where other lines end: one that makes its path cross another (it
-        # passed through a 0.06 mm path's end on a saw-tooth edge, review of fuzz round 16) stays straight
-        kept = revert_new_crossings(chains, followed)
-        chain_widths = [followed_widths[k] if kept[k] is followed[k] else chain_widths[k] for k in range(len(chains))]
-        chains = kept
+    chains, chain_widths = _on_the_shape(chains, chain_widths, field.shape, grid,
+                                         max_detour_mm=FOLLOW_EDGE_MAX_DETOUR_RATIO * s.line_width_mm)
     xmin, ymin, _, _ = field.bounds
     order, flipped, _ = order_paths(chains, start=(xmin, ymin))
     out_lines = [chains[p][::-1] if f else chains[p] for p, f in zip(order, flipped)]
@@ -131,6 +119,23 @@ def _without_tiny_steps(lines, widths):
     ``icfprint check`` (review of the eighth pass: 3 of 60 random unbent slices)."""
     kept = [kept_vertices(line, MIN_STEP_MM) for line in lines]
     return [l[k] for l, k in zip(lines, kept)], [w[k] for w, k in zip(widths, kept)]
+
+
+def _on_the_shape(chains, widths, shape, grid, *, max_detour_mm: float):
+    """``follow_the_edge`` (a detour into a wave of a wavy edge adds up to 0.56 mm at 0.4 mm lines; one
+    round a slot deeper than a line width would run along the slot's edges over other lines' ends, and
+    is not taken), without tiny steps, and without a detour that makes its path cross another: a detour
+    runs along the edge, where other lines end (it passed through a 0.06 mm path's end on a saw-tooth
+    edge, review of fuzz round 16); that chain stays straight."""
+    followed, followed_widths = follow_the_edge(chains, widths, shape, grid, max_detour_mm=max_detour_mm)
+    changed = [k for k in range(len(chains)) if followed[k] is not chains[k]]
+    if not changed:
+        return chains, widths
+    steady = _without_tiny_steps([followed[k] for k in changed], [followed_widths[k] for k in changed])
+    for k, line, width in zip(changed, *steady):
+        followed[k], followed_widths[k] = line, width
+    kept = revert_new_crossings(chains, followed)
+    return kept, [followed_widths[k] if kept[k] is followed[k] else widths[k] for k in range(len(chains))]
 
 
 def offset_layer(field, settings: SliceSettings, grid, even, progress=None):
