@@ -1451,3 +1451,19 @@ def test_an_edge_detour_never_makes_a_path_cross_another():
     tp = slice_field(field, SliceSettings(line_width_mm=0.2600609281073762, spacing_mm=0.22219371025180898,
                                           min_path_mm=0.0, serpentine=True))
     assert _crossing_path_pairs(tp) == ([], [])
+
+
+def test_a_bent_line_never_crosses_a_neighbour_once_clamped_onto_the_shape():
+    """Review of fuzz round 16: in a saw-tooth / cosine shape with a hole (0.309 mm lines at 0.280 mm,
+    min_path 0) the bend moved a 3-vertex line round its neighbour's end and outside the shape, crossing
+    nothing; clamped back onto the edge it crossed that end. The bend now judges its moves as the clamp
+    will leave them (``bend._pulled_inside``). Checked with shapely."""
+    import shapely as sh
+
+    hole = sh.Point(3.327749861284699, 1.3931133274117256).buffer(0.2978610211604334, quad_segs=3)
+    saw = _saw_and_wave(4.921181209957595, 2.256394329855931, 0.3404649016083948, 0.32304154099857374)
+    shape = D.polygon(points_mm=list(saw.exterior.coords)[:-1], holes_mm=[list(hole.exterior.coords)[:-1]])
+    field = D.uniform(shape=shape, angle_rad=1.081425525986906)
+    tp = slice_field(field, SliceSettings(line_width_mm=0.30865238304681625, spacing_mm=0.27996084383558295,
+                                          min_path_mm=0.0))
+    assert _crossing_path_pairs(tp) == ([], [])

@@ -317,8 +317,23 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
     # edge, clipped by it into an open line with its ends 27 um apart there, had those ends moved across
     # each other (each by its own neighbours' seams; the segment-turn test above sees each segment
     # alone), and ends meeting near holes, slots and seams were moved across each other's lines (fuzz
-    # round 16: 7 of 1182 random slices)
-    return revert_new_crossings(lines, out)
+    # round 16: 7 of 1182 random slices). Judged as the clamp onto the shape will leave them: a bent
+    # 3-vertex line went round its neighbour's end outside the shape, crossing nothing, and clamped back
+    # it crossed that end (review of fuzz round 16)
+    judged = revert_new_crossings(lines, [_pulled_inside(m, grid) for m in out])
+    return [lines[k] if judged[k] is lines[k] else out[k] for k in range(len(lines))]
+
+
+def _pulled_inside(line: np.ndarray, grid: FieldGrid) -> np.ndarray:
+    """``line`` with every vertex outside the shape (by the grid's distance) moved along the boundary's
+    inward normal onto it: about where ``clamp_into_shape`` will put it; ``line`` itself if none is out."""
+    depth = grid.distance(line)
+    out = depth < 0.0
+    if not out.any():
+        return line
+    moved = line.copy()
+    moved[out] -= depth[out, None] * grid.boundary_normal(line[out])
+    return moved
 
 
 def _length_floor(line: np.ndarray, min_path: float, line_width: float) -> float:
