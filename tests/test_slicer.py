@@ -1467,3 +1467,14 @@ def test_a_bent_line_never_crosses_a_neighbour_once_clamped_onto_the_shape():
     tp = slice_field(field, SliceSettings(line_width_mm=0.30865238304681625, spacing_mm=0.27996084383558295,
                                           min_path_mm=0.0))
     assert _crossing_path_pairs(tp) == ([], [])
+
+
+def test_a_loop_left_inside_a_clipped_spiral_is_cut_too():
+    """Fuzz round 16: round an azimuthal defect in a saw-tooth / cosine shape (0.262 mm lines at 0.35 mm,
+    min_path 0) a traced spiral had its far end clipped by the self-clearance pairs, and the part left, a
+    0.74 mm loop of radius 0.09 mm, still crossed itself: the self-crossing cut now runs on each part
+    that is left. Checked with shapely."""
+    shape = _saw_and_wave(3.011347511125405, 2.9076066985490345, 0.7909704466018417, 0.395735147937985)
+    field = D.azimuthal(shape=shape, centre_mm=(2.114359013482942, 1.3490612667534934))
+    tp = slice_field(field, SliceSettings(line_width_mm=0.262, spacing_mm=0.35, min_path_mm=0.0))
+    assert _crossing_path_pairs(tp) == ([], [])

@@ -155,14 +155,16 @@ def _self_clearance(points: np.ndarray, radius: float) -> np.ndarray:
     # for neighbours: 0.3 mm loops of radius 0.04 mm round azimuthal defects (0.245 mm lines) came back
     # across their own first segment and printed over themselves (fuzz round 16). A line that crosses
     # itself is cut before the first segment that crosses an earlier one (to cross itself a polyline
-    # must turn by more than pi).
-    if valid.all() and turning.sum() > np.pi:
+    # must turn by more than pi). Run by run: the pairs above may have clipped a longer spiral's end and
+    # left a loop in the part before (a 0.74 mm spiral of radius 0.09 mm, fuzz round 16).
+    if turning.sum() > np.pi:
         import shapely
 
-        if not shapely.LineString(points).is_simple:
-            first = _first_self_crossing(points)
-            if first is not None:
-                valid[first + 1:] = False
+        for a, b in _valid_runs(valid):
+            if b - a >= 4 and not shapely.LineString(points[a:b]).is_simple:
+                first = _first_self_crossing(points[a:b])
+                if first is not None:
+                    valid[a + first + 1:b] = False
     return valid
 
 
