@@ -453,6 +453,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     accepted: list[np.ndarray] = []
     queue: deque[np.ndarray] = deque()
     short_reasons: dict[int, tuple[str, str]] = {}  # accepted index -> stop reasons, lines under min_path
+    accepted_boxes: list = []  # bounding boxes of the accepted lines, for _crosses_any
 
     def try_seed(x: float, y: float, corner_ok: bool = False) -> None:
         # (a loop, not a recursive call: a closure that calls itself is a reference cycle, which kept the
@@ -505,7 +506,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 # not see (a radial line through its centre is straight: lines lengthened to min_path 2
                 # crossed there as diameters, 4 pairs, fuzz round 16). Then the defect is what makes it
                 # short: it stays as traced, its line-stopped end counted as a defect stop.
-                if _crosses_any(longer, accepted):
+                if _crosses_any(longer, accepted, accepted_boxes):
                     run_why = tuple("defect" if w == "line" else w for w in why)
                 else:
                     run, run_why = longer, longer_why
@@ -694,7 +695,10 @@ def follow_the_edge(lines: list[np.ndarray], widths: list[np.ndarray], shape, gr
 
     cover = shape.buffer(1e-9)
     shapely.prepare(cover)
-    rings = [ring for part in shapely.get_parts(shape) for ring in shapely.get_rings(part)]
+    rings = []  # (ring, its vertices, their arc positions): once per call, not per detour
+    for ring in (r for part in shapely.get_parts(shape) for r in shapely.get_rings(part)):
+        coords = shapely.get_coordinates(ring)
+        rings.append((ring, coords[:-1], np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(coords, axis=0).T))])[:-1]))
     out_lines, out_widths = [], []
     for line, width in zip(lines, widths):
         bad = []
@@ -730,7 +734,8 @@ def _edge_detour(p: np.ndarray, q: np.ndarray, shape, rings, max_extra: float) -
     """The points (m, 2) that take segment p -> q along the boundary wherever it is outside ``shape``: for
     each outside piece, where it leaves, the ring's vertices between (the shorter way) and where it comes
     back, in order along p -> q (a piece whose detour is over ``max_extra`` longer than itself is left
-    as it is); p and q themselves are left out."""
+    as it is); p and q themselves are left out. ``rings``: (ring, vertices, arc positions) of the
+    shape's rings."""
     import shapely
 
     segment = shapely.LineString([p, q])
@@ -746,11 +751,9 @@ def _edge_detour(p: np.ndarray, q: np.ndarray, shape, rings, max_extra: float) -
         pieces.append((along[0], ends))
     out = []
     for _, (leave, back) in sorted(pieces, key=lambda item: item[0]):
-        ring = min(rings, key=lambda r: r.distance(shapely.Point(leave)))
+        ring, vertices, at = min(rings, key=lambda r: r[0].distance(shapely.Point(leave)))
         total = ring.length
         s0, s1 = ring.project(shapely.Point(leave)), ring.project(shapely.Point(back))
-        vertices = shapely.get_coordinates(ring)[:-1]
-        at = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(shapely.get_coordinates(ring), axis=0).T))])[:-1]
         forward = (s1 - s0) % total
         if forward <= 0.5 * total:
             offset, span = (at - s0) % total, forward
@@ -1178,15 +1181,19 @@ def revert_new_crossings(before: list[np.ndarray], after: list[np.ndarray]) -> l
             out[k] = before[k]
 
 
-def _crosses_any(line: np.ndarray, others: list[np.ndarray]) -> bool:
+def _crosses_any(line: np.ndarray, others: list[np.ndarray], boxes: list) -> bool:
     """Whether polyline ``line`` (n, 2) crosses any of ``others`` (shapely's "crosses": the centre lines
-    meet at a point; running alongside does not count). Candidates by bounding box first."""
+    meet at a point; running alongside does not count). Candidates by bounding box first: ``boxes`` holds
+    (xmin, ymin, xmax, ymax) of ``others``' first lines and is extended to all of them (``others`` only
+    grows between calls; rebuilt each time, the boxes took 37 ms a call on the 100 mm radial's 2 000
+    lines)."""
     import shapely
 
     if not others:
         return False
     lo, hi = line.min(axis=0), line.max(axis=0)
-    boxes = np.array([np.concatenate([o.min(axis=0), o.max(axis=0)]) for o in others])
+    boxes += [np.concatenate([o.min(axis=0), o.max(axis=0)]) for o in others[len(boxes):]]
+    boxes = np.array(boxes)
     near = np.flatnonzero((boxes[:, 0] <= hi[0]) & (boxes[:, 2] >= lo[0])
                           & (boxes[:, 1] <= hi[1]) & (boxes[:, 3] >= lo[1]))
     if near.size == 0:
