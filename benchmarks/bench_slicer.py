@@ -146,6 +146,24 @@ def scan_seed_clearance(baseline: float):
                           f"{beats(VECTOR_SLICER_POINTS[name], q)} |", flush=True)
 
 
+def scan_one_setting(baseline: float):
+    """One setting better than Vector Slicer on both of its patterns: ends continued into gaps down to the
+    termination ratio (gap_ratio = r), a larger bend budget, and r inside one step of the termination
+    raster's staircase (see the next table). What it costs the fold templates' director error."""
+    print("\n### one setting on both of Vector Slicer's patterns: r, i = r + 0.06, gap_ratio = r, b = 2.5 deg\n")
+    print("| pattern | r | coverage % | overlap % | error deg | paths | better than Vector Slicer |\n"
+          "|---|---|---|---|---|---|---|")
+    cases = {**{name: field for name, field in scan_cases().items() if name in VECTOR_SLICER_POINTS},
+             **{f"fold {kind} 6.5x16": fold(kind) for kind in ("S+", "S-", "A+", "A-")}}
+    for name, field in cases.items():
+        for r in (0.72, 0.725, 0.73, 0.735):
+            s = replace(SliceSettings(), termination_ratio=r, insert_ratio=r + 0.06, gap_ratio=r, bend_max_turn_deg=2.5)
+            q, _, _ = measure(field, s)
+            point = VECTOR_SLICER_POINTS.get(name)
+            print(f"| {name} | {r:.3f} | {100 * q['coverage']:.2f} | {100 * q['overlap']:.2f} | "
+                  f"{q['angle_error_deg']:.2f} | {q['paths']} | {beats(point, q) if point else '-'} |", flush=True)
+
+
 def scan_termination_steps(baseline: float):
     """Why the constant-width trade-off jumps between r = 0.67 and 0.68: the termination test reads a
     boolean raster (cells of spacing / 8) painted with integer-offset disks, so the distance at which a
@@ -231,6 +249,7 @@ def main(argv=None) -> int:
     if args.scan:
         scan(baseline)
         scan_seed_clearance(baseline)
+        scan_one_setting(baseline)
         scan_termination_steps(baseline)
         scan_variable(baseline)
     if args.speed:

@@ -108,6 +108,10 @@ class SliceConfig:
     insert_ratio: float | None = _f(None, min=0.3, max=1.0,
                                     doc="x spacing: a new line starts in a gap this wide on both sides; default 0.76 "
                                         "(the termination ratio if that is set, or with variable width)")
+    gap_ratio: float | None = _f(None, min=0, max=1.0,
+                                 doc="x spacing: a line end stopped beside one neighbour goes on while the gap it "
+                                     "leaves is wider than 2 x this; default 0.8 (variable width: the termination "
+                                     "ratio), 0 = ends not continued")
     edge_max_error_deg: float | None = _f(None, min=0, max=90,
                                           doc="a contour line runs along an edge or seam where the director is "
                                               "within this angle of it; default 15, 0 = no contours")

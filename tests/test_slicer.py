@@ -814,6 +814,24 @@ def test_a_width_range_that_cannot_narrow_overlaps_no_more_than_constant_width()
     assert fixed["overlap"] <= constant["overlap"] + 0.01
 
 
+def test_gap_ratio_trades_holes_for_overlap():
+    """[slice] gap_ratio: a line end stopped beside one neighbour goes on while the gap it would leave is
+    wider than 2 x gap_ratio x spacing. On the arc strip (lines converging towards its top edge, every
+    other one stopped) 0.7 against the default 0.8 continues ends into the gaps: measured 94.3 / 9.1 ->
+    95.4 / 10.8 % coverage / overlap; asserted with half of each change as margin. The scored raster is
+    the quality module's, not the fill's occupancy rasters. 0 continues no end: no more printed length
+    than the default, which continues some."""
+    field = D.arc_strip(length_mm=10.0, width_mm=2.0)
+    assert SliceSettings().gap_extension == 0.8 and SliceSettings(gap_ratio=0.7).gap_extension == 0.7
+    (_, default), (_, lower), (_, off) = (_quality(field, gap_ratio=g) for g in (None, 0.7, 0.0))
+    assert lower["coverage"] > default["coverage"] + 0.005
+    assert lower["overlap"] > default["overlap"] + 0.008
+    assert off["printed_length_mm"] <= default["printed_length_mm"] + 1e-6 < lower["printed_length_mm"]
+    for bad in (-0.1, 1.5, True):
+        with pytest.raises(ValueError, match="gap_ratio"):
+            SliceSettings(gap_ratio=bad)
+
+
 def test_lines_stopped_by_a_hole_straight_ahead_are_kept():
     """On the odd layer of a field across two holes, lines offset half a spacing run up beside the
     rectangular hole's side edges (x = 1, 3) and stop where their band meets the hole's bottom corner

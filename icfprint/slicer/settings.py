@@ -53,6 +53,10 @@ class SliceSettings:
       middle is this fraction of the spacing from both (Jobard & Lefer wait for a full spacing).
       None: 0.76 at constant width (equal to ``termination_ratio`` if that is given), the termination
       ratio with variable width.
+    * ``gap_ratio`` -- a line end stopped beside one neighbour is continued along its streamline while
+      the gap it would leave between its two neighbours is wider than 2 x this x spacing (lower: fewer
+      holes, more overlap; 0: ends are not continued). None: the termination ratio with variable width,
+      at least ``CONSTANT_WIDTH_GAP_RATIO`` (0.8) at constant width.
     * ``edge_max_error_deg`` -- a contour line half a width inside the boundary (or on a fold seam) is
       printed where the director runs within this angle of it (0 disables).
     * ``link_max_error_deg`` -- two path ends are joined by a printed link only if the mean angle
@@ -75,6 +79,7 @@ class SliceSettings:
     layer_height_mm: float = 0.1
     termination_ratio: float | None = None  # None: 0.7 at constant width, 0.55 with the default variable width
     insert_ratio: float | None = None  # None: 0.76 at constant width, else the termination ratio
+    gap_ratio: float | None = None  # None: the termination ratio with variable width, else at least 0.8
     edge_max_error_deg: float = 15.0
     link_max_error_deg: float = 20.0
     link_max_mm: float = 2.0
@@ -119,8 +124,11 @@ class SliceSettings:
     @property
     def gap_extension(self) -> float:
         """A line end stopped beside one neighbour is continued while the gap it leaves is wider than
-        2 x this x spacing: the termination ratio with variable width (the neighbours widen up to that),
-        at constant width at least 0.8 (``CONSTANT_WIDTH_GAP_RATIO``)."""
+        2 x this x spacing: ``gap_ratio`` if given (0: not continued), else the termination ratio with
+        variable width (the neighbours widen up to that), at constant width at least 0.8
+        (``CONSTANT_WIDTH_GAP_RATIO``)."""
+        if self.gap_ratio is not None:
+            return float(self.gap_ratio)
         if self.variable_width:
             return self.termination
         return max(self.termination, CONSTANT_WIDTH_GAP_RATIO)
@@ -147,6 +155,9 @@ class SliceSettings:
             if value is not None and not (isinstance(value, (int, float)) and not isinstance(value, bool)
                                           and 0.3 <= value <= 1.0):
                 raise ValueError(f"SliceSettings.{key} must be None or in [0.3, 1.0], got {value!r}")
+        gap = self.gap_ratio
+        if gap is not None and not (isinstance(gap, (int, float)) and not isinstance(gap, bool) and 0.0 <= gap <= 1.0):
+            raise ValueError(f"SliceSettings.gap_ratio must be None or in [0, 1.0], got {gap!r}")
         if not (isinstance(self.edge_max_error_deg, (int, float)) and 0.0 <= self.edge_max_error_deg <= 90.0):
             raise ValueError(f"SliceSettings.edge_max_error_deg must be in [0, 90], got {self.edge_max_error_deg!r}")
         if not (isinstance(self.link_max_error_deg, (int, float)) and 0.0 <= self.link_max_error_deg <= 90.0):
