@@ -203,20 +203,33 @@ def _type_name(tp) -> str:
     return str(tp)
 
 
+def _shown(value) -> str:
+    """A value for an error message: TOML integers have no size limit, so a long one is cut short."""
+    text = repr(value)
+    return text if len(text) <= 40 else f"{text[:20]}... ({len(text)} characters)"
+
+
 def _check_number(value, key: str, meta: dict, integer: bool) -> float | int:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SceneError(f"{key} must be {'an integer' if integer else 'a number'}, got {value!r}")
+        raise SceneError(f"{key} must be {'an integer' if integer else 'a number'}, got {_shown(value)}")
     if integer and not isinstance(value, int):
-        raise SceneError(f"{key} must be an integer, got {value!r}")
-    if not math.isfinite(value):
-        raise SceneError(f"{key} must be finite, got {value!r}")
+        raise SceneError(f"{key} must be an integer, got {_shown(value)}")
     lo, hi, gt = meta.get("min"), meta.get("max"), meta.get("gt")
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:  # an integer beyond the float range (int too large to convert to float)
+        finite = False
+    if not finite:
+        bounds = [f">= {lo}" if lo is not None else "", f"> {gt}" if gt is not None else "",
+                  f"<= {hi}" if hi is not None else ""]
+        within = " and ".join(b for b in bounds if b)
+        raise SceneError(f"{key} must be a finite number{' ' + within if within else ''}, got {_shown(value)}")
     if gt is not None and not value > gt:
-        raise SceneError(f"{key} must be > {gt}, got {value!r}")
+        raise SceneError(f"{key} must be > {gt}, got {_shown(value)}")
     if lo is not None and value < lo:
-        raise SceneError(f"{key} must be >= {lo}, got {value!r}")
+        raise SceneError(f"{key} must be >= {lo}, got {_shown(value)}")
     if hi is not None and value > hi:
-        raise SceneError(f"{key} must be <= {hi}, got {value!r}")
+        raise SceneError(f"{key} must be <= {hi}, got {_shown(value)}")
     return value if integer else float(value)
 
 

@@ -68,6 +68,11 @@ def test_bad_arguments_exit_2_with_one_error_line(argv, needle, capsys, tmp_path
     ('[printer]\nprofile = "ender"\n', "choose one of: hyrel-30m, marlin"),
     ('[printer]\ntravel_speed_mm_s = -20\n', "printer.travel_speed_mm_s must be >= 0.01"),
     ('name = "a\\nb"\n', "is not valid"),
+    # TOML integers have no size limit: one beyond the float range overflowed math.isfinite (exit 1,
+    # fuzz of the CLI); the message cuts the value short
+    ('[fold]\nlayers = 1' + '0' * 400 + '\n', "fold.layers must be a finite number >= 1 and <= 1000, got 1000"),
+    ('[fold]\nwidth_mm = 1' + '0' * 400 + '\n', "fold.width_mm must be a finite number > 0 and <= 500"),
+    ('[printer]\norigin_mm = [1' + '0' * 400 + ', 0]\n', "printer.origin_mm[0] must be a finite number"),
 ])
 def test_bad_scene_writes_nothing(text, needle, capsys, tmp_path):
     scene = tmp_path / "bad.toml"
