@@ -491,6 +491,10 @@ RUNTIME_REJECTS = [
      "line_width_mm = layer_height_mm = 0.05 (marlin): 'line widths must be >= the layer height for the "
      "rounded-rectangle cross-section (min width 0.05 mm, layer height 0.05 mm)' names no key, and 0.05 >= 0.05 "
      "holds as printed"),
+    ("first-layer-thicker-than-the-line", '[fold]\nwidth_mm = 2\nlength_mm = 3\nlayers = 1\n[printer]\nprofile = "marlin"\n'
+     'first_layer_height_mm = 5\n[outputs]\nwant = ["gcode"]\n', ["printer.first_layer_height_mm = 5 mm"],
+     "a 5 mm first layer under 0.2 mm lines (marlin): the message gave the layer height 0.1 mm, which the "
+     "widths clear, not the first layer's 5 mm that fails (CLI fuzz)"),
 ]
 PRINTER_HUGE = ["max_z_mm", "print_speed_mm_s", "travel_speed_mm_s", "z_speed_mm_s", "z_hop_mm", "retract_mm",
                 "nozzle_diameter_mm", "syringe_diameter_mm", "flow_multiplier", "pulses_per_ul"]

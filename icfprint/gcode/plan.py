@@ -168,9 +168,15 @@ def plan_moves(toolpaths: Toolpaths, profile: PrinterProfile, *, line_width_mm: 
     h_path = np.where(layer == 0, profile.first_layer_height_mm, layer_height_mm)
 
     if profile.dialect == "marlin":
-        if np.any(width < h_path[np.repeat(np.arange(n_paths), np.diff(starts))] - 1e-12):
+        h_vertex = h_path[np.repeat(np.arange(n_paths), np.diff(starts))]
+        short = width < h_vertex - 1e-12
+        if np.any(short):
+            # name the height that fails: the first layer's own (printer.first_layer_height_mm) can differ
+            worst = int(np.argmax(h_vertex - width))
+            which = "printer.first_layer_height_mm" if layer[np.searchsorted(starts, worst, side="right") - 1] == 0 \
+                else "the layer height"
             raise ValueError("line widths must be >= the layer height for the rounded-rectangle cross-section "
-                             f"(min width {width.min():g} mm, layer height {layer_height_mm:g} mm)")
+                             f"(width {width[worst]:g} mm under {which} = {h_vertex[worst]:g} mm)")
         area = line_cross_section(seg_width, h_path[seg_path]) * profile.flow_multiplier
         nominal_area = line_cross_section(line_width_mm, h_path) * profile.flow_multiplier
     else:  # Repetrel meters W x Z per mm, Z the height M221 last set: the first layer's own (see dialects)
