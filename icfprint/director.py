@@ -15,6 +15,7 @@ director) to 0, the perpendicular one.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import os
@@ -393,12 +394,18 @@ def grid_line_field_interpolator(theta: np.ndarray, mask: np.ndarray, pixel_mm: 
     return angle
 
 
+MAX_GRID_ANGLE_RAD = 1.0e6  # |theta| of a grid pixel: beyond this, float64 keeps under 1e-10 rad of it
+
+
 def from_grid(*, theta, mask, pixel_mm, origin_mm, name: str = "grid") -> DirectorField:
     """Director field from pixel angles theta (nx, ny), axis 0 = x; pixel [i, j] centred at origin + (i, j)*pixel.
 
     The region is the union of the mask's pixel squares (one region per connected part).
     """
-    theta = np.asarray(theta, dtype=float)
+    theta = np.asarray(theta)
+    if theta.dtype.kind not in "iuf":  # a complex theta lost its imaginary part with a warning on stderr
+        raise ValueError(f"theta must be real angles in radians, got {theta.dtype} values")
+    theta = theta.astype(float)
     mask = np.asarray(mask)
     if theta.ndim != 2:
         raise ValueError(f"theta must be a 2-D array (nx, ny), got shape {theta.shape}")
@@ -413,6 +420,12 @@ def from_grid(*, theta, mask, pixel_mm, origin_mm, name: str = "grid") -> Direct
     if not np.all(np.isfinite(theta[mask])):
         bad = np.argwhere(mask & ~np.isfinite(theta))[0]
         raise ValueError(f"theta must be finite inside the mask; pixel {tuple(int(v) for v in bad)} is not")
+    # 2 theta overflowed cos and sin at 1e308 (numpy warnings, then "not finite" for a finite input), and
+    # far below that an angle in radians has lost its meaning: a director is an angle modulo pi
+    if np.any(np.abs(theta[mask]) > MAX_GRID_ANGLE_RAD):
+        bad = np.argwhere(mask & (np.abs(theta) > MAX_GRID_ANGLE_RAD))[0]
+        raise ValueError(f"theta must be an angle in radians within +-{MAX_GRID_ANGLE_RAD:g} inside the mask; "
+                         f"pixel {tuple(int(v) for v in bad)} is {theta[tuple(bad)]:g}")
     pixel = positive_number(pixel_mm, "pixel_mm")
     if not 1e-4 <= pixel <= 100.0:  # 0.1 µm .. 10 cm: beyond that a grid is no print pattern
         raise ValueError(f"pixel_mm must be in [1e-4, 100] mm, got {pixel!r}")
@@ -482,6 +495,10 @@ def load_npz(path) -> DirectorField:
         pixel, origin = data["pixel_mm"], data["origin_mm"]
     if np.shape(pixel) not in ((), (1,)):
         raise ValueError(f"grid file {path!r}: key pixel_mm must be a scalar, got shape {np.shape(pixel)}")
+    # float() took True as 1 mm and the text "0.1" as 0.1 mm
+    for key, value in (("pixel_mm", pixel), ("origin_mm", origin)):
+        if np.asarray(value).dtype.kind not in "iuf":
+            raise ValueError(f"grid file {path!r}: key {key} must hold numbers (mm), got {np.asarray(value).dtype} values")
     try:
         return from_grid(theta=theta, mask=mask, pixel_mm=float(np.ravel(pixel)[0]), origin_mm=origin,
                          name=os.path.splitext(os.path.basename(path))[0])
@@ -489,11 +506,22 @@ def load_npz(path) -> DirectorField:
         raise ValueError(f"grid file {path!r}: {exc}") from None
 
 
+@contextlib.contextmanager
+def _text_file(path: str):
+    """A pattern text file's lines: UTF-8 with or without a byte-order mark (spreadsheets write one); any
+    other encoding is bad input that names the file (a decode error was reported without it)."""
+    try:
+        with open(path, encoding="utf-8-sig") as handle:
+            yield handle
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path!r} is not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+
+
 def _read_csv_matrix(path: str) -> np.ndarray:
     if not os.path.isfile(path):
         raise ValueError(f"pattern file {path!r} does not exist")
     rows = []
-    with open(path, encoding="utf-8") as handle:
+    with _text_file(path) as handle:
         for lineno, line in enumerate(handle, start=1):
             if not line.strip():
                 continue
@@ -512,7 +540,7 @@ def _read_config(path: str) -> dict[str, str]:
     if not os.path.isfile(path):
         raise ValueError(f"pattern file {path!r} does not exist (needed for PrintRadius)")
     config = {}
-    with open(path, encoding="utf-8") as handle:
+    with _text_file(path) as handle:
         for line in handle:
             parts = line.split(None, 1)
             if len(parts) == 2 and not parts[0].startswith("#"):

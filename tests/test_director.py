@@ -307,6 +307,21 @@ def test_vector_slicer_errors(tmp_path):
         director.load_vector_slicer(empty, line_width_mm=0.2)
 
 
+def test_vector_slicer_files_with_a_byte_order_mark_are_read(tmp_path):
+    """Spreadsheets save CSV as UTF-8 with a byte-order mark: such files were refused as 'line 1: not a
+    comma-separated list of numbers' (CLI fuzz). They load to the same field as without one."""
+    shape = [[0, 0, 0], [0, 1, 1], [0, 1, 1]]
+    theta = [[0.0, 0.0, 0.0], [0.0, 0.1, 0.2], [0.0, 0.3, 0.4]]
+    plain = director.load_vector_slicer(_write_folder(tmp_path / "plain", shape, theta), line_width_mm=0.2)
+    marked = _write_folder(tmp_path / "marked", shape, theta)
+    for name in ("shape.csv", "theta_field.csv", "config.txt"):
+        (marked / name).write_bytes(b"\xef\xbb\xbf" + (marked / name).read_bytes())
+    with_mark = director.load_vector_slicer(marked, line_width_mm=0.2)
+    x, y = np.meshgrid(np.linspace(0.0, 0.08, 5), np.linspace(0.0, 0.08, 5))
+    assert with_mark.bounds == plain.bounds
+    np.testing.assert_array_equal(with_mark.angle(x, y), plain.angle(x, y))
+
+
 def test_vector_slicer_xy_fields(tmp_path):
     folder = _write_folder(tmp_path / "xy", [[1, 1], [1, 1]], None)
     ang = np.array([[0.1, 0.2], [1.4, -1.5]])

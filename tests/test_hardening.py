@@ -662,6 +662,15 @@ NPZ_CASES = {
                    "pixel_mm = 1e300: shapely RuntimeWarnings on stderr before the error line"),
     "tiny-pixel": (dict(theta=THETA, mask=MASK, pixel_mm=1e-9, origin_mm=[0.0, 0.0]),
                    "pixel_mm = 1e-9: 'shape too small to slice' names neither the file nor pattern.file"),
+    # CLI fuzz (helper, this pass)
+    "complex-theta": (dict(theta=THETA.astype(complex), mask=MASK, pixel_mm=0.1, origin_mm=[0.0, 0.0]),
+                      "a complex theta sliced with a ComplexWarning on stderr, its imaginary part dropped"),
+    "huge-theta": (dict(theta=np.full_like(THETA, 1e308), mask=MASK, pixel_mm=0.1, origin_mm=[0.0, 0.0]),
+                   "theta = 1e308: overflow RuntimeWarnings on stderr, then 'must have finite theta'"),
+    "bool-pixel": (dict(theta=THETA, mask=MASK, pixel_mm=np.array(True), origin_mm=[0.0, 0.0]),
+                   "pixel_mm = True was read as 1 mm (exit 0)"),
+    "text-pixel": (dict(theta=THETA, mask=MASK, pixel_mm=np.array("0.1"), origin_mm=[0.0, 0.0]),
+                   "pixel_mm = '0.1' (text) was read as 0.1 mm (exit 0)"),
 }
 
 
@@ -732,6 +741,10 @@ VECTOR_SLICER_CASES = {
     "tiny-print-radius": (_replace_bytes("config.txt", b"PrintRadius 1e-300\n"),
                           "config.txt PrintRadius 1e-300: 'Maximum allowed size exceeded' names neither the "
                           "folder nor pattern.file"),
+    "latin1-config": (_replace_bytes("config.txt", "PrintRadius 2.5 # \u00b5m\n".encode("latin-1")),
+                      "a Latin-1 config.txt: the decode error named no file (CLI fuzz)"),
+    "huge-theta": (_rewrite("theta_field.csv", lambda t: t.replace("0.00000000", "1e308")),
+                   "theta 1e308 in the CSV: overflow RuntimeWarnings on stderr (CLI fuzz)"),
     "binary-shape": (_replace_bytes("shape.csv", bytes(range(256))),
                      "a binary shape.csv: \"'utf-8' codec can't decode byte 0x80\" names no file "
                      "(director._read_csv_matrix lets UnicodeDecodeError through)"),
