@@ -2,12 +2,16 @@
 
 Every file is first written in full to a hidden temporary file in the output folder, then all are
 renamed into place (a rename within one folder is atomic on POSIX). A run that fails before the rename
-step leaves no partial file and leaves earlier files unchanged.
+step leaves no partial file and leaves earlier files unchanged. The earlier files are kept as hidden
+hard links until every rename has succeeded: if one fails (an immutable or otherwise locked file), the
+renames already done are undone, so the folder holds the earlier run's files, not a mix.
 """
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
+import uuid
 from pathlib import Path
 from typing import Mapping
 
@@ -33,6 +37,25 @@ def prepare_out_dir(out_dir: str | Path) -> Path:
     if not os.access(out, os.W_OK | os.X_OK):
         raise OutputError(f"--out {out} is not writable")
     return out
+
+
+def _keep_earlier(final: Path) -> Path | None:
+    """A hidden second name for the file ``final`` holds now (None if there is none): a hard link, or a
+    copy where the file system has none (or refuses one, as for an immutable file)."""
+    if not final.exists():
+        return None
+    keep = final.with_name(f".{final.name}.{uuid.uuid4().hex}.old")
+    try:
+        os.link(final, keep)
+    except OSError:
+        shutil.copy2(final, keep)
+    return keep
+
+
+def _discard(paths) -> None:
+    for path in paths:
+        if path is not None:
+            Path(path).unlink(missing_ok=True)
 
 
 def write_files(out_dir: str | Path, files: Mapping[str, bytes | str]) -> list[Path]:
@@ -61,14 +84,29 @@ def write_files(out_dir: str | Path, files: Mapping[str, bytes | str]) -> list[P
         for tmp, _ in staged:
             Path(tmp).unlink(missing_ok=True)
         raise
+
+    # The earlier files are kept under hidden names until every rename has succeeded.
+    kept: list[Path | None] = []
+    try:
+        for _, final in staged:
+            kept.append(_keep_earlier(final))
+    except OSError as exc:
+        _discard(kept + [Path(tmp) for tmp, _ in staged])
+        raise OutputError(f"cannot replace {final}: {exc.strerror or exc}") from None
     done = 0
     try:
         for tmp, final in staged:
             os.chmod(tmp, 0o644)
             os.replace(tmp, final)
             done += 1
-    except OSError as exc:  # should not happen after the checks above; leave no temporary file behind
-        for tmp, _ in staged[done:]:
-            Path(tmp).unlink(missing_ok=True)
-        raise OutputError(f"cannot write into {out}: {exc.strerror or exc}") from None
+    except OSError as exc:
+        failed = staged[done][1]
+        for (_, final), keep in zip(staged[:done], kept[:done]):  # undo: the earlier run's files again
+            try:
+                os.replace(keep, final) if keep is not None else final.unlink(missing_ok=True)
+            except OSError:
+                pass  # best effort: the error below still says which file could not be written
+        _discard(kept + [Path(tmp) for tmp, _ in staged[done:]])
+        raise OutputError(f"cannot write {failed}: {exc.strerror or exc}; the earlier files are kept") from None
+    _discard(kept)
     return [final for _, final in staged]

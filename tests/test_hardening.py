@@ -861,6 +861,34 @@ def test_unreadable_scene_file(content, tmp_path):
     assert_bad_input(code, err, [str(scene)])
 
 
+@pytest.mark.parametrize("existed", [True, False], ids=["earlier-files", "no-earlier-files"])
+def test_a_rename_that_fails_part_way_leaves_the_earlier_files(existed, tmp_path, monkeypatch):
+    """CLI fuzz: with the report made immutable (chattr +i), a run renamed the G-code and the picture into
+    place, then failed on the report: new G-code beside an old report. The renames already done are now
+    undone (the earlier files kept as hidden links until the last rename), and the error names the file.
+    The failure is injected at the third rename, so the test runs without root."""
+    from icfprint import output
+
+    out = tmp_path / "out"
+    out.mkdir()
+    names = ["a.gcode", "a_paths.png", "a.json"]
+    if existed:
+        for name in names:
+            (out / name).write_text("OLD " + name)
+    before = snapshot(out)
+    real_replace = os.replace
+
+    def replace(src, dst):
+        if Path(dst).name == "a.json" and Path(src).name.endswith(".tmp"):
+            raise PermissionError(1, "Operation not permitted")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(output.os, "replace", replace)
+    with pytest.raises(output.OutputError, match="cannot write .*a.json: Operation not permitted"):
+        output.write_files(out, {name: "NEW " + name for name in names})
+    assert snapshot(out) == before  # hidden temporary and kept files included
+
+
 # ---------------------------------------------------------------------------------------------- arguments
 @pytest.mark.parametrize("argv, needles", [
     (["run", "--only", "gcode,../x"], ["--only"]),
