@@ -223,6 +223,42 @@ def test_lines_wider_than_the_nozzle_that_the_scene_asked_for_pass(tmp_path):
     assert "; line width: 1.2 mm" in text and check_gcode(text, printer="marlin").ok
 
 
+@pytest.mark.parametrize("printer_table, dialect, stock_code", [
+    ('bed_size_mm = [400, 400]\norigin_mm = [300, 300]\n', "hyrel-30m", "outside-bed"),
+    ('nozzle_temp_c = 40\nmin_extrude_temp_c = 30\n', "hyrel-30m", "cold-extrusion"),
+    ('profile = "marlin"\nretract_mm = 8\nmax_extrude_only_mm = 10\n', "marlin", "extrude-only"),
+    ('profile = "marlin"\nsyringe_diameter_mm = 0.5\n', "marlin", "cross-section"),
+], ids=["bed-400", "cool-ink", "long-retract", "thin-syringe"])
+def test_a_file_is_checked_against_the_printer_its_header_states(printer_table, dialect, stock_code, tmp_path):
+    """CLI fuzz: files the tool wrote for a scene's own printer (a 400 mm bed, an ink printed at 40 C, a
+    long suck-back, a thin syringe) failed `icfprint check`, which measured them against the stock
+    profile. Without --printer the checker now takes the limits from the header's printer.* lines, so
+    they pass; against the stock profile (--printer) the same file still fails where it should."""
+    from icfprint.cli import main
+
+    scene = tmp_path / "p.toml"
+    scene.write_text('name = "p"\n[pattern]\nkind = "uniform"\nshape = { kind = "rect", size_mm = [3, 1] }\n'
+                     f'[printer]\n{printer_table}[outputs]\nwant = ["gcode"]\n')
+    assert main(["slice", str(scene), "--out", str(tmp_path)]) == 0
+    text = (tmp_path / "p.gcode").read_text()
+    assert check_gcode(text).ok, check_gcode(text).summary()
+    assert stock_code in {f.code for f in check_gcode(text, printer=dialect).findings}
+
+
+def test_header_limits_that_are_not_usable_fall_back_to_the_stock_profile():
+    """A header whose printer lines do not parse keeps the stock limits (a value that is no number is
+    skipped; one the profile refuses gives a warning)."""
+    header = "; parameters:\n;   printer.max_z_mm = fifty\n;   printer.bed_size_mm = [400, 400]\n; end of header\n"
+    from icfprint.gcode.check import header_limits
+
+    assert header_limits(header + HYREL_OK) == {"bed_size_mm": (400.0, 400.0)}
+    bad = header.replace("[400, 400]", "[-1, 400]") + HYREL_OK
+    result = check_gcode(bad)
+    assert result.ok and [f.code for f in result.findings] == ["header-limits"]
+    wide = header + HYREL_OK.replace("X20", "X300")  # on the header's 400 mm bed, off the stock 200 mm one
+    assert check_gcode(wide).ok and "outside-bed" in {f.code for f in check_gcode(wide, printer="hyrel-30m").findings}
+
+
 def test_a_move_with_e0_after_a_retract_is_not_printing():
     """Review: 'G1 X.. E0' (relative: no extrusion) after a suck-back was reported as printing while
     retracted; only a move that extrudes is."""

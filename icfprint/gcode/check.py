@@ -4,7 +4,8 @@ It re-implements what matters from the printer's point of view, line by line, wi
 (strict: one ``LETTER number`` word per whitespace-separated token, comments after ``;`` or in
 parentheses) and its own machine state (position, homed, units, distance and E modes, temperatures,
 flow set). Findings carry 1-based line numbers. ``ok`` is true when there is no finding of severity
-"error".
+"error". Without a printer it measures the file against the machine the file's header states: the
+dialect's stock profile with the limits (``HEADER_LIMITS``) of the header's ``printer.*`` lines.
 
 Checks, both dialects: moves before homing (``G28``); moves without ``G90`` first (``G91`` is refused);
 moves outside the bed (0..bed_size in X/Y, 0..max_z in Z); extrusion before the head is hot (a waited
@@ -33,6 +34,7 @@ ranges (pulses ≤ 65535, prime preamble 0..5000 ms).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from dataclasses import dataclass, field
@@ -137,6 +139,34 @@ def detect_dialect(text: str) -> str | None:
     return None
 
 
+# The profile fields the checks read; a file's header lists every printer.* key it was written with
+HEADER_LIMITS = ("bed_size_mm", "max_z_mm", "min_extrude_temp_c", "syringe_diameter_mm", "nozzle_diameter_mm",
+                 "max_extrude_only_mm")
+_HEADER_LINES = 2000  # the parameter block is at the top: about 90 lines
+
+
+def header_limits(text: str) -> dict[str, float | tuple[float, ...]]:
+    """The limits the header's parameter block states (``;   printer.KEY = VALUE`` lines between
+    ``; parameters:`` and ``; end of header``), for the keys in ``HEADER_LIMITS``; values as written
+    (a number, or ``[x, y]``). A value that is not a number is left out (the stock profile's holds)."""
+    found: dict[str, float | tuple[float, ...]] = {}
+    in_block = False
+    for line in text.split("\n", _HEADER_LINES)[:_HEADER_LINES]:
+        comment = line.partition(";")[2].strip()
+        if comment.lower().startswith("parameters:"):
+            in_block = True
+        elif comment.lower().startswith("end of header"):
+            break
+        elif in_block:
+            m = re.fullmatch(r"printer\.(\w+) = (\S.*)", comment)
+            if m and m.group(1) in HEADER_LIMITS:
+                words = m.group(2).strip("[]").split(",")
+                if all(_NUMBER.match(w.strip()) for w in words):
+                    values = tuple(float(w) for w in words)
+                    found[m.group(1)] = values if m.group(2).startswith("[") else values[0]
+    return found
+
+
 def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_findings: int = 200) -> CheckResult:
     """Check G-code ``text`` for ``printer`` (a profile name, a profile, or None: the dialect the file
     declares, with that dialect's default profile)."""
@@ -152,6 +182,15 @@ def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_f
                                     message="no '; dialect:' header and no dialect-specific commands; checked as hyrel-30m"))
             dialect = "hyrel-30m"
         profile = PROFILES[dialect]
+        # the machine the file was written for: a 400 mm bed, a cooler ink or a wider syringe set in the
+        # scene made the file fail against the stock profile (CLI fuzz); --printer checks the stock one
+        stated = header_limits(text)
+        try:
+            profile = dataclasses.replace(profile, **stated)
+        except (TypeError, ValueError) as exc:
+            findings.append(Finding(line=1, code="header-limits", severity="warning",
+                                    message=f"the header's printer limits are not usable ({exc}); checked "
+                                            f"against the stock {dialect} profile"))
     elif printer in PROFILES:
         profile = PROFILES[printer]
     else:
