@@ -358,6 +358,12 @@ def _pattern(table: dict, base_dir: Path) -> PatternConfig:
         pattern = dataclasses.replace(pattern, file=str(path.resolve()))
     elif pattern.file is not None:
         raise SceneError(f"pattern.file is only used with kind = 'grid', not {pattern.kind!r}")
+    # keys the kind never reads are refused like pattern.file, not ignored (CLI fuzz): a grid's shape is
+    # its mask; only a uniform field has an angle (0, the default, is what a dumped scene writes for all)
+    if pattern.kind == "grid" and pattern.shape is not None:
+        raise SceneError("pattern.shape is not used with kind = 'grid': the grid's mask is its shape")
+    if pattern.kind != "uniform" and pattern.angle_deg != 0.0:
+        raise SceneError(f"pattern.angle_deg is only used with kind = 'uniform', not {pattern.kind!r}")
     if pattern.kind in ("radial", "azimuthal", "uniform", "arc_strip") and pattern.shape is None:
         default = {"radial": ShapeConfig(kind="disk", radius_mm=5.0),
                    "azimuthal": ShapeConfig(kind="disk", radius_mm=5.0),

@@ -258,6 +258,44 @@ def prints_variable_width(scene: Scene) -> bool:
     return scene.slice.variable_width and scene.printer.dialect == "marlin"
 
 
+# printer keys that one dialect's files never read
+DIALECT_ONLY_PRINTER_KEYS = {"hyrel-30m": ("tool", "tool_offset_mm", "pulses_per_ul", "priming_rate_pulses_s"),
+                             "marlin": ("syringe_diameter_mm", "retract_mm", "nozzle_diameter_mm",
+                                        "max_extrude_only_mm")}
+
+
+def unused_slice_keys(scene: Scene) -> list[str]:
+    """Warnings for [slice] keys set away from their defaults that this slice does not read (CLI fuzz:
+    they were accepted silently). Not refused: a user switching variable width on and off keeps both."""
+    from .scene import SliceConfig
+
+    s, default = scene.slice, SliceConfig()
+    notes = []
+    if not prints_variable_width(scene) and s.width_range != default.width_range:
+        notes.append(f"slice.width_range = {list(s.width_range)} is not used: the paths are constant width "
+                     "(it applies with slice.variable_width = true on a marlin printer)")
+    if prints_variable_width(scene) and s.bend_max_turn_deg != default.bend_max_turn_deg:
+        notes.append(f"slice.bend_max_turn_deg = {s.bend_max_turn_deg:g} is not used: variable-width paths are "
+                     "widened to their neighbours, not bent (it applies at constant width)")
+    return notes
+
+
+def unused_printer_keys(scene: Scene) -> list[str]:
+    """Warnings for [printer] keys set away from the profile's values that its dialect never writes."""
+    from .gcode.profiles import PROFILES
+
+    profile = scene.printer
+    stock = PROFILES[profile.name] if profile.name in PROFILES else None
+    notes = []
+    for dialect, keys in DIALECT_ONLY_PRINTER_KEYS.items():
+        if dialect == profile.dialect or stock is None:
+            continue
+        for key in keys:
+            if getattr(profile, key) != getattr(stock, key):
+                notes.append(f"printer.{key} is not used by {profile.dialect} files (only by {dialect})")
+    return notes
+
+
 def constant_width_note(scene: Scene) -> str | None:
     """The warning for a variable-width scene on a printer that prints one width, else None."""
     if not scene.slice.variable_width or prints_variable_width(scene):

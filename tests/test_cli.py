@@ -247,3 +247,29 @@ def test_explain_says_a_refused_run_writes_nothing(capsys, tmp_path):
     assert code == 0 and "refused: outputs.want: output 'gcode'" in out and "files: none" in out
     code, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "out")], capsys)
     assert code == 2 and err.startswith("error: outputs.want")
+
+
+@pytest.mark.parametrize("tables, warned", [
+    ('[slice]\nwidth_range = [0.5, 2.0]\n', "slice.width_range = [0.5, 2.0] is not used"),
+    ('[slice]\nvariable_width = true\nbend_max_turn_deg = 3\n[printer]\nprofile = "marlin"\n',
+     "slice.bend_max_turn_deg = 3 is not used"),
+    ('[printer]\nprofile = "marlin"\ntool = 1\npulses_per_ul = 500\n',
+     "printer.tool is not used by marlin files"),
+    ('[printer]\nretract_mm = 1.0\n', "printer.retract_mm is not used by hyrel-30m files"),
+], ids=["width-range-at-constant-width", "bend-with-variable-width", "hyrel-keys-on-marlin", "marlin-key-on-hyrel"])
+def test_keys_a_run_does_not_read_are_warned_about(tables, warned, capsys, tmp_path):
+    """CLI fuzz: these keys were accepted and changed nothing, without a word. The report now warns
+    (they are not refused: a user switching variable width or printers keeps the other's keys), and a
+    scene that leaves them at their defaults gets no such warning."""
+    scene = tmp_path / "k.toml"
+    body = 'name = "k"\n[pattern]\nkind = "uniform"\nshape = { kind = "rect", size_mm = [3, 1] }\n'
+    scene.write_text(body + tables + '[outputs]\nwant = ["gcode"]\n')
+    code, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    warnings = json.loads((tmp_path / "o" / "k.json").read_text())["warnings"]
+    assert any(warned in w for w in warnings), warnings
+    plain = tmp_path / "plain.toml"
+    plain.write_text(body + ('[printer]\nprofile = "marlin"\n' if "marlin" in tables else "") + '[outputs]\nwant = ["gcode"]\n')
+    code, _, err = run_cli(["run", str(plain), "--out", str(tmp_path / "p")], capsys)
+    assert code == 0, err
+    assert not any("is not used" in w for w in json.loads((tmp_path / "p" / "k.json").read_text())["warnings"])

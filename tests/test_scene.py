@@ -1,6 +1,7 @@
 """The strict scene loader: defaults, round trip through --print-config, and clear rejections."""
 import math
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -160,8 +161,8 @@ def test_print_config_round_trips(scene):
     ({"fold": {"type": "S*"}}, "fold.type = 'S*' is not valid; choose one of: S+, S-, A+, A-"),
     ({"fold": {"width_mm": -1}}, "fold.width_mm must be > 0"),
     ({"fold": {"width_mm": "6"}}, "fold.width_mm must be a number"),
-    ({"fold": {"width_mm": float("nan")}}, "fold.width_mm must be finite"),
-    ({"fold": {"width_mm": float("inf")}}, "fold.width_mm must be finite"),
+    ({"fold": {"width_mm": float("nan")}}, "fold.width_mm must be a finite number > 0 and <= 500"),
+    ({"fold": {"width_mm": float("inf")}}, "fold.width_mm must be a finite number > 0 and <= 500"),
     ({"fold": {"layers": 0}}, "fold.layers must be >= 1"),
     ({"fold": {"layers": 2.5}}, "fold.layers must be an integer"),
     ({"fold": {"layers": True}}, "fold.layers must be an integer"),
@@ -287,3 +288,17 @@ def test_sprung_hinge_keys_are_refused_for_another_hinge():
     for scene in (sprung, default_scene()):
         assert scene_from_dict(tomllib.loads(dump_scene(scene)), base_dir=scene.base_dir) == scene
     assert "hinge_stiffness" not in dump_scene(default_scene())
+
+
+def test_pattern_keys_the_kind_never_reads_are_refused():
+    """CLI fuzz: angle_deg on a radial or arc-strip pattern and a shape on a grid pattern were accepted
+    and had no effect (the G-code moves identical with and without them). They are refused as
+    pattern.file on other kinds is; angle_deg = 0, which a dumped scene writes for every kind, passes."""
+    for kind in ("radial", "azimuthal", "arc_strip"):
+        with pytest.raises(SceneError, match="pattern.angle_deg is only used with kind = 'uniform'"):
+            scene_from_dict({"pattern": {"kind": kind, "angle_deg": 45}})
+        scene = scene_from_dict({"pattern": {"kind": kind, "angle_deg": 0}})
+        assert scene_from_dict(tomllib.loads(dump_scene(scene)), base_dir=scene.base_dir) == scene
+    grid = Path(__file__).resolve().parents[1] / "patterns" / "vector_slicer_arc_strip"
+    with pytest.raises(SceneError, match="pattern.shape is not used with kind = 'grid'"):
+        scene_from_dict({"pattern": {"kind": "grid", "file": str(grid), "shape": {"kind": "disk", "radius_mm": 1}}})
