@@ -12,6 +12,7 @@ import os
 import shutil
 import tempfile
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
@@ -39,17 +40,46 @@ def prepare_out_dir(out_dir: str | Path) -> Path:
     return out
 
 
-def _keep_earlier(final: Path) -> Path | None:
-    """A hidden second name for the file ``final`` holds now (None if there is none): a hard link, or a
-    copy where the file system has none (or refuses one, as for an immutable file)."""
+@dataclass(frozen=True)
+class _Earlier:
+    """What an output file's name held before this write: ``existed``, and ``keep``, a hidden second name
+    for that content (None where there was none, or it could not be made)."""
+
+    existed: bool
+    keep: Path | None = None
+
+
+def _keep_earlier(final: Path) -> _Earlier:
+    """Keep the content ``final`` holds now under a hidden name: a hard link, or a copy where the file
+    system has none (or refuses one, as for an immutable file). Where neither can be made (a file this
+    user may not read) it is replaced without a way back, as before rollback existed."""
     if not final.exists():
-        return None
+        return _Earlier(existed=False)
     keep = final.with_name(f".{final.name}.{uuid.uuid4().hex}.old")
     try:
         os.link(final, keep)
     except OSError:
-        shutil.copy2(final, keep)
-    return keep
+        try:
+            shutil.copy2(final, keep)
+        except OSError:
+            keep.unlink(missing_ok=True)  # a copy that failed part-way (a full disk) leaves nothing behind
+            return _Earlier(existed=True)
+    return _Earlier(existed=True, keep=keep)
+
+
+def _put_back(final: Path, earlier: _Earlier) -> bool:
+    """Undo one rename: the earlier content back under its name (or no file, if there was none).
+    False if that cannot be done; the kept copy then stays where it is."""
+    try:
+        if earlier.keep is not None:
+            os.replace(earlier.keep, final)
+            return True
+        if not earlier.existed:
+            final.unlink(missing_ok=True)
+            return True
+    except OSError:
+        pass
+    return False
 
 
 def _discard(paths) -> None:
@@ -86,13 +116,7 @@ def write_files(out_dir: str | Path, files: Mapping[str, bytes | str]) -> list[P
         raise
 
     # The earlier files are kept under hidden names until every rename has succeeded.
-    kept: list[Path | None] = []
-    try:
-        for _, final in staged:
-            kept.append(_keep_earlier(final))
-    except OSError as exc:
-        _discard(kept + [Path(tmp) for tmp, _ in staged])
-        raise OutputError(f"cannot replace {final}: {exc.strerror or exc}") from None
+    earlier = [_keep_earlier(final) for _, final in staged]
     done = 0
     try:
         for tmp, final in staged:
@@ -101,12 +125,12 @@ def write_files(out_dir: str | Path, files: Mapping[str, bytes | str]) -> list[P
             done += 1
     except OSError as exc:
         failed = staged[done][1]
-        for (_, final), keep in zip(staged[:done], kept[:done]):  # undo: the earlier run's files again
-            try:
-                os.replace(keep, final) if keep is not None else final.unlink(missing_ok=True)
-            except OSError:
-                pass  # best effort: the error below still says which file could not be written
-        _discard(kept + [Path(tmp) for tmp, _ in staged[done:]])
-        raise OutputError(f"cannot write {failed}: {exc.strerror or exc}; the earlier files are kept") from None
-    _discard(kept)
+        lost = [(final, e) for (_, final), e in zip(staged[:done], earlier[:done]) if not _put_back(final, e)]
+        _discard([e.keep for e in earlier[done:]] + [Path(tmp) for tmp, _ in staged[done:]])
+        message = f"cannot write {failed}: {exc.strerror or exc}"
+        if not lost:
+            raise OutputError(f"{message}; the earlier files are unchanged") from None
+        where = ", ".join(f"{final} (earlier content: {e.keep})" if e.keep else str(final) for final, e in lost)
+        raise OutputError(f"{message}; already replaced and not restored: {where}") from None
+    _discard(e.keep for e in earlier)
     return [final for _, final in staged]

@@ -889,6 +889,56 @@ def test_a_rename_that_fails_part_way_leaves_the_earlier_files(existed, tmp_path
     assert snapshot(out) == before  # hidden temporary and kept files included
 
 
+def _three_old_files(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    names = ["a.gcode", "a_paths.png", "a.json"]
+    for name in names:
+        (out / name).write_text("OLD " + name)
+    return out, names
+
+
+def test_a_rename_that_cannot_be_undone_says_so_and_keeps_the_earlier_content(tmp_path, monkeypatch):
+    """Review: when putting an earlier file back failed too, its kept copy was deleted (the only copy)
+    and the error still said the earlier files were kept. The copy now stays, and the error names it."""
+    from icfprint import output
+
+    out, names = _three_old_files(tmp_path)
+    real_replace = os.replace
+
+    def replace(src, dst):
+        if Path(dst).name == "a.json" or (Path(dst).name == "a.gcode" and Path(src).name.endswith(".old")):
+            raise PermissionError(1, "Operation not permitted")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(output.os, "replace", replace)
+    with pytest.raises(output.OutputError, match="already replaced and not restored: .*a.gcode \\(earlier content: ") as err:
+        output.write_files(out, {name: "NEW " + name for name in names})
+    kept = Path(str(err.value).split("earlier content: ")[1].rstrip(")"))
+    assert kept.read_text() == "OLD a.gcode" and (out / "a_paths.png").read_text() == "OLD a_paths.png"
+
+
+def test_keeping_an_earlier_file_that_fails_part_way_leaves_nothing(tmp_path, monkeypatch):
+    """Review: where hard links fail the earlier file is copied; a copy that failed part-way (a full
+    disk) left a hidden partial file. Now it is removed, the file is replaced without a way back (as
+    before rollback existed), and a file this user may not read no longer blocks the run."""
+    from icfprint import output
+
+    out, names = _three_old_files(tmp_path)
+
+    def no_link(src, dst):
+        raise PermissionError(1, "Operation not permitted")
+
+    def half_copy(src, dst):
+        Path(dst).write_text("OL")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(output.os, "link", no_link)
+    monkeypatch.setattr(output.shutil, "copy2", half_copy)
+    output.write_files(out, {name: "NEW " + name for name in names})
+    assert snapshot(out) == {name: hashlib.sha256(f"NEW {name}".encode()).hexdigest() for name in names}
+
+
 # ---------------------------------------------------------------------------------------------- arguments
 @pytest.mark.parametrize("argv, needles", [
     (["run", "--only", "gcode,../x"], ["--only"]),
