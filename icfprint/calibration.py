@@ -170,9 +170,12 @@ def calibration_job(*, speeds_mm_s: Sequence[float] | None = None, spacings_mm: 
     params = {"calibration.speeds_mm_s": list(speeds), "calibration.spacings_mm": list(spacings),
               "calibration.priming_s": list(primings), "calibration.sample_mm": list(sample),
               "calibration.gap_mm": float(gap_mm), "slice.line_width_mm": float(line_width_mm),
-              "layer_height_mm": float(layer_height_mm), "printer.profile": profile.name, "samples": len(samples)}
-    if profile.origin_mm is not None:  # (the header's "origin on the bed" is the bed frame's, 0 0)
-        params["printer.origin_mm"] = [float(v) for v in profile.origin_mm]
+              "layer_height_mm": float(layer_height_mm), "samples": len(samples)}
+    # every printer key, as a scene's G-code lists them: `icfprint check` reads the limits from there
+    # (the header's "origin on the bed" is the bed frame's, 0 0; printer.origin_mm the user's)
+    from .scene import printer_table
+
+    params.update({f"printer.{key}": value for key, value in printer_table(profile).items()})
     gcode = write_gcode(plan, bed_profile, params=params, title=title, path_comments=comments)
     csv = calibration_csv(samples)
     from .plot.calibration import calibration_figure

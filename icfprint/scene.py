@@ -557,6 +557,13 @@ def _check_sprung_keys(table) -> None:
                          f"remove it or set hinge = \"sprung\"")
 
 
+def printer_table(profile: PrinterProfile) -> dict[str, Any]:
+    """A printer profile as its [printer] table: ``profile`` (the stock name) and every key (None omitted)."""
+    printer = _plain(profile)
+    printer.pop("dialect")
+    return {"profile": printer.pop("name"), **printer}
+
+
 def scene_to_dict(scene: Scene) -> dict[str, Any]:
     """The fully resolved scene as plain TOML-able data (None values omitted: they mean 'default')."""
     out: dict[str, Any] = {"name": scene.name}
@@ -571,9 +578,7 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
     if scene.predict.hinge != "sprung":  # (refused there on loading: see _check_sprung_keys)
         for key in SPRUNG_ONLY:
             out["predict"].pop(key)
-    printer = _plain(scene.printer)
-    printer.pop("dialect")
-    out["printer"] = {"profile": printer.pop("name"), **printer}
+    out["printer"] = printer_table(scene.printer)
     out["calibration"] = _plain(scene.calibration)
     out["outputs"] = _plain(scene.outputs)
     return out

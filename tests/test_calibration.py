@@ -166,6 +166,19 @@ def test_calibration_is_deterministic():
     assert a.gcode == b.gcode and a.csv == b.csv
 
 
+def test_a_grid_for_a_larger_bed_passes_the_checker_that_reads_its_header():
+    """Review: the calibration file's header listed only printer.profile and origin_mm, so `check`
+    measured a grid placed at (250, 250) on a 400 mm bed against the stock 200 mm one and failed it.
+    It lists every printer key now, as a scene's file does; against the stock profile it still fails."""
+    import dataclasses
+
+    job = calibration_job(profile=dataclasses.replace(PROFILES["hyrel-30m"], bed_size_mm=(400.0, 400.0),
+                                                      origin_mm=(250.0, 250.0)))
+    assert ";   printer.bed_size_mm = [400, 400]" in job.gcode
+    assert check_gcode(job.gcode).ok
+    assert "outside-bed" in {f.code for f in check_gcode(job.gcode, printer="hyrel-30m").findings}
+
+
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 

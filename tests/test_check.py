@@ -228,7 +228,13 @@ def test_lines_wider_than_the_nozzle_that_the_scene_asked_for_pass(tmp_path):
     ('nozzle_temp_c = 40\nmin_extrude_temp_c = 30\n', "hyrel-30m", "cold-extrusion"),
     ('profile = "marlin"\nretract_mm = 8\nmax_extrude_only_mm = 10\n', "marlin", "extrude-only"),
     ('profile = "marlin"\nsyringe_diameter_mm = 0.5\n', "marlin", "cross-section"),
-], ids=["bed-400", "cool-ink", "long-retract", "thin-syringe"])
+    # review: the header's limits were laid onto the stock profile, whose own cross-checks (nozzle at
+    # least its minimum, suck-back within the extrude-only limit) then refused them all, bed included
+    ('bed_size_mm = [400, 400]\norigin_mm = [300, 300]\nnozzle_temp_c = 100\nmin_extrude_temp_c = 90\n',
+     "hyrel-30m", "outside-bed"),
+    ('profile = "marlin"\nbed_size_mm = [400, 400]\norigin_mm = [300, 300]\nretract_mm = 0.1\n'
+     'max_extrude_only_mm = 0.15\npriming_s = 0\n', "marlin", "outside-bed"),
+], ids=["bed-400", "cool-ink", "long-retract", "thin-syringe", "hot-ink-bed-400", "short-extrude-only-bed-400"])
 def test_a_file_is_checked_against_the_printer_its_header_states(printer_table, dialect, stock_code, tmp_path):
     """CLI fuzz: files the tool wrote for a scene's own printer (a 400 mm bed, an ink printed at 40 C, a
     long suck-back, a thin syringe) failed `icfprint check`, which measured them against the stock
@@ -245,18 +251,22 @@ def test_a_file_is_checked_against_the_printer_its_header_states(printer_table, 
     assert stock_code in {f.code for f in check_gcode(text, printer=dialect).findings}
 
 
-def test_header_limits_that_are_not_usable_fall_back_to_the_stock_profile():
-    """A header whose printer lines do not parse keeps the stock limits (a value that is no number is
-    skipped; one the profile refuses gives a warning)."""
-    header = "; parameters:\n;   printer.max_z_mm = fifty\n;   printer.bed_size_mm = [400, 400]\n; end of header\n"
-    from icfprint.gcode.check import header_limits
+def test_header_values_that_are_not_usable_fall_back_to_the_stock_profile():
+    """A header value that does not parse as its field's type is skipped; a set the profile refuses
+    gives a warning and the stock limits; limits taken from the header are named in a warning, since a
+    hand-edited header could widen them."""
+    header = ("; parameters:\n;   printer.max_z_mm = fifty\n;   printer.bed_size_mm = [400, 400]\n"
+              ";   printer.uv = false\n;   printer.tool = 1.5\n; end of header\n")
+    from icfprint.gcode.check import header_printer
 
-    assert header_limits(header + HYREL_OK) == {"bed_size_mm": (400.0, 400.0)}
-    bad = header.replace("[400, 400]", "[-1, 400]") + HYREL_OK
-    result = check_gcode(bad)
-    assert result.ok and [f.code for f in result.findings] == ["header-limits"]
+    assert header_printer(header + HYREL_OK) == {"bed_size_mm": (400.0, 400.0), "uv": False}
+    bad = check_gcode(header.replace("[400, 400]", "[-1, 400]") + HYREL_OK)
+    assert bad.ok and [(f.code, "not usable" in f.message) for f in bad.findings] == [("header-limits", True)]
     wide = header + HYREL_OK.replace("X20", "X300")  # on the header's 400 mm bed, off the stock 200 mm one
-    assert check_gcode(wide).ok and "outside-bed" in {f.code for f in check_gcode(wide, printer="hyrel-30m").findings}
+    result = check_gcode(wide)
+    assert result.ok and [f.code for f in result.findings] == ["header-limits"]
+    assert "bed_size_mm = (400.0, 400.0) (stock (200.0, 200.0))" in result.findings[0].message
+    assert "outside-bed" in {f.code for f in check_gcode(wide, printer="hyrel-30m").findings}
 
 
 def test_a_move_with_e0_after_a_retract_is_not_printing():

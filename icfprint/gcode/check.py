@@ -5,7 +5,8 @@ It re-implements what matters from the printer's point of view, line by line, wi
 parentheses) and its own machine state (position, homed, units, distance and E modes, temperatures,
 flow set). Findings carry 1-based line numbers. ``ok`` is true when there is no finding of severity
 "error". Without a printer it measures the file against the machine the file's header states: the
-dialect's stock profile with the limits (``HEADER_LIMITS``) of the header's ``printer.*`` lines.
+dialect's stock profile with the header's ``printer.*`` values, and a warning names the limits
+(``HEADER_LIMITS``) that differ from stock.
 
 Checks, both dialects: moves before homing (``G28``); moves without ``G90`` first (``G91`` is refused);
 moves outside the bed (0..bed_size in X/Y, 0..max_z in Z); extrusion before the head is hot (a waited
@@ -37,6 +38,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import typing
 from dataclasses import dataclass, field
 
 from .profiles import PROFILES, PrinterProfile
@@ -139,17 +141,37 @@ def detect_dialect(text: str) -> str | None:
     return None
 
 
-# The profile fields the checks read; a file's header lists every printer.* key it was written with
+# The profile fields the checks read. A file's header lists the printer.* keys it was written with.
 HEADER_LIMITS = ("bed_size_mm", "max_z_mm", "min_extrude_temp_c", "syringe_diameter_mm", "nozzle_diameter_mm",
                  "max_extrude_only_mm")
 _HEADER_LINES = 2000  # the parameter block is at the top: about 90 lines
 
 
-def header_limits(text: str) -> dict[str, float | tuple[float, ...]]:
-    """The limits the header's parameter block states (``;   printer.KEY = VALUE`` lines between
-    ``; parameters:`` and ``; end of header``), for the keys in ``HEADER_LIMITS``; values as written
-    (a number, or ``[x, y]``). A value that is not a number is left out (the stock profile's holds)."""
-    found: dict[str, float | tuple[float, ...]] = {}
+def _header_value(text: str, hint) -> object:
+    """One header value typed as the profile field's hint (a number, ``[x, y, ...]``, true/false), None
+    if it does not parse as that."""
+    text = text.strip()
+    if hint is bool:
+        return {"true": True, "false": False}.get(text)
+    words = text[1:-1].split(",") if text.startswith("[") and text.endswith("]") else [text]
+    if not all(_NUMBER.match(w.strip()) for w in words):
+        return None
+    numbers = tuple(float(w) for w in words)
+    if text.startswith("["):
+        return numbers
+    if hint is int:
+        return int(numbers[0]) if numbers[0].is_integer() else None
+    return numbers[0]
+
+
+def header_printer(text: str) -> dict[str, object]:
+    """The printer the header's parameter block states (``;   printer.KEY = VALUE`` lines between
+    ``; parameters:`` and ``; end of header``): every PrinterProfile field it lists with a value of the
+    field's type. Reading all of them, not only the limits, keeps the profile's own cross-checks (a
+    nozzle hot enough for its minimum, a suck-back within the extrude-only limit) true of the file."""
+    hints = typing.get_type_hints(PrinterProfile)
+    settable = {f.name for f in dataclasses.fields(PrinterProfile)} - {"name", "dialect", "origin_mm"}
+    found: dict[str, object] = {}
     in_block = False
     for line in text.split("\n", _HEADER_LINES)[:_HEADER_LINES]:
         comment = line.partition(";")[2].strip()
@@ -159,12 +181,30 @@ def header_limits(text: str) -> dict[str, float | tuple[float, ...]]:
             break
         elif in_block:
             m = re.fullmatch(r"printer\.(\w+) = (\S.*)", comment)
-            if m and m.group(1) in HEADER_LIMITS:
-                words = m.group(2).strip("[]").split(",")
-                if all(_NUMBER.match(w.strip()) for w in words):
-                    values = tuple(float(w) for w in words)
-                    found[m.group(1)] = values if m.group(2).startswith("[") else values[0]
+            if m and m.group(1) in settable:
+                value = _header_value(m.group(2), hints[m.group(1)])
+                if value is not None:
+                    found[m.group(1)] = value
     return found
+
+
+def _stated_profile(text: str, stock: PrinterProfile, findings: list) -> PrinterProfile:
+    """``stock`` with the printer the header states; the limits that differ from stock are named in a
+    warning, since they decide what the checks let pass (a hand-edited header can widen them)."""
+    try:
+        profile = dataclasses.replace(stock, **header_printer(text))
+    except (TypeError, ValueError) as exc:
+        findings.append(Finding(line=1, code="header-limits", severity="warning",
+                                message=f"the header's printer values are not usable ({exc}); checked against "
+                                        f"the stock {stock.name} profile"))
+        return stock
+    changed = [f"{k} = {getattr(profile, k)!r} (stock {getattr(stock, k)!r})" for k in HEADER_LIMITS
+               if getattr(profile, k) != getattr(stock, k)]
+    if changed:
+        findings.append(Finding(line=1, code="header-limits", severity="warning",
+                                message="checked against the header's printer limits, not the stock "
+                                        f"{stock.name} profile's: {'; '.join(changed)}"))
+    return profile
 
 
 def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_findings: int = 200) -> CheckResult:
@@ -181,16 +221,9 @@ def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_f
             findings.append(Finding(line=1, code="unknown-dialect", severity="warning",
                                     message="no '; dialect:' header and no dialect-specific commands; checked as hyrel-30m"))
             dialect = "hyrel-30m"
-        profile = PROFILES[dialect]
         # the machine the file was written for: a 400 mm bed, a cooler ink or a wider syringe set in the
         # scene made the file fail against the stock profile (CLI fuzz); --printer checks the stock one
-        stated = header_limits(text)
-        try:
-            profile = dataclasses.replace(profile, **stated)
-        except (TypeError, ValueError) as exc:
-            findings.append(Finding(line=1, code="header-limits", severity="warning",
-                                    message=f"the header's printer limits are not usable ({exc}); checked "
-                                            f"against the stock {dialect} profile"))
+        profile = _stated_profile(text, PROFILES[dialect], findings)
     elif printer in PROFILES:
         profile = PROFILES[printer]
     else:
@@ -481,11 +514,11 @@ def _line_rule(text: str) -> _LineRule | None:
     if not (flow and first):
         return None
     bore = re.search(r"E = line volume / ([0-9.]+) mm2", head)
-    nozzle = re.search(r"^;\s+printer\.nozzle_diameter_mm = ([0-9.]+)\s*$", head, re.MULTILINE)
+    nozzle = header_printer(text).get("nozzle_diameter_mm")
     width = re.search(r"^; line width: ([0-9.]+) mm", head, re.MULTILINE)
     return _LineRule(flow=float(flow.group(1)), first_layer_mm=float(first.group(1)),
                      bore_mm2=float(bore.group(1)) if bore else None,
-                     nozzle_mm=float(nozzle.group(1)) if nozzle else None,
+                     nozzle_mm=nozzle,
                      line_width_mm=float(width.group(1)) if width else None)
 
 
