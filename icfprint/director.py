@@ -15,8 +15,10 @@ director) to 0, the perpendicular one.
 """
 from __future__ import annotations
 
+import codecs
 import contextlib
 import functools
+import io
 import math
 import os
 from dataclasses import dataclass, field
@@ -367,8 +369,10 @@ def grid_line_field_interpolator(theta: np.ndarray, mask: np.ndarray, pixel_mm: 
     lattice of pixel centres the interpolant is clamped to the nearest edge pixels.
     """
     nx, ny = theta.shape
-    c2 = np.where(mask, np.cos(2.0 * theta), 0.0)
-    s2 = np.where(mask, np.sin(2.0 * theta), 0.0)
+    # outside the mask theta means nothing and may be anything (1e308 overflowed 2 theta with warnings)
+    inside = np.where(mask, theta, 0.0)
+    c2 = np.where(mask, np.cos(2.0 * inside), 0.0)
+    s2 = np.where(mask, np.sin(2.0 * inside), 0.0)
     weight_mask = mask.astype(float)
     ox, oy = origin_mm
 
@@ -509,12 +513,16 @@ def load_npz(path) -> DirectorField:
 @contextlib.contextmanager
 def _text_file(path: str):
     """A pattern text file's lines: UTF-8 with or without a byte-order mark (spreadsheets write one); any
-    other encoding is bad input that names the file (a decode error was reported without it)."""
+    other encoding is bad input that names the file and the line (a decode error named neither)."""
+    with open(path, "rb") as handle:
+        raw = handle.read()
+    body = raw[3:] if raw.startswith(codecs.BOM_UTF8) else raw
     try:
-        with open(path, encoding="utf-8-sig") as handle:
-            yield handle
+        text = body.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ValueError(f"{path!r} is not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+        line = body.count(b"\n", 0, exc.start) + 1
+        raise ValueError(f"{path!r} line {line} is not UTF-8 text ({exc.reason})") from None
+    yield io.StringIO(text, newline=None)  # universal newlines, as text-mode open() reads
 
 
 def _read_csv_matrix(path: str) -> np.ndarray:
@@ -598,5 +606,8 @@ def load_vector_slicer(folder, *, line_width_mm) -> DirectorField:
     pixel = width / (2.0 * print_radius)
     i_first = int(np.flatnonzero(mask.any(axis=1))[0])
     j_first = int(np.flatnonzero(mask.any(axis=0))[0])
-    return from_grid(theta=theta, mask=mask, pixel_mm=pixel, origin_mm=(-i_first * pixel, -j_first * pixel),
-                     name=os.path.basename(os.path.normpath(folder)))
+    try:
+        return from_grid(theta=theta, mask=mask, pixel_mm=pixel, origin_mm=(-i_first * pixel, -j_first * pixel),
+                         name=os.path.basename(os.path.normpath(folder)))
+    except ValueError as exc:  # (the angle range, the pixel size: the file they come from named, as above)
+        raise ValueError(f"{sources[0]!r}: {exc}") from None

@@ -322,6 +322,37 @@ def test_vector_slicer_files_with_a_byte_order_mark_are_read(tmp_path):
     np.testing.assert_array_equal(with_mark.angle(x, y), plain.angle(x, y))
 
 
+def test_grid_values_outside_the_mask_are_not_read(recwarn):
+    """Review: theta = 1e308 or inf outside the mask (where it means nothing) overflowed cos(2 theta) with
+    RuntimeWarnings on stderr. The field is the same as with zeros there, and nothing is warned."""
+    mask = np.ones((20, 8), dtype=bool)
+    mask[0, :2] = False
+    garbage = np.zeros((20, 8))
+    garbage[0, 0], garbage[0, 1] = 1e308, np.inf
+    f, g = (director.from_grid(theta=t + np.where(mask, 0.3, 0.0), mask=mask, pixel_mm=0.1, origin_mm=(0.0, 0.0))
+            for t in (garbage, np.zeros((20, 8))))
+    x, y = np.meshgrid(np.linspace(0.0, 1.9, 7), np.linspace(0.0, 0.7, 5))
+    np.testing.assert_array_equal(f.angle(x, y), g.angle(x, y))
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+def test_pattern_text_that_is_not_utf8_names_the_file_and_line(tmp_path):
+    """Review: the decode error gave the byte offset within the decoder's chunk (20 001 ASCII bytes and
+    then 0xff read as 'byte 3617'). It names the line now, counted in the file."""
+    shape = [[1, 1], [1, 1]]
+    folder = _write_folder(tmp_path / "latin", shape, [[0.0, 0.0], [0.0, 0.0]])
+    (folder / "theta_field.csv").write_bytes(b"0,0\n" * 5000 + b"0,\xff\n")
+    with pytest.raises(ValueError, match=r"theta_field.csv' line 5001 is not UTF-8 text"):
+        director.load_vector_slicer(folder, line_width_mm=0.2)
+
+
+def test_vector_slicer_angles_out_of_range_name_their_file(tmp_path):
+    """Review: the angle-range error from from_grid reached the user without the CSV's name."""
+    folder = _write_folder(tmp_path / "huge", [[1, 1], [1, 1]], [[0.0, 0.0], [0.0, 1e7]])
+    with pytest.raises(ValueError, match=r"theta_field.csv': theta must be an angle in radians within"):
+        director.load_vector_slicer(folder, line_width_mm=0.2)
+
+
 def test_vector_slicer_xy_fields(tmp_path):
     folder = _write_folder(tmp_path / "xy", [[1, 1], [1, 1]], None)
     ang = np.array([[0.1, 0.2], [1.4, -1.5]])
