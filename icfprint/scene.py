@@ -108,10 +108,10 @@ class SliceConfig:
     insert_ratio: float | None = _f(None, min=0.3, max=1.0,
                                     doc="x spacing: a new line starts in a gap this wide on both sides; default 0.76 "
                                         "(the termination ratio if that is set, or with variable width)")
-    gap_ratio: float | None = _f(None, min=0, max=1.0,
+    gap_ratio: float | None = _f(None, min=0.3, max=1.0,
                                  doc="x spacing: a line end stopped beside one neighbour goes on while the gap it "
-                                     "leaves is wider than 2 x this; default 0.8 (variable width: the termination "
-                                     "ratio), 0 = ends not continued")
+                                     "leaves is wider than 2 x this; default the larger of 0.8 and the termination "
+                                     "ratio (variable width: the termination ratio)")
     edge_max_error_deg: float | None = _f(None, min=0, max=90,
                                           doc="a contour line runs along an edge or seam where the director is "
                                               "within this angle of it; default 15, 0 = no contours")
@@ -205,7 +205,10 @@ def _type_name(tp) -> str:
 
 def _shown(value) -> str:
     """A value for an error message: TOML integers have no size limit, so a long one is cut short."""
-    text = repr(value)
+    try:
+        text = repr(value)
+    except ValueError:  # an int beyond Python's 4300-digit str() limit (only through the Python API)
+        return f"an integer of {value.bit_length()} bits"
     return text if len(text) <= 40 else f"{text[:20]}... ({len(text)} characters)"
 
 
@@ -506,6 +509,9 @@ def load_scene(path: str | Path) -> Scene:
         raise SceneError(f"scene {path} is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"scene {path} is not valid TOML: {exc}") from None
+    except ValueError:  # an integer of more than 4300 digits: Python's int() limit, not a TOML error
+        raise SceneError(f"scene {path} holds an integer of more than 4300 digits: no scene value is that "
+                         "large") from None
     return scene_from_dict(data, base_dir=path.resolve().parent, default_name=_safe_stem(path.stem))
 
 

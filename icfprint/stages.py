@@ -261,7 +261,7 @@ def prints_variable_width(scene: Scene) -> bool:
 # printer keys that one dialect's files never read
 DIALECT_ONLY_PRINTER_KEYS = {"hyrel-30m": ("tool", "tool_offset_mm", "pulses_per_ul", "priming_rate_pulses_s"),
                              "marlin": ("syringe_diameter_mm", "retract_mm", "nozzle_diameter_mm",
-                                        "max_extrude_only_mm")}
+                                        "max_extrude_only_mm", "bed_temp_c")}
 
 
 def unused_slice_keys(scene: Scene) -> list[str]:

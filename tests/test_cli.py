@@ -73,6 +73,7 @@ def test_bad_arguments_exit_2_with_one_error_line(argv, needle, capsys, tmp_path
     ('[fold]\nlayers = 1' + '0' * 400 + '\n', "fold.layers must be a finite number >= 1 and <= 1000, got 1000"),
     ('[fold]\nwidth_mm = 1' + '0' * 400 + '\n', "fold.width_mm must be a finite number > 0 and <= 500"),
     ('[printer]\norigin_mm = [1' + '0' * 400 + ', 0]\n', "printer.origin_mm[0] must be a finite number"),
+    ('[fold]\nlayers = 1' + '0' * 5000 + '\n', "holds an integer of more than 4300 digits"),  # tomllib's own limit
 ])
 def test_bad_scene_writes_nothing(text, needle, capsys, tmp_path):
     scene = tmp_path / "bad.toml"

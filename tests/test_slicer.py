@@ -819,15 +819,16 @@ def test_gap_ratio_trades_holes_for_overlap():
     wider than 2 x gap_ratio x spacing. On the arc strip (lines converging towards its top edge, every
     other one stopped) 0.7 against the default 0.8 continues ends into the gaps: measured 94.3 / 9.1 ->
     95.4 / 10.8 % coverage / overlap; asserted with half of each change as margin. The scored raster is
-    the quality module's, not the fill's occupancy rasters. 0 continues no end: no more printed length
-    than the default, which continues some."""
+    the quality module's, not the fill's occupancy rasters. A higher ratio continues fewer ends: 1 prints
+    no more than the default (the strip's gaps are under 2 x 0.8 spacings)."""
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     assert SliceSettings().gap_extension == 0.8 and SliceSettings(gap_ratio=0.7).gap_extension == 0.7
-    (_, default), (_, lower), (_, off) = (_quality(field, gap_ratio=g) for g in (None, 0.7, 0.0))
+    assert SliceSettings(termination_ratio=0.9).gap_extension == 0.9
+    (_, default), (_, lower), (_, higher) = (_quality(field, gap_ratio=g) for g in (None, 0.7, 1.0))
     assert lower["coverage"] > default["coverage"] + 0.005
     assert lower["overlap"] > default["overlap"] + 0.008
-    assert off["printed_length_mm"] <= default["printed_length_mm"] + 1e-6 < lower["printed_length_mm"]
-    for bad in (-0.1, 1.5, True):
+    assert higher["printed_length_mm"] <= default["printed_length_mm"] + 1e-6 < lower["printed_length_mm"]
+    for bad in (0.0, 0.2, 1.5, True):
         with pytest.raises(ValueError, match="gap_ratio"):
             SliceSettings(gap_ratio=bad)
 

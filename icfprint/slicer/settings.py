@@ -55,8 +55,8 @@ class SliceSettings:
       ratio with variable width.
     * ``gap_ratio`` -- a line end stopped beside one neighbour is continued along its streamline while
       the gap it would leave between its two neighbours is wider than 2 x this x spacing (lower: fewer
-      holes, more overlap; 0: ends are not continued). None: the termination ratio with variable width,
-      at least ``CONSTANT_WIDTH_GAP_RATIO`` (0.8) at constant width.
+      holes, more overlap). None: the termination ratio with variable width; at constant width the
+      larger of it and ``CONSTANT_WIDTH_GAP_RATIO`` (0.8).
     * ``edge_max_error_deg`` -- a contour line half a width inside the boundary (or on a fold seam) is
       printed where the director runs within this angle of it (0 disables).
     * ``link_max_error_deg`` -- two path ends are joined by a printed link only if the mean angle
@@ -124,7 +124,7 @@ class SliceSettings:
     @property
     def gap_extension(self) -> float:
         """A line end stopped beside one neighbour is continued while the gap it leaves is wider than
-        2 x this x spacing: ``gap_ratio`` if given (0: not continued), else the termination ratio with
+        2 x this x spacing: ``gap_ratio`` if given, else the termination ratio with
         variable width (the neighbours widen up to that), at constant width at least 0.8
         (``CONSTANT_WIDTH_GAP_RATIO``)."""
         if self.gap_ratio is not None:
@@ -150,14 +150,11 @@ class SliceSettings:
             raise ValueError(f"slice.width_range must satisfy 0 < low <= 1 <= high <= 10, got {self.width_range!r}")
         if not (isinstance(self.layers, int) and not isinstance(self.layers, bool) and 1 <= self.layers <= 10000):
             raise ValueError(f"layers must be an int in [1, 10000], got {self.layers!r}")
-        for key in ("termination_ratio", "insert_ratio"):
+        for key in ("termination_ratio", "insert_ratio", "gap_ratio"):
             value = getattr(self, key)
             if value is not None and not (isinstance(value, (int, float)) and not isinstance(value, bool)
                                           and 0.3 <= value <= 1.0):
                 raise ValueError(f"SliceSettings.{key} must be None or in [0.3, 1.0], got {value!r}")
-        gap = self.gap_ratio
-        if gap is not None and not (isinstance(gap, (int, float)) and not isinstance(gap, bool) and 0.0 <= gap <= 1.0):
-            raise ValueError(f"SliceSettings.gap_ratio must be None or in [0, 1.0], got {gap!r}")
         if not (isinstance(self.edge_max_error_deg, (int, float)) and 0.0 <= self.edge_max_error_deg <= 90.0):
             raise ValueError(f"SliceSettings.edge_max_error_deg must be in [0, 90], got {self.edge_max_error_deg!r}")
         if not (isinstance(self.link_max_error_deg, (int, float)) and 0.0 <= self.link_max_error_deg <= 90.0):
