@@ -91,7 +91,7 @@ def _cmd_scene(args, want_override=None, drop=()) -> int:
     import dataclasses
 
     from . import report as report_mod
-    from .runner import explain, run_scene
+    from .runner import explain, plan_for, run_scene, unproducible
     from .scene import SceneError, dump_scene, OUTPUTS
 
     scene = _load(args.scene)
@@ -111,6 +111,9 @@ def _cmd_scene(args, want_override=None, drop=()) -> int:
         return EXIT_OK
     if getattr(args, "explain", False):
         sys.stdout.write(explain(scene))
+        refused = unproducible(scene, plan_for(scene))
+        if refused is not None:  # the same exit status as the run it explains (CLI fuzz: it was 0)
+            raise SceneError(refused)
         return EXIT_OK
     if scene.calibration_only:
         # run/predict/slice of such a scene would print the default S+ fold and ignore [calibration]

@@ -241,11 +241,13 @@ def test_predict_of_a_pattern_that_wants_only_gcode_gives_its_preview(capsys, tm
 
 def test_explain_says_a_refused_run_writes_nothing(capsys, tmp_path):
     """Review: for a bare [ridge] scene wanting G-code, --explain listed files (exit 0) that the run,
-    which refuses the scene (exit 2), never writes. It now shows the refusal and no files."""
+    which refuses the scene (exit 2), never writes. It now shows the refusal and no files, and exits as
+    the run would (CLI fuzz: it exited 0), with the run's error line."""
     scene = tmp_path / "r.toml"
     scene.write_text('name = "r"\n[ridge]\nradius_mm = 1.0\n[outputs]\nwant = ["gcode"]\n')
-    code, out, _ = run_cli(["run", str(scene), "--explain"], capsys)
-    assert code == 0 and "refused: outputs.want: output 'gcode'" in out and "files: none" in out
+    code, out, err = run_cli(["run", str(scene), "--explain"], capsys)
+    assert code == 2 and "refused: outputs.want: output 'gcode'" in out and "files: none" in out
+    assert err.startswith("error: outputs.want") and err.count("\n") == 1
     code, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "out")], capsys)
     assert code == 2 and err.startswith("error: outputs.want")
 

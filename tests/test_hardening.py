@@ -312,7 +312,8 @@ def valid_documents(draw):
 @FAST
 @given(doc=valid_documents())
 def test_print_config_of_any_valid_scene_loads_back_to_it(doc, tmp_path_factory):
-    """`run SCENE --print-config` prints TOML that loads to the same scene; `--explain` runs nothing."""
+    """`run SCENE --print-config` prints TOML that loads to the same scene; `--explain` runs nothing
+    and exits 2 only where the run would refuse the scene."""
     tmp = tmp_path_factory.mktemp("cfg")
     scene_file = tmp / "scene.toml"
     scene_file.write_text(tomli_w.dumps(doc))
@@ -323,8 +324,12 @@ def test_print_config_of_any_valid_scene_loads_back_to_it(doc, tmp_path_factory)
     printed.write_text(out)
     assert load_scene(printed) == dataclasses.replace(scene, base_dir=tmp)
     code, out, err = cli(["run", scene_file, "--explain", "--out", tmp / "out"])
-    assert code == 0 and "will run:" in out and err == "", err
-    assert not (tmp / "out").exists()
+    assert "will run:" in out and not (tmp / "out").exists()
+    # a plan the run would refuse (an output the scene cannot give) exits as that run would
+    if "refused:" in out:
+        assert code == 2 and err.startswith("error: ") and err.count("\n") == 1, err
+    else:
+        assert code == 0 and err == "", err
 
 
 @FAST
