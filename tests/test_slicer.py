@@ -1344,6 +1344,63 @@ def test_revert_new_crossings_puts_back_only_the_lines_a_move_made_cross():
     assert out[0] is moved[0] and out[1] is moved[1]
 
 
+def test_revert_new_crossings_exact_sees_a_crossing_through_a_shared_vertex():
+    """Knob fuzz: two edge detours took the same saw-tooth vertex into two paths, which crossed exactly
+    there; the binned kernel sees crossings between segments, not through a vertex. With ``exact`` the
+    moved lines are also tested with shapely and put back."""
+    from icfprint.slicer.fill import revert_new_crossings
+
+    before = [np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[0.0, 1.0], [1.0, 1.0]])]
+    after = [np.array([[0.0, 0.0], [0.5, 0.5], [1.0, 1.0]]), np.array([[0.0, 1.0], [0.5, 0.5], [1.0, 0.0]])]
+    assert shapely.crosses(LineString(after[0]), LineString(after[1]))
+    out = revert_new_crossings(before, after, exact=True)
+    assert out[0] is before[0] and out[1] is before[1]
+
+
+def _unit_square_grid():
+    from icfprint.slicer.grid import sample_field
+
+    field = D.uniform(shape=D.rect(size_mm=(1.0, 1.0)), angle_rad=0.0)
+    return field, sample_field(field, cell_mm=0.02, margin_mm=0.2)
+
+
+def test_a_clamp_that_would_make_paths_cross_drops_the_outside_vertices_instead():
+    """Knob fuzz: vertices the bend had pushed 0.07-0.12 mm out of the shape were moved onto the edge,
+    where line ends (or a U-turn's legs) met: paths crossed. Here line A's last vertex lies outside the
+    right edge; clamped to the edge, its last segment would cross line B's end. It is dropped instead:
+    A ends at its last vertex inside, nothing crosses, every vertex is on the shape. A clamp that
+    crosses nothing is kept (line C)."""
+    from icfprint.slicer import _clamped
+
+    field, grid = _unit_square_grid()
+    a = np.array([[0.5, 0.5], [0.98, 0.58], [1.04, 0.75]])
+    b = np.array([[0.5, 0.7], [0.99, 0.63]])
+    c = np.array([[0.5, 0.2], [0.9, 0.2], [1.03, 0.2]])
+    clamped_a = np.array([[0.5, 0.5], [0.98, 0.58], [1.0, 0.75]])
+    assert shapely.crosses(LineString(clamped_a), LineString(b))  # what a plain clamp would print
+    lines, widths = _clamped([a, b, c], [np.full(len(l), 0.2) for l in (a, b, c)], field.shape, grid)
+    assert len(lines) == 3 and np.array_equal(lines[0], a[:2]) and np.array_equal(lines[1], b) and len(widths[0]) == 2
+    np.testing.assert_allclose(lines[2][-1], [1.0, 0.2], atol=1e-6)
+    assert not any(shapely.crosses(LineString(p), LineString(q)) for i, p in enumerate(lines) for q in lines[i + 1:])
+    assert all(shapely.intersects_xy(field.shape, *line.T).all() for line in lines)
+
+
+def test_segments_still_leaving_the_shape_split_their_path():
+    """Knob fuzz: a detour put back (it crossed another path) left its chord across a saw-tooth valley,
+    0.25 mm of a 0.34 mm line outside. Such a segment now splits its path; pieces of one vertex go.
+    Here the vertices either side of the notch lie on its edges, as clamped vertices do."""
+    from icfprint.slicer import _split_where_outside
+    from icfprint.slicer.grid import sample_field
+
+    notched = shapely.Polygon([(0, 0), (1, 0), (1, 1), (0.6, 1), (0.5, 0.8), (0.4, 1), (0, 1)])
+    field = D.uniform(shape=notched, angle_rad=0.0)
+    grid = sample_field(field, cell_mm=0.02, margin_mm=0.2)
+    line = np.array([[0.1, 0.9], [0.45, 0.9], [0.55, 0.9], [0.9, 0.9]])
+    lines, widths = _split_where_outside([line, line[:2]], [np.arange(4.0), np.arange(2.0)], notched, grid)
+    assert [l.tolist() for l in lines] == [line[:2].tolist(), line[2:].tolist(), line[:2].tolist()]
+    assert [w.tolist() for w in widths] == [[0.0, 1.0], [2.0, 3.0], [0.0, 1.0]]
+
+
 def test_bending_never_makes_two_lines_cross():
     """Fuzz round 16: a 4.58 x 2.62 mm arc strip (0.178 mm lines at 0.151 mm, min_path 3 mm, three
     layers): the bend moved two line ends that met near the top edge across each other's lines, and

@@ -12,7 +12,7 @@ import numpy as np
 
 from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, ON_EDGE_RATIO, clamp_into_shape,
                    fill_streamlines, follow_the_edge, kept_vertices, polyline_length, revert_new_crossings,
-                   stretch_to_min_path)
+                   segments_leaving, stretch_to_min_path, valid_runs)
 from .grid import sample_field
 from .layers import HalfSpacingLock, assemble, offset_seeds
 from .order import EDGE_RUN_RATIO, link_paths, order_paths, splice_facing_ends
@@ -32,6 +32,9 @@ OFFSET_MIN_LENGTH_RATIO = 0.5
 # The shortest step a path keeps (mm): ten times the 0.1 um the G-code writer rounds X and Y to, so every
 # written print move moves
 MIN_STEP_MM = 1e-3
+# How far a path's segment may leave the shape (mm): the 0.1 um the G-code rounds to (chords of a curved
+# edge between vertices on it sag 0.01-0.15 um outside)
+OUTSIDE_TOLERANCE_MM = 1e-4
 
 
 class ShapeTooSmall(ValueError):
@@ -101,7 +104,7 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                                       on_edge=AT_BOUNDARY_RATIO * s.line_width_mm, shape=field.shape)
     chains = stretch_to_min_path(chains, grid, s.min_path_mm, within=LENGTH_SLACK_RATIO * s.spacing_mm,
                                  on_edge=ON_EDGE_RATIO * s.line_width_mm)
-    chains = clamp_into_shape(chains, field.shape, grid)
+    chains, chain_widths = _clamped(chains, chain_widths, field.shape, grid)
     chains, chain_widths = _without_tiny_steps(chains, chain_widths)
     chains, chain_widths = _on_the_shape(chains, chain_widths, field.shape, grid,
                                          max_detour_mm=FOLLOW_EDGE_MAX_DETOUR_RATIO * s.line_width_mm)
@@ -121,6 +124,37 @@ def _without_tiny_steps(lines, widths):
     return [l[k] for l, k in zip(lines, kept)], [w[k] for w, k in zip(widths, kept)]
 
 
+def _clamped(chains, widths, shape, grid):
+    """``clamp_into_shape``, except where moving a path's outside vertices onto the boundary makes it
+    cross another path or itself (ends of neighbouring lines, or both legs of a U-turn, pushed out by the
+    bend and snapped together onto the edge: knob fuzz, low termination ratios with serpentine turns):
+    there the outside vertices are dropped instead, the path split where they were inside it. Dropping
+    vertices keeps a subset of the segments, which crossed nothing."""
+    import shapely
+
+    clamped = clamp_into_shape(chains, shape, grid)
+    # Most clamps are float-level (a line stretched a micrometre past an edge): paths moved by under the
+    # G-code's 0.1 um are taken as clamped; the others are checked, exactly (they are few)
+    far = {k for k, (new, old) in enumerate(zip(clamped, chains))
+           if new is not old and np.abs(new - old).max() > OUTSIDE_TOLERANCE_MM}
+    if not far:
+        return clamped, widths
+    unmoved = [chains[k] if k in far else clamped[k] for k in range(len(chains))]
+    kept = revert_new_crossings(unmoved, clamped, exact=True)
+    out_lines, out_widths = [], []
+    for k, (line, width) in enumerate(zip(chains, widths)):
+        if k not in far or kept[k] is clamped[k]:
+            out_lines.append(kept[k])
+            out_widths.append(width)
+            continue
+        inside = shapely.intersects_xy(shape, line[:, 0], line[:, 1])
+        for lo, hi in valid_runs(inside):
+            if hi - lo >= 2:
+                out_lines.append(line[lo:hi])
+                out_widths.append(width[lo:hi])
+    return out_lines, out_widths
+
+
 def _on_the_shape(chains, widths, shape, grid, *, max_detour_mm: float):
     """``follow_the_edge`` (a detour into a wave of a wavy edge adds up to 0.56 mm at 0.4 mm lines; one
     round a slot deeper than a line width would run along the slot's edges over other lines' ends, and
@@ -134,8 +168,29 @@ def _on_the_shape(chains, widths, shape, grid, *, max_detour_mm: float):
     steady = _without_tiny_steps([followed[k] for k in changed], [followed_widths[k] for k in changed])
     for k, line, width in zip(changed, *steady):
         followed[k], followed_widths[k] = line, width
-    kept = revert_new_crossings(chains, followed)
-    return kept, [followed_widths[k] if kept[k] is followed[k] else widths[k] for k in range(len(chains))]
+    kept = revert_new_crossings(chains, followed, exact=True)  # detours share boundary vertices
+    kept_widths = [followed_widths[k] if kept[k] is followed[k] else widths[k] for k in range(len(chains))]
+    return _split_where_outside(kept, kept_widths, shape, grid)
+
+
+def _split_where_outside(chains, widths, shape, grid):
+    """Paths split at every segment still leaving ``shape`` by more than ``OUTSIDE_TOLERANCE_MM`` (a
+    detour put back because it crossed a path, or one too long to take): on a saw-tooth edge such a
+    chord cut 0.25 mm of a 0.34 mm line through a valley (knob fuzz). Pieces of one vertex are dropped."""
+    import shapely
+
+    cover = shape.buffer(OUTSIDE_TOLERANCE_MM)
+    shapely.prepare(cover)
+    out_lines, out_widths = [], []
+    for line, width in zip(chains, widths):
+        cuts = segments_leaving(line, cover, grid)
+        starts = [0] + [k + 1 for k in cuts]
+        stops = [k + 1 for k in cuts] + [len(line)]
+        for lo, hi in zip(starts, stops):
+            if hi - lo >= 2:
+                out_lines.append(line[lo:hi])
+                out_widths.append(width[lo:hi])
+    return out_lines, out_widths
 
 
 def offset_layer(field, settings: SliceSettings, grid, even, progress=None):

@@ -125,7 +125,7 @@ def line_owner(lines: list[np.ndarray]) -> np.ndarray:
     return np.repeat(np.arange(len(lines)), [len(l) for l in lines])
 
 
-def _valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
+def valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
     """(start, stop) index ranges of consecutive True values."""
     padded = np.concatenate([[False], valid, [False]])
     edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
@@ -160,7 +160,7 @@ def _self_clearance(points: np.ndarray, radius: float) -> np.ndarray:
     if turning.sum() > np.pi:
         import shapely
 
-        for a, b in _valid_runs(valid):
+        for a, b in valid_runs(valid):
             if b - a >= 4 and not shapely.LineString(points[a:b]).is_simple:
                 first = _first_self_crossing(points[a:b])
                 if first is not None:
@@ -347,7 +347,7 @@ def _along_director_runs(grid: FieldGrid, pts: np.ndarray, cos_max: float, min_l
         pts = np.vstack([pts[shift:-1], pts[:shift + 1]])
         along = np.concatenate([along[shift:], along[:shift]])
     # segment run [a, b) spans points a .. b
-    return [pts[a:b + 1] for a, b in _valid_runs(along) if polyline_length(pts[a:b + 1]) >= min_length]
+    return [pts[a:b + 1] for a, b in valid_runs(along) if polyline_length(pts[a:b + 1]) >= min_length]
 
 
 def _sample(curve, step: float) -> np.ndarray:
@@ -488,7 +488,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
         valid = np.ones(len(line), dtype=bool) if closed else _self_clearance(line, d_test)
         valid &= ~rasters.lookup(rasters.hard, line)
         whole = bool(valid.all())
-        for a, b in _valid_runs(valid):
+        for a, b in valid_runs(valid):
             run = line[a:b]
             if len(run) < 2:
                 continue
@@ -555,7 +555,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
             ring = is_ring(edge_run)
             valid = ((np.ones(len(edge_run), dtype=bool) if ring else _self_clearance(edge_run, d_test))
                      & ~rasters.lookup(rasters.separation, edge_run))
-            for a, b in _valid_runs(valid):
+            for a, b in valid_runs(valid):
                 run = edge_run[a:b]
                 if b - a < 2 or polyline_length(run) < min_path:
                     continue
@@ -701,13 +701,7 @@ def follow_the_edge(lines: list[np.ndarray], widths: list[np.ndarray], shape, gr
         rings.append((ring, coords[:-1], np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(coords, axis=0).T))])[:-1]))
     out_lines, out_widths = [], []
     for line, width in zip(lines, widths):
-        bad = []
-        if len(line) >= 2:
-            near = grid.distance(line) < grid.cell_mm
-            candidates = np.flatnonzero(near[:-1] | near[1:])
-            if len(candidates):
-                segments = shapely.linestrings(np.stack([line[candidates], line[candidates + 1]], axis=1))
-                bad = candidates[~shapely.covers(cover, segments)].tolist()
+        bad = segments_leaving(line, cover, grid)
         if not bad:
             out_lines.append(line)
             out_widths.append(width)
@@ -728,6 +722,22 @@ def follow_the_edge(lines: list[np.ndarray], widths: list[np.ndarray], shape, gr
         out_lines.append(np.vstack(points))
         out_widths.append(np.concatenate(point_widths))
     return out_lines, out_widths
+
+
+def segments_leaving(line: np.ndarray, cover, grid: FieldGrid) -> list[int]:
+    """Indices k of the segments line[k] -> line[k + 1] not covered by ``cover`` (a prepared polygon: the
+    shape, grown by a tolerance). Only segments with an end within a grid cell of the boundary (by the
+    grid's distance) can leave it; they are tested exactly with shapely."""
+    import shapely
+
+    if len(line) < 2:
+        return []
+    near = grid.distance(line) < grid.cell_mm
+    candidates = np.flatnonzero(near[:-1] | near[1:])
+    if not len(candidates):
+        return []
+    segments = shapely.linestrings(np.stack([line[candidates], line[candidates + 1]], axis=1))
+    return candidates[~shapely.covers(cover, segments)].tolist()
 
 
 def _edge_detour(p: np.ndarray, q: np.ndarray, shape, rings, max_extra: float) -> np.ndarray:
@@ -1144,10 +1154,34 @@ def crossing_pairs(lines: list[np.ndarray]) -> set[tuple[int, int]]:
     return set(map(tuple, pairs.tolist()))
 
 
-def revert_new_crossings(before: list[np.ndarray], after: list[np.ndarray]) -> list[np.ndarray]:
+def _exact_crossing_pairs(lines: list[np.ndarray], moved: list[int]) -> set[tuple[int, int]]:
+    """Pairs (i < j) with a ``moved`` line that cross by shapely's exact test, crossings through a shared
+    vertex included (which ``crossing_pairs``' kernel does not see): one STRtree query per moved line."""
+    import shapely
+
+    real = [k for k in range(len(lines)) if len(lines[k]) >= 2]
+    if not moved or len(real) < 2:
+        return set()
+    geoms = [shapely.LineString(lines[k]) for k in real]
+    tree = shapely.STRtree(geoms)
+    position = {k: i for i, k in enumerate(real)}
+    pairs = set()
+    for k in moved:
+        if k in position:
+            for other in tree.query(geoms[position[k]], predicate="crosses").tolist():
+                j = real[other]
+                if j != k:
+                    pairs.add((min(j, k), max(j, k)))
+    return pairs
+
+
+def revert_new_crossings(before: list[np.ndarray], after: list[np.ndarray], *,
+                         exact: bool = False) -> list[np.ndarray]:
     """``after`` (``before`` moved line by line) with every moved line that now crosses itself or another
     line (``crossing_pairs``), where ``before`` did not, put back as it was in ``before``; repeated, since a line put back can
-    cross a neighbour's move (each round puts back at least one line)."""
+    cross a neighbour's move (each round puts back at least one line). ``exact``: the moved lines are also
+    tested with shapely, which sees a crossing through a shared vertex (boundary vertices inserted into
+    two paths cross there, knob fuzz); for a few moved lines only, it costs a query per line."""
     import shapely
 
     def simple(lines):  # per line; a line of under 2 vertices counts as simple
@@ -1164,7 +1198,10 @@ def revert_new_crossings(before: list[np.ndarray], after: list[np.ndarray]) -> l
     was_simple = simple(before)
     while True:
         bad = set(np.flatnonzero(~simple(out) & was_simple).tolist())
-        pairs = sorted(crossing_pairs(out))
+        pairs = crossing_pairs(out)
+        if exact:
+            pairs |= _exact_crossing_pairs(out, [k for k in range(len(out)) if out[k] is not before[k]])
+        pairs = sorted(pairs)
         if pairs:
             # only the pairs found crossing now are looked up before the move (a whole second query of
             # every line costs as much again: 1.8 s on a 100 mm radial square's 2233 lines)
