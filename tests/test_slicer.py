@@ -1517,6 +1517,42 @@ def test_a_link_near_the_edge_is_checked_against_the_shape_itself():
     assert len(link_paths([left, right], grid, shape=shape, **kw)[0]) == 2
 
 
+def test_a_link_never_crosses_a_line_between_its_vertices():
+    """Knob fuzz: at termination ratios near 0.3 the link clearance (0.08 mm) was under half a line's
+    vertex spacing, and a link that crossed a line between two of its vertices was printed (along an
+    S+ fold's seam). Here a line across the gap has its two vertices 0.5 mm from the link, so the vertex
+    probe passes it (before the segment test the two lines were joined across it); the segment test
+    refuses the link, and the three paths cross nowhere."""
+    from icfprint.slicer.grid import sample_field
+    from icfprint.slicer.order import link_paths
+
+    shape = D.rect(size_mm=(3.0, 2.0), corner_mm=(-0.5, -1.0))
+    grid = sample_field(D.uniform(shape=shape, angle_rad=0.0), cell_mm=0.05, margin_mm=0.4)
+    a, b = np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[1.3, 0.0], [2.3, 0.0]])
+    across = np.array([[1.15, -0.5], [1.15, 0.5]])
+    kw = dict(link_max_mm=1.0, link_max_error_deg=20.0, clearance_mm=0.05)
+    assert len(link_paths([a, b], grid, **kw)[0]) == 1  # nothing in the way: one path
+    chains, _ = link_paths([a, b, across], grid, **kw)
+    assert len(chains) == 3
+    assert not any(shapely.crosses(LineString(p), LineString(q)) for i, p in enumerate(chains) for q in chains[i + 1:])
+
+
+def test_link_segments_meet_crossings_and_touches_but_not_their_own_ends():
+    """``order._Segments``: a link crossing a line between its vertices or through a vertex meets it,
+    one that starts where the line's segment ends does not; an accepted link meets a later crossing
+    link (two links crossed at a radial defect, knob fuzz) and not a parallel one."""
+    from icfprint.slicer.order import _Segments
+
+    segments = _Segments([np.array([[0.0, -1.0], [0.0, 1.0]]), np.array([[2.0, 0.0], [3.0, 0.0]])])
+    assert segments.crosses_a_line(np.array([-1.0, 0.0]), np.array([1.0, 0.0]))
+    assert segments.crosses_a_line(np.array([-1.0, 1.0]), np.array([1.0, 1.0]))  # through the end vertex
+    assert not segments.crosses_a_line(np.array([3.0, 0.0]), np.array([4.0, 1.0]))  # from its own end
+    assert not segments.crosses_a_line(np.array([0.5, 0.0]), np.array([1.5, 0.0]))
+    segments.links.append((np.array([5.0, 0.0]), np.array([6.0, 1.0])))
+    assert segments.crosses_a_link(np.array([5.0, 1.0]), np.array([6.0, 0.0]))
+    assert not segments.crosses_a_link(np.array([5.0, 0.5]), np.array([6.0, 1.5]))
+
+
 def test_an_edge_detour_never_makes_a_path_cross_another():
     """Review of fuzz round 16: on a saw-tooth top and wavy bottom (0.26 mm lines at 0.22 mm, serpentine,
     min_path 0) a segment's detour along the edge ran through the end of a 0.06 mm path ending there,

@@ -93,6 +93,63 @@ class _Vertices:
         return self.total[k] - self.arc[vertices] if end % 2 else self.arc[vertices]
 
 
+def _segments_meet(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Whether segment a -> b meets each segment c[i] -> d[i] (crossing or touching; collinear ones where
+    their boxes overlap), by the signs of the four orientations."""
+    def orient(p, q, r):
+        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+
+    o1, o2 = orient(a, b, c), orient(a, b, d)
+    o3, o4 = orient(c, d, a), orient(c, d, b)
+    boxes = ((np.minimum(c[:, 0], d[:, 0]) <= max(a[0], b[0])) & (np.maximum(c[:, 0], d[:, 0]) >= min(a[0], b[0]))
+             & (np.minimum(c[:, 1], d[:, 1]) <= max(a[1], b[1])) & (np.maximum(c[:, 1], d[:, 1]) >= min(a[1], b[1])))
+    return boxes & (o1 * o2 <= 0.0) & (o3 * o4 <= 0.0)
+
+
+class _Segments:
+    """The straight pieces a link must not meet: every line's segments (a KD-tree of their midpoints) and
+    the links accepted so far. A link may touch the segments that end at its own two end vertices.
+
+    The clearance test probes a link's neighbourhood for line *vertices*: with a clearance under half the
+    vertex spacing (termination ratios near 0.3) a line crossing a link between two vertices went unseen,
+    and two accepted links could cross each other (knob fuzz: a link along an S+ fold's seam across a
+    line, two links crossing at a radial defect, a link over its own chain's first vertex)."""
+
+    def __init__(self, lines: list[np.ndarray]):
+        parts = [(l[:-1], l[1:]) for l in lines if len(l) >= 2]
+        self.start = np.vstack([p for p, _ in parts]) if parts else np.zeros((0, 2))
+        self.stop = np.vstack([q for _, q in parts]) if parts else np.zeros((0, 2))
+        half = 0.5 * np.linalg.norm(self.stop - self.start, axis=1)
+        self.reach = float(half.max()) if len(half) else 0.0
+        self.tree = cKDTree(0.5 * (self.start + self.stop)) if len(half) else None
+        self.links: list[tuple[np.ndarray, np.ndarray]] = []
+
+    @staticmethod
+    def _meets(a, b, start, stop) -> bool:
+        hit = _segments_meet(a, b, start, stop)
+        own = (np.all(start == a, axis=1) | np.all(stop == a, axis=1)
+               | np.all(start == b, axis=1) | np.all(stop == b, axis=1))
+        return bool(np.any(hit & ~own))
+
+    def crosses_a_line(self, a: np.ndarray, b: np.ndarray) -> bool:
+        if self.tree is None:
+            return False
+        near = self.tree.query_ball_point(0.5 * (a + b), 0.5 * float(np.linalg.norm(b - a)) + self.reach)
+        return bool(near) and self._meets(a, b, self.start[near], self.stop[near])
+
+    def crosses_a_link(self, a: np.ndarray, b: np.ndarray) -> bool:
+        if not self.links:
+            return False
+        start, stop = (np.array(side) for side in zip(*self.links))
+        return self._meets(a, b, start, stop)
+
+    def copy(self) -> "_Segments":
+        other = object.__new__(_Segments)
+        other.__dict__.update(self.__dict__)
+        other.links = list(self.links)
+        return other
+
+
 def _covering(shape):
     """``shape`` grown by a nanometre and prepared: exact "lies inside" tests for joins (``covers``),
     forgiving the rounding of points computed on the boundary."""
@@ -299,6 +356,7 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
     if n < 2:
         return list(lines), (list(widths) if widths is not None else None)
     vertices = _Vertices(lines)
+    segments = _Segments(lines)
     ends = np.array([[l[0], l[-1]] for l in lines]).reshape(-1, 2)  # end 2k = start of k, 2k+1 = end of k
     # each end's heading once (an end is in many candidate pairs: ~50 per end on the 100 mm radial)
     heading = _end_headings(lines)
@@ -331,26 +389,31 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
             # 0.19 mm saw-tooth edge's valleys by 17 um): there the shape itself decides, as for U-turns
             if inside is not None and near_edge[k] and not inside.covers(shapely.LineString([a[k], b[k]])):
                 continue
+            if segments.crosses_a_line(a[k], b[k]):
+                continue
             candidates.append((float(length[k]) * (1.0 + float(err[k]) / 10.0), e1, e2))
     # every link that follows the director first, shortest (and straightest) first; a U-turn only where
     # no such link joins the ends
     candidates.sort()
     chains = _Chains(n)
     for _, e1, e2 in candidates:
-        if chains.can_join(e1, e2):
+        if chains.can_join(e1, e2) and not segments.crosses_a_link(ends[e1], ends[e2]):
             chains.join(e1, e2)
+            segments.links.append((ends[e1], ends[e2]))
     u_turn_ends = []
     if u_turn_spacing is not None:
         walk = _u_turn_candidates(lines, grid, shape, vertices, ends, heading, spacing=u_turn_spacing,
                                   on_edge=on_edge, clearance_mm=clearance_mm,
                                   edge_half_width=edge_half_width, edge_run_max_mm=edge_run_max_mm)
+        walk = [(e1, e2) for e1, e2 in walk if not segments.crosses_a_line(ends[e1], ends[e2])]
         # walked both ways round the rings; the way that joins more (fewer paths) is kept, the first on a tie
         best = None
         for order in (walk, walk[::-1]):
-            trial, joined = chains.copy(), []
+            trial, joined, links = chains.copy(), [], segments.copy()
             for e1, e2 in order:
-                if trial.can_join(e1, e2):
+                if trial.can_join(e1, e2) and not links.crosses_a_link(ends[e1], ends[e2]):
                     trial.join(e1, e2)
+                    links.links.append((ends[e1], ends[e2]))
                     joined += [e1, e2]
             if best is None or len(joined) > len(best[1]):
                 best = (trial, joined)
