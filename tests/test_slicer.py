@@ -1366,21 +1366,25 @@ def _unit_square_grid():
 
 def test_a_clamp_that_would_make_paths_cross_drops_the_outside_vertices_instead():
     """Knob fuzz: vertices the bend had pushed 0.07-0.12 mm out of the shape were moved onto the edge,
-    where line ends (or a U-turn's legs) met: paths crossed. Here line A's last vertex lies outside the
-    right edge; clamped to the edge, its last segment would cross line B's end. It is dropped instead:
-    A ends at its last vertex inside, nothing crosses, every vertex is on the shape. A clamp that
-    crosses nothing is kept (line C)."""
+    where line ends (or a U-turn's legs) met: paths crossed. Here line A's last vertex lies 0.04 mm
+    outside the right edge; clamped to the edge, its last segment would cross line B's end. It is
+    dropped instead, and A ends at its last vertex inside. A's vertex 2 um below the bottom edge (a
+    U-turn's, review: every outside vertex of such a path was dropped and serpentines came apart) is
+    still clamped, not cut out. Nothing crosses, every vertex is on the shape, and a clamp that crosses
+    nothing is kept (line C)."""
     from icfprint.slicer import _clamped
 
     field, grid = _unit_square_grid()
-    a = np.array([[0.5, 0.5], [0.98, 0.58], [1.04, 0.75]])
+    a = np.array([[0.5, 0.5], [0.6, -2e-6], [0.7, 0.4], [0.98, 0.58], [1.04, 0.75]])
     b = np.array([[0.5, 0.7], [0.99, 0.63]])
-    c = np.array([[0.5, 0.2], [0.9, 0.2], [1.03, 0.2]])
-    clamped_a = np.array([[0.5, 0.5], [0.98, 0.58], [1.0, 0.75]])
+    c = np.array([[0.8, 0.1], [0.9, 0.1], [1.03, 0.1]])
+    clamped_a = np.array([[0.98, 0.58], [1.0, 0.75]])
     assert shapely.crosses(LineString(clamped_a), LineString(b))  # what a plain clamp would print
-    lines, widths = _clamped([a, b, c], [np.full(len(l), 0.2) for l in (a, b, c)], field.shape, grid)
-    assert len(lines) == 3 and np.array_equal(lines[0], a[:2]) and np.array_equal(lines[1], b) and len(widths[0]) == 2
-    np.testing.assert_allclose(lines[2][-1], [1.0, 0.2], atol=1e-6)
+    lines, widths = _clamped([a, b, c], [np.full(len(l), 0.2) for l in (a, b, c)], field.shape, grid,
+                             line_width=0.2)
+    assert len(lines) == 3 and np.array_equal(lines[0], b) and [len(w) for w in widths] == [2, 3, 4]
+    np.testing.assert_allclose(lines[1][-1], [1.0, 0.1], atol=1e-6)  # C, clamped
+    np.testing.assert_allclose(lines[2], [[0.5, 0.5], [0.6, 0.0], [0.7, 0.4], [0.98, 0.58]], atol=1e-8)
     assert not any(shapely.crosses(LineString(p), LineString(q)) for i, p in enumerate(lines) for q in lines[i + 1:])
     assert all(shapely.intersects_xy(field.shape, *line.T).all() for line in lines)
 
@@ -1396,9 +1400,13 @@ def test_segments_still_leaving_the_shape_split_their_path():
     field = D.uniform(shape=notched, angle_rad=0.0)
     grid = sample_field(field, cell_mm=0.02, margin_mm=0.2)
     line = np.array([[0.1, 0.9], [0.45, 0.9], [0.55, 0.9], [0.9, 0.9]])
-    lines, widths = _split_where_outside([line, line[:2]], [np.arange(4.0), np.arange(2.0)], notched, grid)
+    lines, widths = _split_where_outside([line, line[:2]], [np.arange(4.0), np.arange(2.0)], notched, grid,
+                                         min_length=0.2)
     assert [l.tolist() for l in lines] == [line[:2].tolist(), line[2:].tolist(), line[:2].tolist()]
     assert [w.tolist() for w in widths] == [[0.0, 1.0], [2.0, 3.0], [0.0, 1.0]]
+    # review: a wavy edge's serpentines came apart into 0.1 mm stubs; pieces under min_length go
+    lines, _ = _split_where_outside([line], [np.arange(4.0)], notched, grid, min_length=0.36)
+    assert lines == []  # both pieces are 0.35 mm
 
 
 def test_bending_never_makes_two_lines_cross():

@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, ON_EDGE_RATIO, clamp_into_shape,
-                   fill_streamlines, follow_the_edge, kept_vertices, polyline_length, revert_new_crossings,
-                   segments_leaving, stretch_to_min_path, valid_runs)
+                   crossing_pairs, exact_crossing_pairs, fill_streamlines, follow_the_edge, kept_vertices,
+                   polyline_length, revert_new_crossings, segments_leaving, stretch_to_min_path, valid_runs)
 from .grid import sample_field
 from .layers import HalfSpacingLock, assemble, offset_seeds
 from .order import EDGE_RUN_RATIO, link_paths, order_paths, splice_facing_ends
@@ -35,6 +35,10 @@ MIN_STEP_MM = 1e-3
 # How far a path's segment may leave the shape (mm): the 0.1 um the G-code rounds to (chords of a curved
 # edge between vertices on it sag 0.01-0.15 um outside)
 OUTSIDE_TOLERANCE_MM = 1e-4
+# x line width: a vertex the final clamp would move farther than this onto the edge is dropped instead
+# where the clamp makes paths cross (the bend pushed the ones that did 0.07-0.12 mm out, knob fuzz); a
+# U-turn's vertices a few um outside are still clamped
+CLAMP_DROP_RATIO = 0.1
 
 
 class ShapeTooSmall(ValueError):
@@ -104,10 +108,11 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                                       on_edge=AT_BOUNDARY_RATIO * s.line_width_mm, shape=field.shape)
     chains = stretch_to_min_path(chains, grid, s.min_path_mm, within=LENGTH_SLACK_RATIO * s.spacing_mm,
                                  on_edge=ON_EDGE_RATIO * s.line_width_mm)
-    chains, chain_widths = _clamped(chains, chain_widths, field.shape, grid)
+    chains, chain_widths = _clamped(chains, chain_widths, field.shape, grid, line_width=s.line_width_mm)
     chains, chain_widths = _without_tiny_steps(chains, chain_widths)
     chains, chain_widths = _on_the_shape(chains, chain_widths, field.shape, grid,
-                                         max_detour_mm=FOLLOW_EDGE_MAX_DETOUR_RATIO * s.line_width_mm)
+                                         max_detour_mm=FOLLOW_EDGE_MAX_DETOUR_RATIO * s.line_width_mm,
+                                         line_width=s.line_width_mm)
     xmin, ymin, _, _ = field.bounds
     order, flipped, _ = order_paths(chains, start=(xmin, ymin))
     out_lines = [chains[p][::-1] if f else chains[p] for p, f in zip(order, flipped)]
@@ -124,12 +129,24 @@ def _without_tiny_steps(lines, widths):
     return [l[k] for l, k in zip(lines, kept)], [w[k] for w, k in zip(widths, kept)]
 
 
-def _clamped(chains, widths, shape, grid):
+def _pieces(line, width, keep, min_length):
+    """The runs of consecutive ``keep`` vertices of one path (points and widths), those shorter than
+    ``min_length`` left out (blobs: a split must not print a stub under a line width)."""
+    out = []
+    for lo, hi in valid_runs(keep):
+        if hi - lo >= 2 and polyline_length(line[lo:hi]) >= min_length:
+            out.append((line[lo:hi], width[lo:hi]))
+    return out
+
+
+def _clamped(chains, widths, shape, grid, *, line_width: float):
     """``clamp_into_shape``, except where moving a path's outside vertices onto the boundary makes it
     cross another path or itself (ends of neighbouring lines, or both legs of a U-turn, pushed out by the
     bend and snapped together onto the edge: knob fuzz, low termination ratios with serpentine turns):
-    there the outside vertices are dropped instead, the path split where they were inside it. Dropping
-    vertices keeps a subset of the segments, which crossed nothing."""
+    there the vertices the clamp moves by more than ``CLAMP_DROP_RATIO`` line widths are dropped
+    instead, the path split where they were (vertices a hair outside, a U-turn's, are still clamped);
+    if that still crosses, every outside vertex is dropped, which keeps a subset of segments that
+    crossed nothing. Pieces under a line width are left out."""
     import shapely
 
     clamped = clamp_into_shape(chains, shape, grid)
@@ -141,21 +158,24 @@ def _clamped(chains, widths, shape, grid):
         return clamped, widths
     unmoved = [chains[k] if k in far else clamped[k] for k in range(len(chains))]
     kept = revert_new_crossings(unmoved, clamped, exact=True)
-    out_lines, out_widths = [], []
-    for k, (line, width) in enumerate(zip(chains, widths)):
-        if k not in far or kept[k] is clamped[k]:
-            out_lines.append(kept[k])
-            out_widths.append(width)
-            continue
-        inside = shapely.intersects_xy(shape, line[:, 0], line[:, 1])
-        for lo, hi in valid_runs(inside):
-            if hi - lo >= 2:
-                out_lines.append(line[lo:hi])
-                out_widths.append(width[lo:hi])
-    return out_lines, out_widths
+    settled = [(kept[k], widths[k]) for k in range(len(chains)) if k not in far or kept[k] is clamped[k]]
+    for k in sorted(k for k in far if kept[k] is not clamped[k]):
+        line, new = chains[k], clamped[k]
+        moved = np.hypot(*(new - line).T)
+        partial = _pieces(new, widths[k], moved <= CLAMP_DROP_RATIO * line_width, line_width)
+        others = [l for l, _ in settled]
+        trial = others + [l for l, _ in partial]
+        fresh = range(len(others), len(trial))
+        crossing = {p for pair in crossing_pairs(trial) | exact_crossing_pairs(trial, list(fresh)) for p in pair}
+        simple = all(shapely.is_simple(shapely.LineString(l)) for l, _ in partial)
+        if not simple or crossing & set(fresh):
+            inside = shapely.intersects_xy(shape, line[:, 0], line[:, 1])
+            partial = _pieces(line, widths[k], inside, line_width)
+        settled += partial
+    return [l for l, _ in settled], [w for _, w in settled]
 
 
-def _on_the_shape(chains, widths, shape, grid, *, max_detour_mm: float):
+def _on_the_shape(chains, widths, shape, grid, *, max_detour_mm: float, line_width: float):
     """``follow_the_edge`` (a detour into a wave of a wavy edge adds up to 0.56 mm at 0.4 mm lines; one
     round a slot deeper than a line width would run along the slot's edges over other lines' ends, and
     is not taken), without tiny steps, and without a detour that makes its path cross another: a detour
@@ -170,13 +190,15 @@ def _on_the_shape(chains, widths, shape, grid, *, max_detour_mm: float):
         followed[k], followed_widths[k] = line, width
     kept = revert_new_crossings(chains, followed, exact=True)  # detours share boundary vertices
     kept_widths = [followed_widths[k] if kept[k] is followed[k] else widths[k] for k in range(len(chains))]
-    return _split_where_outside(kept, kept_widths, shape, grid)
+    return _split_where_outside(kept, kept_widths, shape, grid, min_length=line_width)
 
 
-def _split_where_outside(chains, widths, shape, grid):
+def _split_where_outside(chains, widths, shape, grid, *, min_length: float):
     """Paths split at every segment still leaving ``shape`` by more than ``OUTSIDE_TOLERANCE_MM`` (a
     detour put back because it crossed a path, or one too long to take): on a saw-tooth edge such a
-    chord cut 0.25 mm of a 0.34 mm line through a valley (knob fuzz). Pieces of one vertex are dropped."""
+    chord cut 0.25 mm of a 0.34 mm line through a valley (knob fuzz). Pieces shorter than
+    ``min_length`` (a line width: review, a wavy edge's serpentines came apart into 0.1 mm stubs) are
+    left out."""
     import shapely
 
     cover = shape.buffer(OUTSIDE_TOLERANCE_MM)
@@ -187,7 +209,7 @@ def _split_where_outside(chains, widths, shape, grid):
         starts = [0] + [k + 1 for k in cuts]
         stops = [k + 1 for k in cuts] + [len(line)]
         for lo, hi in zip(starts, stops):
-            if hi - lo >= 2:
+            if hi - lo >= 2 and polyline_length(line[lo:hi]) >= min_length:
                 out_lines.append(line[lo:hi])
                 out_widths.append(width[lo:hi])
     return out_lines, out_widths

@@ -1154,7 +1154,7 @@ def crossing_pairs(lines: list[np.ndarray]) -> set[tuple[int, int]]:
     return set(map(tuple, pairs.tolist()))
 
 
-def _exact_crossing_pairs(lines: list[np.ndarray], moved: list[int]) -> set[tuple[int, int]]:
+def exact_crossing_pairs(lines: list[np.ndarray], moved: list[int]) -> set[tuple[int, int]]:
     """Pairs (i < j) with a ``moved`` line that cross by shapely's exact test, crossings through a shared
     vertex included (which ``crossing_pairs``' kernel does not see): one STRtree query per moved line."""
     import shapely
@@ -1200,7 +1200,7 @@ def revert_new_crossings(before: list[np.ndarray], after: list[np.ndarray], *,
         bad = set(np.flatnonzero(~simple(out) & was_simple).tolist())
         pairs = crossing_pairs(out)
         if exact:
-            pairs |= _exact_crossing_pairs(out, [k for k in range(len(out)) if out[k] is not before[k]])
+            pairs |= exact_crossing_pairs(out, [k for k in range(len(out)) if out[k] is not before[k]])
         pairs = sorted(pairs)
         if pairs:
             # only the pairs found crossing now are looked up before the move (a whole second query of

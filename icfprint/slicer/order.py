@@ -405,15 +405,18 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
         walk = _u_turn_candidates(lines, grid, shape, vertices, ends, heading, spacing=u_turn_spacing,
                                   on_edge=on_edge, clearance_mm=clearance_mm,
                                   edge_half_width=edge_half_width, edge_run_max_mm=edge_run_max_mm)
-        walk = [(e1, e2) for e1, e2 in walk if not segments.crosses_a_line(ends[e1], ends[e2])]
+        # a turn is printed from where its lines' short last steps are dropped (_drop_short_last_steps)
+        skip = U_TURN_SHORT_STEP_RATIO * u_turn_spacing
+        start = {e: _u_turn_end(lines[e // 2], e % 2 == 1, skip) for pair in walk for e in pair}
+        walk = [(e1, e2) for e1, e2 in walk if not segments.crosses_a_line(start[e1], start[e2])]
         # walked both ways round the rings; the way that joins more (fewer paths) is kept, the first on a tie
         best = None
         for order in (walk, walk[::-1]):
             trial, joined, links = chains.copy(), [], segments.copy()
             for e1, e2 in order:
-                if trial.can_join(e1, e2) and not links.crosses_a_link(ends[e1], ends[e2]):
+                if trial.can_join(e1, e2) and not links.crosses_a_link(start[e1], start[e2]):
                     trial.join(e1, e2)
-                    links.links.append((ends[e1], ends[e2]))
+                    links.links.append((start[e1], start[e2]))
                     joined += [e1, e2]
             if best is None or len(joined) > len(best[1]):
                 best = (trial, joined)
@@ -421,6 +424,22 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
     if u_turn_ends:
         lines, widths = _drop_short_last_steps(lines, widths, u_turn_ends, U_TURN_SHORT_STEP_RATIO * u_turn_spacing)
     return chains.walk(lines, widths)
+
+
+def _short_last_step(line: np.ndarray, at_end: bool, shorter_than: float) -> bool:
+    """Whether the line's last step at that end is under ``shorter_than`` and goes (a line keeps two
+    vertices): ``_drop_short_last_steps`` drops it before a U-turn."""
+    if len(line) < 3:
+        return False
+    last, before = (line[-1], line[-2]) if at_end else (line[0], line[1])
+    return bool(np.hypot(*(last - before)) < shorter_than)
+
+
+def _u_turn_end(line: np.ndarray, at_end: bool, shorter_than: float) -> np.ndarray:
+    """Where a U-turn from that end of the line starts once its short last step is dropped."""
+    if _short_last_step(line, at_end, shorter_than):
+        return line[-2] if at_end else line[1]
+    return line[-1] if at_end else line[0]
 
 
 def _drop_short_last_steps(lines, widths, ends, shorter_than: float):
@@ -431,10 +450,7 @@ def _drop_short_last_steps(lines, widths, ends, shorter_than: float):
     for e in ends:
         k, at_end = e // 2, e % 2 == 1
         line = lines[k]
-        if len(line) < 3:
-            continue
-        last, before = (line[-1], line[-2]) if at_end else (line[0], line[1])
-        if np.hypot(*(last - before)) < shorter_than:
+        if _short_last_step(line, at_end, shorter_than):
             cut = slice(0, -1) if at_end else slice(1, None)
             lines[k] = line[cut]
             if widths is not None:
