@@ -13,6 +13,8 @@
 """
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -144,8 +146,8 @@ class _Segments:
         return self._meets(a, b, start, stop)
 
     def copy(self) -> "_Segments":
-        other = object.__new__(_Segments)
-        other.__dict__.update(self.__dict__)
+        """The same lines (shared, read-only) with a list of links of its own (a trial walk's)."""
+        other = copy.copy(self)
         other.links = list(self.links)
         return other
 
