@@ -1409,6 +1409,24 @@ def test_segments_still_leaving_the_shape_split_their_path():
     assert lines == []  # both pieces are 0.35 mm
 
 
+def test_edge_detours_that_would_share_a_stretch_of_edge_are_not_both_taken():
+    """Review: two lines crossing a flat-bottomed notch both followed its 0.1 mm floor, so the two paths
+    printed over each other there; shapely's "crosses" does not see a shared stretch. Detours that
+    overlap another path are put back, and the chords left across the notch split their paths: no two
+    paths share any length, and every segment is on the shape."""
+    from icfprint.slicer import _on_the_shape
+    from icfprint.slicer.grid import sample_field
+
+    notched = shapely.Polygon([(-1, 0), (1, 0), (1, 1), (0.2, 1), (0.05, 0.7), (-0.05, 0.7), (-0.2, 1), (-1, 1)])
+    grid = sample_field(D.uniform(shape=notched, angle_rad=0.0), cell_mm=0.05, margin_mm=0.4)
+    a = np.stack([np.array([-0.95, -0.55, -0.18, 0.18, 0.55, 0.95]), np.full(6, 0.9)], axis=1)
+    b = np.stack([np.array([-0.95, -0.45, -0.1, 0.1, 0.45, 0.95]), np.full(6, 0.76)], axis=1)
+    lines, _ = _on_the_shape([a, b], [np.full(6, 0.2)] * 2, notched, grid, max_detour_mm=0.4, line_width=0.2)
+    assert all(LineString(p).intersection(LineString(q)).length == 0.0 for i, p in enumerate(lines) for q in lines[i + 1:])
+    cover = notched.buffer(1e-4)
+    assert all(cover.covers(LineString(line)) for line in lines)
+
+
 def test_bending_never_makes_two_lines_cross():
     """Fuzz round 16: a 4.58 x 2.62 mm arc strip (0.178 mm lines at 0.151 mm, min_path 3 mm, three
     layers): the bend moved two line ends that met near the top edge across each other's lines, and

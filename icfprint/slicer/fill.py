@@ -1156,7 +1156,9 @@ def crossing_pairs(lines: list[np.ndarray]) -> set[tuple[int, int]]:
 
 def exact_crossing_pairs(lines: list[np.ndarray], moved: list[int]) -> set[tuple[int, int]]:
     """Pairs (i < j) with a ``moved`` line that cross by shapely's exact test, crossings through a shared
-    vertex included (which ``crossing_pairs``' kernel does not see): one STRtree query per moved line."""
+    vertex included (which ``crossing_pairs``' kernel does not see), or share a stretch (two edge detours
+    along one flat notch bottom, review): one STRtree query per moved line. Touching at a point is not
+    counted (a line may end on another)."""
     import shapely
 
     real = [k for k in range(len(lines)) if len(lines[k]) >= 2]
@@ -1167,11 +1169,13 @@ def exact_crossing_pairs(lines: list[np.ndarray], moved: list[int]) -> set[tuple
     position = {k: i for i, k in enumerate(real)}
     pairs = set()
     for k in moved:
-        if k in position:
-            for other in tree.query(geoms[position[k]], predicate="crosses").tolist():
-                j = real[other]
-                if j != k:
-                    pairs.add((min(j, k), max(j, k)))
+        if k not in position:
+            continue
+        mine = geoms[position[k]]
+        for other in tree.query(mine, predicate="intersects").tolist():
+            j = real[other]
+            if j != k and (shapely.crosses(mine, geoms[other]) or shapely.intersection(mine, geoms[other]).length > 0.0):
+                pairs.add((min(j, k), max(j, k)))
     return pairs
 
 
