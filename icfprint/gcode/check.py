@@ -188,11 +188,12 @@ def header_printer(text: str) -> dict[str, object]:
     return found
 
 
-def _stated_profile(text: str, stock: PrinterProfile, findings: list) -> PrinterProfile:
-    """``stock`` with the printer the header states; the limits that differ from stock are named in a
-    warning, since they decide what the checks let pass (a hand-edited header can widen them)."""
+def _stated_profile(stated: dict, stock: PrinterProfile, findings: list) -> PrinterProfile:
+    """``stock`` with the printer the header states (``header_printer``); the limits that differ from
+    stock are named in a warning, since they decide what the checks let pass (a hand-edited header can
+    widen them)."""
     try:
-        profile = dataclasses.replace(stock, **header_printer(text))
+        profile = dataclasses.replace(stock, **stated)
     except (TypeError, ValueError) as exc:
         findings.append(Finding(line=1, code="header-limits", severity="warning",
                                 message=f"the header's printer values are not usable ({exc}); checked against "
@@ -209,10 +210,11 @@ def _stated_profile(text: str, stock: PrinterProfile, findings: list) -> Printer
 
 def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_findings: int = 200) -> CheckResult:
     """Check G-code ``text`` for ``printer`` (a profile name, a profile, or None: the dialect the file
-    declares, with that dialect's default profile)."""
+    declares, with that dialect's profile and the header's printer values, ``_stated_profile``)."""
     if not isinstance(text, str):
         raise ValueError(f"text must be a str, got {type(text).__name__}")
     findings: list[Finding] = []
+    stated = header_printer(text)  # the printer the file says it was written for (once per file)
     if isinstance(printer, PrinterProfile):
         profile = printer
     elif printer is None:
@@ -223,7 +225,7 @@ def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_f
             dialect = "hyrel-30m"
         # the machine the file was written for: a 400 mm bed, a cooler ink or a wider syringe set in the
         # scene made the file fail against the stock profile (CLI fuzz); --printer checks the stock one
-        profile = _stated_profile(text, PROFILES[dialect], findings)
+        profile = _stated_profile(stated, PROFILES[dialect], findings)
     elif printer in PROFILES:
         profile = PROFILES[printer]
     else:
@@ -250,7 +252,7 @@ def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_f
     lines = text.split("\n")
     if lines and lines[-1] == "":
         lines.pop()
-    line_rule = _line_rule(text) if dialect == "marlin" else None
+    line_rule = _line_rule(text, stated) if dialect == "marlin" else None
     for n, raw in enumerate(lines, start=1):
         line = raw[:-1] if raw.endswith("\r") else raw
         if _SMUGGLE_RE.search(line):
@@ -503,7 +505,7 @@ class _LineRule:
     line_width_mm: float | None  # the header's "line width" (variable widths are 0.6-1.4 x it)
 
 
-def _line_rule(text: str) -> _LineRule | None:
+def _line_rule(text: str, stated: dict) -> _LineRule | None:
     """The header's cross-section rule ("A = (w - h) h + pi (h/2)^2 ... first layer H mm"), None if the
     file does not state one."""
     head = text[:20000]
@@ -514,7 +516,7 @@ def _line_rule(text: str) -> _LineRule | None:
     if not (flow and first):
         return None
     bore = re.search(r"E = line volume / ([0-9.]+) mm2", head)
-    nozzle = header_printer(text).get("nozzle_diameter_mm")
+    nozzle = stated.get("nozzle_diameter_mm")  # the header's printer (header_printer), parsed once
     width = re.search(r"^; line width: ([0-9.]+) mm", head, re.MULTILINE)
     return _LineRule(flow=float(flow.group(1)), first_layer_mm=float(first.group(1)),
                      bore_mm2=float(bore.group(1)) if bore else None,

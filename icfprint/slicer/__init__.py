@@ -129,14 +129,11 @@ def _without_tiny_steps(lines, widths):
     return [l[k] for l, k in zip(lines, kept)], [w[k] for w, k in zip(widths, kept)]
 
 
-def _pieces(line, width, keep, min_length):
-    """The runs of consecutive ``keep`` vertices of one path (points and widths), those shorter than
-    ``min_length`` left out (blobs: a split must not print a stub under a line width)."""
-    out = []
-    for lo, hi in valid_runs(keep):
-        if hi - lo >= 2 and polyline_length(line[lo:hi]) >= min_length:
-            out.append((line[lo:hi], width[lo:hi]))
-    return out
+def _pieces(line, width, runs, min_length):
+    """The (points, widths) of one path's vertex ranges ``runs`` ((start, stop) pairs), those shorter
+    than ``min_length`` left out (blobs: a split must not print a stub under a line width)."""
+    return [(line[lo:hi], width[lo:hi]) for lo, hi in runs
+            if hi - lo >= 2 and polyline_length(line[lo:hi]) >= min_length]
 
 
 def _clamped(chains, widths, shape, grid, *, line_width: float):
@@ -162,7 +159,7 @@ def _clamped(chains, widths, shape, grid, *, line_width: float):
     for k in sorted(k for k in far if kept[k] is not clamped[k]):
         line, new = chains[k], clamped[k]
         moved = np.hypot(*(new - line).T)
-        partial = _pieces(new, widths[k], moved <= CLAMP_DROP_RATIO * line_width, line_width)
+        partial = _pieces(new, widths[k], valid_runs(moved <= CLAMP_DROP_RATIO * line_width), line_width)
         others = [l for l, _ in settled]
         trial = others + [l for l, _ in partial]
         fresh = range(len(others), len(trial))
@@ -170,7 +167,7 @@ def _clamped(chains, widths, shape, grid, *, line_width: float):
         simple = all(shapely.is_simple(shapely.LineString(l)) for l, _ in partial)
         if not simple or crossing & set(fresh):
             inside = shapely.intersects_xy(shape, line[:, 0], line[:, 1])
-            partial = _pieces(line, widths[k], inside, line_width)
+            partial = _pieces(line, widths[k], valid_runs(inside), line_width)
         settled += partial
     return [l for l, _ in settled], [w for _, w in settled]
 
@@ -203,16 +200,11 @@ def _split_where_outside(chains, widths, shape, grid, *, min_length: float):
 
     cover = shape.buffer(OUTSIDE_TOLERANCE_MM)
     shapely.prepare(cover)
-    out_lines, out_widths = [], []
+    pieces = []
     for line, width in zip(chains, widths):
-        cuts = segments_leaving(line, cover, grid)
-        starts = [0] + [k + 1 for k in cuts]
-        stops = [k + 1 for k in cuts] + [len(line)]
-        for lo, hi in zip(starts, stops):
-            if hi - lo >= 2 and polyline_length(line[lo:hi]) >= min_length:
-                out_lines.append(line[lo:hi])
-                out_widths.append(width[lo:hi])
-    return out_lines, out_widths
+        cuts = [k + 1 for k in segments_leaving(line, cover, grid)]  # a cut segment ends one run, starts the next
+        pieces += _pieces(line, width, zip([0] + cuts, cuts + [len(line)]), min_length)
+    return [l for l, _ in pieces], [w for _, w in pieces]
 
 
 def offset_layer(field, settings: SliceSettings, grid, even, progress=None):
