@@ -100,8 +100,10 @@ class SliceConfig:
     alternate_offset: bool = _f(True)
     serpentine: bool = _f(False, doc="join neighbouring lines that end on one edge by a U-turn along it: fewer "
                                      "starts and stops, but the turns run across the director")
-    bend_max_turn_deg: float = _f(0.8, min=0, max=45,
-                                  doc="constant width: mean turn away from the director spent on even spacing; 0 = unbent")
+    bend_max_turn_deg: float | None = _f(None, min=0, max=45,
+                                         doc="constant width: mean turn away from the director spent on even "
+                                             "spacing; default 0.9 x the turn the field's splay asks for, "
+                                             "within 0.8-2.7; 0 = unbent")
     termination_ratio: float | None = _f(None, min=0.3, max=1.0,
                                          doc="x spacing: a line ends this close to another; default 0.7 "
                                              "(variable width: 0.05 under the width range's low end, 0.55-0.75)")

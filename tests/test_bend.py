@@ -13,7 +13,8 @@ from icfprint import director as D
 from icfprint.folds import fold_template
 from icfprint.materials import PRESETS
 from icfprint.slicer import SliceSettings, slice_field, slice_layer, slice_quality
-from icfprint.slicer.bend import BEND_PRIOR, bend_lines, bend_shifts
+from icfprint.slicer import bend
+from icfprint.slicer.bend import BEND_PRIOR, bend_auto_max_deg, bend_lines, bend_shifts
 from icfprint.slicer.grid import sample_field
 
 SPACING = 0.2
@@ -95,6 +96,35 @@ def test_a_uniform_field_stays_nearly_straight(angle_deg):
     assert q["angle_error_deg"] < 0.2
 
 
+def _exact_turns(field, line):
+    """Per segment of ``line``: its length, normal, and g = d psi / d n by central differences of the exact
+    field at 0.01 mm (not the fit's grid), capped as the fit caps it."""
+    seg = np.diff(line, axis=0)
+    L = np.linalg.norm(seg, axis=1)
+    normal = np.stack([-seg[:, 1], seg[:, 0]], axis=1) / L[:, None]
+    mid = 0.5 * (line[1:] + line[:-1])
+    h = 0.01
+    up, down = field.angle(*(mid + h * normal).T), field.angle(*(mid - h * normal).T)
+    g = (np.mod(up - down + 0.5 * np.pi, np.pi) - 0.5 * np.pi) / (2 * h)
+    return L, np.clip(g, -1.0 / (0.25 * SPACING), 1.0 / (0.25 * SPACING))
+
+
+def _mean_added_turn_deg(field, grid, lines, budget):
+    """The length-weighted mean angle the fit's shifts add to the director: per segment its own turn less
+    the director's turn across the move, with the exact field's g."""
+    d = np.concatenate(bend_shifts(lines, grid, spacing=SPACING, line_width=0.2, max_mean_turn_deg=budget))
+    total = length = 0.0
+    start = 0
+    for line in lines:
+        L, g = _exact_turns(field, line)
+        dl = d[start:start + len(line)]
+        added = np.diff(dl) / L - g * 0.5 * (dl[1:] + dl[:-1])
+        total += float(np.abs(added) @ L)
+        length += float(L.sum())
+        start += len(line)
+    return math.degrees(total / length)
+
+
 def test_the_mean_turn_stays_within_the_budget():
     """The weight is raised while the length-weighted mean added director error exceeds the budget: on
     the arc strip (the most splayed bench pattern) an unlimited fit adds more than 1 deg on average.
@@ -104,26 +134,7 @@ def test_the_mean_turn_stays_within_the_budget():
     lines = _lines_the_bend_receives(field, grid)
 
     def mean_turn_deg(budget):
-        # the angle the shifts add to the director, per segment: its own turn less the director's turn
-        # across the move, g = d psi / d n by central differences of the exact field at 0.01 mm
-        d = np.concatenate(bend_shifts(lines, grid, spacing=SPACING, line_width=0.2, max_mean_turn_deg=budget))
-        total = length = 0.0
-        start = 0
-        for line in lines:
-            seg = np.diff(line, axis=0)
-            L = np.linalg.norm(seg, axis=1)
-            normal = np.stack([-seg[:, 1], seg[:, 0]], axis=1) / L[:, None]
-            mid = 0.5 * (line[1:] + line[:-1])
-            h = 0.01
-            up, down = field.angle(*(mid + h * normal).T), field.angle(*(mid - h * normal).T)
-            g = (np.mod(up - down + 0.5 * np.pi, np.pi) - 0.5 * np.pi) / (2 * h)
-            g = np.clip(g, -1.0 / (0.25 * SPACING), 1.0 / (0.25 * SPACING))  # the fit's cap
-            dl = d[start:start + len(line)]
-            added = np.diff(dl) / L - g * 0.5 * (dl[1:] + dl[:-1])
-            total += float(np.abs(added) @ L)
-            length += float(L.sum())
-            start += len(line)
-        return math.degrees(total / length)
+        return _mean_added_turn_deg(field, grid, lines, budget)
 
     turns = {budget: mean_turn_deg(budget) for budget in (0.5, 1.0, 3.0, 45.0)}
     assert turns[45.0] > 1.0
@@ -134,6 +145,29 @@ def test_the_mean_turn_stays_within_the_budget():
     # smaller one because it starts at 0.5 and is raised (started higher, 0.2 deg was used to 0.135)
     for budget in (0.5, 1.0, 3.0):
         assert turns[budget] > 0.9 * budget, budget
+
+
+@pytest.mark.parametrize("make", [lambda: D.arc_strip(length_mm=10.0, width_mm=2.0),
+                                  lambda: D.radial(shape=D.disk(radius_mm=5.0))], ids=["arc 10x2", "radial r5"])
+def test_the_default_budget_is_the_share_of_the_splay_turn_it_states(make):
+    """Unset, the budget is 0.9 x the turn the splay asks of the traced lines (``splay_turn``), here
+    recomputed from the exact field: spacing |g| / 2, length-weighted (arc strip about 2.6 deg, radial disk
+    2.2). The fit must spend it, as a given budget, to within its top tenth and 5 % over (the search's
+    stopping rule; the raster of the grid against the exact field)."""
+    from icfprint.slicer.bend import BEND_SPLAY_SHARE
+
+    field = make()
+    grid = _grid(field)
+    lines = _lines_the_bend_receives(field, grid)
+    turn = length = 0.0
+    for line in lines:
+        L, g = _exact_turns(field, line)
+        turn += float(np.minimum(0.5 * SPACING * np.abs(g), 0.25 * np.pi) @ L)
+        length += float(L.sum())
+    expected = BEND_SPLAY_SHARE * math.degrees(turn / length)
+    assert 0.8 < expected < bend_auto_max_deg()  # within the bounds: the share is what sets it
+    spent = _mean_added_turn_deg(field, grid, lines, None)
+    assert 0.9 * expected < spent < 1.05 * expected
 
 
 def test_bending_trades_director_error_for_even_spacing_on_a_splayed_fold():
@@ -243,17 +277,56 @@ def test_bent_paths_do_not_cross_themselves(make, budget):
         assert np.array_equal(xy[0], xy[-1]) or LineString(xy).is_simple, p
 
 
-@pytest.mark.parametrize("width", [0.5, 1.0])
-def test_narrow_arc_strips_are_not_made_worse(width):
+@pytest.mark.parametrize("width, budget", [(0.5, 0.8), (1.0, 0.8), (1.0, None)])
+def test_narrow_arc_strips_are_not_made_worse(width, budget):
     """Moving a curved line sideways in a splayed field turns it away from the director without turning
     it: the fit pays for the director's sideways rotation too. Without that, shifts drifted along a row of
-    short lines (0.5 mm strip: 75.7 -> 71.8 % coverage, 4.5 -> 7.3 deg); measured now 76.1 / 4.50 (0.5 mm)
-    and 91.4 / 2.42 (1 mm) against unbent 75.7 / 4.47 and 89.9 / 2.23."""
+    short lines (0.5 mm strip: 75.7 -> 71.8 % coverage, 4.5 -> 7.3 deg); measured at 0.8 deg 75.7 / 4.47
+    (0.5 mm) and 91.4 / 23.5 / 2.42 (1 mm) against unbent 75.7 / 4.47 and 89.9 / 25.9 / 2.23. The default
+    budget on the 1 mm strip (splay turn 5.7 deg) is capped at 2.7 deg: 92.7 / 19.8 / 3.51, its error at
+    most the budget over the unbent lines' (uncapped it spent 4.5 deg for another 0.5 % coverage)."""
     field = D.arc_strip(length_mm=10.0, width_mm=width)
-    bent = slice_quality(slice_field(field, SliceSettings()), field)
+    bent = slice_quality(slice_field(field, SliceSettings(bend_max_turn_deg=budget)), field)
     unbent = slice_quality(slice_field(field, SliceSettings(bend_max_turn_deg=0.0)), field)
     assert bent["coverage"] > unbent["coverage"] - 0.005
-    assert bent["angle_error_deg"] < unbent["angle_error_deg"] + 0.5
+    allowance = 0.5 if budget is not None else bend_auto_max_deg()
+    assert bent["angle_error_deg"] < unbent["angle_error_deg"] + allowance
+
+
+def test_splay_turn_of_radial_lines_has_its_closed_form():
+    """On a radial field g = d psi / d n = 1 / r exactly (a step delta across a radius turns the director
+    by delta / r), so straight radial lines from r0 to R ask each line to turn by spacing / 2 x the
+    length-weighted mean of 1 / r: spacing ln(R / r0) / (2 (R - r0)). ``splay_turn`` with g from the grid
+    (``sideways_rotation``, central differences over a quarter spacing) must give it to 1 %; the
+    difference is the grid's bilinear interpolation of the doubled angle."""
+    from icfprint.slicer.bend import _turn_equations, splay_turn
+
+    field = D.radial(shape=D.disk(radius_mm=5.0))
+    grid = _grid(field)
+    r0, R = 1.0, 4.5
+    radius = np.linspace(r0, R, 71)
+    lines = [np.column_stack([radius * np.cos(a), radius * np.sin(a)]) for a in np.linspace(0, 2 * np.pi, 13)[:-1]]
+    _, _, segment, (_, g) = _turn_equations(lines, grid, SPACING)
+    expected = SPACING * math.log(R / r0) / (2 * (R - r0))
+    assert splay_turn(g, segment, SPACING) == pytest.approx(expected, rel=0.01)
+    # the defect core: capped at a quarter turn per segment, as the error floor is
+    assert splay_turn(np.full(3, 1e6), np.ones(3), SPACING) == pytest.approx(0.25 * math.pi)
+    assert splay_turn(np.zeros(0), np.zeros(0), SPACING) == 0.0
+
+
+def test_the_default_budget_follows_the_splay_within_its_bounds():
+    """``bend_budget``: a given budget is used as given; unset, 0.9 x the splay turn, never under the fixed
+    default 0.8 deg nor over the cap where the weight search starts at its floor weight."""
+    from icfprint.slicer.bend import BEND_SPLAY_SHARE, bend_budget
+    from icfprint.slicer.settings import BEND_MAX_MEAN_TURN_DEG
+
+    assert bend_budget(3.0, 0.5) == pytest.approx(math.radians(3.0))
+    assert bend_budget(0.0, 0.5) == 0.0
+    assert bend_budget(None, 0.0) == pytest.approx(math.radians(BEND_MAX_MEAN_TURN_DEG))
+    assert bend_budget(None, math.radians(2.0)) == pytest.approx(BEND_SPLAY_SHARE * math.radians(2.0))
+    assert bend_budget(None, 1.0) == pytest.approx(math.radians(bend_auto_max_deg()))
+    assert bend_auto_max_deg() == pytest.approx(0.8 * 5 ** 0.75)
+    assert bend.start_weight(bend_auto_max_deg()) == pytest.approx(bend.BEND_WEIGHT_MIN_MM)
 
 
 @pytest.mark.parametrize("make, width", [

@@ -22,7 +22,9 @@ def test_slice_bend_budget_reaches_the_slicer_with_its_default():
     from icfprint.slicer import SliceSettings
     from icfprint.stages import slice_settings
 
-    assert slice_settings(default_scene()).bend_max_turn_deg == SliceSettings().bend_max_turn_deg == 0.8
+    # unset: the slicer's automatic budget (None), which follows the field's splay
+    assert slice_settings(default_scene()).bend_max_turn_deg is SliceSettings().bend_max_turn_deg is None
+    assert slice_settings(scene_from_dict({"slice": {"bend_max_turn_deg": 2.5}})).bend_max_turn_deg == 2.5
     assert slice_settings(scene_from_dict({"slice": {"bend_max_turn_deg": 0}})).bend_max_turn_deg == 0.0
     with pytest.raises(SceneError, match="slice.bend_max_turn_deg must be <= 45"):
         scene_from_dict({"slice": {"bend_max_turn_deg": 90}})

@@ -13,6 +13,7 @@ from icfprint import director as D
 from icfprint.folds import fold_template
 from icfprint.materials import PRESETS
 from icfprint.slicer import SliceSettings, slice_field, slice_quality
+from icfprint.slicer.settings import BEND_MAX_MEAN_TURN_DEG
 
 # Vector Slicer's measured quality (issue 6): arc strip 10 x 2 mm and radial disk r = 5 mm.
 VS_ARC = {"coverage": 0.965, "overlap": 0.114, "angle_error_deg": 3.8}
@@ -114,10 +115,12 @@ def test_arc_strip_quality_and_serpentine_free_fragments():
 def test_radial_disk_defect_has_no_pile_up():
     field = D.radial(shape=D.disk(radius_mm=5.0))
     tp, q = _quality(field)
-    # default measured 0.91 / 0.11 / 1.1 deg (VS: 0.97 / 0.11)
-    assert q["coverage"] > 0.88
-    assert q["overlap"] < VS_RADIAL["overlap"] + 0.01
-    assert q["angle_error_deg"] < 2.0
+    # better than Vector Slicer on both metrics it gives (issue 6's rule where the targets cannot be met at
+    # constant width): measured 0.9711 / 0.1039 / 2.38 deg with the bend budget following the splay
+    # (2.0 deg here; a fixed 0.8 deg gave 0.961 / 0.115 / 1.56)
+    assert q["coverage"] > VS_RADIAL["coverage"]
+    assert q["overlap"] < VS_RADIAL["overlap"]
+    assert q["angle_error_deg"] < 3.0
     # no short path: the rim cuts no streamline shorter than 1 mm
     assert q["min_path_mm"] >= 1.0
     # no pile-up at the +1 defect: printed length within 0.4 mm of the centre is at most a few lines' worth
@@ -154,11 +157,13 @@ def test_fold_templates_slice_with_bounded_quality(fold_type):
     tp, q = _quality(field)
     # A+/A-: a splayed arc strip meets a uniform strip at the seam; S-: the director runs exactly along
     # the seam; all must slice as one field without a gap along the seam.
-    # measured at the default (constant width): S+ 0.92/0.11/0.7 deg at 6.5 x 16 mm; this small 3 x 6 mm
-    # template has relatively more edge: bounds with a margin
+    # measured at the default (constant width): S+ 0.976 / 0.088 / 1.23 deg at 6.5 x 16 mm; this small
+    # 3 x 6 mm template has relatively more edge and splays faster (error floor 0.91 deg, so the bend
+    # budget is 1.6 deg): S+ 0.942 / 0.077 / 2.32, S- 0.977 / 0.113 / 2.20, A+ 1.15, A- 1.08 deg.
+    # Bounds with a margin.
     assert q["coverage"] > 0.85
     assert q["overlap"] < 0.2
-    assert q["angle_error_deg"] < 2.0
+    assert q["angle_error_deg"] < 2.6
     seam = LineString([(0.5, 0.0), (5.5, 0.0)])
     bands = shapely.union_all([LineString(tp.path(p)).buffer(0.1, cap_style="flat") for p in range(tp.n_paths)])
     assert seam.difference(bands).length < 0.15 * seam.length
@@ -314,11 +319,12 @@ def test_odd_layer_at_a_spacing_wider_than_the_line_lies_between_layer_0s_lines(
 
 def test_variable_width_stays_in_range_and_reduces_overlap():
     field = D.radial(shape=D.disk(radius_mm=3.0))
-    tc, qc = _quality(field)
+    # against the streamlines as traced (constant width bends them instead, trading director error)
+    tc, qc = _quality(field, bend_max_turn_deg=0.0)
     tv, qv = _quality(field, variable_width=True)
     assert tv.width_mm.min() >= 0.6 * 0.2 - 1e-12 and tv.width_mm.max() <= 1.4 * 0.2 + 1e-12
-    # variable width turns holes and overlap into width: measured r = 3 mm constant 0.88 / 0.074,
-    # variable 0.976 / 0.043 (the rest of the overlap is the pile-up at the +1 defect, where lines end
+    # variable width turns holes and overlap into width: measured r = 3 mm unbent constant width
+    # 0.923 / 0.100, variable 0.994 / 0.038 (the rest of the overlap is the pile-up at the +1 defect, where lines end
     # at 0.55 spacing and the width cannot go below 0.6 x the line width)
     assert qv["overlap"] < 0.7 * qc["overlap"]
     assert qv["coverage"] > qc["coverage"] + 0.05
@@ -402,7 +408,7 @@ def test_uniform_rectangles_any_angle(angle, width, length):
     # Coverage loses corner triangles shorter than min_path (~10 % on 1 x 2 mm at 45 deg).
     to_edge = min(abs(angle), 90.0 - abs(angle))
     edge = to_edge if to_edge <= SliceSettings().edge_max_error_deg else 0.0
-    assert q["angle_error_deg"] < 0.5 + edge + SliceSettings().bend_max_turn_deg * (edge > 0)
+    assert q["angle_error_deg"] < 0.5 + edge + BEND_MAX_MEAN_TURN_DEG * (edge > 0)  # no splay: the low budget
     # spill: half of each oblique flat-end triangle, h^2 tan(beta) / 2 per end (see the concave-corner
     # test); on a 1 x 2 mm rectangle ~20 ends at beta ~ 60 deg make ~5 % of the painted area
     assert q["coverage"] > 0.8 and q["spill"] < 0.07

@@ -91,7 +91,7 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
         lines, widths = variable_widths(lines, grid, spacing=s.spacing_mm, line_width=s.line_width_mm,
                                         width_range=s.width_range)
     else:
-        if s.bend_max_turn_deg > 0.0:
+        if s.bend_max_turn_deg is None or s.bend_max_turn_deg > 0.0:
             # An offset layer's lines keep half a spacing from the layer below, not a half width from the
             # edge: pulled there too, a 2 mm strip at 0.3 mm spacing printed its odd layer on layer 0
             # (fuzz round 12; the pull was one-sided, the edge distance inexact on one side only)

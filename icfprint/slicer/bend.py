@@ -46,6 +46,10 @@ BEND_EDGE_MAX_ANGLE_DEG = 15.0
 # traded coverage for error, e.g. S+ 97.9 / 8.6 / 2.16, 97.7 / 8.9 / 1.70, 97.4 / 9.4 / 1.35), and how
 # many rough solves may search for the weight that keeps the mean added angle within the budget
 BEND_WEIGHT_MM = 0.5
+# The automatic budget's share of the turn the splay asks for (``splay_turn``; see ``bend_budget``): 0.9 /
+# 1.0 / 1.1 gave the arc strip 95.9 / 7.6 / 3.55, 96.0 / 7.4 / 3.74, 96.3 / 7.1 / 4.04 (Vector Slicer's
+# error there is 3.8 deg) and the radial disk 97.1 / 10.4 / 2.38, 97.2 / 10.3 / 2.55, 97.3 / 10.2 / 2.72
+BEND_SPLAY_SHARE = 0.9
 BEND_WEIGHT_ROUNDS = 4
 # The lowest starting weight (budgets above 0.8 x 5^0.75 = 2.7 deg start here): at 0.0023 mm/rad (a 45 deg budget
 # scaled by the turn's law) the conjugate gradients stalled 10 % short of the direct solve on the arc
@@ -226,8 +230,44 @@ def start_weight(max_mean_turn_deg: float) -> float:
     return min(max(scaled, BEND_WEIGHT_MIN_MM), BEND_WEIGHT_MM)
 
 
+def splay_turn(g: np.ndarray, segment: np.ndarray, spacing: float) -> float:
+    """The turn (rad) the field asks of lines that keep their spacing: the length-weighted mean over the
+    segments of spacing |g| / 2. Where the director turns at g = d psi / d n across the lines (the
+    splay: div n = d psi / d n), neighbours one spacing apart drift apart at spacing x g per mm
+    of length; each holding its half of the spacing turns spacing g / 2 away from the director. Twice the
+    error floor at spacing = line width (``quality.director_error_floor``: g w / 4); capped at pi / 4 per
+    segment as that is, so a defect core does not set the whole pattern's budget."""
+    total = float(segment.sum())
+    if total <= 0.0:
+        return 0.0
+    return float(np.minimum(0.5 * spacing * np.abs(g), 0.25 * np.pi) @ segment / total)
+
+
+def bend_budget(max_mean_turn_deg: float | None, splay: float) -> float:
+    """The mean added angle (rad) the bend may spend: ``max_mean_turn_deg`` if given, else (the default)
+    ``BEND_SPLAY_SHARE`` x the lines' ``splay_turn``, within [``BEND_MAX_MEAN_TURN_DEG``,
+    ``bend_auto_max_deg()``].
+
+    Why it follows the splay: a fixed 0.8 deg kept every 6.5 x 16 mm fold under the 2 deg error target,
+    but left the radial disk (splay turn 2.2 deg) at 96.1 / 11.5 %, under Vector Slicer's 97 / 11 on both.
+    Those folds ask for 0.4-0.9 deg and keep 0.8 (unchanged); the radial disk gets 2.0 deg (97.1 / 10.4 /
+    2.4 deg), the arc strip 2.3 (94.3 / 9.1 / 2.44 -> 95.9 / 7.6 / 3.55). Small folds pay in error: 3 x 6 mm
+    S+ 93.4 / 8.6 / 1.74 -> 94.2 / 7.7 / 2.32 (results file, fifteenth pass)."""
+    if max_mean_turn_deg is not None:
+        return float(np.radians(max_mean_turn_deg))
+    low, high = np.radians(BEND_MAX_MEAN_TURN_DEG), np.radians(bend_auto_max_deg())
+    return float(min(max(BEND_SPLAY_SHARE * splay, low), high))
+
+
+def bend_auto_max_deg() -> float:
+    """The largest automatic budget (deg): the one whose starting weight (``start_weight``) reaches
+    ``BEND_WEIGHT_MIN_MM`` (2.7 deg); the search cannot aim above it, and on a 1 mm arc strip (splay
+    turn 5.7 deg) spending 5 deg bought 93.2 / 18.4 % for 4.5 deg error against 92.6 / 19.9 / 3.4 at 2.5."""
+    return BEND_MAX_MEAN_TURN_DEG * (BEND_WEIGHT_MM / BEND_WEIGHT_MIN_MM) ** BEND_TURN_EXPONENT
+
+
 def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float,
-                max_mean_turn_deg: float, held=None, to_edges: bool = True) -> list[np.ndarray]:
+                max_mean_turn_deg: float | None, held=None, to_edges: bool = True) -> list[np.ndarray]:
     """Per line, the shift d (mm) of each vertex along its normal (the least squares in the module doc).
 
     The turn weight starts at ``start_weight`` and is raised (up to ``BEND_WEIGHT_ROUNDS`` solves)
@@ -246,7 +286,7 @@ def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, lin
         angle = (shift[along + 1] - shift[along]) * per_length - 0.5 * g * (shift[along] + shift[along + 1])
         return float(np.abs(angle) @ segment / max(segment.sum(), 1e-12))
 
-    budget = np.radians(max_mean_turn_deg)
+    budget = bend_budget(max_mean_turn_deg, splay_turn(g, segment, spacing))
 
     preconditioner = _TwoLevel(data_matrix, turn_matrix, owner)
 
@@ -260,7 +300,7 @@ def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, lin
 
     # The weight is searched on rough solves (their mean added angle is within a few % of the exact
     # one's), then the chosen weight is solved to BEND_RTOL from the rough solution.
-    log_weight, exponent = np.log(start_weight(max_mean_turn_deg)), BEND_TURN_EXPONENT
+    log_weight, exponent = np.log(start_weight(np.degrees(budget))), BEND_TURN_EXPONENT
     log_floor = log_weight
     tried = []  # (log weight, mean added angle, shifts)
     for _ in range(BEND_WEIGHT_ROUNDS):

@@ -16,10 +16,11 @@ CONSTANT_WIDTH_TERMINATION = 0.7
 VARIABLE_WIDTH_TERMINATION = 0.55
 VARIABLE_WIDTH_TERMINATION_MAX = 0.75  # a range that cannot narrow ends lines as unbent constant width did
 CONSTANT_WIDTH_INSERTION = 0.76
-# Constant width: lines are bent towards an even spacing, adding at most this mean angle to the
-# director (deg). On the 3 x 6 mm folds (error floor 0.91 deg) 0.8 gives S+ 1.79, S- 1.54 deg (1: 1.92,
-# 1.65; unlimited: 2.57, 1.91), keeping them under the 2 deg target; on the 6.5 x 16 mm ones it costs
-# 0.2-0.4 % coverage against no limit (seventh pass of the results file)
+# Constant width: lines are bent towards an even spacing, adding at least this mean angle to the
+# director (deg) by default (more where the field splays faster: ``bend.bend_budget``). Fixed at 0.8 it kept
+# the 3 x 6 mm folds (error floor 0.91 deg) at S+ 1.79, S- 1.54 deg (1: 1.92, 1.65; unlimited: 2.57,
+# 1.91); on the 6.5 x 16 mm ones it costs 0.2-0.4 % coverage against no limit (seventh pass of the
+# results file)
 BEND_MAX_MEAN_TURN_DEG = 0.8
 WIDTH_RANGE_MARGIN = 0.05  # variable width: lines end this far below the narrowest width (0.6 -> 0.55)
 # Constant width: a line end stopped beside one neighbour is continued while the gap it leaves is wider
@@ -66,7 +67,8 @@ class SliceSettings:
     * ``bend_max_turn_deg`` -- constant width: the traced lines are bent towards an even spacing
       (``bend.bend_lines``), adding at most this angle to the director on average (length-weighted mean
       of the segments' own turn less the director's turn across the move); 0 prints the streamlines
-      unbent. Larger: denser, less faithful.
+      unbent. Larger: denser, less faithful. None (default): 0.9 x the turn the field's splay asks of
+      lines that keep their spacing (``bend.splay_turn``), within 0.8-2.7 deg (``bend.bend_budget``).
     """
 
     line_width_mm: float = 0.2
@@ -84,7 +86,7 @@ class SliceSettings:
     link_max_error_deg: float = 20.0
     link_max_mm: float = 2.0
     serpentine: bool = False
-    bend_max_turn_deg: float = BEND_MAX_MEAN_TURN_DEG
+    bend_max_turn_deg: float | None = None  # None: 0.9 x the splay's turn, within 0.8-2.7 deg
 
     @property
     def termination(self) -> float:
@@ -160,6 +162,7 @@ class SliceSettings:
         if not (isinstance(self.link_max_error_deg, (int, float)) and 0.0 <= self.link_max_error_deg <= 90.0):
             raise ValueError(f"SliceSettings.link_max_error_deg must be in [0, 90], got {self.link_max_error_deg!r}")
         _positive(self.link_max_mm, "SliceSettings.link_max_mm", upper=100.0)
-        if not (isinstance(self.bend_max_turn_deg, (int, float)) and not isinstance(self.bend_max_turn_deg, bool)
+        if self.bend_max_turn_deg is not None and not (
+                isinstance(self.bend_max_turn_deg, (int, float)) and not isinstance(self.bend_max_turn_deg, bool)
                 and 0.0 <= self.bend_max_turn_deg <= 45.0):
-            raise ValueError(f"SliceSettings.bend_max_turn_deg must be a number in [0, 45], got {self.bend_max_turn_deg!r}")
+            raise ValueError(f"SliceSettings.bend_max_turn_deg must be None or a number in [0, 45], got {self.bend_max_turn_deg!r}")
