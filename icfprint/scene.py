@@ -450,7 +450,8 @@ def scene_from_dict(data: dict, *, base_dir: Path = Path("."), default_name: str
     slice_config = _build(SliceConfig, data.get("slice", {}), "slice")
     printer = _printer(data.get("printer", {}))
     source = fold or pattern
-    _check_width_range(slice_config, printer, source.layer_height_mm if source else 0.0)
+    _check_width_range(slice_config, printer, source.layer_height_mm if source else 0.0,
+                       layer_key="fold.layer_height_mm" if fold is not None else "pattern.layer_height_mm")
     scene = Scene(
         name=name, material=material, fold=fold, pattern=pattern, ridge=ridge,
         predict=_build(PredictConfig, data.get("predict", {}), "predict"),
@@ -472,7 +473,7 @@ def _check_paths_layer(scene: Scene) -> None:
                          f"layer{'s' if scene.layers > 1 else ''}: choose 0 to {scene.layers - 1}")
 
 
-def _check_width_range(s: SliceConfig, printer: PrinterProfile, layer_height_mm: float) -> None:
+def _check_width_range(s: SliceConfig, printer: PrinterProfile, layer_height_mm: float, *, layer_key: str) -> None:
     """``slice.width_range`` (multiples of the line width) must hold the nominal width, and with a printer
     that prints variable width (marlin) its narrowest line must be at least a layer high: the rounded-
     rectangle cross-section has no shape below that (found only after slicing before, without the key)."""
@@ -485,9 +486,11 @@ def _check_width_range(s: SliceConfig, printer: PrinterProfile, layer_height_mm:
     low = s.width_range[0]
     if s.variable_width and printer.dialect == "marlin":
         height = max(layer_height_mm, printer.first_layer_height_mm)
+        # name the height that binds: the first layer's own can be the taller
+        key = layer_key if layer_height_mm >= printer.first_layer_height_mm else "printer.first_layer_height_mm"
         if low * s.line_width_mm < height - 1e-12:
             raise SceneError(f"slice.width_range low end {low:g} x slice.line_width_mm {s.line_width_mm:g} = "
-                             f"{low * s.line_width_mm:g} mm is thinner than the layer height {height:g} mm "
+                             f"{low * s.line_width_mm:g} mm is thinner than the layer height {key} = {height:g} mm "
                              f"(marlin's cross-section needs width >= height): use width_range low >= "
                              f"{height / s.line_width_mm:.3g}")
 

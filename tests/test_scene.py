@@ -190,7 +190,14 @@ def test_print_config_round_trips(scene):
     ({"slice": {"width_range": [1.2, 1.4]}}, "slice.width_range must satisfy 0 < low <= 1 <= high <= 10, got (1.2, 1.4)"),
     ({"slice": {"variable_width": True, "width_range": [0.3, 1.0]}, "printer": {"profile": "marlin"}},
      "slice.width_range low end 0.3 x slice.line_width_mm 0.2 = 0.06 mm is thinner than the layer height "
-     "0.1 mm (marlin's cross-section needs width >= height): use width_range low >= 0.5"),
+     "fold.layer_height_mm = 0.1 mm (marlin's cross-section needs width >= height): use width_range low >= 0.5"),
+    # the first layer's height binds when it is the taller one, and is the key named
+    ({"slice": {"variable_width": True, "width_range": [0.6, 1.0]},
+      "printer": {"profile": "marlin", "first_layer_height_mm": 0.15}},
+     "thinner than the layer height printer.first_layer_height_mm = 0.15 mm"),
+    ({"pattern": {"kind": "radial", "shape": {"kind": "disk", "radius_mm": 2}, "layer_height_mm": 0.15},
+      "slice": {"variable_width": True}, "printer": {"profile": "marlin"}},
+     "thinner than the layer height pattern.layer_height_mm = 0.15 mm"),
     ({"fold": {"type": "S+", "straight_width_mm": 2}}, "only used by A+/A- folds"),
     ({"fold": 3}, "fold must be a table"),
     ({"fold": {"layers": 4}, "outputs": {"paths_layer": 4}},

@@ -174,7 +174,7 @@ def plan_moves(toolpaths: Toolpaths, profile: PrinterProfile, *, line_width_mm: 
             # name the height that fails: the first layer's own (printer.first_layer_height_mm) can differ
             worst = int(np.argmax(h_vertex - width))
             which = "printer.first_layer_height_mm" if layer[np.searchsorted(starts, worst, side="right") - 1] == 0 \
-                else "the layer height"
+                else "the layer height (fold.layer_height_mm or pattern.layer_height_mm)"
             raise ValueError("line widths must be >= the layer height for the rounded-rectangle cross-section "
                              f"(width {width[worst]:g} mm under {which} = {h_vertex[worst]:g} mm)")
         area = line_cross_section(seg_width, h_path[seg_path]) * profile.flow_multiplier
