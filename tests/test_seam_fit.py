@@ -61,6 +61,23 @@ def test_fit_recovers_an_exact_tiling():
     assert max(np.ptp(w) for w in fitted) < 1e-3
 
 
+def test_seam_overlap_makes_every_interior_seam_overlap_by_it():
+    """With ``seam_overlap`` the fit tiles with every pair of neighbouring bands overlapping by that much
+    (10 um here, to be seen above the probes' micrometre) and the outer bands still just reaching the
+    walls: the same exact reference, each interior gap -overlap instead of 0."""
+    overlap = 0.01
+    lines, grid, ext, midpoint = _setup(CHOSEN)
+    x = np.array([l[0, 0] for l in lines])
+    fitted = seam_fitted_widths(lines, midpoint, ext, grid, spacing=0.2, cap=0.3, outside_tolerance=0.0,
+                                width_limits=(0.05, 0.5), prior_weight=1e-4, seam_overlap=overlap)
+    got = np.array([np.median(w) for w in fitted])
+    gaps = np.diff(x) - (got[:-1] + got[1:]) / 2
+    assert np.abs(gaps + overlap).max() < 2e-3
+    assert abs(got[0] / 2 - x[0]) < 2e-3  # the wall: reached, not overlapped
+    _, total = _tiling(CHOSEN)
+    assert abs(total - x[-1] - got[-1] / 2) < 2e-3
+
+
 def test_default_prior_still_shrinks_the_mismatch_and_respects_the_range():
     lines, grid, ext, midpoint = _setup(CHOSEN)
     x = np.array([l[0, 0] for l in lines])

@@ -331,6 +331,21 @@ def test_variable_width_stays_in_range_and_reduces_overlap():
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("fold_type", ["S+", "S-", "A+", "A-"])
+def test_variable_width_meets_the_issue_targets_on_every_fold_template(fold_type):
+    """Issue 6's variable-width targets (coverage >= 99.5 %, overlap <= 2 %, error <= 1 deg) on the
+    6.5 x 16 mm templates, measured S+ 99.66 / 1.39 / 0.76, S- 99.56 / 1.93 / 0.74, A+ 99.80 / 0.94 / 0.41,
+    A- 99.76 / 0.91 / 0.36 (S- was 99.45 % before seams were fitted to overlap by 0.45 um: abutting
+    bands left micrometre pinholes)."""
+    field = fold_template(fold_type=fold_type, width_mm=6.5, length_mm=16.0, material=PRESETS["thermal"],
+                          layers=1, layer_height_mm=0.1).field
+    _, q = _quality(field, variable_width=True)
+    assert q["coverage"] >= 0.995
+    assert q["overlap"] <= 0.02
+    assert q["angle_error_deg"] <= 1.0
+
+
+@pytest.mark.slow
 def test_variable_width_beats_vector_slicer_on_the_radial_disk():
     field = D.radial(shape=D.disk(radius_mm=5.0))
     _, q = _quality(field, variable_width=True)

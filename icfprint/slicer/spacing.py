@@ -36,6 +36,12 @@ EDGE_TOLERANCE = 0.05  # x line width: how far outside the shape a probe still c
 # (``SEAM_SMOOTH``). Chosen by the scan in benchmarks/results/slicer.md (fourth pass).
 SEAM_PRIOR = 0.5
 SEAM_SMOOTH = 1.0
+# x line width: each seam is fitted to overlap by this much (0.45 um at 0.2 mm) rather than to abut. The
+# fit is linearised and the probes bisect to about a micrometre, so abutting bands left pinholes of
+# 1-3 um between them (S- fold: 0.31 % of its pixels, single ones). S- fold / radial disk coverage and
+# overlap at 0 / 0.25 / 0.45 / 0.6 um: 99.45 / 1.78, 99.53 / 1.87, 99.56 / 1.93, 99.52 / 2.01 %;
+# 99.4 / 2.8, 99.49 / 2.83, 99.52 / 2.93, 99.56 / 2.96 % (results file, fifteenth pass)
+SEAM_OVERLAP_RATIO = 0.00225
 # Weight of a band-reaches-the-edge equation against a seam's. Where a line is not centred between the
 # edge and its neighbour (the arc strip's top contour) the two disagree and the fit splits the
 # difference: 2 moved the arc strip from 98.5 % / 2.7 % / 1.6 % spill to 98.3 % / 2.8 % / 0.9 % spill.
@@ -379,7 +385,7 @@ def neighbour_seams(lines: list[np.ndarray], extents, grid: FieldGrid, *, spacin
 def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extents, grid: FieldGrid, *,
                        spacing: float, cap: float, outside_tolerance: float,
                        width_limits: tuple[float, float], prior_weight: float = SEAM_PRIOR,
-                       smooth_weight: float = SEAM_SMOOTH) -> list[np.ndarray]:
+                       smooth_weight: float = SEAM_SMOOTH, seam_overlap: float = 0.0) -> list[np.ndarray]:
     """Per-vertex widths that make neighbouring bands meet, by sparse least squares.
 
     Unknowns: the width w_i of every vertex. Equations (residuals in mm, weight 1 unless stated):
@@ -388,7 +394,8 @@ def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extent
       D the distance from vertex i to the segment and t the foot parameter of the seam point (the end of
       i's free space), ``w_i cos(theta) / 2 + ((1 - t) w_a + t w_b) / 2 = D``: the point where
       i's band ends (half its width along its normal) is where the neighbour's band ends (theta: angle
-      between the two normals);
+      between the two normals); with ``seam_overlap`` the right-hand side is D + seam_overlap (the two
+      bands overlap by that much);
     * boundary: where the free space ends at the shape's edge, ``w_i / 2 =`` the distance along the
       normal to the edge (the band reaches the edge, not the probe's tolerance beyond it; weight
       ``SEAM_EDGE``);
@@ -413,7 +420,8 @@ def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extent
     for side in neighbour_seams(lines, extents, grid, spacing=spacing, cap=cap, outside_tolerance=outside_tolerance):
         system.add([(side.edge, 0.5 * SEAM_EDGE)], SEAM_EDGE * side.edge_reach)
         cos = np.abs(np.einsum("ij,ij->i", side.normal, side.segment_normal))
-        system.add([(side.vertex, 0.5 * cos), (side.a, 0.5 * (1.0 - side.t)), (side.b, 0.5 * side.t)], side.distance)
+        system.add([(side.vertex, 0.5 * cos), (side.a, 0.5 * (1.0 - side.t)), (side.b, 0.5 * side.t)],
+                   side.distance + seam_overlap)
     owner = line_owner(lines)
     along = np.flatnonzero(owner[:-1] == owner[1:])  # vertex pairs (i, i + 1) on one line
     system.add([(along, smooth_weight), (along + 1, -smooth_weight)], np.zeros(len(along)))
@@ -455,5 +463,5 @@ def variable_widths(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
     ext = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)
     midpoint = [np.clip(el + er, lo, hi) for el, er in ext]
     widths = seam_fitted_widths(lines, midpoint, ext, grid, spacing=spacing, cap=cap, outside_tolerance=tol,
-                                width_limits=(lo, hi))
+                                width_limits=(lo, hi), seam_overlap=SEAM_OVERLAP_RATIO * line_width)
     return lines, widths
