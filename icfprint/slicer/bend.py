@@ -20,7 +20,7 @@ line leave the director by a little closes the wedge a line end leaves and sprea
   ``weight`` (mm) trades one radian against that many mm of spacing error. It starts at
   ``BEND_WEIGHT_MM`` for the default budget, lower for a larger one (``start_weight``), and is raised
   until the length-weighted mean added angle is within the caller's budget
-  (``SliceSettings.bend_max_turn_deg``);
+  (``SliceSettings.bend_max_turn_deg``; unset, ``bend_budget`` sets it from the field's splay);
 * prior: ``BEND_PRIOR d_i = 0`` (a vertex with nothing in reach stays put).
 
 One linearisation: in the prototype a second, re-measuring the neighbours after the move, changed
