@@ -1335,6 +1335,31 @@ def test_lines_lengthened_to_min_path_do_not_cross_at_a_defect():
     assert min(lengths) >= 0.5 * 2.0
 
 
+@pytest.mark.parametrize("bend", [None, 0.0])
+def test_a_splice_through_a_defect_crosses_no_line(bend):
+    """Fuzz (fifteenth pass, 1 of 8 486 slices): a radial disk with a hole 0.13 mm beside its +1 defect,
+    min_path 0.45 mm. Two line ends facing each other through the centre were spliced into a 5 mm
+    diameter that crossed a line whose last step (0.2 mm) ran over the centre: the splice's clearance
+    probes vertices only. Chords are now also tested against every other line's segments and each
+    other. Checked with shapely, bent (the default) and unbent."""
+    shape = D.disk(radius_mm=2.5).difference(Point(0.52, -0.77).buffer(0.8, quad_segs=16))
+    tp = slice_field(D.radial(shape=shape), SliceSettings(line_width_mm=0.2, spacing_mm=0.2, min_path_mm=0.4454,
+                                                         bend_max_turn_deg=bend))
+    assert _crossing_path_pairs(tp) == ([], [])
+
+
+def test_a_bent_line_pushed_past_an_edge_is_not_printed_short():
+    """Fuzz (fifteenth pass): on a 2.06 x 17.95 mm A+ fold (0.234 mm lines at 0.3255 mm, min_path 1.916
+    mm) the bend's length restore pushed a line's end 59 um past the fold's end, and the clamp onto the
+    shape brought it back 46 um short of min_path, its other end 1.45 mm inside. The bent length is now
+    judged as the clamp will leave it (short: the line stays unbent). Independent check: every path under
+    min_path runs edge to edge."""
+    field = fold_template(fold_type="A+", width_mm=2.06, length_mm=17.95, straight_width_mm=2.33,
+                          material=PRESETS["thermal"], layers=1, layer_height_mm=0.1).field
+    tp = slice_field(field, SliceSettings(line_width_mm=0.234, spacing_mm=0.3255, min_path_mm=1.916))
+    assert _short_paths_touch_boundary(tp, field, 1.916, tol=SHORT_PATH_END_TOL, line_width=0.234)
+
+
 def test_variable_width_recentring_never_makes_paths_cross():
     """Fuzz round 16: a radial field 0.08 mm inside a 1.84 x 5 mm rectangle's middle (0.329 mm lines at
     0.277 mm, min_path 3 mm, variable width, three layers): lines converging on the defect were each

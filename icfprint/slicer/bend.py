@@ -352,7 +352,10 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
         # disk's r = 0.16 mm ring at 0.3 mm lines, moved inwards: 1.02 -> 0.88 mm; at 0.35 mm lines one
         # fell under pi line widths), and an open line pulled towards a spiral's centre lost more than
         # the stretch's reach (1.32 -> 0.49 mm, fuzz round 9)
-        out[k] = m if polyline_length(m) >= _length_floor(lines[k], min_path, line_width) else lines[k]
+        # (judged as the clamp onto the shape will leave it: an end the stretch pushed 59 um out over an A+
+        # fold's end came back 46 um short of min_path, fuzz of the fifteenth pass)
+        out[k] = m if polyline_length(_pulled_inside(m, grid)) >= _length_floor(lines[k], min_path, line_width) \
+            else lines[k]
     # A line that bending makes cross itself or another stays unbent: a ring round a defect 0.3 mm from an
     # edge, clipped by it into an open line with its ends 27 um apart there, had those ends moved across
     # each other (each by its own neighbours' seams; the segment-turn test above sees each segment

@@ -121,6 +121,8 @@ class _Segments:
         parts = [(l[:-1], l[1:]) for l in lines if len(l) >= 2]
         self.start = np.vstack([p for p, _ in parts]) if parts else np.zeros((0, 2))
         self.stop = np.vstack([q for _, q in parts]) if parts else np.zeros((0, 2))
+        self.owner = np.concatenate([np.full(len(l) - 1, k) for k, l in enumerate(lines) if len(l) >= 2]
+                                    ) if parts else np.zeros(0, dtype=int)
         half = 0.5 * np.linalg.norm(self.stop - self.start, axis=1)
         self.reach = float(half.max()) if len(half) else 0.0
         self.tree = cKDTree(0.5 * (self.start + self.stop)) if len(half) else None
@@ -133,10 +135,13 @@ class _Segments:
                | np.all(start == b, axis=1) | np.all(stop == b, axis=1))
         return bool(np.any(hit & ~own))
 
-    def crosses_a_line(self, a: np.ndarray, b: np.ndarray) -> bool:
+    def crosses_a_line(self, a: np.ndarray, b: np.ndarray, *, besides: tuple[int, ...] = ()) -> bool:
+        """Whether a -> b meets a segment of a line other than those in ``besides`` (line indices)."""
         if self.tree is None:
             return False
         near = self.tree.query_ball_point(0.5 * (a + b), 0.5 * float(np.linalg.norm(b - a)) + self.reach)
+        if besides and near:
+            near = [i for i in near if self.owner[i] not in besides]
         return bool(near) and self._meets(a, b, self.start[near], self.stop[near])
 
     def crosses_a_link(self, a: np.ndarray, b: np.ndarray) -> bool:
@@ -517,6 +522,10 @@ def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, shape, *, spaci
         out = point - behind
         return point, out / max(np.hypot(out[0], out[1]), 1e-12)
 
+    # the clearance probes vertices: a segment between two of them (a radial line's last step over the
+    # +1 defect) or another join can still meet the chord (fuzz: a diameter spliced through the centre
+    # crossed a line ending just past it), so chords are also tested against segments and each other
+    segments = _Segments(lines)
     chains = _Chains(n)
     # nearest pairs first (hypot(along, sideways) is the distance between the two ends)
     for k in np.flatnonzero(ok)[np.argsort(np.hypot(along, sideways)[ok], kind="stable")]:
@@ -536,6 +545,9 @@ def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, shape, *, spaci
             continue
         if not _link_is_clear(pa, pb, grid, vertices, (a, b), clearance_mm, trimmed_mm=cut):
             continue
+        if segments.crosses_a_line(pa, pb, besides=(a // 2, b // 2)) or segments.crosses_a_link(pa, pb):
+            continue
+        segments.links.append((pa, pb))
         chains.join(a, b)
         trimmed[a // 2][a % 2] = cut
         trimmed[b // 2][b % 2] = cut
