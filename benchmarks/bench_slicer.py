@@ -73,7 +73,8 @@ HEADER = ("| pattern | paths | length mm | coverage % | overlap % | spill % | er
 
 
 def quality_tables(quick: bool, baseline: float):
-    for label, settings in (("constant width (defaults: lines bent, mean turn <= 0.9 x the splay turn, 0.8-2.7 deg)", SliceSettings()),
+    bent = "constant width (defaults: lines bent, mean turn <= 0.9 x the splay turn, 0.8-2.7 deg)"
+    for label, settings in ((bent, SliceSettings()),
                             ("constant width, unbent streamlines (bend_max_turn_deg = 0)", UNBENT),
                             ("variable width", SliceSettings(variable_width=True))):
         print(f"\n### {label}\n\n{HEADER}")

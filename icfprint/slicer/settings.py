@@ -165,4 +165,5 @@ class SliceSettings:
         if self.bend_max_turn_deg is not None and not (
                 isinstance(self.bend_max_turn_deg, (int, float)) and not isinstance(self.bend_max_turn_deg, bool)
                 and 0.0 <= self.bend_max_turn_deg <= 45.0):
-            raise ValueError(f"SliceSettings.bend_max_turn_deg must be None or a number in [0, 45], got {self.bend_max_turn_deg!r}")
+            raise ValueError("SliceSettings.bend_max_turn_deg must be None or a number in [0, 45], "
+                             f"got {self.bend_max_turn_deg!r}")
