@@ -289,8 +289,10 @@ def test_narrow_arc_strips_are_not_made_worse(width, budget):
     bent = slice_quality(slice_field(field, SliceSettings(bend_max_turn_deg=budget)), field)
     unbent = slice_quality(slice_field(field, SliceSettings(bend_max_turn_deg=0.0)), field)
     assert bent["coverage"] > unbent["coverage"] - 0.005
-    allowance = 0.5 if budget is not None else bend_auto_max_deg()
-    assert bent["angle_error_deg"] < unbent["angle_error_deg"] + allowance
+    if budget is not None:
+        assert bent["angle_error_deg"] < unbent["angle_error_deg"] + 0.5
+    else:  # the cap holds the default to 3.51 deg; without it 4.53 (review)
+        assert bent["angle_error_deg"] < 4.0
 
 
 def test_splay_turn_of_radial_lines_has_its_closed_form():

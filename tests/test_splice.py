@@ -92,6 +92,27 @@ def test_a_line_in_between_blocks_the_join(grid):
     assert len(_splice([a, b, across], grid)) == 3
 
 
+@pytest.mark.parametrize("own", [True, False])
+def test_a_segment_across_the_gap_blocks_the_join_between_its_vertices(grid, own):
+    """A line crossing the gap with vertices 0.1 mm either side of the join (beyond the 0.09 mm vertex
+    clearance) must block it, whether it is a third line or the far leg of one of the two lines being
+    joined (a hairpin: its own lines' segments near the joined end are the only ones a chord may touch;
+    review of the fifteenth pass). Without the test the spliced path crossed itself."""
+    from shapely.geometry import LineString
+
+    leg = np.column_stack([np.full(12, 3.0), np.linspace(2.6, 0.4, 12)])  # vertices at y = 1.6, 1.4
+    b = _line(3.1, 5.5, 1.5)
+    if own:  # down the leg, back along y = 0.4 and up to the gap: the hairpin ends at (2.9, 1.5)
+        a = np.vstack([leg, densify(np.array([[2.6, 0.4], [2.6, 1.5], [2.9, 1.5]]), 0.2)])
+        assert LineString(a).is_simple
+        lines = [a, b]
+    else:
+        lines = [_line(0.5, 2.9, 1.5), b, leg]
+    out = _splice(lines, grid)
+    assert len(out) == len(lines)
+    assert all(LineString(l).is_simple for l in out)
+
+
 @pytest.mark.parametrize("y", [0.0, 0.1])
 def test_ends_on_the_boundary_are_not_joined(grid, y):
     # both ends on the edge y = 0 of the rectangle (facing along it), or half a width from it (where a

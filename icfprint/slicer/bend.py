@@ -250,7 +250,8 @@ def bend_budget(max_mean_turn_deg: float | None, splay: float) -> float:
 
     Why it follows the splay: a fixed 0.8 deg kept every 6.5 x 16 mm fold under the 2 deg error target,
     but left the radial disk (splay turn 2.2 deg) at 96.1 / 11.5 %, under Vector Slicer's 97 / 11 on both.
-    Those folds ask for 0.4-0.9 deg and keep 0.8 (unchanged); the radial disk gets 2.0 deg (97.1 / 10.4 /
+    Those folds ask for 0.4-0.9 deg: S+, A+ and A- keep 0.8 (unchanged), S- gets 0.82 (98.27 / 10.26 / 1.15 ->
+    98.27 / 10.24 / 1.16); the radial disk gets 2.0 deg (97.1 / 10.4 /
     2.4 deg), the arc strip 2.3 (94.3 / 9.1 / 2.44 -> 95.9 / 7.6 / 3.55). Small folds pay in error: 3 x 6 mm
     S+ 93.4 / 8.6 / 1.74 -> 94.2 / 7.7 / 2.32 (results file, fifteenth pass)."""
     if max_mean_turn_deg is not None:
@@ -271,8 +272,8 @@ def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, lin
     """Per line, the shift d (mm) of each vertex along its normal (the least squares in the module doc).
 
     The turn weight starts at ``start_weight`` and is raised (up to ``BEND_WEIGHT_ROUNDS`` solves)
-    while the length-weighted mean of the added director error (``_turn_equations``) exceeds
-    ``max_mean_turn_deg``: small or strongly splayed patterns would otherwise spend more director error
+    while the length-weighted mean of the added director error (``_turn_equations``) exceeds the
+    budget (``bend_budget``: ``max_mean_turn_deg``, or from the splay if None): small or strongly splayed patterns would otherwise spend more director error
     than the even spacing is worth. ``held``: per line, True to keep it where it is (a strong prior).
     ``to_edges``: False drops the edge equations (an offset layer, whose lines keep to the layer below)."""
     n = sum(len(l) for l in lines)
@@ -321,7 +322,7 @@ def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, lin
 
 
 def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float,
-               max_mean_turn_deg: float, min_path: float, to_edges: bool = True) -> list[np.ndarray]:
+               max_mean_turn_deg: float | None, min_path: float, to_edges: bool = True) -> list[np.ndarray]:
     """``lines`` bent towards an even spacing (module doc; ``to_edges`` as in ``bend_shifts``). Ends that
     were on the boundary stay on it,
     and a line at least ``min_path`` long stays so: bending a line shortens it where it moves towards

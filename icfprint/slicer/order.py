@@ -526,6 +526,17 @@ def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, shape, *, spaci
     # +1 defect) or another join can still meet the chord (fuzz: a diameter spliced through the centre
     # crossed a line ending just past it), so chords are also tested against segments and each other
     segments = _Segments(lines)
+
+    def meets_own_far_part(pa, pb, e: int, cut: float) -> bool:
+        """Whether the chord meets line e // 2 beyond the segment it leaves from (a hairpin's other leg;
+        review: the own lines' segments are left out of ``segments.crosses_a_line``). Kept: segments whose
+        vertex nearer the joined end lies farther than the cut from it."""
+        k, at_end = e // 2, e % 2
+        line, arc = lines[k], arcs[k]
+        from_end = arc[-1] - arc if at_end else arc
+        nearer = from_end[1:] if at_end else from_end[:-1]  # segment j runs from vertex j to j + 1
+        keep = nearer > cut + 1e-9
+        return bool(np.any(_segments_meet(pa, pb, line[:-1][keep], line[1:][keep])))
     chains = _Chains(n)
     # nearest pairs first (hypot(along, sideways) is the distance between the two ends)
     for k in np.flatnonzero(ok)[np.argsort(np.hypot(along, sideways)[ok], kind="stable")]:
@@ -545,7 +556,8 @@ def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, shape, *, spaci
             continue
         if not _link_is_clear(pa, pb, grid, vertices, (a, b), clearance_mm, trimmed_mm=cut):
             continue
-        if segments.crosses_a_line(pa, pb, besides=(a // 2, b // 2)) or segments.crosses_a_link(pa, pb):
+        if (segments.crosses_a_line(pa, pb, besides=(a // 2, b // 2)) or segments.crosses_a_link(pa, pb)
+                or meets_own_far_part(pa, pb, a, cut) or meets_own_far_part(pb, pa, b, cut)):
             continue
         segments.links.append((pa, pb))
         chains.join(a, b)

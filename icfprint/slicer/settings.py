@@ -16,8 +16,8 @@ CONSTANT_WIDTH_TERMINATION = 0.7
 VARIABLE_WIDTH_TERMINATION = 0.55
 VARIABLE_WIDTH_TERMINATION_MAX = 0.75  # a range that cannot narrow ends lines as unbent constant width did
 CONSTANT_WIDTH_INSERTION = 0.76
-# Constant width: lines are bent towards an even spacing, adding at least this mean angle to the
-# director (deg) by default (more where the field splays faster: ``bend.bend_budget``). Fixed at 0.8 it kept
+# Constant width: lines are bent towards an even spacing; by default the mean angle they may add to the
+# director is at least this (deg), more where the field splays faster (``bend.bend_budget``). Fixed at 0.8 it kept
 # the 3 x 6 mm folds (error floor 0.91 deg) at S+ 1.79, S- 1.54 deg (1: 1.92, 1.65; unlimited: 2.57,
 # 1.91); on the 6.5 x 16 mm ones it costs 0.2-0.4 % coverage against no limit (seventh pass of the
 # results file)
