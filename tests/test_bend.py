@@ -26,8 +26,6 @@ def _grid(field):
 
 def _lines_the_bend_receives(field, grid):
     """The traced lines as slice_layer hands them to bend_shifts (densified, tiny segments dropped)."""
-    import icfprint.slicer.bend as bend
-
     captured = {}
     original = bend.bend_shifts
 
@@ -193,8 +191,6 @@ def test_bend_budget_is_validated(bad):
 def _arc_strip_normal_equations():
     """The arc strip's traced lines (the stiffest bench case) with their grid and the bend's normal
     matrices: spacing data (and its right-hand side) and turn."""
-    import icfprint.slicer.bend as bend
-
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     grid = _grid(field)
     lines = _lines_the_bend_receives(field, grid)
@@ -213,8 +209,6 @@ def test_conjugate_gradients_match_a_direct_sparse_solve(monkeypatch, weight, to
     4.5e-6 and 1.2e-5 of the largest shift."""
     from scipy.sparse.linalg import spsolve
 
-    import icfprint.slicer.bend as bend
-
     assert bend.BEND_WEIGHT_MM == 0.5 and bend.BEND_WEIGHT_MIN_MM == 0.1
     lines, grid, data, rhs, turn = _arc_strip_normal_equations()
     direct = spsolve((data + weight ** 2 * turn).tocsc(), rhs)
@@ -229,7 +223,6 @@ def test_the_starting_weight_follows_the_budget():
     """``start_weight``: the default's 0.5 mm/rad at the default budget and below it (the search raises
     the weight from there), lower for larger budgets by the turn's law (mean added angle ~
     weight^-0.75: twice the budget, 2^(-1/0.75) the weight), never under the floor."""
-    import icfprint.slicer.bend as bend
     from icfprint.slicer.settings import BEND_MAX_MEAN_TURN_DEG
 
     assert bend.start_weight(BEND_MAX_MEAN_TURN_DEG) == pytest.approx(0.5)
@@ -244,7 +237,6 @@ def test_line_level_preconditioner_solves_each_lines_tridiagonal_part():
     rounding (1e-9 of the largest component)."""
     from scipy.sparse.linalg import spsolve
 
-    import icfprint.slicer.bend as bend
     from icfprint.slicer.fill import line_owner
 
     lines, _, data, _, turn = _arc_strip_normal_equations()

@@ -273,8 +273,8 @@ def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, lin
 
     The turn weight starts at ``start_weight`` and is raised (up to ``BEND_WEIGHT_ROUNDS`` solves)
     while the length-weighted mean of the added director error (``_turn_equations``) exceeds the
-    budget (``bend_budget``: ``max_mean_turn_deg``, or from the splay if None): small or strongly splayed patterns would otherwise spend more director error
-    than the even spacing is worth. ``held``: per line, True to keep it where it is (a strong prior).
+    budget (``bend_budget``: ``max_mean_turn_deg``, or from the splay if None): small or strongly
+    splayed patterns would otherwise spend more director error than the even spacing is worth. ``held``: per line, True to keep it where it is (a strong prior).
     ``to_edges``: False drops the edge equations (an offset layer, whose lines keep to the layer below)."""
     n = sum(len(l) for l in lines)
     owner = line_owner(lines)
@@ -347,6 +347,7 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
     # along (a 0.3 mm piece on a hole's top edge) was slid 0.2 mm along it by keep_ends_on_boundary
     long = [k for k, keep in enumerate(long_enough) if keep]
     out = list(lines)
+    inside = [None] * len(lines)  # each kept bent line as the clamp will leave it (measured once, used twice)
     for k, m in zip(long, stretch_to_min_path([moved[k] for k in long], grid, min_path,
                                               within=BEND_MAX_SHIFT_RATIO * spacing, on_edge=on_edge)):
         # what stretching cannot give back, the line keeps unbent: a ring has no free end (an azimuthal
@@ -355,8 +356,9 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
         # the stretch's reach (1.32 -> 0.49 mm, fuzz round 9)
         # (judged as the clamp onto the shape will leave it: an end the stretch pushed 59 um out over an A+
         # fold's end came back 46 um short of min_path, fuzz of the fifteenth pass)
-        out[k] = m if polyline_length(_pulled_inside(m, grid)) >= _length_floor(lines[k], min_path, line_width) \
-            else lines[k]
+        pulled = _pulled_inside(m, grid)
+        if polyline_length(pulled) >= _length_floor(lines[k], min_path, line_width):
+            out[k], inside[k] = m, pulled
     # A line that bending makes cross itself or another stays unbent: a ring round a defect 0.3 mm from an
     # edge, clipped by it into an open line with its ends 27 um apart there, had those ends moved across
     # each other (each by its own neighbours' seams; the segment-turn test above sees each segment
@@ -364,7 +366,8 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
     # round 16: 7 of 1182 random slices). Judged as the clamp onto the shape will leave them: a bent
     # 3-vertex line went round its neighbour's end outside the shape, crossing nothing, and clamped back
     # it crossed that end (review of fuzz round 16)
-    judged = revert_new_crossings(lines, [_pulled_inside(m, grid) for m in out])
+    judged = revert_new_crossings(lines, [p if p is not None else _pulled_inside(m, grid)
+                                          for p, m in zip(inside, out)])
     return [lines[k] if judged[k] is lines[k] else out[k] for k in range(len(lines))]
 
 
