@@ -25,11 +25,38 @@ def _quality(field, **kw):
     return tp, slice_quality(tp, field)
 
 
+def _printable_streamline_length(field, point, line_width, step=0.002, cap=5.0):
+    """Length of the director's streamline through ``point`` inside the shape inset by half a line width
+    (where a band of that width fits), traced both ways by midpoint steps of ``step`` mm with shapely
+    for the region: independent of the slicer's tracer and grid. The first step errs by under a step;
+    a 0.002 mm step puts the length within 0.01 mm."""
+    inset = field.shape.buffer(-0.5 * line_width)
+    shapely.prepare(inset)
+
+    def director(q, heading):
+        a = float(field.angle(np.array([q[0]]), np.array([q[1]]))[0])
+        t = np.array([math.cos(a), math.sin(a)])
+        return t if t @ heading >= 0.0 else -t  # headless: keep the heading
+
+    total = 0.0
+    a0 = float(field.angle(np.array([point[0]]), np.array([point[1]]))[0])
+    for sign in (1.0, -1.0):
+        q, heading, length = np.asarray(point, dtype=float), sign * np.array([math.cos(a0), math.sin(a0)]), 0.0
+        while length < cap and inset.contains(Point(q)):
+            mid = q + 0.5 * step * director(q, heading)
+            heading = director(mid, heading)
+            q, length = q + step * heading, length + step
+        total += length
+    return total
+
+
 def _short_paths_touch_boundary(tp, field, min_path, tol, line_width=0.2):
-    """Paths shorter than min_path must be forced by the shape: both ends within tol of the boundary (the
-    streamline through a corner is shorter than min_path there), or forced by the field: a closed ring
-    (round a +1 defect) at least pi x line width long, printed once (it used to go round three times
-    to reach min_path, a pile-up at the defect)."""
+    """Paths shorter than min_path must be forced by the shape: both ends within tol of the boundary, or
+    the streamline through its middle, inside the shape inset by half a width, shorter than min_path
+    (a corner that the streamlines cross in less than min_path: the arc strip's top-left corner, whose
+    lines end at the top edge's contour line, 0.57 mm long on a 0.83 mm printable streamline), or forced
+    by the field: a closed ring (round a +1 defect) at least pi x line width long, printed once (it used
+    to go round three times to reach min_path, a pile-up at the defect)."""
     boundary = field.shape.boundary
     lengths = tp.path_lengths()
     for p in np.flatnonzero(lengths < min_path - 1e-9):
@@ -37,6 +64,9 @@ def _short_paths_touch_boundary(tp, field, min_path, tol, line_width=0.2):
         if np.array_equal(path[0], path[-1]) and lengths[p] >= np.pi * line_width:
             continue
         if not all(boundary.distance(Point(end)) <= tol for end in (path[0], path[-1])):
+            middle = path[len(path) // 2, :2]
+            if _printable_streamline_length(field, middle, line_width) < min_path:
+                continue
             return False
         # ... and crossing in from it, not running along an edge between two grazing stops (a 0.21 mm
         # piece half a width off a 3 x 6 mm S+ fold's edge reached 0.011 mm deeper than its ends;
@@ -442,6 +472,30 @@ def test_arc_strip_ends_are_filled_by_hole_seeding():
     # the measured remainder is the oblique-end triangles and the converging wedges beside the lines.
     region = shapely.box(0.0, 0.5, 1.2, 1.8)
     assert region.difference(bands).area < 0.12 * region.area
+
+
+def test_arc_strip_top_left_corner_is_filled_by_short_corner_lines():
+    """The streamlines rising from the arc strip's left edge meet the top edge's contour line within
+    0.6-0.9 mm; inside the shape inset by half a width they are shorter than min_path (1 mm), so the
+    corner itself makes them short. Refused, they left the corner above y = 1.4 22 % unpainted; kept as
+    traced (``fill.try_seed``), 6 %. Shapely bands, not the project rasteriser; the bound sits between."""
+    field = D.arc_strip(length_mm=10.0, width_mm=2.0)
+    tp = slice_field(field, SliceSettings())
+    bands = shapely.union_all([LineString(tp.path(p)).buffer(0.1, cap_style="flat") for p in range(tp.n_paths)])
+    region = shapely.box(0.0, 1.4, 0.6, 2.0)
+    assert region.difference(bands).area < 0.12 * region.area
+    assert _short_paths_touch_boundary(tp, field, 1.0, tol=SHORT_PATH_END_TOL)
+
+
+@pytest.mark.parametrize("angle_deg, point", [(0.0, (5.0, 1.0)), (30.0, (5.0, 1.0)), (100.0, (2.0, 0.7))])
+def test_printable_streamline_length_matches_the_chord_of_the_inset(angle_deg, point):
+    """The test helper against a closed form: a uniform field's streamline through a point of a 10 x 2 mm
+    rectangle is the chord of the rectangle inset by 0.1 mm along the director (shapely), to 0.01 mm."""
+    rect = shapely.box(0.0, 0.0, 10.0, 2.0)
+    field = D.uniform(shape=rect, angle_rad=math.radians(angle_deg))
+    t = np.array([math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg))])
+    chord = rect.buffer(-0.1).intersection(LineString([np.asarray(point) - 20 * t, np.asarray(point) + 20 * t]))
+    assert _printable_streamline_length(field, point, 0.2) == pytest.approx(chord.length, abs=0.01)
 
 
 def test_path_ends_meet_the_boundary():

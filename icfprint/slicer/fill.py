@@ -19,7 +19,9 @@ arbitrary density"), tuned for printing.
   enter through an edge no front reaches. Such a line with an end on the boundary may be as short as
   ``HOLE_MIN_RATIO x min_path`` when traced (the shape's corner makes it short); if a neighbour stopped
   its other end, that end is then lengthened along its streamline to min_path over the neighbour, so a
-  path stays shorter than min_path only where the streamline runs edge to edge.
+  path stays shorter than min_path only where its streamline, inside the boundary inset, is shorter
+  than min_path, or where the lengthened line would cross another (through a defect, or over an edge
+  contour line, which follows the boundary, not the director).
 * Gap-aware termination (``extend_into_gaps``): a line end stopped beside one neighbour continues along
   its streamline while the gap it leaves between its two neighbours is wider than 2 x ``gap_ratio`` x
   spacing (Jobard & Lefer stop it whatever the other side).
@@ -57,6 +59,9 @@ CORE_RING_RATIO = 0.55
 LENGTH_SLACK_RATIO = 0.1
 HOLE_ROUNDS = 3  # hole-filling passes (each recomputes the distance transform)
 BOUNDARY_FOLLOW_RATIO = 3.0  # x line width: longest streamline continuation of an end onto the boundary
+# stop reasons that make a short line's end forced: a defect, or a lengthening that would cross a line
+# (``try_seed``)
+FORCED_STOPS = frozenset({"defect", "crossing"})
 ON_EDGE_RATIO = 1e-3  # x line width: a line end this close to the boundary ends on it (ends are bisected)
 # x line width: a line end this close to the boundary was stopped by it (its band touches the edge): such
 # an end may end a short line, and is never spliced to another
@@ -502,12 +507,21 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 longer, longer_why = _lengthen(run, why, at_seed, free_tracer, x, y, dx, dy,
                                                min_path + MIN_PATH_MARGIN, exact=True)
                 # Over its neighbours it runs alongside them. Streamlines of a smooth field never cross, so
-                # a lengthened line crosses another only through a defect or a seam, which the trace need
-                # not see (a radial line through its centre is straight: lines lengthened to min_path 2
-                # crossed there as diameters, 4 pairs, fuzz round 16). Then the defect is what makes it
-                # short: it stays as traced, its line-stopped end counted as a defect stop.
-                if _crosses_any(longer, accepted, accepted_boxes):
-                    run_why = tuple("defect" if w == "line" else w for w in why)
+                # a lengthened line crosses another only where one of the two is not a streamline of it:
+                # through a defect or a seam, which the trace need not see (a radial line through its
+                # centre is straight: lines lengthened to min_path 2 crossed there as diameters, 4 pairs,
+                # fuzz round 16), or over an edge contour line, which follows the boundary, not the
+                # director (an arc strip's corner, where the streamlines rise into the top edge; fuzz
+                # round 18, 14 of 10 679 slices, all of the two kinds). Then the defect or the corner
+                # the contour line cuts off is what makes it short: it stays as traced, its line-stopped
+                # end counted as a forced stop, "crossing".
+                # Or the streamline itself, followed to the boundary inset (or a defect) at both ends, is
+                # shorter than min_path: the shape's corner is what makes it short, and the line stays as
+                # traced if it is longer than it is wide (the arc strip's top-left corner, between the
+                # left edge and the top edge's contour line: 0.5-0.63 mm lines on 0.83 mm of printable
+                # streamline, refused, left a 0.3 % hole).
+                if (longer is run and length >= line_width) or _crosses_any(longer, accepted, accepted_boxes):
+                    run_why = tuple("crossing" if w == "line" else w for w in why)
                 else:
                     run, run_why = longer, longer_why
             ring = whole and closed and length >= np.pi * line_width
@@ -618,8 +632,9 @@ def _drop_unforced_short_lines(lines: list[np.ndarray], reasons: dict[int, tuple
                                *, min_path: float, on_edge: float) -> list[np.ndarray]:
     """``lines`` without those shorter than min_path that the shape does not force: a short line stays only
     if each end is at the boundary (within ``on_edge``: the caller passes half a width, where the band
-    touches it, e.g. a line stopped by a hole's corner straight ahead) or at a defect, and not both at
-    defects, and if it crosses in from the boundary: somewhere its centre line is ``CROSS_IN_RATIO`` x
+    touches it, e.g. a line stopped by a hole's corner straight ahead) or at a defect (or "crossing": where
+    lengthening it would cross a line through a defect or over an edge contour line, ``try_seed``), and
+    not both at defects, and if it crosses in from the boundary: somewhere its centre line is ``CROSS_IN_RATIO`` x
     ``on_edge`` farther inside than at its farther end. A trace that runs along an edge half a width from
     it and is stopped by that edge at both ends is not cut short by the shape (fuzz round 11: a 0.21 mm
     piece along the right edge of a 3 x 6 mm S+ fold, across its seam, with variable width: 0.011 mm
@@ -635,8 +650,9 @@ def _drop_unforced_short_lines(lines: list[np.ndarray], reasons: dict[int, tuple
             continue
         distance = grid.distance(line)
         ends = distance[[0, -1]]
-        forced = [w == "defect" or (w == "boundary" and abs(d) < on_edge) for w, d in zip(why, ends)]
-        crosses_in = "defect" in why or float(distance.max() - ends.max()) > CROSS_IN_RATIO * on_edge
+        forced = [w in FORCED_STOPS or (w == "boundary" and abs(d) < on_edge) for w, d in zip(why, ends)]
+        crosses_in = (bool(set(why) & FORCED_STOPS)
+                      or float(distance.max() - ends.max()) > CROSS_IN_RATIO * on_edge)
         if not all(forced) or why == ("defect", "defect") or not crosses_in:
             drop.add(k)
     return [line for k, line in enumerate(lines) if k not in drop]
