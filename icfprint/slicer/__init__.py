@@ -236,6 +236,18 @@ def slice_field(field, settings: SliceSettings, progress=None):
     if not isinstance(settings, SliceSettings):
         raise ValueError(f"settings must be a SliceSettings, got {type(settings).__name__}")
     _check_field(field)
+    from threadpoolctl import threadpool_limits
+
+    # BLAS on one thread: the slicer's vector operations (the bend's conjugate gradients on 30 000
+    # unknowns) are too small for OpenBLAS's threads to pay, and on a 2-core machine with the other core
+    # busy its threads wait on each other: the 40 x 13 mm S+ fold's first solve took 0.44 s instead of
+    # 0.018 s, the whole profiled slice 3.26 s instead of 1.49 s (results file, sixteenth pass)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _sliced(field, settings, progress)
+
+
+def _sliced(field, settings: SliceSettings, progress):
+    """``slice_field``'s work, its arguments checked."""
     s = settings
     grid = sample_field(field, cell_mm=s.spacing_mm / GRID_CELLS_PER_SPACING,
                         margin_mm=2.0 * max(s.spacing_mm, s.line_width_mm))
