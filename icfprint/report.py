@@ -201,7 +201,9 @@ def summary(report: dict, files) -> str:
         rows += [("paths", f"{sl['paths']} in {sl['layers']} layers, {_fmt(sl['printed_length_mm'])} mm printed"),
                  ("coverage / overlap", f"{100 * sl['coverage']:.1f} % / {100 * sl['overlap']:.1f} %"),
                  ("director error", f"{sl['angle_error_deg']:.2f} deg (the pattern's floor at this width: "
-                                     f"{sl['angle_error_floor_deg']:.2f} deg)")]
+                                     f"{sl['angle_error_floor_deg']:.2f} deg"
+                                     + (f"; bend budget {sl['bend_budget_deg']:.2f} deg" if "bend_budget_deg" in sl
+                                        else "") + ")")]
         if "offset_layer" in sl:
             odd = sl["offset_layer"]
             stacked = odd.get("stacked_share")

@@ -172,7 +172,8 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
     if toolpaths.n_layers > 1 and scene.slice.alternate_offset:
         # the odd layers differ from layer 0 (offset by half a spacing) unless the shape had no room
         odd = slice_quality(toolpaths, field, layer=1, line_width_mm=scene.slice.line_width_mm)
-        quality["offset_layer"] = {key: odd[key] for key in ("coverage", "overlap", "spill", "angle_error_deg")}
+        quality["offset_layer"] = {key: odd[key] for key in ("coverage", "overlap", "spill", "angle_error_deg",
+                                                              "bend_budget_deg") if key in odd}
         stacked = stacked_share(toolpaths, 0, 1, spacing_mm=scene.slice.spacing_mm)
         quality["offset_layer"]["stacked_share"] = stacked
         if stacked >= OFFSET_SHARE:
@@ -324,10 +325,26 @@ def run_plan(scene: Scene, results: Mapping[str, Any]):
 
     plan = plan_moves(results["slice"]["toolpaths"], scene.printer, line_width_mm=scene.slice.line_width_mm,
                       layer_height_mm=scene.layer_height_mm)
-    note = constant_width_note(scene)
-    text = write_gcode(plan, scene.printer, params=flat_parameters(scene), title=scene.name,
-                       notes=() if note is None else (note,))
+    toolpaths = results["slice"]["toolpaths"]
+    notes = [note for note in (constant_width_note(scene), bend_budget_note(scene, toolpaths)) if note]
+    text = write_gcode(plan, scene.printer, params=flat_parameters(scene), title=scene.name, notes=notes)
     return plan, text
+
+
+def bend_budget_note(scene: Scene, toolpaths) -> str | None:
+    """The header note naming the bend budget the slicer used when ``slice.bend_max_turn_deg`` is unset
+    (the parameters list leaves unset keys out, and this one's value depends on the field), else None."""
+    from .slicer.bend import BEND_MAX_MEAN_TURN_DEG, BEND_SPLAY_SHARE, bend_auto_max_deg
+
+    budgets = toolpaths.bend_budget_deg[:2]  # layer 0, and the offset layer every odd layer repeats
+    used = [f"{b:.3f} deg ({name})" for b, name in zip(budgets, ("layer 0", "odd layers")) if b is not None]
+    if scene.slice.bend_max_turn_deg is not None or not used:
+        return None
+    if len(used) == 2 and budgets[0] == budgets[1]:
+        used = [f"{budgets[0]:.3f} deg"]
+    return (f"slice.bend_max_turn_deg unset: the bend was allowed a mean turn off the director of "
+            f"{', '.join(used)}: {BEND_SPLAY_SHARE:g} x the field's splay turn, within "
+            f"{BEND_MAX_MEAN_TURN_DEG:g}-{bend_auto_max_deg():.1f} deg")
 
 
 def run_preview(scene: Scene, results: Mapping[str, Any]) -> bytes:

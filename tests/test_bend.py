@@ -359,3 +359,50 @@ def test_the_bend_never_shortens_a_line_under_its_floor(make, width):
         floor = min(length, max(1.0, np.pi * width if ring else 0.0))
         if length >= 1.0:
             assert polyline_length(after) >= floor - 1e-6
+
+
+def _budgets_the_fit_used(field, settings):
+    """The slice's Toolpaths and every ``bend_budget`` call as (max_mean_turn_deg, budget in deg), in
+    order (a spy: no change to the slice)."""
+    used = []
+    original = bend.bend_budget
+
+    def spy(max_mean_turn_deg, splay):
+        out = original(max_mean_turn_deg, splay)
+        used.append((max_mean_turn_deg, math.degrees(out)))
+        return out
+
+    bend.bend_budget = spy
+    try:
+        tp = slice_field(field, settings)
+    finally:
+        bend.bend_budget = original
+    return tp, used
+
+
+@pytest.mark.parametrize("bend_max_turn_deg", [None, 1.5])
+def test_the_report_names_the_budget_the_fit_spent(bend_max_turn_deg):
+    """``slice.bend_budget_deg`` (layer 0; the offset layer's in ``offset_layer``) is the budget the
+    fit's weight search aimed at, whether it came from the field's splay (unset) or from the scene. Per
+    layer the slicer resolves it once (from the splay if unset) and bend_shifts resolves the value it is
+    handed. The radial disk's splay turn, 2.22 deg, gives 0.9 x 2.22 = 2.0 deg; set, it is the set value."""
+    field = D.radial(shape=D.disk(radius_mm=5.0))
+    tp, used = _budgets_the_fit_used(field, SliceSettings(layers=2, bend_max_turn_deg=bend_max_turn_deg))
+    reported = [slice_quality(tp, field, layer=k)["bend_budget_deg"] for k in (0, 1)]
+    aimed = [budget for handed, budget in used if handed is not None]  # bend_shifts' own calls
+    assert aimed == pytest.approx(reported, rel=1e-12)  # the even layer, then the offset layer
+    from_splay = [budget for handed, budget in used if handed is None]
+    assert from_splay == (pytest.approx(reported, rel=1e-12) if bend_max_turn_deg is None else [])
+    layer0, layer1 = reported
+    if bend_max_turn_deg is None:
+        assert layer0 == pytest.approx(0.9 * 2.22, abs=0.05)
+    else:
+        assert layer0 == layer1 == 1.5
+
+
+@pytest.mark.parametrize("kw", [{"bend_max_turn_deg": 0.0}, {"variable_width": True}])
+def test_no_budget_is_reported_where_nothing_was_bent(kw):
+    field = D.radial(shape=D.disk(radius_mm=3.0))
+    tp = slice_field(field, SliceSettings(**kw))
+    assert tp.bend_budget_deg == (None,)
+    assert "bend_budget_deg" not in slice_quality(tp, field)

@@ -493,3 +493,20 @@ def test_marlin_refuses_lines_narrower_than_the_layer():
     tp = serpentine(w=0.05)
     with pytest.raises(ValueError, match="layer height"):
         plan_moves(tp, PROFILES["marlin"], line_width_mm=0.05, layer_height_mm=H)
+
+
+def test_header_names_the_bend_budget_only_when_the_scene_leaves_it_unset():
+    """An unset ``slice.bend_max_turn_deg`` is left out of the header's parameters, but the budget it
+    resolves to depends on the field: the header names it per sliced layer (layer 0, odd layers)."""
+    from icfprint.scene import default_scene
+    from icfprint.stages import bend_budget_note
+
+    unset = default_scene()
+    tp = dataclasses.replace(serpentine(layers=2), bend_budget_deg=(1.2344, 1.25))
+    note = bend_budget_note(unset, tp)
+    assert "1.234 deg (layer 0), 1.250 deg (odd layers)" in note and "0.9 x the field's splay turn" in note
+    same = dataclasses.replace(tp, bend_budget_deg=(1.25, 1.25))
+    assert "of 1.250 deg:" in bend_budget_note(unset, same)
+    assert bend_budget_note(unset, dataclasses.replace(tp, bend_budget_deg=(None, None))) is None
+    set_by_user = dataclasses.replace(unset, slice=dataclasses.replace(unset.slice, bend_max_turn_deg=1.0))
+    assert bend_budget_note(set_by_user, tp) is None

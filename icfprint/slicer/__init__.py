@@ -14,11 +14,11 @@ from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, ON_EDGE_RA
                    crossing_pairs, exact_crossing_pairs, fill_streamlines, follow_the_edge, kept_vertices,
                    polyline_length, revert_new_crossings, segments_leaving, stretch_to_min_path, valid_runs)
 from .grid import sample_field
-from .layers import HalfSpacingLock, assemble, offset_seeds
+from .layers import HalfSpacingLock, LayerPaths, assemble, offset_seeds
 from .order import EDGE_RUN_RATIO, link_paths, order_paths, splice_facing_ends
 from .quality import PIXELS_PER_LINE, director_error_floor, paint, raster_metrics
 from .settings import SliceSettings
-from .bend import bend_lines
+from .bend import bend_lines, lines_bend_budget_deg
 from .spacing import variable_widths
 
 __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
@@ -66,8 +66,9 @@ def region_seams(field) -> list:
     return out
 
 
-def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None, seed_shift=None, progress=None):
-    """One layer: (polylines, widths) in print order, each polyline (n, 2) and widths (n,)."""
+def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None, seed_shift=None,
+                progress=None) -> LayerPaths:
+    """One layer: its polylines (each (n, 2)) and widths ((n,)) in print order, and the bend's budget."""
     _check_field(field)
     s = settings
     if grid is None:
@@ -87,16 +88,18 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     lines = splice_facing_ends(lines, grid, field.shape, spacing=s.spacing_mm,
                                clearance_mm=HARD_RATIO * s.spacing_mm,
                                on_edge=AT_BOUNDARY_RATIO * s.line_width_mm)
+    budget = None
     if s.variable_width:
         lines, widths = variable_widths(lines, grid, spacing=s.spacing_mm, line_width=s.line_width_mm,
                                         width_range=s.width_range)
     else:
         if s.bend_max_turn_deg is None or s.bend_max_turn_deg > 0.0:
+            budget = lines_bend_budget_deg(lines, grid, spacing=s.spacing_mm, max_mean_turn_deg=s.bend_max_turn_deg)
             # An offset layer's lines keep half a spacing from the layer below, not a half width from the
             # edge: pulled there too, a 2 mm strip at 0.3 mm spacing printed its odd layer on layer 0
             # (fuzz round 12; the pull was one-sided, the edge distance inexact on one side only)
             lines = bend_lines(lines, grid, spacing=s.spacing_mm, line_width=s.line_width_mm,
-                               max_mean_turn_deg=s.bend_max_turn_deg, min_path=s.min_path_mm,
+                               max_mean_turn_deg=budget, min_path=s.min_path_mm,
                                to_edges=seed_shift is None)
         widths = [np.full(len(l), s.line_width_mm) for l in lines]
     chains, chain_widths = link_paths(lines, grid, link_max_mm=s.link_max_mm,
@@ -117,7 +120,7 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     order, flipped, _ = order_paths(chains, start=(xmin, ymin))
     out_lines = [chains[p][::-1] if f else chains[p] for p, f in zip(order, flipped)]
     out_widths = [chain_widths[p][::-1] if f else chain_widths[p] for p, f in zip(order, flipped)]
-    return out_lines, out_widths
+    return LayerPaths(out_lines, out_widths, budget)
 
 
 def _without_tiny_steps(lines, widths):
@@ -214,13 +217,13 @@ def offset_layer(field, settings: SliceSettings, grid, even, progress=None):
     the offset: the offset slice failed or printed two 0.15 mm stubs on a 0.25 mm strip). The offset
     layer is kept if it prints at least ``OFFSET_MIN_LENGTH_RATIO`` of the even layer's length."""
     try:
-        lock = HalfSpacingLock(even[0], settings.spacing_mm)
-        odd = slice_layer(field, settings, grid=grid, initial_seeds=offset_seeds(even[0], settings.spacing_mm),
+        lock = HalfSpacingLock(even.lines, settings.spacing_mm)
+        odd = slice_layer(field, settings, grid=grid, initial_seeds=offset_seeds(even.lines, settings.spacing_mm),
                           seed_shift=lock, progress=progress)
     except ShapeTooSmall:
         return even
-    length = sum(polyline_length(line) for line in odd[0])
-    if length < OFFSET_MIN_LENGTH_RATIO * sum(polyline_length(line) for line in even[0]):
+    length = sum(polyline_length(line) for line in odd.lines)
+    if length < OFFSET_MIN_LENGTH_RATIO * sum(polyline_length(line) for line in even.lines):
         return even
     return odd
 
@@ -276,7 +279,8 @@ def slice_quality(toolpaths, field, *, layer: int = 0, line_width_mm: float | No
     Keys: layers, paths, paths_per_layer, printed_length_mm, travel_length_mm (within layers, between
     consecutive paths), coverage, overlap, spill, angle_error_deg, angle_error_floor_deg (what paths that
     follow the director exactly would score at this width: ``quality.director_error_floor``),
-    min_path_mm (shortest path printed).
+    min_path_mm (shortest path printed); bend_budget_deg (the mean turn the constant-width bend was
+    allowed on ``layer``, when it was bent: unset, ``bend_max_turn_deg`` follows the field).
     The raster uses pixels of ``line_width_mm / 9`` (default: the median path width).
     """
     _check_field(field)
@@ -300,6 +304,8 @@ def slice_quality(toolpaths, field, *, layer: int = 0, line_width_mm: float | No
     raster = paint(toolpaths.points[idx], toolpaths.width_mm[idx], sub_starts, field.shape, field.angle,
                    pixel_mm=width / PIXELS_PER_LINE)
     metrics = raster_metrics(raster)
+    budget = toolpaths.bend_budget_deg[layer] if toolpaths.bend_budget_deg else None
+    bent = {} if budget is None else {"bend_budget_deg": float(budget)}
     return {
         "layers": int(n_layers),
         "paths": int(toolpaths.n_paths),
@@ -312,4 +318,4 @@ def slice_quality(toolpaths, field, *, layer: int = 0, line_width_mm: float | No
         "angle_error_deg": metrics["angle_error_deg"],
         "angle_error_floor_deg": director_error_floor(field.shape, field.angle, line_width_mm=width),
         "min_path_mm": float(lengths.min()),
-    }
+    } | bent

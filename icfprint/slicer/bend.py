@@ -321,6 +321,25 @@ def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, lin
     return np.split(shift, np.cumsum([len(l) for l in lines])[:-1])
 
 
+def _as_bent(lines: list[np.ndarray], spacing: float) -> list[np.ndarray]:
+    """The lines as the bend works on them: vertices at most ``BEND_VERTEX_SPACING`` spacings apart,
+    interior ones closer than ``BEND_MIN_SEGMENT`` spacings to the previous one dropped."""
+    lines = [densify(l, BEND_VERTEX_SPACING * spacing) for l in lines]
+    return [l[kept_vertices(l, BEND_MIN_SEGMENT * spacing)] for l in lines]
+
+
+def lines_bend_budget_deg(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
+                          max_mean_turn_deg: float | None) -> float:
+    """The budget (deg) ``bend_lines`` spends on these traced lines: ``max_mean_turn_deg`` if given, else
+    ``bend_budget`` of their ``splay_turn``, measured on the lines as the bend works on them. The slicer
+    passes it to ``bend_lines`` explicitly and reports it (``slice.bend_budget_deg``): unset, the budget
+    depends on the field."""
+    if max_mean_turn_deg is not None:
+        return float(max_mean_turn_deg)
+    _, _, segment, (_, g) = _turn_equations(_as_bent(lines, spacing), grid, spacing)
+    return float(np.degrees(bend_budget(None, splay_turn(g, segment, spacing))))
+
+
 def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float,
                max_mean_turn_deg: float | None, min_path: float, to_edges: bool = True) -> list[np.ndarray]:
     """``lines`` bent towards an even spacing (module doc; ``to_edges`` as in ``bend_shifts``). Ends that
@@ -330,8 +349,7 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
     are moved out along their tangents by what it lost."""
     if not lines:
         return lines
-    lines = [densify(l, BEND_VERTEX_SPACING * spacing) for l in lines]
-    lines = [l[kept_vertices(l, BEND_MIN_SEGMENT * spacing)] for l in lines]
+    lines = _as_bent(lines, spacing)
     long_enough = [polyline_length(l) >= min_path for l in lines]
     shifts = bend_shifts(lines, grid, spacing=spacing, line_width=line_width, max_mean_turn_deg=max_mean_turn_deg,
                          held=[not k for k in long_enough], to_edges=to_edges)

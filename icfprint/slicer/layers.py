@@ -1,6 +1,8 @@
 """Layer stacking and assembly of the ragged Toolpaths record."""
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -28,12 +30,19 @@ def director_error(points: np.ndarray, starts: np.ndarray, angle_function) -> np
     return np.where(np.isfinite(err), err, 0.0)
 
 
-def assemble(layers: list[tuple[list[np.ndarray], list[np.ndarray]]], *, layer_height_mm: float,
-             angle_function) -> Toolpaths:
-    """Toolpaths from per-layer (polylines, widths) lists, in print order."""
+class LayerPaths(NamedTuple):
+    """One sliced layer: polylines (each (n, 2)) and their widths ((n,)) in print order, and the mean turn
+    (deg) the constant-width bend was allowed on them (None: not bent, e.g. variable width)."""
+    lines: list
+    widths: list
+    bend_budget_deg: float | None = None
+
+
+def assemble(layers: list[LayerPaths], *, layer_height_mm: float, angle_function) -> Toolpaths:
+    """Toolpaths from the printed layers' paths, in print order."""
     pts, wid, lay = [], [], []
-    for k, (lines, widths) in enumerate(layers):
-        for line, w in zip(lines, widths):
+    for k, layer in enumerate(layers):
+        for line, w in zip(layer.lines, layer.widths):
             pts.append(line)
             wid.append(w)
             lay.append(k)
@@ -46,7 +55,8 @@ def assemble(layers: list[tuple[list[np.ndarray], list[np.ndarray]]], *, layer_h
     layer = np.asarray(lay, dtype=np.int64)
     return Toolpaths(points=points, starts=starts, layer=layer, z_mm=layer_z(layer, layer_height_mm),
                      width_mm=width, director_error_rad=director_error(points, starts, angle_function),
-                     layer_height_mm=float(layer_height_mm))
+                     layer_height_mm=float(layer_height_mm),
+                     bend_budget_deg=tuple(layer.bend_budget_deg for layer in layers))
 
 
 # x spacing: the most HalfSpacingLock moves a seed. Share of odd-layer vertices within a quarter spacing of
