@@ -59,9 +59,9 @@ CORE_RING_RATIO = 0.55
 LENGTH_SLACK_RATIO = 0.1
 HOLE_ROUNDS = 3  # hole-filling passes (each recomputes the distance transform)
 BOUNDARY_FOLLOW_RATIO = 3.0  # x line width: longest streamline continuation of an end onto the boundary
-# stop reasons that make a short line's end forced: a defect, or a lengthening that would cross a line
-# (``try_seed``)
-FORCED_STOPS = frozenset({"defect", "crossing"})
+# stop reasons that make a short line's end forced (``try_seed``): a defect, a lengthening that would
+# cross a line, or a streamline that runs out of the boundary inset within min_path
+FORCED_STOPS = frozenset({"defect", "crossing", "corner"})
 ON_EDGE_RATIO = 1e-3  # x line width: a line end this close to the boundary ends on it (ends are bisected)
 # x line width: a line end this close to the boundary was stopped by it (its band touches the edge): such
 # an end may end a short line, and is never spliced to another
@@ -517,10 +517,12 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 # end counted as a forced stop, "crossing".
                 # Or the streamline itself, followed to the boundary inset (or a defect) at both ends, is
                 # shorter than min_path: the shape's corner is what makes it short, and the line stays as
-                # traced if it is longer than it is wide (the arc strip's top-left corner, between the
-                # left edge and the top edge's contour line: 0.5-0.63 mm lines on 0.83 mm of printable
-                # streamline, refused, left a 0.3 % hole).
-                if (longer is run and length >= line_width) or _crosses_any(longer, accepted, accepted_boxes):
+                # traced if it is longer than it is wide, its line-stopped end a forced stop, "corner"
+                # (the arc strip's top-left corner, between the left edge and the top edge's contour
+                # line: 0.5-0.63 mm lines on 0.83 mm of printable streamline, refused, left a 0.3 % hole).
+                if longer is run and length >= line_width:
+                    run_why = tuple("corner" if w == "line" else w for w in why)
+                elif _crosses_any(longer, accepted, accepted_boxes):
                     run_why = tuple("crossing" if w == "line" else w for w in why)
                 else:
                     run, run_why = longer, longer_why
@@ -632,9 +634,10 @@ def _drop_unforced_short_lines(lines: list[np.ndarray], reasons: dict[int, tuple
                                *, min_path: float, on_edge: float) -> list[np.ndarray]:
     """``lines`` without those shorter than min_path that the shape does not force: a short line stays only
     if each end is at the boundary (within ``on_edge``: the caller passes half a width, where the band
-    touches it, e.g. a line stopped by a hole's corner straight ahead) or at a defect (or "crossing": where
-    lengthening it would cross a line through a defect or over an edge contour line, ``try_seed``), and
-    not both at defects, and if it crosses in from the boundary: somewhere its centre line is ``CROSS_IN_RATIO`` x
+    touches it, e.g. a line stopped by a hole's corner straight ahead) or at a defect (or another of the
+    ``FORCED_STOPS`` that ``try_seed`` gives a corner line: "crossing", where lengthening it would cross a
+    line through a defect or over an edge contour line; "corner", where its streamline inside the
+    boundary inset is shorter than min_path), and not both at defects, and if it crosses in from the boundary: somewhere its centre line is ``CROSS_IN_RATIO`` x
     ``on_edge`` farther inside than at its farther end. A trace that runs along an edge half a width from
     it and is stopped by that edge at both ends is not cut short by the shape (fuzz round 11: a 0.21 mm
     piece along the right edge of a 3 x 6 mm S+ fold, across its seam, with variable width: 0.011 mm
