@@ -1481,12 +1481,42 @@ def test_a_clamp_that_would_make_paths_cross_drops_the_outside_vertices_instead(
     clamped_a = np.array([[0.98, 0.58], [1.0, 0.75]])
     assert shapely.crosses(LineString(clamped_a), LineString(b))  # what a plain clamp would print
     lines, widths = _clamped([a, b, c], [np.full(len(l), 0.2) for l in (a, b, c)], field.shape, grid,
-                             line_width=0.2)
+                             line_width=0.2, min_path=1.0, within=0.02)
     assert len(lines) == 3 and np.array_equal(lines[0], b) and [len(w) for w in widths] == [2, 3, 4]
     np.testing.assert_allclose(lines[1][-1], [1.0, 0.1], atol=1e-6)  # C, clamped
     np.testing.assert_allclose(lines[2], [[0.5, 0.5], [0.6, 0.0], [0.7, 0.4], [0.98, 0.58]], atol=1e-8)
     assert not any(shapely.crosses(LineString(p), LineString(q)) for i, p in enumerate(lines) for q in lines[i + 1:])
     assert all(shapely.intersects_xy(field.shape, *line.T).all() for line in lines)
+
+
+def test_a_path_the_clamp_takes_under_min_path_is_stretched_back_at_its_inner_end():
+    """A 0.7 mm line whose last vertex is 10 um past the right edge: clamped onto the edge it would
+    print 0.69999 mm for a min_path of 0.7. Its inner end moves out along its tangent instead, so it
+    prints min_path + 1 um with its edge end on the edge."""
+    from icfprint.slicer import _clamped
+
+    field, grid = _unit_square_grid()
+    line = np.array([[0.30001, 0.5], [0.6, 0.5], [1.00001, 0.5]])
+    (out,), _ = _clamped([line], [np.full(3, 0.2)], field.shape, grid, line_width=0.2, min_path=0.7, within=0.02)
+    np.testing.assert_allclose(out[-1], [1.0, 0.5], atol=1e-9)
+    assert LineString(out).length == pytest.approx(0.701, abs=1e-9) and out[0][0] < 0.3
+
+
+def test_a_line_into_a_concave_corner_keeps_min_path():
+    """Fuzz round 19 (1 of 4770 slices): a radial field in an L-shaped part with a hole round its
+    defect; a 0.994 mm line ending in the L's inner corner stood 8 um outside (the grid's distance
+    rounds a concave corner), and the clamp brought it back 0.9884 mm long, under min_path 0.9903 mm.
+    Checked with shapely: every path shorter than min_path has its streamline cut short by the shape."""
+    side, arm, hole = 10.57477429527096, 7.105267143415464, 1.457553057907859
+    corner = arm / 2
+    l_shape = shapely.Polygon([(0, 0), (side, 0), (side, arm), (arm, arm), (arm, side), (0, side)])
+    shape = affinity.translate(l_shape.difference(Point(corner, corner).buffer(hole, quad_segs=16)), -corner, -corner)
+    field = D.radial(shape=shape)
+    tp = slice_field(field, SliceSettings(line_width_mm=0.1511, spacing_mm=0.1511, min_path_mm=0.9903))
+    near_corner = [p for p in range(tp.n_paths)
+                   if min(np.hypot(*(tp.path(p)[[0, -1]] - [3.5622, 3.5526]).T)) < 0.02]
+    assert near_corner and all(tp.path_lengths()[p] >= 0.9903 for p in near_corner)
+    assert _short_paths_touch_boundary(tp, field, 0.9903, tol=SHORT_PATH_END_TOL, line_width=0.1511)
 
 
 def test_segments_still_leaving_the_shape_split_their_path():

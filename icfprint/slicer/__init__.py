@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, ON_EDGE_RATIO, clamp_into_shape,
-                   crossing_pairs, exact_crossing_pairs, fill_streamlines, follow_the_edge, kept_vertices,
-                   polyline_length, revert_new_crossings, segments_leaving, stretch_to_min_path, valid_runs)
+from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, MIN_PATH_MARGIN, ON_EDGE_RATIO,
+                   clamp_into_shape, crossing_pairs, exact_crossing_pairs, fill_streamlines, follow_the_edge,
+                   kept_vertices, polyline_length, revert_new_crossings, segments_leaving, stretch_to_length,
+                   stretch_to_min_path, valid_runs)
 from .grid import sample_field
 from .layers import HalfSpacingLock, LayerPaths, assemble, offset_seeds
 from .order import EDGE_RUN_RATIO, link_paths, order_paths, splice_facing_ends
@@ -111,7 +112,8 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                                       on_edge=AT_BOUNDARY_RATIO * s.line_width_mm, shape=field.shape)
     chains = stretch_to_min_path(chains, grid, s.min_path_mm, within=LENGTH_SLACK_RATIO * s.spacing_mm,
                                  on_edge=ON_EDGE_RATIO * s.line_width_mm)
-    chains, chain_widths = _clamped(chains, chain_widths, field.shape, grid, line_width=s.line_width_mm)
+    chains, chain_widths = _clamped(chains, chain_widths, field.shape, grid, line_width=s.line_width_mm,
+                                    min_path=s.min_path_mm, within=LENGTH_SLACK_RATIO * s.spacing_mm)
     chains, chain_widths = _without_tiny_steps(chains, chain_widths)
     chains, chain_widths = _on_the_shape(chains, chain_widths, field.shape, grid,
                                          max_detour_mm=FOLLOW_EDGE_MAX_DETOUR_RATIO * s.line_width_mm,
@@ -121,6 +123,27 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     out_lines = [chains[p][::-1] if f else chains[p] for p, f in zip(order, flipped)]
     out_widths = [chain_widths[p][::-1] if f else chain_widths[p] for p, f in zip(order, flipped)]
     return LayerPaths(out_lines, out_widths, budget)
+
+
+def _min_path_after_clamp(unclamped, clamped, shape, min_path: float, *, within: float):
+    """``clamped`` with each path the clamp took under min_path (from at least min_path) stretched back
+    to min_path + ``MIN_PATH_MARGIN`` at its ends off the boundary (``stretch_to_length``; ends within
+    ``OUTSIDE_TOLERANCE_MM`` of the boundary, exactly, stay). The grid's distance rounds a concave
+    corner: a line ending in an L's inner corner stood 8 um outside, and the clamp brought it back
+    0.9884 mm long for a min_path of 0.9903 (fuzz round 19, 1 of 4770 slices). A stretch that would leave
+    the shape is not made."""
+    import shapely
+
+    out = list(clamped)
+    for k, (old, new) in enumerate(zip(unclamped, clamped)):
+        if new is old or polyline_length(old) < min_path or not 0.0 < min_path - polyline_length(new) < within:
+            continue
+        on_edge = shapely.distance(shape.boundary, shapely.points(new[[0, -1]])) <= OUTSIDE_TOLERANCE_MM
+        stretched = stretch_to_length(new, min_path + MIN_PATH_MARGIN, within=within + MIN_PATH_MARGIN,
+                                      fixed=tuple(bool(f) for f in on_edge))
+        if stretched is not new and shapely.intersects_xy(shape, stretched[[0, -1], 0], stretched[[0, -1], 1]).all():
+            out[k] = stretched
+    return out
 
 
 def _without_tiny_steps(lines, widths):
@@ -139,17 +162,19 @@ def _pieces(line, width, runs, min_length):
             if hi - lo >= 2 and polyline_length(line[lo:hi]) >= min_length]
 
 
-def _clamped(chains, widths, shape, grid, *, line_width: float):
+def _clamped(chains, widths, shape, grid, *, line_width: float, min_path: float, within: float):
     """``clamp_into_shape``, except where moving a path's outside vertices onto the boundary makes it
     cross another path or itself (ends of neighbouring lines, or both legs of a U-turn, pushed out by the
     bend and snapped together onto the edge: knob fuzz, low termination ratios with serpentine turns):
     there the vertices the clamp moves by more than ``CLAMP_DROP_RATIO`` line widths are dropped
     instead, the path split where they were (vertices a hair outside, a U-turn's, are still clamped);
     if that still crosses, every outside vertex is dropped, which keeps a subset of segments that
-    crossed nothing. Pieces under a line width are left out."""
+    crossed nothing. Pieces under a line width are left out. A path the clamp takes under ``min_path``
+    is stretched back first (``_min_path_after_clamp``, by less than ``within``), so the crossing checks
+    see it as it will print."""
     import shapely
 
-    clamped = clamp_into_shape(chains, shape, grid)
+    clamped = _min_path_after_clamp(chains, clamp_into_shape(chains, shape, grid), shape, min_path, within=within)
     # Most clamps are float-level (a line stretched a micrometre past an edge): paths moved by under the
     # G-code's 0.1 um are taken as clamped; the others are checked, exactly (they are few)
     far = {k for k, (new, old) in enumerate(zip(clamped, chains))
