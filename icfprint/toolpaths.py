@@ -23,7 +23,8 @@ class Toolpaths:
     director_error_rad: np.ndarray  # (N - P,) float, angle between each segment and the target director, in [0, pi/2]
     layer_height_mm: float
     # per printed layer, the mean turn (deg) the slicer's constant-width bend was allowed (None where the
-    # layer was not bent); empty when the paths were not sliced from a field (calibration prints)
+    # layer was not bent; a trailing layer without paths may have one too); empty when the paths were not
+    # sliced from a field (calibration prints)
     bend_budget_deg: tuple = ()
 
     def __post_init__(self) -> None:
@@ -36,8 +37,8 @@ class Toolpaths:
             raise ValueError("every toolpath needs at least two vertices")
         if self.z_mm.shape != (p,) or self.width_mm.shape != (n,):
             raise ValueError("Toolpaths.z_mm must have shape (P,) and width_mm shape (N,)")
-        if self.bend_budget_deg and len(self.bend_budget_deg) != self.n_layers:
-            raise ValueError("Toolpaths.bend_budget_deg must have one entry per layer (or none)")
+        if self.bend_budget_deg and len(self.bend_budget_deg) < self.n_layers:
+            raise ValueError("Toolpaths.bend_budget_deg must have an entry for every layer (or none)")
         if self.director_error_rad.shape != (n - p,):
             raise ValueError("Toolpaths.director_error_rad must have one value per segment (N - P)")
 

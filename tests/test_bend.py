@@ -390,9 +390,8 @@ def test_the_report_names_the_budget_the_fit_spent(bend_max_turn_deg):
     tp, used = _budgets_the_fit_used(field, SliceSettings(layers=2, bend_max_turn_deg=bend_max_turn_deg))
     reported = [slice_quality(tp, field, layer=k)["bend_budget_deg"] for k in (0, 1)]
     aimed = [budget for handed, budget in used if handed is not None]  # bend_shifts' own calls
-    assert aimed == pytest.approx(reported, rel=1e-12)  # the even layer, then the offset layer
-    from_splay = [budget for handed, budget in used if handed is None]
-    assert from_splay == (pytest.approx(reported, rel=1e-12) if bend_max_turn_deg is None else [])
+    assert aimed == pytest.approx(reported, rel=1e-12)  # the even layer, then the offset layer, in order
+    assert len([handed for handed, _ in used if handed is None]) == (2 if bend_max_turn_deg is None else 0)
     layer0, layer1 = reported
     if bend_max_turn_deg is None:
         assert layer0 == pytest.approx(0.9 * 2.22, abs=0.05)

@@ -408,6 +408,15 @@ def test_report_section_fields():
         slice_quality(tp, field, layer=2)
 
 
+def test_a_layer_without_paths_assembles_with_its_budget():
+    """Review: an empty layer (no paths, so no layer index) with a budget made Toolpaths refuse one
+    budget for zero layers."""
+    from icfprint.slicer.layers import LayerPaths, assemble
+
+    tp = assemble([LayerPaths([], [], 1.0)], layer_height_mm=0.1, angle_function=lambda x, y: 0.0 * x)
+    assert tp.n_paths == 0 and tp.bend_budget_deg == (1.0,)
+
+
 @pytest.mark.parametrize("kw", [{"spacing_mm": 0.0}, {"layers": 0}, {"width_range": (1.2, 1.4)},
                                 {"termination_ratio": 2.0}, {"variable_width": "yes"}])
 def test_settings_reject_bad_values(kw):
@@ -484,6 +493,16 @@ def test_arc_strip_top_left_corner_is_filled_by_short_corner_lines():
     bands = shapely.union_all([LineString(tp.path(p)).buffer(0.1, cap_style="flat") for p in range(tp.n_paths)])
     region = shapely.box(0.0, 1.4, 0.6, 2.0)
     assert region.difference(bands).area < 0.12 * region.area
+    assert _short_paths_touch_boundary(tp, field, 1.0, tol=SHORT_PATH_END_TOL)
+
+
+def test_a_line_stopped_short_by_a_defect_is_not_kept_as_a_corner_line():
+    """Review: a radial disk whose centre is 0.6 mm from its rim. A hole-filling line towards the defect,
+    which no trace could lengthen to min_path because its streamline runs into the defect's core, was kept
+    as a corner line: 0.76 mm, ending 0.48 mm inside the shape. Only a streamline that runs out at the
+    boundary makes a corner line (``fill._runs_out_at_the_boundary``)."""
+    field = D.radial(shape=D.disk(radius_mm=3.0), centre_mm=(2.4, 0.0))
+    tp = slice_field(field, SliceSettings())
     assert _short_paths_touch_boundary(tp, field, 1.0, tol=SHORT_PATH_END_TOL)
 
 
@@ -1517,6 +1536,35 @@ def test_a_line_into_a_concave_corner_keeps_min_path():
                    if min(np.hypot(*(tp.path(p)[[0, -1]] - [3.5622, 3.5526]).T)) < 0.02]
     assert near_corner and all(tp.path_lengths()[p] >= 0.9903 for p in near_corner)
     assert _short_paths_touch_boundary(tp, field, 0.9903, tol=SHORT_PATH_END_TOL, line_width=0.1511)
+
+
+def test_the_stretch_after_the_clamp_is_not_made_where_it_would_meet_a_path():
+    """Review: A's inner end stretched 10 um to the left would touch B, 0.5 um beyond it; the stretch
+    was made, reverted with A's clamp for the crossing, and the fallback cut A to 0.3 mm. Now the
+    stretch is not made: A is clamped (0.69999 mm, as before the stretch existed) and B kept."""
+    from icfprint.slicer import _clamped
+
+    field, grid = _unit_square_grid()
+    a = np.array([[0.30001, 0.5], [0.6, 0.5], [1.00001, 0.5]])
+    b = np.array([[0.2995, 0.3], [0.2995, 0.7]])
+    lines, _ = _clamped([a, b], [np.full(3, 0.2), np.full(2, 0.2)], field.shape, grid, line_width=0.2,
+                        min_path=0.7, within=0.03)
+    lengths = sorted(LineString(line).length for line in lines)
+    assert lengths == pytest.approx([0.4, 0.69999], abs=1e-9)
+
+
+def test_the_stretch_after_the_clamp_takes_the_other_end_where_one_would_leave_the_shape():
+    """Review: a path whose first end is 0.3 um inside the left edge (farther than the 0.2 um that counts
+    as on it) and whose apex the clamp pulls 20 um back under the top edge: half the stretch at that end
+    would leave the shape, and vetoed the whole. The other end now takes it all."""
+    from icfprint.slicer import _clamped
+
+    field, grid = _unit_square_grid()
+    d = np.array([[0.0003, 0.9], [0.5, 1.02], [0.8, 0.9]])
+    min_path = LineString(d).length - 0.0005
+    (out,), _ = _clamped([d], [np.full(3, 0.2)], field.shape, grid, line_width=0.2, min_path=min_path, within=0.03)
+    assert LineString(out).length >= min_path and np.array_equal(out[0], d[0])
+    assert shapely.intersects_xy(field.shape, *out.T).all()
 
 
 def test_segments_still_leaving_the_shape_split_their_path():

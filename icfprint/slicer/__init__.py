@@ -125,24 +125,37 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     return LayerPaths(out_lines, out_widths, budget)
 
 
-def _min_path_after_clamp(unclamped, clamped, shape, min_path: float, *, within: float):
+def _min_path_after_clamp(unclamped, clamped, shape, min_path: float, *, within: float, on_edge: float):
     """``clamped`` with each path the clamp took under min_path (from at least min_path) stretched back
-    to min_path + ``MIN_PATH_MARGIN`` at its ends off the boundary (``stretch_to_length``; ends within
-    ``OUTSIDE_TOLERANCE_MM`` of the boundary, exactly, stay). The grid's distance rounds a concave
-    corner: a line ending in an L's inner corner stood 8 um outside, and the clamp brought it back
-    0.9884 mm long for a min_path of 0.9903 (fuzz round 19, 1 of 4770 slices). A stretch that would leave
-    the shape is not made."""
+    to min_path + ``MIN_PATH_MARGIN`` along its end tangents (``stretch_to_length``), at its ends farther
+    than ``on_edge`` from the boundary (exactly, shapely), both or, if that leaves the shape, either alone.
+    The grid's distance rounds a concave corner: a line ending in an L's inner corner stood 8 um outside,
+    and the clamp brought it back 0.9884 mm long for a min_path of 0.9903 (fuzz round 19, 1 of 4770
+    slices). A stretch that would leave the shape, or whose new end segment would meet another path, is
+    not made (review: one past a neighbour's end was reverted with its clamp, and the path cut short)."""
     import shapely
 
     out = list(clamped)
-    for k, (old, new) in enumerate(zip(unclamped, clamped)):
-        if new is old or polyline_length(old) < min_path or not 0.0 < min_path - polyline_length(new) < within:
-            continue
-        on_edge = shapely.distance(shape.boundary, shapely.points(new[[0, -1]])) <= OUTSIDE_TOLERANCE_MM
-        stretched = stretch_to_length(new, min_path + MIN_PATH_MARGIN, within=within + MIN_PATH_MARGIN,
-                                      fixed=tuple(bool(f) for f in on_edge))
-        if stretched is not new and shapely.intersects_xy(shape, stretched[[0, -1], 0], stretched[[0, -1], 1]).all():
-            out[k] = stretched
+    todo = [k for k, (old, new) in enumerate(zip(unclamped, clamped))
+            if new is not old and polyline_length(old) >= min_path
+            and 0.0 < min_path - polyline_length(new) < within]
+    if not todo:
+        return out
+    tree = shapely.STRtree([shapely.LineString(line) for line in clamped])
+    for k in todo:
+        new = clamped[k]
+        off_edge = shapely.distance(shape.boundary, shapely.points(new[[0, -1]])) > on_edge
+        for movable in ((True, True), (True, False), (False, True)):
+            fixed = tuple(not (m and f) for m, f in zip(movable, off_edge))
+            if all(fixed):
+                continue
+            stretched = stretch_to_length(new, min_path + MIN_PATH_MARGIN, within=within + MIN_PATH_MARGIN,
+                                          fixed=fixed)
+            grown = [shapely.LineString([new[end], stretched[end]]) for end, f in zip((0, -1), fixed) if not f]
+            meets = any(other != k for piece in grown for other in tree.query(piece, predicate="intersects"))
+            if shapely.intersects_xy(shape, stretched[[0, -1], 0], stretched[[0, -1], 1]).all() and not meets:
+                out[k] = stretched
+                break
     return out
 
 
@@ -170,11 +183,14 @@ def _clamped(chains, widths, shape, grid, *, line_width: float, min_path: float,
     instead, the path split where they were (vertices a hair outside, a U-turn's, are still clamped);
     if that still crosses, every outside vertex is dropped, which keeps a subset of segments that
     crossed nothing. Pieces under a line width are left out. A path the clamp takes under ``min_path``
-    is stretched back first (``_min_path_after_clamp``, by less than ``within``), so the crossing checks
-    see it as it will print."""
+    is stretched back first (``_min_path_after_clamp``, by less than ``within`` and ``CLAMP_DROP_RATIO``
+    line widths), so the crossing checks see it as it will print."""
     import shapely
 
-    clamped = _min_path_after_clamp(chains, clamp_into_shape(chains, shape, grid), shape, min_path, within=within)
+    # stretched by at most what the crossing fallback below keeps of a moved vertex
+    clamped = _min_path_after_clamp(chains, clamp_into_shape(chains, shape, grid), shape, min_path,
+                                    within=min(within, CLAMP_DROP_RATIO * line_width),
+                                    on_edge=ON_EDGE_RATIO * line_width)
     # Most clamps are float-level (a line stretched a micrometre past an edge): paths moved by under the
     # G-code's 0.1 um are taken as clamped; the others are checked, exactly (they are few)
     far = {k for k, (new, old) in enumerate(zip(clamped, chains))

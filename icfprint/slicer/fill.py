@@ -515,12 +515,15 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 # round 18, 14 of 10 679 slices, all of the two kinds). Then the defect or the corner
                 # the contour line cuts off is what makes it short: it stays as traced, its line-stopped
                 # end counted as a forced stop, "crossing".
-                # Or the streamline itself, followed to the boundary inset (or a defect) at both ends, is
-                # shorter than min_path: the shape's corner is what makes it short, and the line stays as
-                # traced if it is longer than it is wide, its line-stopped end a forced stop, "corner"
-                # (the arc strip's top-left corner, between the left edge and the top edge's contour
-                # line: 0.5-0.63 mm lines on 0.83 mm of printable streamline, refused, left a 0.3 % hole).
-                if longer is run and length >= line_width:
+                # Or the streamline itself, followed to the boundary inset, is shorter than min_path: the
+                # shape's corner is what makes it short, and the line stays as traced if it is longer
+                # than it is wide, its line-stopped end a forced stop, "corner" (the arc strip's top-left
+                # corner, between the left edge and the top edge's contour line: 0.5-0.63 mm lines on
+                # 0.83 mm of printable streamline, refused, left a 0.3 % hole). Not where the streamline
+                # runs into a defect's core instead (review: a radial disk with its centre near the rim
+                # kept a 0.76 mm line ending 0.48 mm inside): such a line is refused, as before.
+                if (longer is run and length >= line_width
+                        and _runs_out_at_the_boundary(free_tracer, x, y, dx, dy, why)):
                     run_why = tuple("corner" if w == "line" else w for w in why)
                 elif _crosses_any(longer, accepted, accepted_boxes):
                     run_why = tuple("crossing" if w == "line" else w for w in why)
@@ -637,8 +640,9 @@ def _drop_unforced_short_lines(lines: list[np.ndarray], reasons: dict[int, tuple
     touches it, e.g. a line stopped by a hole's corner straight ahead) or at a defect (or another of the
     ``FORCED_STOPS`` that ``try_seed`` gives a corner line: "crossing", where lengthening it would cross a
     line through a defect or over an edge contour line; "corner", where its streamline inside the
-    boundary inset is shorter than min_path), and not both at defects, and if it crosses in from the boundary: somewhere its centre line is ``CROSS_IN_RATIO`` x
-    ``on_edge`` farther inside than at its farther end. A trace that runs along an edge half a width from
+    boundary inset is shorter than min_path), and not both at defects, and if it crosses in from the
+    boundary: somewhere its centre line is ``CROSS_IN_RATIO`` x ``on_edge`` farther inside than at its
+    farther end. A trace that runs along an edge half a width from
     it and is stopped by that edge at both ends is not cut short by the shape (fuzz round 11: a 0.21 mm
     piece along the right edge of a 3 x 6 mm S+ fold, across its seam, with variable width: 0.011 mm
     deeper than its ends; corner lines on the bench patterns reach 0.06-0.25 mm deeper).
@@ -1260,6 +1264,13 @@ def _crosses_any(line: np.ndarray, others: list[np.ndarray], boxes: list) -> boo
         return False
     mine = shapely.LineString(line)
     return bool(shapely.crosses(mine, [shapely.LineString(others[k]) for k in near.tolist()]).any())
+
+
+def _runs_out_at_the_boundary(free_tracer, x, y, dx, dy, why) -> bool:
+    """Whether the streamline through (x, y), traced by ``free_tracer`` (stopped only by the boundary
+    inset and defects), stops at the boundary on every side where ``why`` says another line stopped it."""
+    _, free_why, _ = free_tracer.streamline(x, y, dx, dy)
+    return all(f == "boundary" for w, f in zip(why, free_why) if w == "line")
 
 
 def _lengthen(line, why, seed_index, hard_tracer, x, y, dx, dy, min_path, *, exact: bool = False):
