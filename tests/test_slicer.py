@@ -1567,6 +1567,23 @@ def test_the_stretch_after_the_clamp_takes_the_other_end_where_one_would_leave_t
     assert shapely.intersects_xy(field.shape, *out.T).all()
 
 
+def test_a_stretch_to_min_path_does_not_run_into_a_neighbour_at_a_spiral_centre():
+    """Fuzz round 20 (1 of 3246 slices; the same before this stop): a spiral (psi = phi - 0.451) on a
+    1.4 mm disk at 0.2932 mm lines, min_path 1.5255 mm. A 1.4998 mm line ending at the centre was
+    stretched 27 um towards min_path, across the start of the path beside it. A stretch whose new end
+    segment meets another line is not made; the line stays short at the defect. Checked with shapely."""
+    alpha = -0.4509294417794311
+
+    def psi(x, y):
+        return np.arctan2(np.asarray(y), np.asarray(x)) + alpha
+
+    shape = D.disk(radius_mm=1.4024480470553304)
+    field = D.DirectorField(regions=(D.DirectorRegion(polygon=shape, angle=psi, label="spiral"),), name="spiral")
+    tp = slice_field(field, SliceSettings(line_width_mm=0.2932, spacing_mm=0.2932, min_path_mm=1.5255))
+    lines = [LineString(tp.path(p)) for p in range(tp.n_paths)]
+    assert not any(a.crosses(b) for i, a in enumerate(lines) for b in lines[i + 1:])
+
+
 def test_segments_still_leaving_the_shape_split_their_path():
     """Knob fuzz: a detour put back (it crossed another path) left its chord across a saw-tooth valley,
     0.25 mm of a 0.34 mm line outside. Such a segment now splits its path; pieces of one vertex go.

@@ -12,8 +12,8 @@ import numpy as np
 
 from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, MIN_PATH_MARGIN, ON_EDGE_RATIO,
                    clamp_into_shape, crossing_pairs, exact_crossing_pairs, fill_streamlines, follow_the_edge,
-                   kept_vertices, polyline_length, revert_new_crossings, segments_leaving, stretch_to_length,
-                   stretch_to_min_path, valid_runs)
+                   kept_vertices, polyline_length, revert_new_crossings, segments_leaving,
+                   stretched_clear_of_others, stretch_to_min_path, valid_runs)
 from .grid import sample_field
 from .layers import HalfSpacingLock, LayerPaths, assemble, offset_seeds
 from .order import EDGE_RUN_RATIO, link_paths, order_paths, splice_facing_ends
@@ -127,36 +127,21 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
 
 def _min_path_after_clamp(unclamped, clamped, shape, min_path: float, *, within: float, on_edge: float):
     """``clamped`` with each path the clamp took under min_path (from at least min_path) stretched back
-    to min_path + ``MIN_PATH_MARGIN`` along its end tangents (``stretch_to_length``), at its ends farther
-    than ``on_edge`` from the boundary (exactly, shapely), both or, if that leaves the shape, either alone.
-    The grid's distance rounds a concave corner: a line ending in an L's inner corner stood 8 um outside,
-    and the clamp brought it back 0.9884 mm long for a min_path of 0.9903 (fuzz round 19, 1 of 4770
-    slices). A stretch that would leave the shape, or whose new end segment would meet another path, is
-    not made (review: one past a neighbour's end was reverted with its clamp, and the path cut short)."""
+    to min_path + ``MIN_PATH_MARGIN`` at its ends farther than ``on_edge`` from the boundary (exactly,
+    shapely), clear of the other paths and inside the shape (``stretched_clear_of_others``). The grid's
+    distance rounds a concave corner: a line ending in an L's inner corner stood 8 um outside, and the
+    clamp brought it back 0.9884 mm long for a min_path of 0.9903 (fuzz round 19, 1 of 4770 slices)."""
     import shapely
 
-    out = list(clamped)
     todo = [k for k, (old, new) in enumerate(zip(unclamped, clamped))
-            if new is not old and polyline_length(old) >= min_path
-            and 0.0 < min_path - polyline_length(new) < within]
+            if new is not old and polyline_length(old) >= min_path and polyline_length(new) < min_path]
     if not todo:
-        return out
-    tree = shapely.STRtree([shapely.LineString(line) for line in clamped])
-    for k in todo:
-        new = clamped[k]
-        off_edge = shapely.distance(shape.boundary, shapely.points(new[[0, -1]])) > on_edge
-        for movable in ((True, True), (True, False), (False, True)):
-            fixed = tuple(not (m and f) for m, f in zip(movable, off_edge))
-            if all(fixed):
-                continue
-            stretched = stretch_to_length(new, min_path + MIN_PATH_MARGIN, within=within + MIN_PATH_MARGIN,
-                                          fixed=fixed)
-            grown = [shapely.LineString([new[end], stretched[end]]) for end, f in zip((0, -1), fixed) if not f]
-            meets = any(other != k for piece in grown for other in tree.query(piece, predicate="intersects"))
-            if shapely.intersects_xy(shape, stretched[[0, -1], 0], stretched[[0, -1], 1]).all() and not meets:
-                out[k] = stretched
-                break
-    return out
+        return clamped
+    ends = np.array([[line[0], line[-1]] for line in clamped])
+    off_edge = (shapely.distance(shape.boundary, shapely.points(ends.reshape(-1, 2))) > on_edge).reshape(-1, 2)
+    return stretched_clear_of_others(clamped, min_path + MIN_PATH_MARGIN, within=within + MIN_PATH_MARGIN,
+                                     movable=[tuple(row) for row in off_edge.tolist()], candidates=todo,
+                                     inside=shape)
 
 
 def _without_tiny_steps(lines, widths):

@@ -830,12 +830,46 @@ def stretch_to_length(line: np.ndarray, length: float, *, within: float,
 def stretch_to_min_path(lines: list[np.ndarray], grid: FieldGrid, min_path: float, *, within: float,
                         on_edge: float) -> list[np.ndarray]:
     """Each line ``stretch_to_length`` to min_path + ``MIN_PATH_MARGIN`` (if it is short by less than
-    ``within``), an end within ``on_edge`` of the boundary held where it is."""
+    ``within``), an end within ``on_edge`` of the boundary held where it is, clear of the other lines
+    (``stretched_clear_of_others``)."""
     if not lines:
         return lines
     fixed = np.abs(grid.distance(np.array([[l[0], l[-1]] for l in lines]))) < on_edge
-    return [stretch_to_length(l, min_path + MIN_PATH_MARGIN, within=within, fixed=tuple(f))
-            for l, f in zip(lines, fixed)]
+    return stretched_clear_of_others(lines, min_path + MIN_PATH_MARGIN, within=within,
+                                     movable=[(not a, not b) for a, b in fixed.tolist()])
+
+
+def stretched_clear_of_others(lines: list[np.ndarray], length: float, *, within: float, movable,
+                              candidates=None, inside=None) -> list[np.ndarray]:
+    """``lines`` with each of ``candidates`` (default: all) ``stretch_to_length`` to ``length`` (if short
+    by less than ``within``) at its ``movable`` ends ((start, end) per line): both, else either alone,
+    the first whose new end segments meet no other line and, with ``inside`` (a shapely geometry), whose
+    ends stay in it. A stretch at an end stopped beside another line's end can run into that line: at a
+    spiral's centre a 1.5255 mm line stretched by 1 um crossed its neighbour's end (fuzz round 20)."""
+    import shapely
+
+    todo = [k for k in (range(len(lines)) if candidates is None else candidates)
+            if any(movable[k]) and 0.0 < length - polyline_length(lines[k]) < within]
+    out = list(lines)
+    if not todo:
+        return out
+    tree = shapely.STRtree([shapely.LineString(line) for line in lines])
+    for k in todo:
+        line = lines[k]
+        for ends in ((True, True), (True, False), (False, True)):
+            fixed = tuple(not (e and m) for e, m in zip(ends, movable[k]))
+            stretched = stretch_to_length(line, length, within=within, fixed=fixed)
+            if stretched is line:
+                continue
+            grown = [shapely.LineString([line[end], stretched[end]]) for end, f in zip((0, -1), fixed) if not f]
+            if any(other != k for piece in grown for other in tree.query(piece, predicate="intersects")):
+                continue
+            if inside is not None and not shapely.intersects_xy(inside, stretched[[0, -1], 0],
+                                                                 stretched[[0, -1], 1]).all():
+                continue
+            out[k] = stretched
+            break
+    return out
 
 
 def _side_gaps(points: np.ndarray, normals: np.ndarray, tree: cKDTree, owner: np.ndarray, me,
