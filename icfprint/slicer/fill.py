@@ -845,7 +845,8 @@ def stretched_clear_of_others(lines: list[np.ndarray], length: float, *, within:
     by less than ``within``) at its ``movable`` ends ((start, end) per line): both, else either alone,
     the first whose new end segments meet no other line and, with ``inside`` (a shapely geometry), whose
     ends stay in it. A stretch at an end stopped beside another line's end can run into that line: at a
-    spiral's centre a 1.5255 mm line stretched by 1 um crossed its neighbour's end (fuzz round 20)."""
+    spiral's centre a 1.4998 mm line stretched 27 um towards min_path 1.5255 crossed the start of the
+    path beside it (fuzz round 20)."""
     import shapely
 
     todo = [k for k in (range(len(lines)) if candidates is None else candidates)
