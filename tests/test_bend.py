@@ -107,6 +107,17 @@ def _exact_turns(field, line):
     return L, np.clip(g, -1.0 / (0.25 * SPACING), 1.0 / (0.25 * SPACING))
 
 
+def _exact_splay_turn_deg(field, lines):
+    """``bend.splay_turn`` of ``lines`` recomputed with the exact field's g (``_exact_turns``): the
+    length-weighted mean of spacing |g| / 2, capped at a quarter turn per segment, in degrees."""
+    turn = length = 0.0
+    for line in lines:
+        L, g = _exact_turns(field, line)
+        turn += float(np.minimum(0.5 * SPACING * np.abs(g), 0.25 * np.pi) @ L)
+        length += float(L.sum())
+    return math.degrees(turn / length)
+
+
 def _mean_added_turn_deg(field, grid, lines, budget):
     """The length-weighted mean angle the fit's shifts add to the director: per segment its own turn less
     the director's turn across the move, with the exact field's g."""
@@ -157,12 +168,7 @@ def test_the_default_budget_is_the_share_of_the_splay_turn_it_states(make):
     field = make()
     grid = _grid(field)
     lines = _lines_the_bend_receives(field, grid)
-    turn = length = 0.0
-    for line in lines:
-        L, g = _exact_turns(field, line)
-        turn += float(np.minimum(0.5 * SPACING * np.abs(g), 0.25 * np.pi) @ L)
-        length += float(L.sum())
-    expected = BEND_SPLAY_SHARE * math.degrees(turn / length)
+    expected = BEND_SPLAY_SHARE * _exact_splay_turn_deg(field, lines)
     assert 0.8 < expected < bend_auto_max_deg()  # within the bounds: the share is what sets it
     spent = _mean_added_turn_deg(field, grid, lines, None)
     assert 0.9 * expected < spent < 1.05 * expected
@@ -385,7 +391,9 @@ def test_the_report_names_the_budget_the_fit_spent(bend_max_turn_deg):
     """``slice.bend_budget_deg`` (layer 0; the offset layer's in ``offset_layer``) is the budget the
     fit's weight search aimed at, whether it came from the field's splay (unset) or from the scene. Per
     layer the slicer resolves it once (from the splay if unset) and bend_shifts resolves the value it is
-    handed. The radial disk's splay turn, 2.22 deg, gives 0.9 x 2.22 = 2.0 deg; set, it is the set value."""
+    handed. Unset, layer 0's is 0.9 x the splay turn of the lines the bend receives, recomputed from the
+    exact field (radial disk: 2.22 deg, so 2.0), to 2 %: the grid's g is within 1 % of the exact one on
+    radial lines (``test_splay_turn_of_radial_lines_has_its_closed_form``); set, it is the set value."""
     field = D.radial(shape=D.disk(radius_mm=5.0))
     tp, used = _budgets_the_fit_used(field, SliceSettings(layers=2, bend_max_turn_deg=bend_max_turn_deg))
     reported = [slice_quality(tp, field, layer=k)["bend_budget_deg"] for k in (0, 1)]
@@ -394,7 +402,10 @@ def test_the_report_names_the_budget_the_fit_spent(bend_max_turn_deg):
     assert len([handed for handed, _ in used if handed is None]) == (2 if bend_max_turn_deg is None else 0)
     layer0, layer1 = reported
     if bend_max_turn_deg is None:
-        assert layer0 == pytest.approx(0.9 * 2.22, abs=0.05)
+        from icfprint.slicer.bend import BEND_SPLAY_SHARE
+
+        lines = _lines_the_bend_receives(field, _grid(field))
+        assert layer0 == pytest.approx(BEND_SPLAY_SHARE * _exact_splay_turn_deg(field, lines), rel=0.02)
     else:
         assert layer0 == layer1 == 1.5
 

@@ -1532,8 +1532,9 @@ def test_a_line_into_a_concave_corner_keeps_min_path():
     shape = affinity.translate(l_shape.difference(Point(corner, corner).buffer(hole, quad_segs=16)), -corner, -corner)
     field = D.radial(shape=shape)
     tp = slice_field(field, SliceSettings(line_width_mm=0.1511, spacing_mm=0.1511, min_path_mm=0.9903))
+    inner_corner = np.array([arm - corner, arm - corner])  # the L's concave corner, after the translation
     near_corner = [p for p in range(tp.n_paths)
-                   if min(np.hypot(*(tp.path(p)[[0, -1]] - [3.5622, 3.5526]).T)) < 0.02]
+                   if min(np.hypot(*(tp.path(p)[[0, -1]] - inner_corner).T)) < 0.02]  # the fuzz path's end: 0.0096
     assert near_corner and all(tp.path_lengths()[p] >= 0.9903 for p in near_corner)
     assert _short_paths_touch_boundary(tp, field, 0.9903, tol=SHORT_PATH_END_TOL, line_width=0.1511)
 

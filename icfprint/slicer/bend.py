@@ -49,6 +49,8 @@ BEND_WEIGHT_MM = 0.5
 # The automatic budget's share of the turn the splay asks for (``splay_turn``; see ``bend_budget``): 0.9 /
 # 1.0 / 1.1 gave the arc strip 95.9 / 7.6 / 3.55, 96.0 / 7.4 / 3.74, 96.3 / 7.1 / 4.04 (Vector Slicer's
 # error there is 3.8 deg) and the radial disk 97.1 / 10.4 / 2.38, 97.2 / 10.3 / 2.55, 97.3 / 10.2 / 2.72
+# (fifteenth pass; with the sixteenth's corner lines the arc strip is 96.19 / 7.78 / 3.54 at 0.9, 96.35 /
+# 7.51 / 3.73 at 1.0)
 BEND_SPLAY_SHARE = 0.9
 BEND_WEIGHT_ROUNDS = 4
 # The lowest starting weight (budgets above 0.8 x 5^0.75 = 2.7 deg start here): at 0.0023 mm/rad (a 45 deg budget
@@ -274,7 +276,8 @@ def bend_shifts(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, lin
     The turn weight starts at ``start_weight`` and is raised (up to ``BEND_WEIGHT_ROUNDS`` solves)
     while the length-weighted mean of the added director error (``_turn_equations``) exceeds the
     budget (``bend_budget``: ``max_mean_turn_deg``, or from the splay if None): small or strongly
-    splayed patterns would otherwise spend more director error than the even spacing is worth. ``held``: per line, True to keep it where it is (a strong prior).
+    splayed patterns would otherwise spend more director error than the even spacing is worth.
+    ``held``: per line, True to keep it where it is (a strong prior).
     ``to_edges``: False drops the edge equations (an offset layer, whose lines keep to the layer below)."""
     n = sum(len(l) for l in lines)
     owner = line_owner(lines)
