@@ -35,7 +35,7 @@ from scipy.sparse.linalg import LinearOperator, cg, splu
 
 from .fill import (ON_EDGE_RATIO, densify, is_ring, kept_vertices, line_owner, polyline_length,
                    revert_new_crossings, stretch_to_min_path)
-from .grid import FieldGrid
+from .grid import ROTATION_STEP_RATIO, FieldGrid, sideways_rotation
 from .settings import BEND_MAX_MEAN_TURN_DEG
 from .spacing import LeastSquares, half_extents, keep_ends_on_boundary, line_normals, neighbour_seams
 
@@ -63,7 +63,6 @@ BEND_WEIGHT_MIN_MM = 0.1
 BEND_TURN_EXPONENT = 0.75
 BEND_BUDGET_AIM = 0.95
 BEND_BUDGET_LOW = 0.9
-BEND_ROTATION_STEP = 0.25  # x spacing: half the central difference for the director's sideways rotation
 # A line shorter than min_path (a corner piece running edge to edge) is held where it was traced: moving
 # it took a free end 0.05-0.2 mm off the edge, so it no longer read as cut short by the shape
 BEND_HELD_PRIOR = 10.0
@@ -174,15 +173,6 @@ def _spacing_equations(lines: list[np.ndarray], grid: FieldGrid, *, spacing: flo
     return system
 
 
-def sideways_rotation(grid: FieldGrid, points: np.ndarray, normals: np.ndarray, step: float) -> np.ndarray:
-    """g = d psi / d n (rad/mm): how fast the director turns going along ``normals`` from ``points``
-    (central difference of the headless angle over +-``step``), capped at 1 / step."""
-    a1, b1 = grid.doubled(points + step * normals)
-    a0, b0 = grid.doubled(points - step * normals)
-    turn = 0.5 * np.arctan2(b1 * a0 - a1 * b0, a1 * a0 + b1 * b0)  # the doubled angles' difference, halved
-    return np.clip(turn / (2.0 * step), -1.0 / step, 1.0 / step)
-
-
 def _turn_equations(lines: list[np.ndarray], grid: FieldGrid, spacing: float):
     """The added director error at unit weight per segment, and a closed ring's tie of its first to its
     last vertex; with the pairs (i, i + 1) along the lines, their lengths and the error's matrix rows.
@@ -202,7 +192,7 @@ def _turn_equations(lines: list[np.ndarray], grid: FieldGrid, spacing: float):
     floor = 0.25 * float(np.median(segment)) if len(segment) else 1.0
     per_length = 1.0 / np.maximum(segment, floor)
     normal = np.stack([-seg[:, 1], seg[:, 0]], axis=1) / np.maximum(segment, 1e-12)[:, None]
-    g = sideways_rotation(grid, 0.5 * (verts[along] + verts[along + 1]), normal, BEND_ROTATION_STEP * spacing)
+    g = sideways_rotation(grid, 0.5 * (verts[along] + verts[along + 1]), normal, ROTATION_STEP_RATIO * spacing)
     system = LeastSquares()
     # the turn and the director's turn are paid for apart (the sum of their squares), not as their
     # difference: where the director turns fast across the lines (the arc strip's edge, g capped at

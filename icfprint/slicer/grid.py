@@ -27,6 +27,8 @@ MAX_CELLS = 3.0e7
 # (fuzz round 12). 6.5 covers 1.25 spacings (5 cells, the farthest the probes compare) and the
 # interpolation's next cell.
 EXACT_BAND_CELLS = 6.5
+# x spacing: half the central difference for the director's sideways rotation (``sideways_rotation``)
+ROTATION_STEP_RATIO = 0.25
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -99,6 +101,15 @@ class FieldGrid:
         norm = np.hypot(gx, gy)
         norm = np.where(norm > 0.0, norm, 1.0)
         return np.stack([gx / norm, gy / norm], axis=-1)
+
+
+def sideways_rotation(grid: FieldGrid, points: np.ndarray, normals: np.ndarray, step: float) -> np.ndarray:
+    """g = d psi / d n (rad/mm): how fast the director turns going along ``normals`` from ``points``
+    (central difference of the headless angle over +-``step``), capped at 1 / step."""
+    a1, b1 = grid.doubled(points + step * normals)
+    a0, b0 = grid.doubled(points - step * normals)
+    turn = 0.5 * np.arctan2(b1 * a0 - a1 * b0, a1 * a0 + b1 * b0)  # the doubled angles' difference, halved
+    return np.clip(turn / (2.0 * step), -1.0 / step, 1.0 / step)
 
 
 def sample_field(field, *, cell_mm: float, margin_mm: float) -> FieldGrid:
