@@ -102,6 +102,23 @@ def test_stamp_disks_is_the_union_of_the_disks_clamped_to_the_raster():
     assert np.array_equal(raster, expected)
 
 
+def test_stamp_disks_where_sets_only_the_allowed_cells_of_the_union():
+    rng = np.random.default_rng(6)
+    where = rng.random((40, 30)) < 0.5
+    i = rng.integers(-3, 43, 60)
+    j = rng.integers(-3, 33, 60)
+    di, dj = _disk_offsets(4.2)
+    raster = np.zeros_like(where)
+    raster[0, 0] = True  # set cells stay set
+    kernels.stamp_disks_where(raster, i, j, di, dj, where)
+    union = np.zeros_like(where)
+    for a, b in zip(i, j):
+        union[np.clip(a + di, 0, 39), np.clip(b + dj, 0, 29)] = True
+    expected = union & where
+    expected[0, 0] = True
+    assert np.array_equal(raster, expected)
+
+
 def test_first_blocked_matches_a_brute_force_scan():
     rng = np.random.default_rng(5)
     raster = rng.random((50, 50)) < 0.02

@@ -1,6 +1,6 @@
 """Compiled inner loops of the slicer (numba): the streamline tracer's step loop (``trace_streamline``
 with ``director_at`` and ``clearance_at``), stamping accepted lines into the fill's occupancy rasters
-(``stamp_disks``), the neighbour-seed probes (``first_blocked``), bilinear grid lookups (``bilinear``),
+(``stamp_disks``, ``stamp_disks_where``), the neighbour-seed probes (``first_blocked``), bilinear grid lookups (``bilinear``),
 ``densify``, raster lookups, polyline lengths and the segments of different lines that cross
 (``crossing_owner_pairs``).
 
@@ -206,6 +206,22 @@ def stamp_disks(raster, i, j, di, dj):
             a = 0 if a < 0 else (nx - 1 if a > nx - 1 else a)
             b = 0 if b < 0 else (ny - 1 if b > ny - 1 else b)
             raster[a, b] = True
+
+
+@compiled
+def stamp_disks_where(raster, i, j, di, dj, where):
+    """``stamp_disks``, setting only the cells where the 2-D boolean ``where`` (the raster's shape) is set."""
+    nx, ny = raster.shape
+    for c in range(len(i)):
+        if c > 0 and i[c] == i[c - 1] and j[c] == j[c - 1]:
+            continue
+        for o in range(len(di)):
+            a = i[c] + di[o]
+            b = j[c] + dj[o]
+            a = 0 if a < 0 else (nx - 1 if a > nx - 1 else a)
+            b = 0 if b < 0 else (ny - 1 if b > ny - 1 else b)
+            if where[a, b]:
+                raster[a, b] = True
 
 
 @compiled
