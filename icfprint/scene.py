@@ -110,9 +110,13 @@ class SliceConfig:
     insert_ratio: float | None = _f(None, min=0.3, max=1.0,
                                     doc="x spacing: a new line starts in a gap this wide on both sides; default 0.76 "
                                         "(the termination ratio if that is set, or with variable width)")
+    splay_insert_ratio: float | None = _f(None, min=0.3, max=1.0,
+                                          doc="x spacing: where the field splays, a new line starts in a gap this "
+                                              "wide on both sides instead, if wider; default 0.80 (variable "
+                                              "width: the insertion ratio)")
     gap_ratio: float | None = _f(None, min=0.3, max=1.0,
                                  doc="x spacing: a line end stopped beside one neighbour goes on while the gap it "
-                                     "leaves is wider than 2 x this; default the larger of 0.8 and the termination "
+                                     "leaves is wider than 2 x this; default the larger of 0.73 and the termination "
                                      "ratio (variable width: the termination ratio)")
     edge_max_error_deg: float | None = _f(None, min=0, max=90,
                                           doc="a contour line runs along an edge or seam where the director is "

@@ -211,9 +211,11 @@ def low_coverage_note(coverage: float, s) -> str | None:
     # ratios set above the slicer's own defaults end lines earlier or start them later (review: a radial
     # disk at termination_ratio = 1 printed 77 % and the note sent the user to min_path_mm, which made
     # it worse)
-    default = dataclasses.replace(s, termination_ratio=None, insert_ratio=None, gap_ratio=None)
+    default = dataclasses.replace(s, termination_ratio=None, insert_ratio=None, splay_insert_ratio=None,
+                                  gap_ratio=None)
     for key, value, usual in (("termination_ratio", s.termination_ratio, default.termination),
                               ("insert_ratio", s.insert_ratio, default.insertion),
+                              ("splay_insert_ratio", s.splay_insert_ratio, default.splayed_insertion),
                               ("gap_ratio", s.gap_ratio, default.gap_extension)):
         if value is not None and value > usual:
             causes.append(f"slice.{key} = {value:g} is above the default {usual:g}")
@@ -315,7 +317,8 @@ def slice_settings(scene: Scene):
                          variable_width=prints_variable_width(scene), width_range=s.width_range,
                          alternate_offset=s.alternate_offset, serpentine=s.serpentine, layers=scene.layers,
                          layer_height_mm=scene.layer_height_mm, bend_max_turn_deg=s.bend_max_turn_deg,
-                         termination_ratio=s.termination_ratio, insert_ratio=s.insert_ratio, gap_ratio=s.gap_ratio,
+                         termination_ratio=s.termination_ratio, insert_ratio=s.insert_ratio,
+                         splay_insert_ratio=s.splay_insert_ratio, gap_ratio=s.gap_ratio,
                          **unset_is_default)
 
 

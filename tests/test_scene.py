@@ -49,9 +49,13 @@ def test_slice_termination_and_insertion_ratios_reach_the_slicer():
     with pytest.raises(SceneError, match="slice.insert_ratio"):
         scene_from_dict({"slice": {"insert_ratio": 0.1}})
     gap = slice_settings(scene_from_dict({"slice": {"gap_ratio": 0.7}}))
-    assert (default.gap_extension, gap.gap_extension) == (0.8, 0.7)
+    assert (default.gap_extension, gap.gap_extension) == (0.73, 0.7)
     with pytest.raises(SceneError, match="slice.gap_ratio"):
         scene_from_dict({"slice": {"gap_ratio": 1.5}})
+    splayed = slice_settings(scene_from_dict({"slice": {"splay_insert_ratio": 0.85}}))
+    assert (default.splayed_insertion, variable.splayed_insertion, splayed.splayed_insertion) == (0.8, 0.55, 0.85)
+    with pytest.raises(SceneError, match="slice.splay_insert_ratio"):
+        scene_from_dict({"slice": {"splay_insert_ratio": 0.2}})
     # dumped and reloaded, set or unset
     for scene in (default_scene(), scene_from_dict({"slice": {"termination_ratio": 0.65}})):
         assert scene_from_dict(tomllib.loads(dump_scene(scene)), base_dir=scene.base_dir) == scene

@@ -133,10 +133,11 @@ def test_arc_strip_quality_and_serpentine_free_fragments():
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     tp, q = _quality(field)
     # Constant width on this strongly splayed strip cannot reach the issue's targets (see
-    # benchmarks/results/slicer.md for the measured trade-off); these bounds pin the default's level.
+    # benchmarks/results/slicer.md for the measured trade-off); the default beats Vector Slicer on all
+    # three (measured 0.9671 / 0.0867 / 3.49 deg; 0.9619 at the earlier gap ratio 0.8)
+    assert q["coverage"] > VS_ARC["coverage"]
     assert q["overlap"] < VS_ARC["overlap"]
     assert q["angle_error_deg"] < VS_ARC["angle_error_deg"]
-    assert q["coverage"] > 0.85
     assert q["spill"] < 0.01
     # every short path is cut by the shape (it runs edge to edge in a corner)
     assert _short_paths_touch_boundary(tp, field, 1.0, tol=SHORT_PATH_END_TOL)
@@ -146,8 +147,9 @@ def test_radial_disk_defect_has_no_pile_up():
     field = D.radial(shape=D.disk(radius_mm=5.0))
     tp, q = _quality(field)
     # better than Vector Slicer on both metrics it gives (issue 6's rule where the targets cannot be met at
-    # constant width): measured 0.9711 / 0.1039 / 2.38 deg with the bend budget following the splay
-    # (2.0 deg here; a fixed 0.8 deg gave 0.961 / 0.115 / 1.56)
+    # constant width): measured 0.9745 / 0.1065 / 2.44 deg with the bend budget following the splay
+    # (2.0 deg here; a fixed 0.8 deg gave 0.961 / 0.115 / 1.56) and the wider seed clearance where the
+    # field splays (without it, at the gap ratio 0.73: 0.9776 / 0.1156)
     assert q["coverage"] > VS_RADIAL["coverage"]
     assert q["overlap"] < VS_RADIAL["overlap"]
     assert q["angle_error_deg"] < 3.0
@@ -911,17 +913,17 @@ def test_a_width_range_that_cannot_narrow_overlaps_no_more_than_constant_width()
 def test_gap_ratio_trades_holes_for_overlap():
     """[slice] gap_ratio: a line end stopped beside one neighbour goes on while the gap it would leave is
     wider than 2 x gap_ratio x spacing. On the arc strip (lines converging towards its top edge, every
-    other one stopped) 0.7 against the default 0.8 continues ends into the gaps: measured 94.3 / 9.1 ->
-    95.4 / 10.8 % coverage / overlap; asserted with half of each change as margin. The scored raster is
-    the quality module's, not the fill's occupancy rasters. A higher ratio continues fewer ends: 1 prints
-    no more than the default (the strip's gaps are under 2 x 0.8 spacings)."""
+    other one stopped) 0.7 against 0.8 continues ends into the gaps: measured 96.2 / 7.8 -> 97.0 / 9.3 %
+    coverage / overlap (the default 0.73 between them: 96.7 / 8.7); asserted with half of each change as
+    margin. The scored raster is the quality module's, not the fill's occupancy rasters. A higher ratio
+    continues fewer ends: 1 prints no more than 0.8 (the strip's gaps are under 2 x 0.8 spacings)."""
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
-    assert SliceSettings().gap_extension == 0.8 and SliceSettings(gap_ratio=0.7).gap_extension == 0.7
+    assert SliceSettings().gap_extension == 0.73 and SliceSettings(gap_ratio=0.7).gap_extension == 0.7
     assert SliceSettings(termination_ratio=0.9).gap_extension == 0.9
-    (_, default), (_, lower), (_, higher) = (_quality(field, gap_ratio=g) for g in (None, 0.7, 1.0))
-    assert lower["coverage"] > default["coverage"] + 0.005
-    assert lower["overlap"] > default["overlap"] + 0.008
-    assert higher["printed_length_mm"] <= default["printed_length_mm"] + 1e-6 < lower["printed_length_mm"]
+    (_, upper), (_, lower), (_, higher) = (_quality(field, gap_ratio=g) for g in (0.8, 0.7, 1.0))
+    assert lower["coverage"] > upper["coverage"] + 0.004
+    assert lower["overlap"] > upper["overlap"] + 0.007
+    assert higher["printed_length_mm"] <= upper["printed_length_mm"] + 1e-6 < lower["printed_length_mm"]
     for bad in (0.0, 0.2, 1.5, True):
         with pytest.raises(ValueError, match="gap_ratio"):
             SliceSettings(gap_ratio=bad)
@@ -1812,3 +1814,64 @@ def test_a_loop_left_inside_a_clipped_spiral_is_cut_too():
     field = D.azimuthal(shape=shape, centre_mm=(2.114359013482942, 1.3490612667534934))
     tp = slice_field(field, SliceSettings(line_width_mm=0.262, spacing_mm=0.35, min_path_mm=0.0))
     assert _crossing_path_pairs(tp) == ([], [])
+
+
+def test_splayed_cells_follow_the_radial_splay():
+    """``fill.splayed_cells``: where the director turns by more than SPLAY_MIN_TURN rad across one
+    spacing. A radial field's splay is exactly 1 / r (div of the unit radial vector), so at spacing
+    2 x SPLAY_MIN_TURN mm the cells are splayed for r < 2 mm; a uniform field has none. Checked away
+    from r = 2 by two grid cells (the central difference and the nearest-node read blur it by ~ 1 cell)
+    and inside the disk (outside it the field is the nearest inside value, not a radial one)."""
+    from icfprint.slicer.fill import SPLAY_MIN_TURN, splayed_cells
+    from icfprint.slicer.grid import sample_field
+
+    spacing, cell = 2.0 * SPLAY_MIN_TURN, 0.01
+    radial = sample_field(D.radial(shape=D.disk(radius_mm=3.0)), cell_mm=cell, margin_mm=0.1)
+    nx, ny = radial.shape
+    mask = splayed_cells(radial, radial.origin, cell, (nx, ny), spacing)
+    x = radial.origin[0] + cell * np.arange(nx)
+    y = radial.origin[1] + cell * np.arange(ny)
+    r = np.hypot(*np.meshgrid(x, y, indexing="ij"))
+    limit = spacing / SPLAY_MIN_TURN
+    assert limit == pytest.approx(2.0)
+    # (the node on the defect itself has no direction to turn from: its sampled angle is a convention)
+    assert mask[(r > 0.5 * cell) & (r < limit - 2 * cell)].all()
+    assert not mask[(r > limit + 2 * cell) & (r < 2.9)].any()
+    uniform = sample_field(D.uniform(shape=D.rect(size_mm=(3.0, 2.0)), angle_rad=0.3), cell_mm=cell,
+                           margin_mm=0.1)
+    assert not splayed_cells(uniform, uniform.origin, cell, uniform.shape, spacing).any()
+
+
+def test_seeds_keep_the_wider_clearance_only_where_the_field_splays():
+    """The fill's 'near' raster (no seed within it): with ``splayed_clearance`` it is the wide clearance's
+    raster on the splayed cells and the insertion clearance's elsewhere, cell for cell, from rasters
+    built with each clearance alone; a line across r = 2 mm of a radial field (spacing 2 x SPLAY_MIN_TURN
+    mm: splayed inside) gets both. A uniform field has no splayed cell: its lines are the same whatever the wider
+    clearance (it is why the clearance follows the splay: 0.80 everywhere left a stripe hole along the A+
+    fold's uniform part)."""
+    from icfprint.slicer.fill import SPLAY_MIN_TURN, _Rasters, fill_streamlines, splayed_cells
+    from icfprint.slicer.grid import sample_field
+
+    spacing = 2.0 * SPLAY_MIN_TURN
+    # r from 1.7 to 2.3 mm: a 0.6 x 0.3 mm patch of a radial field centred 2 mm to its left
+    grid = sample_field(D.radial(shape=D.rect(size_mm=(0.6, 0.3)), centre_mm=(-1.7, 0.15)),
+                        cell_mm=spacing / 4, margin_mm=0.02)
+    line = np.column_stack([np.linspace(0.05, 0.55, 200), np.full(200, 0.1)])
+    args = (grid, spacing, 0.7 * spacing)
+    both = _Rasters(*args, 0.76 * spacing, 0.45 * spacing, splayed_clearance=0.80 * spacing)
+    narrow = _Rasters(*args, 0.76 * spacing, 0.45 * spacing)
+    wide = _Rasters(*args, 0.80 * spacing, 0.45 * spacing)
+    for rasters in (both, narrow, wide):
+        rasters.paint(line)
+    splayed = splayed_cells(grid, both.origin, both.cell, both.near.shape, spacing)
+    assert splayed.any() and not splayed.all()
+    assert np.array_equal(both.near, np.where(splayed, wide.near, narrow.near))
+    assert (both.near != narrow.near).any() and (both.near != wide.near).any()
+    assert np.array_equal(both.blocked, narrow.blocked)  # traces stop where they did
+
+    field = D.uniform(shape=D.rect(size_mm=(4.0, 2.0)), angle_rad=0.4)
+    ugrid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
+    kw = dict(spacing=0.2, line_width=0.2, min_path=1.0, termination_ratio=0.7, insert_ratio=0.76)
+    plain = fill_streamlines(ugrid, field.shape, **kw)
+    wider = fill_streamlines(ugrid, field.shape, **kw, splayed_insert_ratio=0.9)
+    assert len(plain) == len(wider) and all(np.array_equal(a, b) for a, b in zip(plain, wider))

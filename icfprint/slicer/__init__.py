@@ -80,7 +80,8 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                              insert_ratio=s.insertion, edge_max_error_deg=s.edge_max_error_deg,
                              seams=region_seams(field),
                              initial_seeds=initial_seeds, seed_shift=seed_shift, progress=progress,
-                             gap_ratio=s.gap_extension, edge_stop=s.edge_stop_mm)
+                             gap_ratio=s.gap_extension, edge_stop=s.edge_stop_mm,
+                             splayed_insert_ratio=s.splayed_insertion)
     if not lines:
         raise ShapeTooSmall(f"shape too small to slice: no path of line_width_mm = {s.line_width_mm} fits in "
                             f"its {field.shape.area:.3g} mm^2")

@@ -43,7 +43,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import kernels
-from .grid import FieldGrid
+from .grid import ROTATION_STEP_RATIO, FieldGrid, sideways_rotation
 from .trace import FIT_TOLERANCE_MM, Tracer, boundary_inset, unblocked_tracer
 
 RASTER_CELLS_PER_SPACING = 8
@@ -57,6 +57,12 @@ CORE_RING_RATIO = 0.55
 # x spacing: only paths this close under min_path + margin are stretched. Variable-width recentring moves
 # vertices by up to 0.1 spacing, which shortened a curved min_path line by 7 um (S+ 10 x 30 mm: 0.993 mm).
 LENGTH_SLACK_RATIO = 0.1
+# rad per spacing: weaker splay counts as uniform for the seed clearance (``splayed_cells``). A radial
+# field splays 1 / r: at 0.2 mm spacing 0.003 takes in r < 67 mm (a 40 mm radial disk: 99.46 / 9.59 %
+# coverage / overlap at 0.01, which stopped at r = 20 mm, 99.39 / 9.06 % at 0.003); a uniform field or
+# a fold's uniform part has none
+SPLAY_MIN_TURN = 0.003
+SPLAY_BLOCK_NODES = 1 << 18  # grid nodes per block in ``splayed_cells`` (memory, not speed)
 HOLE_ROUNDS = 3  # hole-filling passes (each recomputes the distance transform)
 BOUNDARY_FOLLOW_RATIO = 3.0  # x line width: longest streamline continuation of an end onto the boundary
 # stop reasons that make a short line's end forced (``try_seed``): a defect, a lengthening that would
@@ -196,7 +202,7 @@ class _Rasters:
     (within d_test of every line: the distance to the next line that seeds and hole fills measure)."""
 
     def __init__(self, grid: FieldGrid, spacing: float, d_test: float, seed_clearance: float, hard: float,
-                 edge_stop: float | None = None):
+                 edge_stop: float | None = None, splayed_clearance: float | None = None):
         self.cell = spacing / RASTER_CELLS_PER_SPACING
         xmin = grid.origin[0]
         ymin = grid.origin[1]
@@ -213,8 +219,14 @@ class _Rasters:
         # strip printed it twice, 24 % spill once bent apart; seeds were taken 0.1 mm from a contour, and
         # mid-gap seeds beside one sat 20 um off the middle, none at all in 0.31-0.34 mm gaps).
         edge_apart = edge_stop is not None and edge_stop < d_test - 1e-12
-        # Equal clearances (the default) share one raster.
-        self.near_same = abs(seed_clearance - d_test) < 1e-12 and not edge_apart
+        # Where the field splays, seeds keep ``splayed_clearance`` (if wider) instead: 'near' is then
+        # stamped twice, the wider disk only on the splayed cells
+        self.splayed = None
+        if splayed_clearance is not None and splayed_clearance > seed_clearance + 1e-12:
+            self.splayed = splayed_cells(grid, self.origin, self.cell, (nx, ny), spacing)
+            self.splayed_disk = _disk_offsets(splayed_clearance / self.cell - 0.38)
+        # Equal clearances (the default with variable width) share one raster.
+        self.near_same = abs(seed_clearance - d_test) < 1e-12 and not edge_apart and self.splayed is None
         self.near = self.blocked if self.near_same else np.zeros((nx, ny), dtype=bool)
         self.separation = np.zeros((nx, ny), dtype=bool) if edge_apart else self.blocked
         self.hard = np.zeros((nx, ny), dtype=bool)
@@ -252,6 +264,8 @@ class _Rasters:
             layers.append((self.separation, self.blocked_disk))
         for raster, (di, dj) in layers:
             kernels.stamp_disks(raster, i, j, di, dj)
+        if self.splayed is not None:
+            kernels.stamp_disks_where(self.near, i, j, *self.splayed_disk, self.splayed)
 
     def near_index(self, points: np.ndarray) -> np.ndarray:
         """Flat index into the 'near' raster of each point (n, 2), rounded as ``cells`` and ``is_near`` round
@@ -279,6 +293,30 @@ class _Rasters:
         if not (-0.5 <= fi < nx - 0.5 and -0.5 <= fj < ny - 0.5):
             return True
         return bool(self.near[round(fi), round(fj)])
+
+
+def splayed_cells(grid: FieldGrid, origin: tuple[float, float], cell: float, shape: tuple[int, int],
+                  spacing: float) -> np.ndarray:
+    """Boolean raster (``shape``, cells of ``cell`` mm from ``origin``) of where the field splays: the
+    director turns by more than ``SPLAY_MIN_TURN`` rad across one spacing (|g| x spacing, g = d psi / d n,
+    ``sideways_rotation``), so neighbouring lines drift apart or together by more than 0.3 % of their
+    spacing per spacing of length. Computed at the field grid's nodes and read at the nearest one."""
+    nx, ny = grid.shape
+    y = grid.origin[1] + grid.cell_mm * np.arange(ny)
+    splayed = np.empty((nx, ny), dtype=bool)
+    rows = max(1, SPLAY_BLOCK_NODES // ny)  # a block of rows at a time: a 100 x 100 mm grid has 4 M nodes
+    for start in range(0, nx, rows):
+        block = slice(start, min(start + rows, nx))
+        x = grid.origin[0] + grid.cell_mm * np.arange(block.start, block.stop)
+        nodes = np.stack(np.meshgrid(x, y, indexing="ij"), axis=-1).reshape(-1, 2)
+        psi = 0.5 * np.arctan2(grid.s2[block], grid.c2[block]).reshape(-1)
+        across = np.stack([-np.sin(psi), np.cos(psi)], axis=1)
+        g = sideways_rotation(grid, nodes, across, ROTATION_STEP_RATIO * spacing)
+        splayed[block] = (np.abs(g) * spacing > SPLAY_MIN_TURN).reshape(-1, ny)
+    # the raster cell (a, b) centred at origin + cell (a, b) reads the nearest node
+    a = np.clip(np.rint((origin[0] + cell * np.arange(shape[0]) - grid.origin[0]) / grid.cell_mm), 0, nx - 1)
+    b = np.clip(np.rint((origin[1] + cell * np.arange(shape[1]) - grid.origin[1]) / grid.cell_mm), 0, ny - 1)
+    return np.ascontiguousarray(splayed[np.ix_(a.astype(np.intp), b.astype(np.intp))])
 
 
 def _boundary_seeds(grid: FieldGrid, shape, half_width: float, every: float) -> np.ndarray:
@@ -410,7 +448,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                      termination_ratio: float, insert_ratio: float, initial_seeds: np.ndarray | None = None,
                      edge_max_error_deg: float = 0.0, seams=(), progress=None, hole_ratio: float = HOLE_RATIO,
                      hole_min_ratio: float = HOLE_MIN_RATIO, gap_ratio: float | None = None,
-                     edge_stop: float | None = None, seed_shift=None) -> list[np.ndarray]:
+                     edge_stop: float | None = None, seed_shift=None,
+                     splayed_insert_ratio: float | None = None) -> list[np.ndarray]:
     """Evenly spaced streamlines over ``shape``; returns polylines (each (n, 2), n >= 2), in acceptance order.
 
     ``initial_seeds`` (k, 2) replaces the default first seeds (boundary-parallel points, then a lattice);
@@ -419,7 +458,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     later lines there. Line ends stopped beside one neighbour are then continued while the gap they
     would leave is wider than 2 x ``gap_ratio`` x spacing (None: the termination ratio; 0: not continued).
     Lines stop ``edge_stop`` mm from an edge contour line (None: at the termination distance, as from
-    any line).
+    any line). Where the field splays (``splayed_cells``) seeds keep ``splayed_insert_ratio`` x spacing
+    from lines if that is more than the insertion ratio (None: the insertion ratio everywhere).
     """
     import shapely
 
@@ -435,7 +475,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     # never farther than the termination distance, nor nearer than the hard limit (which clips a line's
     # end back to it: at 0.3 mm spacing and 0.2 mm lines, ends stood 0.144 mm off a contour, not 0.1)
     edge_stop = None if edge_stop is None else min(max(edge_stop, HARD_RATIO * spacing), d_test)
-    rasters = _Rasters(grid, spacing, d_test, insert_ratio * spacing, HARD_RATIO * spacing, edge_stop)
+    rasters = _Rasters(grid, spacing, d_test, insert_ratio * spacing, HARD_RATIO * spacing, edge_stop,
+                       splayed_clearance=None if splayed_insert_ratio is None else splayed_insert_ratio * spacing)
     tracer = Tracer(grid, rasters.blocked, rasters.origin, rasters.cell, step_mm=step,
                     half_width_mm=half_width, max_length_mm=max_length)
     # Same streamlines, stopped only much closer to other lines: used to lengthen a line that the normal

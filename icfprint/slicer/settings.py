@@ -16,6 +16,12 @@ CONSTANT_WIDTH_TERMINATION = 0.7
 VARIABLE_WIDTH_TERMINATION = 0.55
 VARIABLE_WIDTH_TERMINATION_MAX = 0.75  # a range that cannot narrow ends lines as unbent constant width did
 CONSTANT_WIDTH_INSERTION = 0.76
+# Constant width: where the field splays (``fill.splayed_cells``) seeds keep this x spacing from lines,
+# not the insertion ratio. A seed close to a line in a splayed field starts a line the divergence soon
+# crowds (the radial disk at gap ratio 0.73: 0.76 -> 0.80 took its overlap from 11.6 to 10.7 %); in a
+# uniform field the gaps between lines stopped at the termination distance stay as they are, and need
+# the closer seed (0.80 everywhere left a stripe hole 0.5 spacing wide along the A+ fold's uniform part)
+CONSTANT_WIDTH_SPLAYED_INSERTION = 0.80
 # Constant width: lines are bent towards an even spacing; by default the mean angle they may add to the
 # director is at least this (deg), more where the field splays faster (``bend.bend_budget``). Fixed at 0.8 it kept
 # the 3 x 6 mm folds (error floor 0.91 deg) at S+ 1.79, S- 1.54 deg (1: 1.92, 1.65; unlimited: 2.57,
@@ -24,9 +30,11 @@ CONSTANT_WIDTH_INSERTION = 0.76
 BEND_MAX_MEAN_TURN_DEG = 0.8
 WIDTH_RANGE_MARGIN = 0.05  # variable width: lines end this far below the narrowest width (0.6 -> 0.55)
 # Constant width: a line end stopped beside one neighbour is continued while the gap it leaves is wider
-# than 2 x this x spacing (only the most asymmetric ends: continuing to 2 x 0.75 turned the radial disk's
-# holes into overlap above Vector Slicer's). Variable width continues to 2 x its termination ratio.
-CONSTANT_WIDTH_GAP_RATIO = 0.8
+# than 2 x this x spacing. 0.8 -> 0.73 took the arc strip from 96.2 / 7.8 / 3.54 to 96.7 / 8.7 / 3.49
+# (coverage above Vector Slicer's 96.5 %); the radial disk's overlap, 11.6 % at 0.73, stays under
+# Vector Slicer's 11 % with the wider seed clearance where the field splays (10.7 %). Variable width
+# continues to 2 x its termination ratio.
+CONSTANT_WIDTH_GAP_RATIO = 0.73
 # Constant width: a line meeting an edge contour line (which runs along the boundary or a fold seam, at
 # up to edge_max_error_deg to the director) comes in at an angle and stops this many line widths from
 # it. Its flat end then crosses the contour's band edge at its middle: the hole left on one side of the
@@ -54,10 +62,13 @@ class SliceSettings:
       middle is this fraction of the spacing from both (Jobard & Lefer wait for a full spacing).
       None: 0.76 at constant width (equal to ``termination_ratio`` if that is given), the termination
       ratio with variable width.
+    * ``splay_insert_ratio`` -- where the field splays, seeds keep this fraction of the spacing from
+      lines instead, if it is more than the insertion ratio. None: 0.80 at constant width, the insertion
+      ratio (no change) with variable width.
     * ``gap_ratio`` -- a line end stopped beside one neighbour is continued along its streamline while
       the gap it would leave between its two neighbours is wider than 2 x this x spacing (lower: fewer
       holes, more overlap). None: the termination ratio with variable width; at constant width the
-      larger of it and ``CONSTANT_WIDTH_GAP_RATIO`` (0.8).
+      larger of it and ``CONSTANT_WIDTH_GAP_RATIO`` (0.73).
     * ``edge_max_error_deg`` -- a contour line half a width inside the boundary (or on a fold seam) is
       printed where the director runs within this angle of it (0 disables).
     * ``link_max_error_deg`` -- two path ends are joined by a printed link only if the mean angle
@@ -81,7 +92,8 @@ class SliceSettings:
     layer_height_mm: float = 0.1
     termination_ratio: float | None = None  # None: 0.7 at constant width, 0.55 with the default variable width
     insert_ratio: float | None = None  # None: 0.76 at constant width, else the termination ratio
-    gap_ratio: float | None = None  # None: the termination ratio with variable width, else at least 0.8
+    splay_insert_ratio: float | None = None  # None: 0.80 at constant width, else the insertion ratio
+    gap_ratio: float | None = None  # None: the termination ratio with variable width, else at least 0.73
     edge_max_error_deg: float = 15.0
     link_max_error_deg: float = 20.0
     link_max_mm: float = 2.0
@@ -115,6 +127,17 @@ class SliceSettings:
         return CONSTANT_WIDTH_INSERTION
 
     @property
+    def splayed_insertion(self) -> float:
+        """The insertion ratio in use where the field splays: ``splay_insert_ratio``, else 0.80 at
+        constant width (``CONSTANT_WIDTH_SPLAYED_INSERTION``) and the insertion ratio with variable width;
+        never below the insertion ratio."""
+        if self.splay_insert_ratio is not None:
+            return max(float(self.splay_insert_ratio), self.insertion)
+        if self.variable_width:
+            return self.insertion
+        return max(CONSTANT_WIDTH_SPLAYED_INSERTION, self.insertion)
+
+    @property
     def edge_stop_mm(self) -> float | None:
         """How far from an edge contour line other lines stop (mm): at constant width half a line width
         (``EDGE_STOP_WIDTH_RATIO``; the fill keeps it between its hard limit and the termination distance);
@@ -127,7 +150,7 @@ class SliceSettings:
     def gap_extension(self) -> float:
         """A line end stopped beside one neighbour is continued while the gap it leaves is wider than
         2 x this x spacing: ``gap_ratio`` if given, else the termination ratio with
-        variable width (the neighbours widen up to that), at constant width at least 0.8
+        variable width (the neighbours widen up to that), at constant width at least 0.73
         (``CONSTANT_WIDTH_GAP_RATIO``)."""
         if self.gap_ratio is not None:
             return float(self.gap_ratio)
@@ -152,7 +175,7 @@ class SliceSettings:
             raise ValueError(f"slice.width_range must satisfy 0 < low <= 1 <= high <= 10, got {self.width_range!r}")
         if not (isinstance(self.layers, int) and not isinstance(self.layers, bool) and 1 <= self.layers <= 10000):
             raise ValueError(f"layers must be an int in [1, 10000], got {self.layers!r}")
-        for key in ("termination_ratio", "insert_ratio", "gap_ratio"):
+        for key in ("termination_ratio", "insert_ratio", "splay_insert_ratio", "gap_ratio"):
             value = getattr(self, key)
             if value is not None and not (isinstance(value, (int, float)) and not isinstance(value, bool)
                                           and 0.3 <= value <= 1.0):
