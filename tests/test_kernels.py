@@ -102,21 +102,56 @@ def test_stamp_disks_is_the_union_of_the_disks_clamped_to_the_raster():
     assert np.array_equal(raster, expected)
 
 
-def test_stamp_disks_where_sets_only_the_allowed_cells_of_the_union():
+def test_stamp_disks_where_is_the_inner_union_plus_the_outer_one_on_allowed_cells():
     rng = np.random.default_rng(6)
     where = rng.random((40, 30)) < 0.5
     i = rng.integers(-3, 43, 60)
     j = rng.integers(-3, 33, 60)
     di, dj = _disk_offsets(4.2)
+    inner = di ** 2 + dj ** 2 <= 2.9 ** 2
     raster = np.zeros_like(where)
     raster[0, 0] = True  # set cells stay set
-    kernels.stamp_disks_where(raster, i, j, di, dj, where)
-    union = np.zeros_like(where)
+    kernels.stamp_disks_where(raster, i, j, di, dj, inner, where)
+    small, large = np.zeros_like(where), np.zeros_like(where)
     for a, b in zip(i, j):
-        union[np.clip(a + di, 0, 39), np.clip(b + dj, 0, 29)] = True
-    expected = union & where
+        small[np.clip(a + di[inner], 0, 39), np.clip(b + dj[inner], 0, 29)] = True
+        large[np.clip(a + di, 0, 39), np.clip(b + dj, 0, 29)] = True
+    expected = small | (large & where)
     expected[0, 0] = True
-    assert np.array_equal(raster, expected)
+    assert np.array_equal(raster, expected) and (large & ~where & ~small).any()
+
+
+def test_first_vertex_hits_match_a_kd_tree_query_per_probe():
+    """The gap probes: per point and side, the first probe whose nearest vertex within tol (a k-d tree
+    query with that upper bound, one per probe point) is another line's; the kernel's candidates come
+    from one ball query per point. Lines of random vertices, some points on each line (their own line
+    does not count)."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(7)
+    vertices = rng.uniform(0.0, 3.0, (900, 2))
+    owner = rng.integers(0, 12, 900)
+    tree = cKDTree(vertices)
+    points = rng.uniform(0.5, 2.5, (40, 2))
+    angle = rng.uniform(0, 2 * np.pi, 40)
+    normals = np.column_stack([np.cos(angle), np.sin(angle)])
+    me = owner[rng.integers(0, 900, 40)]
+    probes = np.arange(0.025, 1.5, 0.025) * 0.2
+    tol = 0.02
+    groups = tree.query_ball_point(points, probes[-1] + tol)
+    offsets = np.concatenate([[0], np.cumsum([len(g) for g in groups])])
+    cand = np.concatenate(groups).astype(np.intp)
+    got = kernels.first_vertex_hits(points, normals, probes, tol, vertices[cand], owner[cand], offsets, me)
+    expected = np.full((2, 40), len(probes))
+    for side, sign in enumerate((1.0, -1.0)):
+        for k in range(40):
+            q = points[k] + sign * probes[:, None] * normals[k]
+            d, idx = tree.query(q, distance_upper_bound=tol)
+            hit = np.isfinite(d) & (owner[np.minimum(idx, 899)] != me[k])
+            if hit.any():
+                expected[side, k] = np.argmax(hit)
+    assert np.array_equal(got, expected)
+    assert (expected < len(probes)).sum() > 20 and (expected == len(probes)).sum() > 0
 
 
 def test_first_blocked_matches_a_brute_force_scan():

@@ -224,7 +224,9 @@ class _Rasters:
         self.splayed = None
         if splayed_clearance is not None and splayed_clearance > seed_clearance + 1e-12:
             self.splayed = splayed_cells(grid, self.origin, self.cell, (nx, ny), spacing)
-            self.splayed_disk = _disk_offsets(splayed_clearance / self.cell - 0.38)
+            di, dj = _disk_offsets(splayed_clearance / self.cell - 0.38)
+            # the wider disk's offsets that the narrower one has too: stamped everywhere
+            self.splayed_disk = (di, dj, di ** 2 + dj ** 2 <= (seed_clearance / self.cell - 0.38) ** 2)
         # Equal clearances (the default with variable width) share one raster.
         self.near_same = abs(seed_clearance - d_test) < 1e-12 and not edge_apart and self.splayed is None
         self.near = self.blocked if self.near_same else np.zeros((nx, ny), dtype=bool)
@@ -258,13 +260,13 @@ class _Rasters:
         ``edge_stop``)."""
         i, j = self.cells(densify(polyline, 0.7 * self.cell))
         layers = [(self.blocked, self.edge_disk if edge else self.blocked_disk), (self.hard, self.hard_disk)]
-        if not self.near_same:
+        if not self.near_same and self.splayed is None:
             layers.append((self.near, self.near_disk))
         if self.separation is not self.blocked:
             layers.append((self.separation, self.blocked_disk))
         for raster, (di, dj) in layers:
             kernels.stamp_disks(raster, i, j, di, dj)
-        if self.splayed is not None:
+        if self.splayed is not None:  # both clearances in one pass
             kernels.stamp_disks_where(self.near, i, j, *self.splayed_disk, self.splayed)
 
     def near_index(self, points: np.ndarray) -> np.ndarray:
@@ -916,19 +918,27 @@ def stretched_clear_of_others(lines: list[np.ndarray], length: float, *, within:
 
 def _side_gaps(points: np.ndarray, normals: np.ndarray, tree: cKDTree, owner: np.ndarray, me,
                grid: FieldGrid, probes: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """Distance (mm) from each point along +normal and -normal to the first other line (a vertex of
-    another line within ``tol`` of the probe) or to the boundary; inf if none within the probes.
-    ``me``: the line each point belongs to (one index, or one per point)."""
-    # both sides in one query (side 0: +normal, side 1: -normal)
+    """Distance (mm) from each point along +normal and -normal to the first other line (the vertex
+    nearest a probe, within ``tol`` of it, is another line's) or to the boundary; inf if none within
+    the probes. ``me``: the line each point belongs to (one index, or one per point)."""
+    me = np.ascontiguousarray(np.broadcast_to(np.asarray(me, dtype=np.int64), len(points)))
+    # one ball query per point for every vertex a probe could be near, then the probes in a compiled loop
+    # (a k-d tree query per probe point was most of the gap extension's time)
+    groups = tree.query_ball_point(points, probes[-1] + tol)
+    sizes = np.fromiter((len(g) for g in groups), dtype=np.int64, count=len(groups))
+    candidates = np.fromiter(itertools.chain.from_iterable(groups), dtype=np.intp, count=int(sizes.sum()))
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    first = kernels.first_vertex_hits(np.ascontiguousarray(points, dtype=float),
+                                      np.ascontiguousarray(normals, dtype=float), probes, tol,
+                                      np.ascontiguousarray(tree.data[candidates]), owner[candidates], offsets, me)
+    # both sides' probe points (side 0: +normal, side 1: -normal) for the boundary
     side = np.array([1.0, -1.0])[:, None, None, None]
     q = points[None, :, None, :] + side * probes[None, None, :, None] * normals[None, :, None, :]
-    d, idx = tree.query(q.reshape(-1, 2), distance_upper_bound=tol)
-    mine = np.broadcast_to(np.asarray(me)[None, ..., None], q.shape[:3]).reshape(-1)
-    hit = np.isfinite(d) & (owner[np.minimum(idx, len(owner) - 1)] != mine)
-    hit = hit.reshape(q.shape[:3]) | (grid.distance(q) < 0.0)
+    outside = grid.distance(q) < 0.0
+    first = np.minimum(first, np.where(outside.any(axis=2), np.argmax(outside, axis=2), len(probes)))
     # a probe hits within tol of a vertex: about 0.94 tol before the line itself (vertices 0.1 x
     # spacing apart, tol = spacing / 10)
-    out = np.where(hit.any(axis=2), probes[np.argmax(hit, axis=2)] + 0.94 * tol, np.inf)
+    out = np.where(first < len(probes), probes[np.minimum(first, len(probes) - 1)] + 0.94 * tol, np.inf)
     return out[0], out[1]
 
 

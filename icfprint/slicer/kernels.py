@@ -1,6 +1,6 @@
 """Compiled inner loops of the slicer (numba): the streamline tracer's step loop (``trace_streamline``
 with ``director_at`` and ``clearance_at``), stamping accepted lines into the fill's occupancy rasters
-(``stamp_disks``, ``stamp_disks_where``), the neighbour-seed probes (``first_blocked``), bilinear grid lookups (``bilinear``),
+(``stamp_disks``, ``stamp_disks_where``), the neighbour-seed probes (``first_blocked``) and the gap probes (``first_vertex_hits``), bilinear grid lookups (``bilinear``),
 ``densify``, raster lookups, polyline lengths and the segments of different lines that cross
 (``crossing_owner_pairs``).
 
@@ -209,8 +209,9 @@ def stamp_disks(raster, i, j, di, dj):
 
 
 @compiled
-def stamp_disks_where(raster, i, j, di, dj, where):
-    """``stamp_disks``, setting only the cells where the 2-D boolean ``where`` (the raster's shape) is set."""
+def stamp_disks_where(raster, i, j, di, dj, inner, where):
+    """``stamp_disks`` with two radii in one pass: the offsets flagged ``inner`` are set everywhere, the
+    others only on cells where the 2-D boolean ``where`` (the raster's shape) is set."""
     nx, ny = raster.shape
     for c in range(len(i)):
         if c > 0 and i[c] == i[c - 1] and j[c] == j[c - 1]:
@@ -220,8 +221,41 @@ def stamp_disks_where(raster, i, j, di, dj, where):
             b = j[c] + dj[o]
             a = 0 if a < 0 else (nx - 1 if a > nx - 1 else a)
             b = 0 if b < 0 else (ny - 1 if b > ny - 1 else b)
-            if where[a, b]:
+            if inner[o] or where[a, b]:
                 raster[a, b] = True
+
+
+@compiled
+def first_vertex_hits(points, normals, probes, tol, vertices, owner, offsets, me):
+    """Per point k and side (0: +normals[k], 1: -normals[k]), the index of the first of ``probes``
+    (increasing distances, mm) whose probe point's nearest vertex closer than ``tol`` belongs to another
+    line than me[k]; len(probes) if none does. The candidates of point k are vertices[offsets[k]:
+    offsets[k + 1]] (owners owner[...]): every vertex within probes[-1] + tol of it, as a k-d tree's ball
+    query gives them. The nearest-within-tol rule is a k-d tree query's with an upper bound, one probe at
+    a time, without building the probe points."""
+    n = len(points)
+    m = len(probes)
+    out = np.full((2, n), m, dtype=np.int64)
+    tol2 = tol * tol
+    for k in range(n):
+        for side in range(2):
+            sign = 1.0 if side == 0 else -1.0
+            for p in range(m):
+                qx = points[k, 0] + sign * probes[p] * normals[k, 0]
+                qy = points[k, 1] + sign * probes[p] * normals[k, 1]
+                best = tol2
+                best_owner = -1
+                for c in range(offsets[k], offsets[k + 1]):
+                    dx = vertices[c, 0] - qx
+                    dy = vertices[c, 1] - qy
+                    d2 = dx * dx + dy * dy
+                    if d2 < best:
+                        best = d2
+                        best_owner = owner[c]
+                if best_owner >= 0 and best_owner != me[k]:
+                    out[side, k] = p
+                    break
+    return out
 
 
 @compiled
