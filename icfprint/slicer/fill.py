@@ -220,7 +220,7 @@ class _Rasters:
         # mid-gap seeds beside one sat 20 um off the middle, none at all in 0.31-0.34 mm gaps).
         edge_apart = edge_stop is not None and edge_stop < d_test - 1e-12
         # Where the field splays, seeds keep ``splayed_clearance`` (if wider) instead: 'near' is then
-        # stamped twice, the wider disk only on the splayed cells
+        # stamped with the wider disk, its offsets beyond the narrower one only on the splayed cells
         self.splayed = None
         if splayed_clearance is not None and splayed_clearance > seed_clearance + 1e-12:
             self.splayed = splayed_cells(grid, self.origin, self.cell, (nx, ny), spacing)

@@ -1,8 +1,8 @@
 """Compiled inner loops of the slicer (numba): the streamline tracer's step loop (``trace_streamline``
 with ``director_at`` and ``clearance_at``), stamping accepted lines into the fill's occupancy rasters
-(``stamp_disks``, ``stamp_disks_where``), the neighbour-seed probes (``first_blocked``) and the gap probes (``first_vertex_hits``), bilinear grid lookups (``bilinear``),
-``densify``, raster lookups, polyline lengths and the segments of different lines that cross
-(``crossing_owner_pairs``).
+(``stamp_disks``, ``stamp_disks_where``), the neighbour-seed probes (``first_blocked``), the gap probes
+(``first_vertex_hits``), bilinear grid lookups (``bilinear``), ``densify``, raster lookups, polyline
+lengths and the segments of different lines that cross (``crossing_owner_pairs``).
 
 Jobard-Lefer filling is sequential by nature (each new line must see every line accepted before it),
 so these loops cannot be vectorised across lines; in Python and numpy (thousands of calls on short
