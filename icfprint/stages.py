@@ -213,9 +213,11 @@ def low_coverage_note(coverage: float, s) -> str | None:
     # it worse)
     default = dataclasses.replace(s, termination_ratio=None, insert_ratio=None, splay_insert_ratio=None,
                                   gap_ratio=None)
+    # (splay_insert_ratio acts only above the insertion ratio in use: under it, it changes nothing)
+    splayed = s.splay_insert_ratio if s.splayed_insertion > s.insertion else None
     for key, value, usual in (("termination_ratio", s.termination_ratio, default.termination),
                               ("insert_ratio", s.insert_ratio, default.insertion),
-                              ("splay_insert_ratio", s.splay_insert_ratio, default.splayed_insertion),
+                              ("splay_insert_ratio", splayed, default.splayed_insertion),
                               ("gap_ratio", s.gap_ratio, default.gap_extension)):
         if value is not None and value > usual:
             causes.append(f"slice.{key} = {value:g} is above the default {usual:g}")

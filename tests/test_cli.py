@@ -212,6 +212,17 @@ def test_a_sparse_slice_says_which_key_makes_it_sparse(slice_table, warned, caps
         assert (report["slice"]["coverage"] < 0.85) and slice_table.split(" =")[0] in notes[0]
 
 
+def test_the_sparse_slice_note_names_splay_insert_ratio_only_where_it_acts():
+    """splay_insert_ratio acts only above the insertion ratio in use: at 0.95 it is named; at 0.85 under
+    insert_ratio = 0.9 it changes nothing, and only insert_ratio is (review)."""
+    from icfprint.slicer import SliceSettings
+    from icfprint.stages import low_coverage_note
+
+    assert "slice.splay_insert_ratio = 0.95" in low_coverage_note(0.5, SliceSettings(splay_insert_ratio=0.95))
+    both = low_coverage_note(0.5, SliceSettings(insert_ratio=0.9, splay_insert_ratio=0.85))
+    assert "slice.insert_ratio = 0.9" in both and "splay_insert_ratio" not in both
+
+
 def test_a_sparse_slice_of_a_tiny_shape_blames_the_shape(capsys, tmp_path):
     """A 0.25 mm disk with min_path_mm = 0.1 and the default spacing: neither key makes it sparse, so
     the warning names the line width instead of telling the user to lower them (review finding; it

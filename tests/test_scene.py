@@ -57,7 +57,8 @@ def test_slice_termination_and_insertion_ratios_reach_the_slicer():
     with pytest.raises(SceneError, match="slice.splay_insert_ratio"):
         scene_from_dict({"slice": {"splay_insert_ratio": 0.2}})
     # dumped and reloaded, set or unset
-    for scene in (default_scene(), scene_from_dict({"slice": {"termination_ratio": 0.65}})):
+    for scene in (default_scene(), scene_from_dict({"slice": {"termination_ratio": 0.65}}),
+                  scene_from_dict({"slice": {"splay_insert_ratio": 0.85}})):
         assert scene_from_dict(tomllib.loads(dump_scene(scene)), base_dir=scene.base_dir) == scene
 
 

@@ -1837,6 +1837,19 @@ def test_splayed_cells_follow_the_radial_splay():
     # (the node on the defect itself has no direction to turn from: its sampled angle is a convention)
     assert mask[(r > 0.5 * cell) & (r < limit - 2 * cell)].all()
     assert not mask[(r > limit + 2 * cell) & (r < 2.9)].any()
+    # on the fill's rasters (cells of half, or a third of, a grid cell, from a shifted origin): the same
+    # rule at the raster cells' own centres
+    for fine, shift in ((cell / 2, (0.0, 0.0)), (cell / 3, (0.254, -0.347))):
+        origin = (radial.origin[0] + shift[0], radial.origin[1] + shift[1])
+        shape = (int(5.8 / fine), int(5.8 / fine))
+        raster = splayed_cells(radial, origin, fine, shape, spacing)
+        rr = np.hypot(*np.meshgrid(origin[0] + fine * np.arange(shape[0]), origin[1] + fine * np.arange(shape[1]),
+                                   indexing="ij"))
+        assert raster[(rr > cell) & (rr < limit - 2 * cell)].all()
+        assert not raster[(rr > limit + 2 * cell) & (rr < 2.9)].any()
+        # the edge where it should be: within a grid cell of r = 2 both ways
+        assert raster[(rr > limit - cell) & (rr < limit - 0.5 * cell)].mean() > 0.9
+        assert raster[(rr > limit + 0.5 * cell) & (rr < limit + cell)].mean() < 0.6
     uniform = sample_field(D.uniform(shape=D.rect(size_mm=(3.0, 2.0)), angle_rad=0.3), cell_mm=cell,
                            margin_mm=0.1)
     assert not splayed_cells(uniform, uniform.origin, cell, uniform.shape, spacing).any()

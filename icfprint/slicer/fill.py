@@ -60,7 +60,8 @@ LENGTH_SLACK_RATIO = 0.1
 # rad per spacing: weaker splay counts as uniform for the seed clearance (``splayed_cells``). A radial
 # field splays 1 / r: at 0.2 mm spacing 0.003 takes in r < 67 mm (a 40 mm radial disk: 99.46 / 9.59 %
 # coverage / overlap at 0.01, which stopped at r = 20 mm, 99.39 / 9.06 % at 0.003); a uniform field or
-# a fold's uniform part has none
+# a fold's uniform part has none, but a seam between two uniform domains of a piecewise pattern is a
+# band about a grid cell wide each side where the sampled director turns
 SPLAY_MIN_TURN = 0.003
 SPLAY_BLOCK_NODES = 1 << 18  # grid nodes per block in ``splayed_cells`` (memory, not speed)
 HOLE_ROUNDS = 3  # hole-filling passes (each recomputes the distance transform)
@@ -302,7 +303,8 @@ def splayed_cells(grid: FieldGrid, origin: tuple[float, float], cell: float, sha
     """Boolean raster (``shape``, cells of ``cell`` mm from ``origin``) of where the field splays: the
     director turns by more than ``SPLAY_MIN_TURN`` rad across one spacing (|g| x spacing, g = d psi / d n,
     ``sideways_rotation``), so neighbouring lines drift apart or together by more than 0.3 % of their
-    spacing per spacing of length. Computed at the field grid's nodes and read at the nearest one."""
+    spacing per spacing of length. Computed at the field grid's nodes; a cell is splayed where a corner
+    node of its grid cell is."""
     nx, ny = grid.shape
     y = grid.origin[1] + grid.cell_mm * np.arange(ny)
     splayed = np.empty((nx, ny), dtype=bool)
@@ -315,10 +317,18 @@ def splayed_cells(grid: FieldGrid, origin: tuple[float, float], cell: float, sha
         across = np.stack([-np.sin(psi), np.cos(psi)], axis=1)
         g = sideways_rotation(grid, nodes, across, ROTATION_STEP_RATIO * spacing)
         splayed[block] = (np.abs(g) * spacing > SPLAY_MIN_TURN).reshape(-1, ny)
-    # the raster cell (a, b) centred at origin + cell (a, b) reads the nearest node
-    a = np.clip(np.rint((origin[0] + cell * np.arange(shape[0]) - grid.origin[0]) / grid.cell_mm), 0, nx - 1)
-    b = np.clip(np.rint((origin[1] + cell * np.arange(shape[1]) - grid.origin[1]) / grid.cell_mm), 0, ny - 1)
-    return np.ascontiguousarray(splayed[np.ix_(a.astype(np.intp), b.astype(np.intp))])
+    # the raster cell (a, b) centred at origin + cell (a, b) is splayed if a node of the grid cell holding
+    # it is (the raster's cells are half the grid's: every other one lies halfway between two nodes,
+    # where a nearest-node read rounds halves to even and moved the mask's edge by node parity)
+    fa = (origin[0] + cell * np.arange(shape[0]) - grid.origin[0]) / grid.cell_mm
+    fb = (origin[1] + cell * np.arange(shape[1]) - grid.origin[1]) / grid.cell_mm
+    out = np.zeros(shape, dtype=bool)
+    for a in (np.floor(fa), np.ceil(fa)):
+        for b in (np.floor(fb), np.ceil(fb)):
+            ia = np.clip(a, 0, nx - 1).astype(np.intp)
+            ib = np.clip(b, 0, ny - 1).astype(np.intp)
+            out |= splayed[np.ix_(ia, ib)]
+    return out
 
 
 def _boundary_seeds(grid: FieldGrid, shape, half_width: float, every: float) -> np.ndarray:
@@ -920,7 +930,9 @@ def _side_gaps(points: np.ndarray, normals: np.ndarray, tree: cKDTree, owner: np
                grid: FieldGrid, probes: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
     """Distance (mm) from each point along +normal and -normal to the first other line (the vertex
     nearest a probe, within ``tol`` of it, is another line's) or to the boundary; inf if none within
-    the probes. ``me``: the line each point belongs to (one index, or one per point)."""
+    the probes. ``me``: the line each point belongs to (one index, or one per point). (A vertex of
+    another line at exactly the same point as one of this line's may count where a k-d tree query per
+    probe picked this line's: which of two tied vertices is nearest is not defined.)"""
     me = np.ascontiguousarray(np.broadcast_to(np.asarray(me, dtype=np.int64), len(points)))
     # one ball query per point for every vertex a probe could be near, then the probes in a compiled loop
     # (a k-d tree query per probe point was most of the gap extension's time)
