@@ -1821,8 +1821,8 @@ def test_splayed_cells_follow_the_radial_splay():
     spacing. A radial field's splay is exactly 1 / r (div of the unit radial vector), so at spacing
     2 x SPLAY_MIN_TURN mm the cells are splayed for r < 2 mm; a uniform field has none. Checked away
     from r = 2 by two grid cells (the central difference and the read from a grid cell's corner nodes
-    blur it by ~ 1 cell)
-    and inside the disk (outside it the field is the nearest inside value, not a radial one)."""
+    blur it by ~ 1 cell) and inside the disk (outside it the field is the nearest inside value, not a
+    radial one)."""
     from icfprint.slicer.fill import SPLAY_MIN_TURN, splayed_cells
     from icfprint.slicer.grid import sample_field
 
