@@ -192,37 +192,72 @@ def trace_streamline(c2, s2, sd, geometry, blocked, blocked_geometry, params, x0
 
 
 @compiled
+def _row_spans(di, dj, select):
+    """The rows of a disk of offsets (di, dj), those flagged ``select``: its row offset reach r and per
+    row k (offset k - r) the first and last column offset, lo[k] > hi[k] for an empty row. A disk's
+    row is one run of columns, so the spans hold exactly its offsets."""
+    r = 0
+    for o in range(len(di)):
+        r = max(r, abs(di[o]))
+    lo = np.full(2 * r + 1, 1 << 30, dtype=np.int64)
+    hi = np.full(2 * r + 1, -(1 << 30), dtype=np.int64)
+    for o in range(len(di)):
+        if select[o]:
+            k = di[o] + r
+            lo[k] = min(lo[k], dj[o])
+            hi[k] = max(hi[k], dj[o])
+    return r, lo, hi
+
+
+@compiled(inline="always")
+def _clamp(v, n):
+    return 0 if v < 0 else (n - 1 if v > n - 1 else v)
+
+
+@compiled
 def stamp_disks(raster, i, j, di, dj):
     """Set the 2-D boolean ``raster`` at every cell (i + di, j + dj), clamped to the raster, for each
     centre (i, j): the union of a disk of offsets (di, dj) stamped along a line. A centre equal to the
-    one before it (consecutive points of a densely sampled line share cells) is stamped once."""
+    one before it (consecutive points of a densely sampled line share cells) is stamped once. Row by
+    row, a run of columns at a time (clamped at its ends: the same cells as clamping each offset)."""
     nx, ny = raster.shape
+    r, lo, hi = _row_spans(di, dj, np.ones(len(di), dtype=np.bool_))
     for c in range(len(i)):
         if c > 0 and i[c] == i[c - 1] and j[c] == j[c - 1]:
             continue
-        for o in range(len(di)):
-            a = i[c] + di[o]
-            b = j[c] + dj[o]
-            a = 0 if a < 0 else (nx - 1 if a > nx - 1 else a)
-            b = 0 if b < 0 else (ny - 1 if b > ny - 1 else b)
-            raster[a, b] = True
+        for k in range(2 * r + 1):
+            if lo[k] > hi[k]:
+                continue
+            a = _clamp(i[c] + k - r, nx)
+            for b in range(_clamp(j[c] + lo[k], ny), _clamp(j[c] + hi[k], ny) + 1):
+                raster[a, b] = True
 
 
 @compiled
 def stamp_disks_where(raster, i, j, di, dj, inner, where):
-    """``stamp_disks`` with two radii in one pass: the offsets flagged ``inner`` are set everywhere, the
-    others only on cells where the 2-D boolean ``where`` (the raster's shape) is set."""
+    """``stamp_disks`` with two radii in one pass: the offsets flagged ``inner`` (a smaller disk) are
+    set everywhere, the others only on cells where the 2-D boolean ``where`` (the raster's shape) is
+    set."""
     nx, ny = raster.shape
+    r, lo, hi = _row_spans(di, dj, np.ones(len(di), dtype=np.bool_))
+    _, ilo, ihi = _row_spans(di, dj, inner)  # same reach: the inner disk's rows are among the outer's
     for c in range(len(i)):
         if c > 0 and i[c] == i[c - 1] and j[c] == j[c - 1]:
             continue
-        for o in range(len(di)):
-            a = i[c] + di[o]
-            b = j[c] + dj[o]
-            a = 0 if a < 0 else (nx - 1 if a > nx - 1 else a)
-            b = 0 if b < 0 else (ny - 1 if b > ny - 1 else b)
-            if inner[o] or where[a, b]:
-                raster[a, b] = True
+        for k in range(2 * r + 1):
+            if lo[k] > hi[k]:
+                continue
+            a = _clamp(i[c] + k - r, nx)
+            b_lo = _clamp(j[c] + lo[k], ny)
+            b_hi = _clamp(j[c] + hi[k], ny)
+            if ilo[k] <= ihi[k]:
+                i_lo = _clamp(j[c] + ilo[k], ny)
+                i_hi = _clamp(j[c] + ihi[k], ny)
+            else:
+                i_lo, i_hi = b_hi + 1, b_hi
+            for b in range(b_lo, b_hi + 1):
+                if (i_lo <= b <= i_hi) or where[a, b]:
+                    raster[a, b] = True
 
 
 @compiled
