@@ -121,11 +121,12 @@ def test_stamp_disks_where_is_the_inner_union_plus_the_outer_one_on_allowed_cell
     assert np.array_equal(raster, expected) and (large & ~where & ~small).any()
 
 
-def test_first_vertex_hits_match_a_kd_tree_query_per_probe():
-    """The gap probes: per point and side, the first probe whose nearest vertex within tol (a k-d tree
-    query with that upper bound, one per probe point) is another line's; the kernel's candidates come
-    from one ball query per point. Lines of random vertices, some points on each line (their own line
-    does not count)."""
+def test_first_side_hits_match_a_kd_tree_query_per_probe():
+    """The gap probes: per point and side, the first probe outside the shape (the signed distance,
+    bilinear, < 0) or whose nearest vertex within tol (a k-d tree query with that upper bound, one per
+    probe point) is another line's; the kernel's candidates come from one ball query per point. Lines of
+    random vertices, some points on each line (their own line does not count); the shape a disk of
+    radius 1.4 mm whose signed distance is interpolated by scipy for the reference."""
     from scipy.spatial import cKDTree
 
     rng = np.random.default_rng(7)
@@ -138,20 +139,27 @@ def test_first_vertex_hits_match_a_kd_tree_query_per_probe():
     me = owner[rng.integers(0, 900, 40)]
     probes = np.arange(0.025, 1.5, 0.025) * 0.2
     tol = 0.02
+    cell, n = 0.05, 61
+    xs = cell * np.arange(n)
+    sd = 1.4 - np.hypot(*np.meshgrid(xs - 1.5, xs - 1.5, indexing="ij"))
+    signed = RegularGridInterpolator((xs, xs), sd)
     groups = tree.query_ball_point(points, probes[-1] + tol)
     offsets = np.concatenate([[0], np.cumsum([len(g) for g in groups])])
     cand = np.concatenate(groups).astype(np.intp)
-    got = kernels.first_vertex_hits(points, normals, probes, tol, vertices[cand], owner[cand], offsets, me)
+    got = kernels.first_side_hits(points, normals, probes, tol, vertices[cand], owner[cand], offsets, me,
+                                  sd.reshape(-1), 0.0, 0.0, cell, n, n)
     expected = np.full((2, 40), len(probes))
+    outside_first = 0
     for side, sign in enumerate((1.0, -1.0)):
         for k in range(40):
             q = points[k] + sign * probes[:, None] * normals[k]
             d, idx = tree.query(q, distance_upper_bound=tol)
-            hit = np.isfinite(d) & (owner[np.minimum(idx, 899)] != me[k])
+            hit = (np.isfinite(d) & (owner[np.minimum(idx, 899)] != me[k])) | (signed(q) < 0.0)
             if hit.any():
                 expected[side, k] = np.argmax(hit)
+                outside_first += bool(signed(q[np.argmax(hit)][None])[0] < 0.0)
     assert np.array_equal(got, expected)
-    assert (expected < len(probes)).sum() > 20 and (expected == len(probes)).sum() > 0
+    assert (expected < len(probes)).sum() > 20 and (expected == len(probes)).sum() > 0 and outside_first > 0
 
 
 def test_first_blocked_matches_a_brute_force_scan():

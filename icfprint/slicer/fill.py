@@ -934,20 +934,19 @@ def _side_gaps(points: np.ndarray, normals: np.ndarray, tree: cKDTree, owner: np
     another line at exactly the same point as one of this line's may count where a k-d tree query per
     probe picked this line's: which of two tied vertices is nearest is not defined.)"""
     me = np.ascontiguousarray(np.broadcast_to(np.asarray(me, dtype=np.int64), len(points)))
-    # one ball query per point for every vertex a probe could be near, then the probes in a compiled loop
-    # (a k-d tree query per probe point was most of the gap extension's time)
+    # one ball query per point for every vertex a probe could be near, then the probes (and the boundary)
+    # in a compiled loop that stops at the first hit (a k-d tree query per probe point was most of the
+    # gap extension's time)
     groups = tree.query_ball_point(points, probes[-1] + tol)
     sizes = np.fromiter((len(g) for g in groups), dtype=np.int64, count=len(groups))
     candidates = np.fromiter(itertools.chain.from_iterable(groups), dtype=np.intp, count=int(sizes.sum()))
     offsets = np.concatenate([[0], np.cumsum(sizes)])
-    first = kernels.first_vertex_hits(np.ascontiguousarray(points, dtype=float),
-                                      np.ascontiguousarray(normals, dtype=float), probes, tol,
-                                      np.ascontiguousarray(tree.data[candidates]), owner[candidates], offsets, me)
-    # both sides' probe points (side 0: +normal, side 1: -normal) for the boundary
-    side = np.array([1.0, -1.0])[:, None, None, None]
-    q = points[None, :, None, :] + side * probes[None, None, :, None] * normals[None, :, None, :]
-    outside = grid.distance(q) < 0.0
-    first = np.minimum(first, np.where(outside.any(axis=2), np.argmax(outside, axis=2), len(probes)))
+    nx, ny = grid.shape
+    first = kernels.first_side_hits(np.ascontiguousarray(points, dtype=float),
+                                    np.ascontiguousarray(normals, dtype=float), probes, tol,
+                                    np.ascontiguousarray(tree.data[candidates]), owner[candidates], offsets, me,
+                                    grid.signed_distance.reshape(-1), grid.origin[0], grid.origin[1], grid.cell_mm,
+                                    nx, ny)
     # a probe hits within tol of a vertex: about 0.94 tol before the line itself (vertices 0.1 x
     # spacing apart, tol = spacing / 10)
     out = np.where(first < len(probes), probes[np.minimum(first, len(probes) - 1)] + 0.94 * tol, np.inf)

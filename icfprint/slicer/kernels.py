@@ -1,7 +1,7 @@
 """Compiled inner loops of the slicer (numba): the streamline tracer's step loop (``trace_streamline``
 with ``director_at`` and ``clearance_at``), stamping accepted lines into the fill's occupancy rasters
 (``stamp_disks``, ``stamp_disks_where``), the neighbour-seed probes (``first_blocked``), the gap probes
-(``first_vertex_hits``), bilinear grid lookups (``bilinear``), ``densify``, raster lookups, polyline
+(``first_side_hits``), bilinear grid lookups (``bilinear``), ``densify``, raster lookups, polyline
 lengths and the segments of different lines that cross (``crossing_owner_pairs``).
 
 Jobard-Lefer filling is sequential by nature (each new line must see every line accepted before it),
@@ -261,13 +261,14 @@ def stamp_disks_where(raster, i, j, di, dj, inner, where):
 
 
 @compiled
-def first_vertex_hits(points, normals, probes, tol, vertices, owner, offsets, me):
+def first_side_hits(points, normals, probes, tol, vertices, owner, offsets, me, sd, ox, oy, cell, nx, ny):
     """Per point k and side (0: +normals[k], 1: -normals[k]), the index of the first of ``probes``
-    (increasing distances, mm) whose probe point's nearest vertex closer than ``tol`` belongs to another
-    line than me[k]; len(probes) if none does. The candidates of point k are vertices[offsets[k]:
-    offsets[k + 1]] (owners owner[...]): every vertex within probes[-1] + tol of it, as a k-d tree's ball
-    query gives them. The nearest-within-tol rule is a k-d tree query's with an upper bound, one probe at
-    a time, without building the probe points."""
+    (increasing distances, mm) whose probe point is outside the shape (the flat signed-distance grid
+    ``sd``, nx x ny cells of ``cell`` mm from (ox, oy), bilinear as ``FieldGrid.distance``: < 0) or has
+    as its nearest vertex closer than ``tol`` one of another line than me[k]; len(probes) if none. The
+    candidates of point k are vertices[offsets[k]:offsets[k + 1]] (owners owner[...]): every vertex
+    within probes[-1] + tol of it, as a k-d tree's ball query gives them. The nearest-within-tol rule is
+    a k-d tree query's with an upper bound, one probe at a time, without building the probe points."""
     n = len(points)
     m = len(probes)
     out = np.full((2, n), m, dtype=np.int64)
@@ -278,6 +279,9 @@ def first_vertex_hits(points, normals, probes, tol, vertices, owner, offsets, me
             for p in range(m):
                 qx = points[k, 0] + sign * probes[p] * normals[k, 0]
                 qy = points[k, 1] + sign * probes[p] * normals[k, 1]
+                if _bilinear_at(sd, ox, oy, cell, nx, ny, qx, qy) < 0.0:
+                    out[side, k] = p
+                    break
                 best = tol2
                 best_owner = -1
                 for c in range(offsets[k], offsets[k + 1]):
