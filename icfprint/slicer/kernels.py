@@ -219,18 +219,9 @@ def stamp_disks(raster, i, j, di, dj):
     """Set the 2-D boolean ``raster`` at every cell (i + di, j + dj), clamped to the raster, for each
     centre (i, j): the union of a disk of offsets (di, dj) stamped along a line. A centre equal to the
     one before it (consecutive points of a densely sampled line share cells) is stamped once. Row by
-    row, a run of columns at a time (clamped at its ends: the same cells as clamping each offset)."""
-    nx, ny = raster.shape
-    r, lo, hi = _row_spans(di, dj, np.ones(len(di), dtype=np.bool_))
-    for c in range(len(i)):
-        if c > 0 and i[c] == i[c - 1] and j[c] == j[c - 1]:
-            continue
-        for k in range(2 * r + 1):
-            if lo[k] > hi[k]:
-                continue
-            a = _clamp(i[c] + k - r, nx)
-            for b in range(_clamp(j[c] + lo[k], ny), _clamp(j[c] + hi[k], ny) + 1):
-                raster[a, b] = True
+    row, a run of columns at a time (clamped at its ends: the same cells as clamping each offset).
+    ``stamp_disks_where`` with every offset inner (its mask, the raster itself, is then never read)."""
+    return stamp_disks_where(raster, i, j, di, dj, np.ones(len(di), dtype=np.bool_), raster)
 
 
 @compiled
