@@ -1009,10 +1009,6 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
         ok[point[from_end > 2.0 * spacing]] = False
         return ok
 
-    def allowed(k, at_end, pts, normal):
-        i, j = ext_cells(pts)
-        return fits(k, at_end, pts, normal) & ~ext_raster[i, j]
-
     # distance to the boundary of every line's two ends, in one lookup
     # (an empty line gets a placeholder at the origin: lines under 3 points are passed through below)
     end_distance = grid.distance(np.array([l[[0, -1]] if len(l) else np.zeros((2, 2)) for l in lines]))
@@ -1051,31 +1047,45 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
             t = np.gradient(ext, axis=0)[1:]
             t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
             traced[(k, at_end)] = (ext[1:], np.stack([-t[:, 1], t[:, 0]], axis=1))
-    keys = list(traced)
-    first_fits = {}
-    if keys:
-        first = fits(np.array([k for k, _ in keys]), np.array([e for _, e in keys]),
-                     np.array([traced[key][0][0] for key in keys]), np.array([traced[key][1][0] for key in keys]))
-        first_fits = dict(zip(keys, first.tolist()))
+    # How far each extension fits (everything but earlier extensions: a test per point, independent of
+    # the order) is found for all of them together, a chunk of each per round (1, 2, 4, then 8 points:
+    # most stop at their second point); one batched test per round replaced one per chunk (2 k calls on
+    # the 40 x 13 mm fold). Only the earlier extensions' raster is then read in line order.
+    fitting = {}  # (line, end) -> how many of its points fit (at least the first)
+    open_ = list(traced)
+    size = 1
+    tested = {key: 0 for key in open_}
+    while open_:
+        chunks = [(key, slice(tested[key], min(tested[key] + size, len(traced[key][0])))) for key in open_]
+        pts = np.vstack([traced[key][0][sl] for key, sl in chunks])
+        normal = np.vstack([traced[key][1][sl] for key, sl in chunks])
+        counts = [sl.stop - sl.start for _, sl in chunks]
+        which = np.repeat(np.arange(len(chunks)), counts)
+        ok = fits(np.array([key[0] for key, _ in chunks])[which], np.array([key[1] for key, _ in chunks])[which],
+                  pts, normal)
+        still = []
+        for (key, sl), part in zip(chunks, np.split(ok, np.cumsum(counts)[:-1])):
+            if not part.all():
+                fitting[key] = sl.start + int(np.argmin(part))
+            elif sl.stop == len(traced[key][0]):
+                fitting[key] = sl.stop
+            else:
+                tested[key] = sl.stop
+                still.append(key)
+        open_ = still
+        size = min(2 * size, 8)
     out = []
     for k, line in enumerate(lines):
         pieces = {}
         for at_end in (False, True):
-            if not first_fits.get((k, at_end), False):
+            if not fitting.get((k, at_end), 0):
+                continue  # its first point does not fit (or it was not traced)
+            ext = traced[(k, at_end)][0][:fitting[(k, at_end)]]
+            i, j = ext_cells(ext)
+            blocked = ext_raster[i, j]
+            n_ok = int(np.argmax(blocked)) if blocked.any() else len(ext)
+            if n_ok == 0:
                 continue
-            ext, normal = traced[(k, at_end)]
-            i, j = ext_cells(ext[:1])
-            if ext_raster[i[0], j[0]]:
-                continue
-            n_ok = 1
-            size = 1  # most extensions stop at their second point: test one, then doubling up to eight
-            while n_ok < len(ext):
-                sl = slice(n_ok, n_ok + size)
-                ok = allowed(k, at_end, ext[sl], normal[sl])
-                n_ok += int(np.argmin(ok)) if not ok.all() else len(ok)
-                if not ok.all():
-                    break
-                size = min(2 * size, 8)
             piece = ext[:n_ok]
             pieces[at_end] = piece
             i, j = ext_cells(densify(piece, ext_cell) if len(piece) > 1 else piece)
