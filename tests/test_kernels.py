@@ -334,3 +334,34 @@ def test_crossing_pairs_agree_with_shapely_on_random_polylines():
     touching = [np.array([[0.0, 0.0], [2.0, 0.0]]), np.array([[1.0, 0.0], [1.0, 1.0]]),
                 np.array([[2.0, 0.0], [3.0, 1.0]]), np.array([[0.5, 0.0], [1.5, 0.0], [1.5, -1.0]])]
     assert crossing_pairs(touching) == set()
+
+
+def test_segment_meets_any_agrees_with_shapely_intersects():
+    """``kernels.segment_meets_any`` (the link tests' segment predicate) against shapely's "intersects"
+    (a crossing or a touch, collinear overlap included) on 3000 random segment sets and on built
+    touches (an end on a segment, a shared end, collinear overlap and collinear but apart); with
+    ``skip_shared`` the segments ending exactly at a or b are passed over."""
+    import shapely
+
+    rng = np.random.default_rng(19)
+    met = 0
+    for _ in range(3000):
+        a, b = rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2)
+        start, stop = rng.uniform(-1.5, 1.5, (int(rng.integers(0, 6)), 2)), rng.uniform(-1.5, 1.5, (6, 2))
+        stop = stop[:len(start)]
+        link = shapely.LineString([a, b])
+        expected = any(link.intersects(shapely.LineString([p, q])) for p, q in zip(start, stop))
+        assert kernels.segment_meets_any(*a, *b, start, stop, False) == expected
+        met += expected
+    assert 500 < met < 2500  # both answers are exercised
+    a, b = np.array([0.0, 0.0]), np.array([2.0, 0.0])
+    built = {((1.0, 0.0), (1.0, 1.0)): True, ((2.0, 0.0), (3.0, 1.0)): True, ((1.5, 0.0), (3.0, 0.0)): True,
+             ((2.5, 0.0), (3.0, 0.0)): False, ((0.0, 0.5), (2.0, 0.5)): False, ((1.0, 1e-9), (1.0, 1.0)): False}
+    for (p, q), expected in built.items():
+        seg = np.array([p]), np.array([q])
+        assert kernels.segment_meets_any(*a, *b, *seg, False) is expected
+        assert shapely.LineString([a, b]).intersects(shapely.LineString([p, q])) is expected
+    shared = np.array([[2.0, 0.0]]), np.array([[3.0, 1.0]])  # starts at b: met, unless skipped
+    assert kernels.segment_meets_any(*a, *b, *shared, False)
+    assert not kernels.segment_meets_any(*a, *b, *shared, True)
+    assert not kernels.segment_meets_any(*a, *b, np.zeros((0, 2)), np.zeros((0, 2)), True)

@@ -1772,7 +1772,7 @@ def test_link_segments_meet_crossings_and_touches_but_not_their_own_ends():
     assert segments.crosses_a_line(np.array([-1.0, 1.0]), np.array([1.0, 1.0]))  # through the end vertex
     assert not segments.crosses_a_line(np.array([3.0, 0.0]), np.array([4.0, 1.0]))  # from its own end
     assert not segments.crosses_a_line(np.array([0.5, 0.0]), np.array([1.5, 0.0]))
-    segments.links.append((np.array([5.0, 0.0]), np.array([6.0, 1.0])))
+    segments.add_link(np.array([5.0, 0.0]), np.array([6.0, 1.0]))
     assert segments.crosses_a_link(np.array([5.0, 1.0]), np.array([6.0, 0.0]))
     assert not segments.crosses_a_link(np.array([5.0, 0.5]), np.array([6.0, 1.5]))
 

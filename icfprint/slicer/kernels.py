@@ -2,7 +2,8 @@
 with ``director_at`` and ``clearance_at``), stamping accepted lines into the fill's occupancy rasters
 (``stamp_disks``, ``stamp_disks_where``), the neighbour-seed probes (``first_blocked``), the gap probes
 (``first_side_hits``), bilinear grid lookups (``bilinear``), ``densify``, raster lookups, polyline
-lengths and the segments of different lines that cross (``crossing_owner_pairs``).
+lengths, the segments of different lines that cross (``crossing_owner_pairs``) and whether a link
+meets any of a set of segments (``segment_meets_any``).
 
 Jobard-Lefer filling is sequential by nature (each new line must see every line accepted before it),
 so these loops cannot be vectorised across lines; in Python and numpy (thousands of calls on short
@@ -526,6 +527,29 @@ def _orientation(ax, ay, bx, by, cx, cy):
     """Sign of the turn a -> b -> c: +1 left, -1 right, 0 collinear (exact for the float products)."""
     v = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
     return 1 if v > 0.0 else (-1 if v < 0.0 else 0)
+
+
+@compiled
+def segment_meets_any(ax, ay, bx, by, start, stop, skip_shared):
+    """Whether segment a -> b meets any segment start[i] -> stop[i]: crossing or touching (the four
+    orientations' products <= 0), collinear ones where their bounding boxes overlap. With ``skip_shared``
+    a segment with an end exactly at a or b is passed over (a link may touch the segments at its own end
+    vertices). Stops at the first one met."""
+    for i in range(start.shape[0]):
+        cx, cy, dx, dy = start[i, 0], start[i, 1], stop[i, 0], stop[i, 1]
+        if skip_shared and ((cx == ax and cy == ay) or (dx == ax and dy == ay)
+                            or (cx == bx and cy == by) or (dx == bx and dy == by)):
+            continue
+        if not (min(cx, dx) <= max(ax, bx) and max(cx, dx) >= min(ax, bx)
+                and min(cy, dy) <= max(ay, by) and max(cy, dy) >= min(ay, by)):
+            continue
+        o1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        o2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+        o3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+        o4 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+        if o1 * o2 <= 0.0 and o3 * o4 <= 0.0:
+            return True
+    return False
 
 
 @compiled

@@ -18,6 +18,7 @@ import copy
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import kernels
 from .fill import arc_lengths, cut_by_arc, line_owner
 from .grid import FieldGrid
 
@@ -95,19 +96,6 @@ class _Vertices:
         return self.total[k] - self.arc[vertices] if end % 2 else self.arc[vertices]
 
 
-def _segments_meet(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """Whether segment a -> b meets each segment c[i] -> d[i] (crossing or touching; collinear ones where
-    their boxes overlap), by the signs of the four orientations."""
-    def orient(p, q, r):
-        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
-
-    o1, o2 = orient(a, b, c), orient(a, b, d)
-    o3, o4 = orient(c, d, a), orient(c, d, b)
-    boxes = ((np.minimum(c[:, 0], d[:, 0]) <= max(a[0], b[0])) & (np.maximum(c[:, 0], d[:, 0]) >= min(a[0], b[0]))
-             & (np.minimum(c[:, 1], d[:, 1]) <= max(a[1], b[1])) & (np.maximum(c[:, 1], d[:, 1]) >= min(a[1], b[1])))
-    return boxes & (o1 * o2 <= 0.0) & (o3 * o4 <= 0.0)
-
-
 class _Segments:
     """The straight pieces a link must not meet: every line's segments (a KD-tree of their midpoints) and
     the links accepted so far. A link may touch the segments that end at its own two end vertices.
@@ -126,14 +114,17 @@ class _Segments:
         half = 0.5 * np.linalg.norm(self.stop - self.start, axis=1)
         self.reach = float(half.max()) if len(half) else 0.0
         self.tree = cKDTree(0.5 * (self.start + self.stop)) if len(half) else None
-        self.links: list[tuple[np.ndarray, np.ndarray]] = []
+        # the links accepted so far, a row (x0, y0, x1, y1) each, in a buffer that doubles when full: the
+        # test against them runs once per candidate join, and rebuilding the array from a list each time
+        # was a fifth of the splice's time on the 40 x 13 mm fold
+        self._links = np.zeros((16, 4))
+        self._n_links = 0
 
     @staticmethod
     def _meets(a, b, start, stop) -> bool:
-        hit = _segments_meet(a, b, start, stop)
-        own = (np.all(start == a, axis=1) | np.all(stop == a, axis=1)
-               | np.all(start == b, axis=1) | np.all(stop == b, axis=1))
-        return bool(np.any(hit & ~own))
+        """Whether a -> b meets one of the segments that does not end at a or b."""
+        return kernels.segment_meets_any(float(a[0]), float(a[1]), float(b[0]), float(b[1]),
+                                         np.ascontiguousarray(start), np.ascontiguousarray(stop), True)
 
     def crosses_a_line(self, a: np.ndarray, b: np.ndarray, *, besides: tuple[int, ...] = ()) -> bool:
         """Whether a -> b meets a segment of a line other than those in ``besides`` (line indices)."""
@@ -144,16 +135,22 @@ class _Segments:
             near = [i for i in near if self.owner[i] not in besides]
         return bool(near) and self._meets(a, b, self.start[near], self.stop[near])
 
+    def add_link(self, a: np.ndarray, b: np.ndarray) -> None:
+        if self._n_links == len(self._links):
+            self._links = np.vstack([self._links, np.zeros_like(self._links)])
+        self._links[self._n_links] = (a[0], a[1], b[0], b[1])
+        self._n_links += 1
+
     def crosses_a_link(self, a: np.ndarray, b: np.ndarray) -> bool:
-        if not self.links:
+        if not self._n_links:
             return False
-        start, stop = (np.array(side) for side in zip(*self.links))
-        return self._meets(a, b, start, stop)
+        links = self._links[:self._n_links]
+        return self._meets(a, b, links[:, :2], links[:, 2:])
 
     def copy(self) -> "_Segments":
-        """The same lines (shared, read-only) with a list of links of its own (a trial walk's)."""
+        """The same lines (shared, read-only) with links of its own (a trial walk's)."""
         other = copy.copy(self)
-        other.links = list(self.links)
+        other._links = self._links.copy()
         return other
 
 
@@ -406,7 +403,7 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
     for _, e1, e2 in candidates:
         if chains.can_join(e1, e2) and not segments.crosses_a_link(ends[e1], ends[e2]):
             chains.join(e1, e2)
-            segments.links.append((ends[e1], ends[e2]))
+            segments.add_link(ends[e1], ends[e2])
     u_turn_ends = []
     if u_turn_spacing is not None:
         walk = _u_turn_candidates(lines, grid, shape, vertices, ends, heading, spacing=u_turn_spacing,
@@ -423,7 +420,7 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
             for e1, e2 in order:
                 if trial.can_join(e1, e2) and not links.crosses_a_link(start[e1], start[e2]):
                     trial.join(e1, e2)
-                    links.links.append((start[e1], start[e2]))
+                    links.add_link(start[e1], start[e2])
                     joined += [e1, e2]
             if best is None or len(joined) > len(best[1]):
                 best = (trial, joined)
@@ -536,7 +533,8 @@ def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, shape, *, spaci
         from_end = arc[-1] - arc if at_end else arc
         nearer = from_end[1:] if at_end else from_end[:-1]  # segment j runs from vertex j to j + 1
         keep = nearer > cut + 1e-9
-        return bool(np.any(_segments_meet(pa, pb, line[:-1][keep], line[1:][keep])))
+        return kernels.segment_meets_any(float(pa[0]), float(pa[1]), float(pb[0]), float(pb[1]),
+                                         line[:-1][keep], line[1:][keep], False)
     chains = _Chains(n)
     # nearest pairs first (hypot(along, sideways) is the distance between the two ends)
     for k in np.flatnonzero(ok)[np.argsort(np.hypot(along, sideways)[ok], kind="stable")]:
@@ -559,7 +557,7 @@ def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, shape, *, spaci
         if (segments.crosses_a_line(pa, pb, besides=(a // 2, b // 2)) or segments.crosses_a_link(pa, pb)
                 or meets_own_far_part(pa, pb, a, cut) or meets_own_far_part(pb, pa, b, cut)):
             continue
-        segments.links.append((pa, pb))
+        segments.add_link(pa, pb)
         chains.join(a, b)
         trimmed[a // 2][a % 2] = cut
         trimmed[b // 2][b % 2] = cut
