@@ -365,3 +365,31 @@ def test_segment_meets_any_agrees_with_shapely_intersects():
     assert kernels.segment_meets_any(*a, *b, *shared, False)
     assert not kernels.segment_meets_any(*a, *b, *shared, True)
     assert not kernels.segment_meets_any(*a, *b, np.zeros((0, 2)), np.zeros((0, 2)), True)
+
+
+def test_first_two_opt_gain_is_the_first_reversal_that_shortens_the_whole_tour():
+    """``kernels.first_two_opt_gain`` (two travel moves in, two out) against the travel length of the
+    whole tour recomputed with each candidate reversal applied, on 300 random tours of 3-12 paths."""
+    from icfprint.slicer.order import travel_length
+
+    rng = np.random.default_rng(23)
+    gains = 0
+    for _ in range(300):
+        n = int(rng.integers(3, 13))
+        lines = [rng.uniform(0, 10, (2, 2)) for _ in range(n)]
+        order, flipped = rng.permutation(n), rng.random(n) < 0.5
+        s = np.array([lines[p][-1] if f else lines[p][0] for p, f in zip(order, flipped)])
+        e = np.array([lines[p][0] if f else lines[p][-1] for p, f in zip(order, flipped)])
+        i = int(rng.integers(0, n - 1))
+        cand = rng.permutation(np.arange(i + 1, n)).astype(np.int64)
+        before = travel_length(lines, order, flipped)
+        expected = -1
+        for c, j in enumerate(cand):
+            o, f = order.copy(), flipped.copy()
+            o[i + 1:j + 1], f[i + 1:j + 1] = o[i + 1:j + 1][::-1], ~f[i + 1:j + 1][::-1]
+            if travel_length(lines, o, f) < before - 1e-6:  # random tours: no gain within 1e-6 of the threshold
+                expected = c
+                break
+        assert kernels.first_two_opt_gain(s, e, i, cand) == expected
+        gains += expected >= 0
+    assert 50 < gains < 290  # both answers are exercised

@@ -3,7 +3,7 @@ with ``director_at`` and ``clearance_at``), stamping accepted lines into the fil
 (``stamp_disks``, ``stamp_disks_where``), the neighbour-seed probes (``first_blocked``), the gap probes
 (``first_side_hits``), bilinear grid lookups (``bilinear``), ``densify``, raster lookups, polyline
 lengths, the segments of different lines that cross (``crossing_owner_pairs``) and whether a link
-meets any of a set of segments (``segment_meets_any``).
+meets any of a set of segments (``segment_meets_any``), and the 2-opt move test (``first_two_opt_gain``).
 
 Jobard-Lefer filling is sequential by nature (each new line must see every line accepted before it),
 so these loops cannot be vectorised across lines; in Python and numpy (thousands of calls on short
@@ -550,6 +550,24 @@ def segment_meets_any(ax, ay, bx, by, start, stop, skip_shared):
         if o1 * o2 <= 0.0 and o3 * o4 <= 0.0:
             return True
     return False
+
+
+@compiled
+def first_two_opt_gain(s, e, i, cand):
+    """The first of the candidates j (tour positions after i) whose 2-opt move shortens the tour by more
+    than 1e-9 mm, or -1. The move reverses the tour's paths i + 1 .. j: the travel moves e_i -> s_{i+1}
+    and e_j -> s_{j+1} become e_i -> e_j and s_{i+1} -> s_{j+1} (s, e: each position's start and end)."""
+    n = s.shape[0]
+    for c in range(cand.shape[0]):
+        j = cand[c]
+        old = math.hypot(s[i + 1, 0] - e[i, 0], s[i + 1, 1] - e[i, 1])
+        new = math.hypot(e[j, 0] - e[i, 0], e[j, 1] - e[i, 1])
+        if j + 1 < n:
+            old += math.hypot(s[j + 1, 0] - e[j, 0], s[j + 1, 1] - e[j, 1])
+            new += math.hypot(s[j + 1, 0] - s[i + 1, 0], s[j + 1, 1] - s[i + 1, 1])
+        if new < old - 1e-9:
+            return c
+    return -1
 
 
 @compiled

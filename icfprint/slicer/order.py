@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import copy
+import itertools
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -263,7 +264,7 @@ def _link_is_clear(a: np.ndarray, b: np.ndarray, grid: FieldGrid, vertices: _Ver
     # "along" = centre within half the half-width, where over a quarter of the band is out
     if edge_half_width is not None and (dist < 0.5 * edge_half_width).mean() * length > edge_run_max_mm:
         return False
-    hits = np.fromiter((h for group in vertices.tree.query_ball_point(pr[1:-1], clearance_mm) for h in group),
+    hits = np.fromiter(itertools.chain.from_iterable(vertices.tree.query_ball_point(pr[1:-1], clearance_mm)),
                        dtype=np.intp)
     if not len(hits):
         return True
@@ -627,31 +628,33 @@ def _two_opt(lines, order, flipped, *, passes: int, neighbours: int):
     flipped = flipped.copy()
     for _ in range(passes):
         s, e = _oriented_ends(lines, order, flipped)
-        tree = cKDTree(e)
+        # the tree gets a copy: s and e are updated in place below (a k-d tree keeps its data array)
+        queried = e.copy()
+        tree = cKDTree(queried)
+        # every end's neighbours in one query; an end a move has since changed is queried again (the
+        # same answers as a query per end, at a tenth of the calls)
+        neighbour_ends = np.atleast_2d(tree.query(queried, k=min(neighbours, n))[1].reshape(n, -1))
         improved = False
         for i in range(n - 1):
             # reverse tour[i+1 .. j]: edges (e_i -> s_{i+1}), (e_j -> s_{j+1}) become (e_i -> e_j), (s_{i+1} -> s_{j+1})
-            _, cand = tree.query(e[i], k=min(neighbours, n))
-            cand = np.atleast_1d(cand)
+            if e[i, 0] == queried[i, 0] and e[i, 1] == queried[i, 1]:
+                cand = neighbour_ends[i]
+            else:
+                cand = np.atleast_1d(tree.query(e[i], k=min(neighbours, n))[1])
             cand = cand[cand > i]
             while cand.size:
-                # all remaining candidates at once; the first that shortens the tour is taken, as a loop
-                # over them would, and the ones after it are re-evaluated on the changed tour (np.hypot
-                # may differ from np.linalg.norm in the last bit: tours can differ only in a 1e-9 tie)
-                has_next = cand + 1 < n
-                nxt = s[np.minimum(cand + 1, n - 1)]
-                old = (np.hypot(*(s[i + 1] - e[i]))
-                       + np.where(has_next, np.hypot(*(nxt - e[cand]).T), 0.0))
-                new = np.hypot(*(e[cand] - e[i]).T) + np.where(has_next, np.hypot(*(nxt - s[i + 1]).T), 0.0)
-                better = np.flatnonzero(new < old - 1e-9)
-                if not better.size:
+                # the first candidate that shortens the tour is taken, and the ones after it are tried on
+                # the changed tour (``kernels.first_two_opt_gain``: one compiled call, not ten numpy ones)
+                first = kernels.first_two_opt_gain(s, e, i, np.ascontiguousarray(cand, dtype=np.int64))
+                if first < 0:
                     break
-                j = int(cand[better[0]])
+                j = int(cand[first])
                 order[i + 1:j + 1] = order[i + 1:j + 1][::-1]
                 flipped[i + 1:j + 1] = ~flipped[i + 1:j + 1][::-1]
-                s, e = _oriented_ends(lines, order, flipped)
+                # the reversed run's paths are printed the other way: their starts are their old ends
+                s[i + 1:j + 1], e[i + 1:j + 1] = e[i + 1:j + 1][::-1].copy(), s[i + 1:j + 1][::-1].copy()
                 improved = True
-                cand = cand[better[0] + 1:]
+                cand = cand[first + 1:]
         if not improved:
             break
     return order, flipped
