@@ -604,9 +604,10 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
         while queue:
             seeds = _neighbour_seeds(queue.popleft(), grid, rasters, spacing, d_test, half_width,
                                      insert_ratio, window, cache)
-            if not seeds:
+            if not len(seeds):
                 continue
-            seeds = np.asarray(seeds) if seed_shift is None else seed_shift(np.asarray(seeds))
+            if seed_shift is not None:
+                seeds = seed_shift(seeds)
             # Most of a line's seeds fall near a line accepted from an earlier seed of the same batch:
             # their raster cells are computed at once (as ``_Rasters.is_near`` rounds them) and read live.
             for (x, y), k in zip(seeds.tolist(), rasters.near_index(seeds).tolist()):
@@ -1435,8 +1436,8 @@ def _log_spread(line: np.ndarray, tangent: np.ndarray, grid: FieldGrid) -> np.nd
 
 def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spacing: float, d_test: float,
                      half_width: float, insert_ratio: float, spread_window: float,
-                     cache: dict) -> list[tuple[float, float]]:
-    """Seeds beside every point of a line, free ones only, in order along the line (left side first).
+                     cache: dict) -> np.ndarray:
+    """Seeds (k, 2) beside every point of a line, free ones only, in order along the line (left side first).
 
     Jobard & Lefer put a seed at +-spacing. Where the next line on that side is closer than two
     spacings (a gap opening between diverging lines), the seed goes to the middle of the gap instead,
@@ -1445,7 +1446,7 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
     back onto it when that keeps them clear of the line (no unprinted sliver beside an edge).
     """
     if len(line) < 2:
-        return []
+        return np.zeros((0, 2))
     key = id(line)
     if key not in cache:
         tangent = np.gradient(line, axis=0)
@@ -1454,10 +1455,11 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
         normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
         cache[key] = (normal, _log_spread(line, tangent, grid), line)  # line kept alive: id stays unique
     normal, spread, _ = cache[key]
-    select = spread >= spread.max() - spread_window
-    if not select.any():
-        return []
-    line, normal, spread = line[select], normal[select], spread[select]
+    if spread_window != np.inf:  # (all of the line when the window is infinite)
+        select = spread >= spread.max() - spread_window
+        if not select.any():
+            return np.zeros((0, 2))
+        line, normal, spread = line[select], normal[select], spread[select]
     probes = d_test + rasters.cell + np.arange(0.0, 2.0 * spacing, rasters.cell)
     # Both sides at once (left: +normal, then right: -normal): every step is per point, and one call per
     # lookup instead of two halves the per-call overhead that dominates on short lines.
@@ -1487,6 +1489,4 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
     # spacing of this line everywhere else (it only converges), so it leaves no gap beside it.
     # Ties: left side first, then in order along the line (lexsort is stable).
     spreads, sides, points = (np.concatenate([part[m] for part in out]) for m in range(3))
-    order = np.lexsort((-sides, -spreads))
-    # Python floats, not numpy scalars: the tracer's scalar loop runs several times slower on np.float64.
-    return [tuple(p) for p in points[order].tolist()]
+    return points[np.lexsort((-sides, -spreads))]
