@@ -954,6 +954,24 @@ def _side_gaps(points: np.ndarray, normals: np.ndarray, tree: cKDTree, owner: np
     return out[0], out[1]
 
 
+def _beyond_the_end(extensions: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per traced extension (m >= 2 points, the line's end first): its points after the end and their
+    unit normals (the tangent of ``np.gradient`` along it, turned left), for all extensions in one pass
+    (instead of a gradient call per extension: about 800 on the 40 x 13 mm fold)."""
+    if not extensions:
+        return []
+    points = np.vstack(extensions)
+    sizes = np.array([len(e) for e in extensions])
+    last = np.cumsum(sizes) - 1  # each extension's last row
+    tangent = np.zeros_like(points)  # (each extension's first row is the line's end: not returned)
+    tangent[1:-1] = (points[2:] - points[:-2]) / 2.0  # np.gradient's central difference (unit spacing)
+    tangent[last] = points[last] - points[last - 1]  # and its one-sided one at the far end
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    first = last - sizes + 1
+    return [(points[a + 1:b + 1], normal[a + 1:b + 1]) for a, b in zip(first.tolist(), last.tolist())]
+
+
 def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, half_width: float,
                      target_gap: float, hard: float, step: float, max_extension: float | None = None
                      ) -> list[np.ndarray]:
@@ -1045,9 +1063,8 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
             ext, _ = tracer.trace(ex, ey, dx, dy, closure=False)
             if len(ext) < 2:
                 continue
-            t = np.gradient(ext, axis=0)[1:]
-            t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
-            traced[(k, at_end)] = (ext[1:], np.stack([-t[:, 1], t[:, 0]], axis=1))
+            traced[(k, at_end)] = ext
+    traced = dict(zip(traced, _beyond_the_end(list(traced.values()))))
     # How far each extension fits (everything but earlier extensions: a test per point, independent of
     # the order) is found for all of them together, a chunk of each per round (1, 2, 4, then 8 points:
     # most stop at their second point); one batched test per round replaced one per chunk (2 k calls on
