@@ -1889,3 +1889,38 @@ def test_seeds_keep_the_wider_clearance_only_where_the_field_splays():
     plain = fill_streamlines(ugrid, field.shape, **kw)
     wider = fill_streamlines(ugrid, field.shape, **kw, splayed_insert_ratio=0.9)
     assert len(plain) == len(wider) and all(np.array_equal(a, b) for a, b in zip(plain, wider))
+
+
+def test_line_frames_give_the_radial_spread_and_gradient_normals():
+    """``fill.line_frames``: along a radial line from r0 the log spread is log(r / r0) (div n = 1 / r),
+    along a circle of the azimuthal field it stays 0 (div n = 0); the normals are np.gradient's tangent
+    turned left, for several lines in one call exactly as for each line alone. Tolerance: the director
+    is read bilinearly from a 0.02 mm grid and differenced over 0.01 mm, and summed by the trapezoid
+    rule over 0.05 mm steps of 1 / r (r >= 1 mm): 2e-4 off on the spoke, 4e-6 on the circle; 1e-3 allowed."""
+    from icfprint.slicer.fill import line_frames
+    from icfprint.slicer.grid import sample_field
+
+    disk = D.disk(radius_mm=5.0)
+    r = np.linspace(1.0, 4.5, 71)
+    spoke = np.column_stack([r * np.cos(0.3), r * np.sin(0.3)])
+    phi = np.linspace(0.0, 1.5 * np.pi, 200)
+    circle = np.column_stack([3.0 * np.cos(phi), 3.0 * np.sin(phi)])
+    radial_grid = sample_field(D.radial(shape=disk), cell_mm=0.02, margin_mm=0.3)
+    cache = {}
+    line_frames([spoke], radial_grid, cache)
+    np.testing.assert_allclose(cache[id(spoke)][1], np.log(r / r[0]), atol=1e-3)
+    cache = {}
+    line_frames([circle], sample_field(D.azimuthal(shape=disk), cell_mm=0.02, margin_mm=0.3), cache)
+    np.testing.assert_allclose(cache[id(circle)][1], 0.0, atol=1e-3)
+    rng = np.random.default_rng(5)
+    lines = [np.cumsum(rng.normal(scale=0.1, size=(int(m), 2)), axis=0) for m in (2, 3, 17)] + [spoke]
+    together = {}
+    line_frames(lines, radial_grid, together)
+    for line in lines:
+        alone = {}
+        line_frames([line], radial_grid, alone)
+        t = np.gradient(line, axis=0)
+        t /= np.linalg.norm(t, axis=1, keepdims=True)
+        np.testing.assert_allclose(together[id(line)][0], np.column_stack([-t[:, 1], t[:, 0]]), atol=1e-15)
+        for a, b in zip(together[id(line)][:2], alone[id(line)][:2]):
+            assert np.array_equal(a, b)

@@ -602,6 +602,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
 
     def grow(window: float) -> None:
         while queue:
+            if len(queue[0]) >= 2 and id(queue[0]) not in cache:  # the frames of every queued line at once
+                line_frames([l for l in queue if len(l) >= 2 and id(l) not in cache], grid, cache)
             seeds = _neighbour_seeds(queue.popleft(), grid, rasters, spacing, d_test, half_width,
                                      insert_ratio, window, cache)
             if not len(seeds):
@@ -1436,19 +1438,40 @@ def cut_by_arc(line: np.ndarray, arc: np.ndarray, lo: float, hi: float) -> np.nd
     return np.vstack([ends[0], line[inner], ends[1]])
 
 
-def _log_spread(line: np.ndarray, tangent: np.ndarray, grid: FieldGrid) -> np.ndarray:
-    """log of the relative distance between this streamline and an infinitesimally close neighbour, along
-    the line (up to a constant): its derivative along the line is the divergence of the director oriented
-    along the line, d(log g)/ds = div n."""
+def line_frames(lines: list[np.ndarray], grid: FieldGrid, cache: dict) -> None:
+    """Put each line's (unit normals, log spread, the line) in ``cache`` under id(line), for all ``lines``
+    (each >= 2 points) in one vectorised pass (a pass per line was a third of the neighbour seeds' time).
+
+    Normals: the tangent of ``np.gradient`` along the line, turned left. Log spread: the log of the
+    relative distance between the streamline and an infinitesimally close neighbour, along the line (up
+    to a constant): its derivative along the line is the divergence of the director oriented along the
+    line, d(log g)/ds = div n (trapezoid rule from 0 at the first vertex). The line is kept alive with
+    them, so its id stays unique."""
+    if not lines:
+        return
+    points = np.vstack(lines)
+    sizes = np.array([len(l) for l in lines])
+    last = np.cumsum(sizes) - 1
+    first = last - sizes + 1
+    tangent = np.empty_like(points)
+    tangent[1:-1] = (points[2:] - points[:-2]) / 2.0  # np.gradient: central differences inside,
+    tangent[first] = points[first + 1] - points[first]  # one-sided at each end
+    tangent[last] = points[last] - points[last - 1]
+    norm = np.linalg.norm(tangent, axis=1, keepdims=True)
+    tangent = tangent / np.where(norm > 0, norm, 1.0)
+    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
     e = 0.5 * grid.cell_mm
     ex = np.array([e, 0.0])
     ey = np.array([0.0, e])
     # the four shifted copies in one director lookup; each director signed along the line's tangent
-    d = grid.director(np.stack([line + ex, line - ex, line + ey, line - ey]))
+    d = grid.director(np.stack([points + ex, points - ex, points + ey, points - ey]))
     a = d * np.sign(d[..., 0] * tangent[:, 0] + d[..., 1] * tangent[:, 1] + 1e-300)[..., None]
     div = ((a[0, :, 0] - a[1, :, 0]) + (a[2, :, 1] - a[3, :, 1])) / (2.0 * e)
-    ds = np.linalg.norm(np.diff(line, axis=0), axis=1)
-    return np.concatenate([[0.0], np.cumsum(0.5 * (div[1:] + div[:-1]) * ds)])
+    ds = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    step = 0.5 * (div[1:] + div[:-1]) * ds  # row r: from vertex r to r + 1 (across two lines at a last row)
+    for line, a_, b_ in zip(lines, first.tolist(), last.tolist()):
+        spread = np.concatenate([[0.0], np.cumsum(step[a_:b_])])
+        cache[id(line)] = (normal[a_:b_ + 1], spread, line)
 
 
 def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spacing: float, d_test: float,
@@ -1464,14 +1487,9 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
     """
     if len(line) < 2:
         return np.zeros((0, 2))
-    key = id(line)
-    if key not in cache:
-        tangent = np.gradient(line, axis=0)
-        norm = np.linalg.norm(tangent, axis=1, keepdims=True)
-        tangent = tangent / np.where(norm > 0, norm, 1.0)
-        normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
-        cache[key] = (normal, _log_spread(line, tangent, grid), line)  # line kept alive: id stays unique
-    normal, spread, _ = cache[key]
+    if id(line) not in cache:
+        line_frames([line], grid, cache)
+    normal, spread, _ = cache[id(line)]
     if spread_window != np.inf:  # (all of the line when the window is infinite)
         select = spread >= spread.max() - spread_window
         if not select.any():
