@@ -1924,3 +1924,26 @@ def test_line_frames_give_the_radial_spread_and_gradient_normals():
         np.testing.assert_allclose(together[id(line)][0], np.column_stack([-t[:, 1], t[:, 0]]), atol=1e-15)
         for a, b in zip(together[id(line)][:2], alone[id(line)][:2]):
             assert np.array_equal(a, b)
+
+
+def test_stacked_tangents_and_normals_are_numpy_gradient_per_line():
+    """``fill.stacked_tangents`` / ``spacing.stacked_normals`` on lines of 2-9 vertices stacked together
+    equal np.gradient along each line alone, bit for bit (a repeated vertex's normal is zero); a line of
+    one vertex is refused, as np.gradient refuses it."""
+    from icfprint.slicer.fill import stacked_tangents
+    from icfprint.slicer.spacing import stacked_normals
+
+    rng = np.random.default_rng(8)
+    lines = [rng.normal(size=(int(m), 2)) for m in rng.integers(2, 10, 30)]
+    lines.append(np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0]]))  # a repeated first vertex
+    tangents = stacked_tangents(np.vstack(lines), [len(l) for l in lines])
+    assert np.array_equal(tangents, np.vstack([np.gradient(l, axis=0) for l in lines]))
+    normals = stacked_normals(lines)
+    for line, normal in zip(lines, np.split(normals, np.cumsum([len(l) for l in lines])[:-1])):
+        t = np.gradient(line, axis=0)
+        n = np.linalg.norm(t, axis=1, keepdims=True)
+        t = t / np.where(n > 0, n, 1.0)
+        assert np.array_equal(normal, np.column_stack([-t[:, 1], t[:, 0]]))
+    assert np.array_equal(normals[-3], [0.0, 0.0])  # the repeated first vertex: a zero step, no normal
+    with pytest.raises(ValueError, match="2 vertices"):
+        stacked_tangents(np.zeros((3, 2)), [2, 1])

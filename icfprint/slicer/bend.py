@@ -37,7 +37,7 @@ from .fill import (ON_EDGE_RATIO, densify, is_ring, kept_vertices, line_owner, p
                    revert_new_crossings, stretch_to_min_path)
 from .grid import ROTATION_STEP_RATIO, FieldGrid, sideways_rotation
 from .settings import BEND_MAX_MEAN_TURN_DEG
-from .spacing import LeastSquares, half_extents, keep_ends_on_boundary, line_normals, neighbour_seams
+from .spacing import LeastSquares, half_extents, keep_ends_on_boundary, neighbour_seams, stacked_normals
 
 # An edge equation is written only where the line runs within this angle of the edge (the edge contours'
 # default): a 1 x 2 mm uniform rectangle at 16 deg bent 0.54 deg at 30, 0.08 deg at 15 (0.0 unbent)
@@ -346,7 +346,8 @@ def bend_lines(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line
     long_enough = [polyline_length(l) >= min_path for l in lines]
     shifts = bend_shifts(lines, grid, spacing=spacing, line_width=line_width, max_mean_turn_deg=max_mean_turn_deg,
                          held=[not k for k in long_enough], to_edges=to_edges)
-    moved = [l + d[:, None] * line_normals(l) for l, d in zip(lines, shifts)]
+    normals = np.split(stacked_normals(lines), np.cumsum([len(l) for l in lines])[:-1])
+    moved = [l + d[:, None] * n for l, d, n in zip(lines, shifts, normals)]
     for k, (l, m) in enumerate(zip(lines, moved)):
         if is_ring(l):
             m[-1] = m[0]  # a ring stays closed (the end normals differ in their one-sided differences)

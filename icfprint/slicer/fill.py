@@ -103,6 +103,22 @@ def arc_lengths(p: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
 
 
+def stacked_tangents(points: np.ndarray, sizes: np.ndarray) -> np.ndarray:
+    """``np.gradient`` (unit spacing) along each of the lines stacked in ``points`` (``sizes``: their vertex
+    counts, each >= 2), in one pass: central differences inside a line, one-sided at its two ends. Not
+    normalised."""
+    sizes = np.asarray(sizes)
+    if np.any(sizes < 2):
+        raise ValueError("a line needs at least 2 vertices for its tangent")
+    last = np.cumsum(sizes) - 1
+    first = last - sizes + 1
+    tangent = np.empty_like(points)
+    tangent[1:-1] = (points[2:] - points[:-2]) / 2.0
+    tangent[first] = points[first + 1] - points[first]
+    tangent[last] = points[last] - points[last - 1]
+    return tangent
+
+
 def is_ring(line: np.ndarray) -> bool:
     """A closed ring: more than two vertices, the last one the first (its two ends are one point)."""
     return len(line) > 2 and bool(np.array_equal(line[0], line[-1]))
@@ -964,12 +980,10 @@ def _beyond_the_end(extensions: list[np.ndarray]) -> list[tuple[np.ndarray, np.n
         return []
     points = np.vstack(extensions)
     sizes = np.array([len(e) for e in extensions])
-    last = np.cumsum(sizes) - 1  # each extension's last row
-    tangent = np.zeros_like(points)  # (each extension's first row is the line's end: not returned)
-    tangent[1:-1] = (points[2:] - points[:-2]) / 2.0  # np.gradient's central difference (unit spacing)
-    tangent[last] = points[last] - points[last - 1]  # and its one-sided one at the far end
+    tangent = stacked_tangents(points, sizes)
     tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
     normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    last = np.cumsum(sizes) - 1
     first = last - sizes + 1
     return [(points[a + 1:b + 1], normal[a + 1:b + 1]) for a, b in zip(first.tolist(), last.tolist())]
 
@@ -1453,10 +1467,7 @@ def line_frames(lines: list[np.ndarray], grid: FieldGrid, cache: dict) -> None:
     sizes = np.array([len(l) for l in lines])
     last = np.cumsum(sizes) - 1
     first = last - sizes + 1
-    tangent = np.empty_like(points)
-    tangent[1:-1] = (points[2:] - points[:-2]) / 2.0  # np.gradient: central differences inside,
-    tangent[first] = points[first + 1] - points[first]  # one-sided at each end
-    tangent[last] = points[last] - points[last - 1]
+    tangent = stacked_tangents(points, sizes)
     norm = np.linalg.norm(tangent, axis=1, keepdims=True)
     tangent = tangent / np.where(norm > 0, norm, 1.0)
     normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)

@@ -8,7 +8,7 @@ from scipy.spatial import cKDTree
 
 from ..toolpaths import Toolpaths
 from .fill import densify
-from .spacing import line_normals
+from .spacing import line_normals, stacked_normals
 
 
 def layer_z(layer: np.ndarray, layer_height_mm: float) -> np.ndarray:
@@ -82,7 +82,7 @@ class HalfSpacingLock:
     def __init__(self, lines: list[np.ndarray], spacing: float, max_shift_ratio: float = LOCK_SHIFT_RATIO):
         lines = [densify(line, 0.25 * spacing) for line in lines if len(line) >= 2]
         self.points = np.vstack(lines) if lines else np.zeros((0, 2))
-        self.normals = np.vstack([line_normals(line) for line in lines]) if lines else np.zeros((0, 2))
+        self.normals = stacked_normals(lines)
         self.tree = cKDTree(self.points) if lines else None
         self.half = 0.5 * spacing
         self.reach = spacing

@@ -24,7 +24,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.sparse.linalg import cg
 from scipy.spatial import cKDTree
 
-from .fill import ON_EDGE_RATIO, arc_lengths, densify, is_ring, line_owner, revert_new_crossings
+from .fill import ON_EDGE_RATIO, arc_lengths, densify, is_ring, line_owner, revert_new_crossings, stacked_tangents
 from .grid import FieldGrid
 
 _SAMPLES = 8  # probes per side out to the cap; then bisection
@@ -61,12 +61,21 @@ RECENTRE_END_LENGTH_RATIO = 2.0
 RECENTRE_CURVATURE_SHIFT = 0.05  # x the local radius of curvature: the most a vertex moves (see recentre)
 
 
-def line_normals(line: np.ndarray) -> np.ndarray:
-    """Unit normals (the tangent turned left) at each vertex; zero at a repeated vertex."""
-    t = np.gradient(line, axis=0)
+def stacked_normals(lines: list[np.ndarray]) -> np.ndarray:
+    """Unit normals (the tangent of ``np.gradient`` turned left) at every vertex of the lines (each >= 2
+    vertices), stacked (N, 2); zero at a repeated vertex. One pass over all lines (a gradient call per
+    line was 800 calls per bend of the 40 x 13 mm fold)."""
+    if not lines:
+        return np.zeros((0, 2))
+    t = stacked_tangents(np.vstack(lines), np.array([len(l) for l in lines]))
     n = np.linalg.norm(t, axis=1, keepdims=True)
     t = t / np.where(n > 0, n, 1.0)
     return np.stack([-t[:, 1], t[:, 0]], axis=1)
+
+
+def line_normals(line: np.ndarray) -> np.ndarray:
+    """Unit normals (the tangent turned left) at each vertex of one line; zero at a repeated vertex."""
+    return stacked_normals([line])
 
 
 def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, cap: float,
@@ -101,7 +110,7 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
             outward[b] = tb / max(np.linalg.norm(tb), 1e-12)
     verts = np.vstack(lines)
     vid = line_owner(lines)
-    normal = np.vstack([line_normals(l) for l in lines])
+    normal = stacked_normals(lines)
     out = {}
     for side, key in ((1.0, "left"), (-1.0, "right")):
         direction = side * normal
@@ -329,7 +338,7 @@ def neighbour_seams(lines: list[np.ndarray], extents, grid: FieldGrid, *, spacin
     vertex nearest the probe at twice the free space; a line's own vertices count only if more than two
     spacings away along it (a hairpin's other leg)."""
     verts = np.vstack(lines)
-    normal = np.vstack([line_normals(l) for l in lines])
+    normal = stacked_normals(lines)
     owner = line_owner(lines)
     local = np.concatenate([np.arange(len(l)) for l in lines])
     n = len(verts)
