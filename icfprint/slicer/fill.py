@@ -1086,11 +1086,11 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
     # most stop at their second point); one batched test per round replaced one per chunk (2 k calls on
     # the 40 x 13 mm fold). Only the earlier extensions' raster is then read in line order.
     fitting = {}  # (line, end) -> how many of its points fit (at least the first)
-    open_ = list(traced)
+    pending = list(traced)
     size = 1
-    tested = {key: 0 for key in open_}
-    while open_:
-        chunks = [(key, slice(tested[key], min(tested[key] + size, len(traced[key][0])))) for key in open_]
+    tested = {key: 0 for key in pending}
+    while pending:
+        chunks = [(key, slice(tested[key], min(tested[key] + size, len(traced[key][0])))) for key in pending]
         pts = np.vstack([traced[key][0][sl] for key, sl in chunks])
         normal = np.vstack([traced[key][1][sl] for key, sl in chunks])
         counts = [sl.stop - sl.start for _, sl in chunks]
@@ -1106,7 +1106,7 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
             else:
                 tested[key] = sl.stop
                 still.append(key)
-        open_ = still
+        pending = still
         size = min(2 * size, 8)
     out = []
     for k, line in enumerate(lines):
@@ -1454,7 +1454,8 @@ def cut_by_arc(line: np.ndarray, arc: np.ndarray, lo: float, hi: float) -> np.nd
 
 def line_frames(lines: list[np.ndarray], grid: FieldGrid, cache: dict) -> None:
     """Put each line's (unit normals, log spread, the line) in ``cache`` under id(line), for all ``lines``
-    (each >= 2 points) in one vectorised pass (a pass per line was a third of the neighbour seeds' time).
+    (each >= 2 points) in one vectorised pass (a pass per line was half the neighbour seeds' time on the
+    40 x 13 mm fold).
 
     Normals: the tangent of ``np.gradient`` along the line, turned left. Log spread: the log of the
     relative distance between the streamline and an infinitesimally close neighbour, along the line (up

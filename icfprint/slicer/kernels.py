@@ -2,8 +2,8 @@
 with ``director_at`` and ``clearance_at``), stamping accepted lines into the fill's occupancy rasters
 (``stamp_disks``, ``stamp_disks_where``), the neighbour-seed probes (``first_blocked``), the gap probes
 (``first_side_hits``), bilinear grid lookups (``bilinear``), ``densify``, raster lookups, polyline
-lengths, the segments of different lines that cross (``crossing_owner_pairs``) and whether a link
-meets any of a set of segments (``segment_meets_any``), and the 2-opt move test (``first_two_opt_gain``).
+lengths, the segments of different lines that cross (``crossing_owner_pairs``), whether a link meets
+any of a set of segments (``segment_meets_any``) and the 2-opt move test (``first_two_opt_gain``).
 
 Jobard-Lefer filling is sequential by nature (each new line must see every line accepted before it),
 so these loops cannot be vectorised across lines; in Python and numpy (thousands of calls on short

@@ -632,7 +632,7 @@ def _two_opt(lines, order, flipped, *, passes: int, neighbours: int):
         queried = e.copy()
         tree = cKDTree(queried)
         # every end's neighbours in one query; an end a move has since changed is queried again (the
-        # same answers as a query per end, at a tenth of the calls)
+        # same answers as one query per end)
         neighbour_ends = np.atleast_2d(tree.query(queried, k=min(neighbours, n))[1].reshape(n, -1))
         improved = False
         for i in range(n - 1):
