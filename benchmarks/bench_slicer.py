@@ -204,13 +204,13 @@ def scan_variable(baseline: float):
 
 
 def speed(baseline: float):
-    """The issue's speed targets. The fold is sliced three times and its median reported: single runs on
-    the shared machine vary by about 10 %, as much as the margin to the target (the 100 mm radial, 20-30 s
-    a run, once)."""
+    """The issue's speed targets. The fold is sliced seven times and its median reported: single runs on
+    the shared machine vary by 10-40 % (0.86-1.39 s in three runs of one version, 2026-12-14), more than
+    the margin to the target (the 100 mm radial, 14-20 s a run, once)."""
     print("\n### speed targets\n")
     print("| case | target s | runs | slice s (median) | slice s (min-max) | x baseline | raster s | paths | "
           "coverage % | overlap % | error deg |\n|---|---|---|---|---|---|---|---|---|---|---|")
-    cases = [("S+ fold 40 x 13 mm", lambda: fold("S+", length=40.0), 1.0, 3),
+    cases = [("S+ fold 40 x 13 mm", lambda: fold("S+", length=40.0), 1.0, 7),
              ("radial 100 x 100 mm", lambda: D.radial(shape=D.rect(size_mm=(100.0, 100.0), corner_mm=(-50.0, -50.0))),
               20.0, 1)]
     for name, make, target, runs in cases:
