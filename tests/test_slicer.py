@@ -1764,7 +1764,9 @@ def test_a_link_never_crosses_a_line_between_its_vertices():
 def test_link_segments_meet_crossings_and_touches_but_not_their_own_ends():
     """``order._Segments``: a link crossing a line between its vertices or through a vertex meets it,
     one that starts where the line's segment ends does not; an accepted link meets a later crossing
-    link (two links crossed at a radial defect, knob fuzz) and not a parallel one."""
+    link (two links crossed at a radial defect, knob fuzz) and not a parallel one, also past the link
+    buffer's first capacity, and a trial copy's links stay its own (fails if the buffer's growth drops
+    the links it held)."""
     from icfprint.slicer.order import _Segments
 
     segments = _Segments([np.array([[0.0, -1.0], [0.0, 1.0]]), np.array([[2.0, 0.0], [3.0, 0.0]])])
@@ -1775,6 +1777,17 @@ def test_link_segments_meet_crossings_and_touches_but_not_their_own_ends():
     segments.add_link(np.array([5.0, 0.0]), np.array([6.0, 1.0]))
     assert segments.crosses_a_link(np.array([5.0, 1.0]), np.array([6.0, 0.0]))
     assert not segments.crosses_a_link(np.array([5.0, 0.5]), np.array([6.0, 1.5]))
+    # past the link buffer's first capacity (16): every link is still seen, in the original and in a copy
+    for k in range(40):
+        segments.add_link(np.array([10.0 + k, 0.0]), np.array([10.0 + k, 1.0]))
+    trial = segments.copy()
+    trial.add_link(np.array([0.0, 5.0]), np.array([1.0, 5.0]))
+    for k in range(40):
+        assert segments.crosses_a_link(np.array([9.5 + k, 0.5]), np.array([10.5 + k, 0.5]))
+        assert trial.crosses_a_link(np.array([9.5 + k, 0.5]), np.array([10.5 + k, 0.5]))
+    assert segments.crosses_a_link(np.array([5.0, 1.0]), np.array([6.0, 0.0]))
+    assert trial.crosses_a_link(np.array([0.5, 4.5]), np.array([0.5, 5.5]))
+    assert not segments.crosses_a_link(np.array([0.5, 4.5]), np.array([0.5, 5.5]))  # the copy's own link
 
 
 def test_an_edge_detour_never_makes_a_path_cross_another():
