@@ -1960,3 +1960,59 @@ def test_stacked_tangents_and_normals_are_numpy_gradient_per_line():
     assert np.array_equal(normals[-3], [0.0, 0.0])  # the repeated first vertex: a zero step, no normal
     with pytest.raises(ValueError, match="2 vertices"):
         stacked_tangents(np.zeros((3, 2)), [2, 1])
+    integer = np.array([[0, 0], [1, 0], [2, 3], [2, 4]])  # np.gradient gives floats (review: it truncated)
+    assert np.array_equal(stacked_tangents(integer, [4]), np.gradient(integer, axis=0))
+
+
+def test_two_opt_matches_a_plain_reference_on_random_tours():
+    """``order._two_opt`` (compiled move test, ends swapped in place, one k-d tree query per pass) against
+    a plain version of the same rule (ends recomputed after every move, a query per tour position) on
+    200 random path sets of 1-60 paths: the same tour. Fails if the in-place swap or the tree's copy
+    of the ends is wrong (review: the whole suite missed both)."""
+    from scipy.spatial import cKDTree
+
+    from icfprint.slicer.order import _oriented_ends, _two_opt, travel_length
+
+    def reference(lines, order, flipped, passes=4, neighbours=8):
+        n = len(order)
+        if n < 3:
+            return order, flipped
+        order, flipped = order.copy(), flipped.copy()
+        for _ in range(passes):
+            s, e = _oriented_ends(lines, order, flipped)
+            tree = cKDTree(e.copy())
+            improved = False
+            for i in range(n - 1):
+                cand = np.atleast_1d(tree.query(e[i], k=min(neighbours, n))[1])
+                cand = list(cand[cand > i])
+                while cand:
+                    gain = None
+                    for c, j in enumerate(cand):
+                        nxt = j + 1 < n
+                        old = math.dist(e[i], s[i + 1]) + (math.dist(e[j], s[j + 1]) if nxt else 0.0)
+                        new = math.dist(e[i], e[j]) + (math.dist(s[i + 1], s[j + 1]) if nxt else 0.0)
+                        if new < old - 1e-9:
+                            gain = c
+                            break
+                    if gain is None:
+                        break
+                    j = cand[gain]
+                    order[i + 1:j + 1] = order[i + 1:j + 1][::-1]
+                    flipped[i + 1:j + 1] = ~flipped[i + 1:j + 1][::-1]
+                    s, e = _oriented_ends(lines, order, flipped)
+                    improved = True
+                    cand = cand[gain + 1:]
+            if not improved:
+                break
+        return order, flipped
+
+    rng = np.random.default_rng(31)
+    for _ in range(200):
+        n = int(rng.integers(1, 61))
+        lines = [np.cumsum(rng.normal(size=(int(rng.integers(2, 5)), 2)), axis=0) + rng.uniform(0, 20, 2)
+                 for _ in range(n)]
+        order, flipped = rng.permutation(n), rng.random(n) < 0.5
+        got = _two_opt(lines, order, flipped, passes=4, neighbours=8)
+        want = reference(lines, order, flipped)
+        assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+        assert travel_length(lines, *got) <= travel_length(lines, order, flipped) + 1e-9

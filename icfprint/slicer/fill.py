@@ -112,7 +112,7 @@ def stacked_tangents(points: np.ndarray, sizes: np.ndarray) -> np.ndarray:
         raise ValueError("a line needs at least 2 vertices for its tangent")
     last = np.cumsum(sizes) - 1
     first = last - sizes + 1
-    tangent = np.empty_like(points)
+    tangent = np.empty(points.shape, np.result_type(points, 1.0))  # integer points: float, as np.gradient
     tangent[1:-1] = (points[2:] - points[:-2]) / 2.0
     tangent[first] = points[first + 1] - points[first]
     tangent[last] = points[last] - points[last - 1]
@@ -1047,11 +1047,8 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
     # distance to the boundary of every line's two ends, in one lookup
     # (an empty line gets a placeholder at the origin: lines under 3 points are passed through below)
     end_distance = grid.distance(np.array([l[[0, -1]] if len(l) else np.zeros((2, 2)) for l in lines]))
-    # Every end's extension is traced first and the extensions' first points are tested together: most
-    # ends stop at once, and one batched test of their first points replaced as many small ones (about
-    # 9 k on the 100 x 100 mm radial, of 12 k tests in all). The rest is tested point by point in line
-    # order as it was (earlier extensions block later ones), a few points at a time: every test is per
-    # point, so neither the batch nor the chunks change the result, only how much is probed in vain.
+    # Every end's extension is traced first; the tests below are per point, so neither batching them
+    # nor the chunks change the result, only how much is probed in vain.
     traced = {}
     for k, line in enumerate(lines):
         # np.allclose's test (rtol 1e-5, atol 1e-8) on Python floats: per line, numpy's overhead was 0.2 s
@@ -1082,9 +1079,9 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
             traced[(k, at_end)] = ext
     traced = dict(zip(traced, _beyond_the_end(list(traced.values()))))
     # How far each extension fits (everything but earlier extensions: a test per point, independent of
-    # the order) is found for all of them together, a chunk of each per round (1, 2, 4, then 8 points:
-    # most stop at their second point); one batched test per round replaced one per chunk (2 k calls on
-    # the 40 x 13 mm fold). Only the earlier extensions' raster is then read in line order.
+    # the order) is found for all of them together, a chunk of each per round (1, 2, 4, then 8 points);
+    # one batched test per round replaced one per chunk (726 calls on the 40 x 13 mm fold). Only the
+    # earlier extensions' raster (earlier extensions block later ones) is then read in line order.
     fitting = {}  # (line, end) -> how many of its points fit (at least the first)
     pending = list(traced)
     size = 1

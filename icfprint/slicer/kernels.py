@@ -554,8 +554,8 @@ def segment_meets_any(ax, ay, bx, by, start, stop, skip_shared):
 
 @compiled
 def first_two_opt_gain(s, e, i, cand):
-    """The first of the candidates j (tour positions after i) whose 2-opt move shortens the tour by more
-    than 1e-9 mm, or -1. The move reverses the tour's paths i + 1 .. j: the travel moves e_i -> s_{i+1}
+    """The index in ``cand`` of the first candidate j (tour positions after i) whose 2-opt move shortens
+    the tour by more than 1e-9 mm, or -1. The move reverses the tour's paths i + 1 .. j: the travel moves e_i -> s_{i+1}
     and e_j -> s_{j+1} become e_i -> e_j and s_{i+1} -> s_{j+1} (s, e: each position's start and end)."""
     n = s.shape[0]
     for c in range(cand.shape[0]):

@@ -633,7 +633,7 @@ def _two_opt(lines, order, flipped, *, passes: int, neighbours: int):
         tree = cKDTree(queried)
         # every end's neighbours in one query; an end a move has since changed is queried again (the
         # same answers as one query per end)
-        neighbour_ends = np.atleast_2d(tree.query(queried, k=min(neighbours, n))[1].reshape(n, -1))
+        neighbour_ends = tree.query(queried, k=min(neighbours, n))[1].reshape(n, -1)
         improved = False
         for i in range(n - 1):
             # reverse tour[i+1 .. j]: edges (e_i -> s_{i+1}), (e_j -> s_{j+1}) become (e_i -> e_j), (s_{i+1} -> s_{j+1})
