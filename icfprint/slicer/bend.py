@@ -33,7 +33,7 @@ import scipy.sparse as sparse
 from scipy.linalg.lapack import dpttrf, dpttrs
 from scipy.sparse.linalg import LinearOperator, cg, splu
 
-from .fill import (ON_EDGE_RATIO, densify, is_ring, kept_vertices, line_owner, polyline_length,
+from .fill import (ON_EDGE_RATIO, densify, is_ring, kept_vertices, line_owner, line_spans, polyline_length,
                    revert_new_crossings, stretch_to_min_path)
 from .grid import ROTATION_STEP_RATIO, FieldGrid, sideways_rotation
 from .settings import BEND_MAX_MEAN_TURN_DEG
@@ -201,8 +201,7 @@ def _turn_equations(lines: list[np.ndarray], grid: FieldGrid, spacing: float):
     system.add([(along, -per_length), (along + 1, per_length)], np.zeros(len(along)))
     system.add([(along, 0.5 * g), (along + 1, 0.5 * g)], np.zeros(len(along)))
     # a ring's first and last vertex are one point: tied as stiffly as the stiffest turn
-    first = np.cumsum([0] + [len(l) for l in lines[:-1]])
-    last = first + np.array([len(l) for l in lines]) - 1
+    first, last = line_spans([len(l) for l in lines])
     ring = np.array([is_ring(l) for l in lines], dtype=bool)
     system.add([(first[ring], 1.0 / floor), (last[ring], -1.0 / floor)], np.zeros(int(ring.sum())))
     return system, along, segment, (per_length, g)

@@ -103,6 +103,13 @@ def arc_lengths(p: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
 
 
+def line_spans(sizes) -> tuple[np.ndarray, np.ndarray]:
+    """Row of the first and of the last vertex of each line, for lines of ``sizes`` vertices stacked."""
+    sizes = np.asarray(sizes, dtype=np.intp)
+    last = np.cumsum(sizes) - 1
+    return last - sizes + 1, last
+
+
 def stacked_tangents(points: np.ndarray, sizes: np.ndarray) -> np.ndarray:
     """``np.gradient`` (unit spacing) along each of the lines stacked in ``points`` (``sizes``: their vertex
     counts, each >= 2), in one pass: central differences inside a line, one-sided at its two ends. Not
@@ -110,8 +117,7 @@ def stacked_tangents(points: np.ndarray, sizes: np.ndarray) -> np.ndarray:
     sizes = np.asarray(sizes)
     if np.any(sizes < 2):
         raise ValueError("a line needs at least 2 vertices for its tangent")
-    last = np.cumsum(sizes) - 1
-    first = last - sizes + 1
+    first, last = line_spans(sizes)
     tangent = np.empty(points.shape, np.result_type(points, 1.0))  # integer points: float, as np.gradient
     tangent[1:-1] = (points[2:] - points[:-2]) / 2.0
     tangent[first] = points[first + 1] - points[first]
@@ -983,8 +989,7 @@ def _beyond_the_end(extensions: list[np.ndarray]) -> list[tuple[np.ndarray, np.n
     tangent = stacked_tangents(points, sizes)
     tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
     normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
-    last = np.cumsum(sizes) - 1
-    first = last - sizes + 1
+    first, last = line_spans(sizes)
     return [(points[a + 1:b + 1], normal[a + 1:b + 1]) for a, b in zip(first.tolist(), last.tolist())]
 
 
@@ -1463,8 +1468,7 @@ def line_frames(lines: list[np.ndarray], grid: FieldGrid, cache: dict) -> None:
         return
     points = np.vstack(lines)
     sizes = np.array([len(l) for l in lines])
-    last = np.cumsum(sizes) - 1
-    first = last - sizes + 1
+    first, last = line_spans(sizes)
     tangent = stacked_tangents(points, sizes)
     norm = np.linalg.norm(tangent, axis=1, keepdims=True)
     tangent = tangent / np.where(norm > 0, norm, 1.0)

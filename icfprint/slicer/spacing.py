@@ -24,7 +24,8 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.sparse.linalg import cg
 from scipy.spatial import cKDTree
 
-from .fill import ON_EDGE_RATIO, arc_lengths, densify, is_ring, line_owner, revert_new_crossings, stacked_tangents
+from .fill import (ON_EDGE_RATIO, arc_lengths, densify, is_ring, line_owner, line_spans, revert_new_crossings,
+                   stacked_tangents)
 from .grid import FieldGrid
 
 _SAMPLES = 8  # probes per side out to the cap; then bisection
@@ -101,8 +102,7 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
     # Outward tangents at line ends: space beyond another line's flat end is not that line's to paint,
     # so a probe whose nearest vertex is an end it has passed counts as free.
     outward = np.zeros_like(all_dense)
-    first = np.cumsum([0] + [len(d) for d in dense[:-1]])
-    last = first + np.array([len(d) for d in dense]) - 1
+    first, last = line_spans([len(d) for d in dense])
     for a, b, d in zip(first, last, dense):
         if len(d) >= 2:
             ta, tb = d[0] - d[1], d[-1] - d[-2]
