@@ -124,9 +124,10 @@ def test_stamp_disks_where_is_the_inner_union_plus_the_outer_one_on_allowed_cell
 def test_first_side_hits_match_a_kd_tree_query_per_probe():
     """The gap probes: per point and side, the first probe outside the shape (the signed distance,
     bilinear, < 0) or whose nearest vertex within tol (a k-d tree query with that upper bound, one per
-    probe point) is another line's; the kernel's candidates come from one ball query per point. Lines of
-    random vertices, some points on each line (their own line does not count); the shape a disk of
-    radius 1.4 mm whose signed distance is interpolated by scipy for the reference."""
+    probe point) is another line's; the kernel reads the vertices from a cell list (three cell sizes,
+    from under tol to several times it). Lines of random vertices, some points on each line (their own
+    line does not count); the shape a disk of radius 1.4 mm whose signed distance is interpolated by
+    scipy for the reference."""
     from scipy.spatial import cKDTree
 
     rng = np.random.default_rng(7)
@@ -143,11 +144,10 @@ def test_first_side_hits_match_a_kd_tree_query_per_probe():
     xs = cell * np.arange(n)
     sd = 1.4 - np.hypot(*np.meshgrid(xs - 1.5, xs - 1.5, indexing="ij"))
     signed = RegularGridInterpolator((xs, xs), sd)
-    groups = tree.query_ball_point(points, probes[-1] + tol)
-    offsets = np.concatenate([[0], np.cumsum([len(g) for g in groups])])
-    cand = np.concatenate(groups).astype(np.intp)
-    got = kernels.first_side_hits(points, normals, probes, tol, vertices[cand], owner[cand], offsets, me,
-                                  sd.reshape(-1), 0.0, 0.0, cell, n, n)
+    got = [kernels.first_side_hits(points, normals, probes, tol, vertices, owner, me,
+                                   *kernels.PointCells(vertices, vertex_cell).binning,
+                                   sd.reshape(-1), 0.0, 0.0, cell, n, n)
+           for vertex_cell in (0.013, 0.05, 0.3)]
     expected = np.full((2, 40), len(probes))
     outside_first = 0
     for side, sign in enumerate((1.0, -1.0)):
@@ -158,7 +158,7 @@ def test_first_side_hits_match_a_kd_tree_query_per_probe():
             if hit.any():
                 expected[side, k] = np.argmax(hit)
                 outside_first += bool(signed(q[np.argmax(hit)][None])[0] < 0.0)
-    assert np.array_equal(got, expected)
+    assert all(np.array_equal(g, expected) for g in got)
     assert (expected < len(probes)).sum() > 20 and (expected == len(probes)).sum() > 0 and outside_first > 0
 
 
@@ -393,3 +393,62 @@ def test_first_two_opt_gain_is_the_first_reversal_that_shortens_the_whole_tour()
         assert kernels.first_two_opt_gain(s, e, i, cand) == expected
         gains += expected >= 0
     assert 50 < gains < 290  # both answers are exercised
+
+
+def test_point_cells_nearest_matches_a_kd_tree_and_breaks_ties_to_the_lowest_index():
+    """PointCells.nearest against cKDTree.query with the same upper bounds: random points with random
+    per-probe bounds (some probes far outside the points' box, one NaN), at three cell sizes, and a
+    lattice where probes at cell-centre midpoints are equidistant from four points: there the lowest
+    index is returned (a k-d tree returns whichever its traversal meets first)."""
+    from scipy.spatial import cKDTree
+
+    from icfprint.slicer.kernels import PointCells
+
+    rng = np.random.default_rng(3)
+    points = rng.uniform(0.0, 4.0, (3000, 2))
+    probes = np.vstack([rng.uniform(-0.5, 4.5, (4000, 2)), [[9.0, 9.0], [-3.0, 1.0]]])
+    bound = rng.uniform(0.0, 0.3, len(probes))
+    tree = cKDTree(points)
+    ref_d = np.empty(len(probes))
+    ref_i = np.empty(len(probes), dtype=np.int64)
+    for k, (q, b) in enumerate(zip(probes, bound)):
+        ref_d[k], ref_i[k] = tree.query(q, distance_upper_bound=b)
+    for cell in (0.05, 0.17, 0.6):
+        cells = PointCells(points, cell)
+        d, i = cells.nearest(probes, bound)
+        assert np.array_equal(i, ref_i) and np.array_equal(d, ref_d)
+        assert (i == len(points)).sum() > 100 and (i < len(points)).sum() > 1000
+        d, i = cells.nearest(np.array([[np.nan, 1.0]]), 1.0)
+        assert i[0] == len(points) and d[0] == np.inf
+    lattice = np.stack(np.meshgrid(np.arange(6.0), np.arange(6.0), indexing="ij"), axis=-1).reshape(-1, 2) * 0.25
+    lattice = lattice[rng.permutation(len(lattice))]
+    mids = np.array([[0.125, 0.125], [0.625, 0.375], [1.125, 0.875]])
+    d, i = PointCells(lattice, 0.1).nearest(mids, 0.2)
+    for m, k in zip(mids, i):
+        dist = np.hypot(*(lattice - m).T)
+        tied = np.flatnonzero(dist == dist.min())
+        assert len(tied) == 4 and k == tied.min()
+
+
+def test_far_own_vertex_within_matches_a_brute_force_scan():
+    """The gap extension's own-line test: per point, whether a vertex of its own line lies within the
+    radius and more than ``far`` along that line from the end the point continues, against numpy over
+    every vertex; random lines (sorted arc lengths per line) and points, both ends, three cell sizes."""
+    rng = np.random.default_rng(11)
+    n_lines, per_line = 15, 80
+    vertices = rng.uniform(0.0, 3.0, (n_lines * per_line, 2))
+    owner = np.repeat(np.arange(n_lines), per_line)
+    arc = np.concatenate([np.sort(rng.uniform(0.0, 4.0, per_line)) for _ in range(n_lines)])
+    total = arc.reshape(n_lines, per_line)[:, -1] + 0.1
+    points = rng.uniform(-0.2, 3.2, (500, 2))
+    line = rng.integers(0, n_lines, 500)
+    at_end = rng.random(500) < 0.5
+    radius, far = 0.3, 1.5
+    near = np.hypot(*(points[:, None, :] - vertices[None, :, :]).transpose(2, 0, 1)) <= radius
+    from_end = np.where(at_end[:, None], total[owner][None, :] - arc[None, :], arc[None, :])
+    expected = (near & (owner[None, :] == line[:, None]) & (from_end > far)).any(axis=1)
+    assert 50 < expected.sum() < 450
+    for cell in (0.07, 0.3, 1.0):
+        got = kernels.far_own_vertex_within(points, line, at_end, radius, far, vertices, owner, arc, total,
+                                            *kernels.PointCells(vertices, cell).binning)
+        assert np.array_equal(got, expected)

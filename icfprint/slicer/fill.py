@@ -35,7 +35,6 @@ sequential loops over them (tracing, stamping, probing) are compiled (``kernels`
 """
 from __future__ import annotations
 
-import itertools
 import math
 from collections import deque
 
@@ -951,25 +950,20 @@ def stretched_clear_of_others(lines: list[np.ndarray], length: float, *, within:
     return out
 
 
-def _side_gaps(points: np.ndarray, normals: np.ndarray, tree: cKDTree, owner: np.ndarray, me,
+def _side_gaps(points: np.ndarray, normals: np.ndarray, cells: kernels.PointCells, owner: np.ndarray, me,
                grid: FieldGrid, probes: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
     """Distance (mm) from each point along +normal and -normal to the first other line (the vertex
-    nearest a probe, within ``tol`` of it, is another line's) or to the boundary; inf if none within
-    the probes. ``me``: the line each point belongs to (one index, or one per point). (A vertex of
-    another line at exactly the same point as one of this line's may count where a k-d tree query per
-    probe picked this line's: which of two tied vertices is nearest is not defined.)"""
+    nearest a probe, within ``tol`` of it, is another line's; of two at the same distance the lower
+    index) or to the boundary; inf if none within the probes. ``cells``: every line's vertices,
+    ``owner`` their lines; ``me``: the line each point belongs to (one index, or one per point)."""
     me = np.ascontiguousarray(np.broadcast_to(np.asarray(me, dtype=np.int64), len(points)))
-    # one ball query per point for every vertex a probe could be near, then the probes (and the boundary)
-    # in a compiled loop that stops at the first hit (a k-d tree query per probe point was most of the
-    # gap extension's time)
-    groups = tree.query_ball_point(points, probes[-1] + tol)
-    sizes = np.fromiter((len(g) for g in groups), dtype=np.int64, count=len(groups))
-    candidates = np.fromiter(itertools.chain.from_iterable(groups), dtype=np.intp, count=int(sizes.sum()))
-    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    # the probes (and the boundary) in a compiled loop that stops at the first hit, each probe reading the
+    # vertex cells within tol of it (a k-d tree query per probe point was most of the gap extension's
+    # time; a ball query per point for the candidates, then the loop, half of the rest)
     nx, ny = grid.shape
     first = kernels.first_side_hits(np.ascontiguousarray(points, dtype=float),
                                     np.ascontiguousarray(normals, dtype=float), probes, tol,
-                                    np.ascontiguousarray(tree.data[candidates]), owner[candidates], offsets, me,
+                                    cells.points, owner, me, *cells.binning,
                                     grid.signed_distance.reshape(-1), grid.origin[0], grid.origin[1], grid.cell_mm,
                                     nx, ny)
     # a probe hits within tol of a vertex: about 0.94 tol before the line itself (vertices 0.1 x
@@ -1015,9 +1009,8 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
     arcs = [arc_lengths(d) for d in dense]
     arc = np.concatenate(arcs)
     total = np.array([a[-1] for a in arcs])
-    # built once over ~3 M points on a 100 x 100 mm pattern: the unbalanced, uncompacted tree builds in
-    # half the time and answers the same nearest-neighbour queries
-    tree = cKDTree(np.vstack(dense), balanced_tree=False, compact_nodes=False)
+    # ~3 M points on a 100 x 100 mm pattern, binned once in cells of about the smaller search radius
+    cells = kernels.PointCells(np.vstack(dense), 0.25 * spacing)
     # nothing blocks the extension trace; gaps are checked below
     tracer = unblocked_tracer(grid, step_mm=step, half_width_mm=half_width, max_length_mm=max_extension)
     probes = np.arange(0.025, 1.5, 0.025) * spacing
@@ -1038,16 +1031,13 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
         enough, both neighbours are beyond ``hard``, and it keeps away from its own line's far part (a
         ring that stopped just short of closing on itself). Everything but earlier extensions."""
         k, at_end = np.broadcast_to(k, len(pts)), np.broadcast_to(at_end, len(pts))
-        left, right = _side_gaps(pts, normal, tree, owner, k, grid, probes, tol)
+        left, right = _side_gaps(pts, normal, cells, owner, k, grid, probes, tol)
         ok = (left + right > target_gap) & (np.minimum(left, right) >= hard)
-        groups = tree.query_ball_point(pts, 0.5 * target_gap)
-        hits = np.fromiter(itertools.chain.from_iterable(groups), dtype=np.intp)
-        point = np.repeat(np.arange(len(groups)), [len(g) for g in groups])
-        mine = owner[hits] == k[point]
-        hits, point = hits[mine], point[mine]
-        from_end = np.where(at_end[point], total[k[point]] - arc[hits], arc[hits])
-        ok[point[from_end > 2.0 * spacing]] = False
-        return ok
+        return ok & ~kernels.far_own_vertex_within(np.ascontiguousarray(pts, dtype=float),
+                                                   np.ascontiguousarray(k, dtype=np.int64),
+                                                   np.ascontiguousarray(at_end, dtype=np.bool_),
+                                                   0.5 * target_gap, 2.0 * spacing, cells.points, owner, arc,
+                                                   total, *cells.binning)
 
     # distance to the boundary of every line's two ends, in one lookup
     # (an empty line gets a placeholder at the origin: lines under 3 points are passed through below)

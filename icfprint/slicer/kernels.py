@@ -3,7 +3,8 @@ with ``director_at`` and ``clearance_at``), stamping accepted lines into the fil
 (``stamp_disks``, ``stamp_disks_where``), the neighbour-seed probes (``first_blocked``), the gap probes
 (``first_side_hits``), bilinear grid lookups (``bilinear``), ``densify``, raster lookups, polyline
 lengths, the segments of different lines that cross (``crossing_owner_pairs``), whether a link meets
-any of a set of segments (``segment_meets_any``) and the 2-opt move test (``first_two_opt_gain``).
+any of a set of segments (``segment_meets_any``), the 2-opt move test (``first_two_opt_gain``) and the
+nearest point within a bound on a cell list (``point_cells``, ``nearest_within``).
 
 Jobard-Lefer filling is sequential by nature (each new line must see every line accepted before it),
 so these loops cannot be vectorised across lines; in Python and numpy (thousands of calls on short
@@ -252,15 +253,29 @@ def stamp_disks_where(raster, i, j, di, dj, inner, where):
                     raster[a, b] = True
 
 
+@compiled(inline="always")
+def _cell_range(x, y, r, x0, y0, cell, nx, ny):
+    """The cells (i0, i1, j0, j1, inclusive) of a ``point_cells`` list that the square of half-side r
+    about (x, y) touches; i1 < i0 if none (or a NaN coordinate)."""
+    lo_x = (x - r - x0) / cell
+    hi_x = (x + r - x0) / cell
+    lo_y = (y - r - y0) / cell
+    hi_y = (y + r - y0) / cell
+    if not (hi_x >= 0.0 and hi_y >= 0.0 and lo_x < nx and lo_y < ny):
+        return 0, -1, 0, -1
+    return max(int(lo_x), 0), min(int(hi_x), nx - 1), max(int(lo_y), 0), min(int(hi_y), ny - 1)
+
+
 @compiled
-def first_side_hits(points, normals, probes, tol, vertices, owner, offsets, me, sd, ox, oy, cell, nx, ny):
+def first_side_hits(points, normals, probes, tol, vertices, owner, me, x0, y0, vcell, vnx, vny, start, entries,
+                    sd, ox, oy, cell, nx, ny):
     """Per point k and side (0: +normals[k], 1: -normals[k]), the index of the first of ``probes``
     (increasing distances, mm) whose probe point is outside the shape (the flat signed-distance grid
     ``sd``, nx x ny cells of ``cell`` mm from (ox, oy), bilinear as ``FieldGrid.distance``: < 0) or has
-    as its nearest vertex closer than ``tol`` one of another line than me[k]; len(probes) if none. The
-    candidates of point k are vertices[offsets[k]:offsets[k + 1]] (owners owner[...]): every vertex
-    within probes[-1] + tol of it, as a k-d tree's ball query gives them. The nearest-within-tol rule is
-    a k-d tree query's with an upper bound, one probe at a time, without building the probe points."""
+    as its nearest vertex closer than ``tol`` one of another line than me[k]; len(probes) if none.
+    ``vertices`` (owners ``owner``) are binned by ``point_cells`` (x0, y0, vcell, vnx, vny, start,
+    entries); of vertices at equal distance the lowest index is the nearest. The nearest-within-tol rule
+    is a k-d tree query's with an upper bound, one probe at a time, without building the probe points."""
     n = len(points)
     m = len(probes)
     out = np.full((2, n), m, dtype=np.int64)
@@ -275,17 +290,56 @@ def first_side_hits(points, normals, probes, tol, vertices, owner, offsets, me, 
                     out[side, k] = p
                     break
                 best = tol2
-                best_owner = -1
-                for c in range(offsets[k], offsets[k + 1]):
-                    dx = vertices[c, 0] - qx
-                    dy = vertices[c, 1] - qy
-                    d2 = dx * dx + dy * dy
-                    if d2 < best:
-                        best = d2
-                        best_owner = owner[c]
-                if best_owner >= 0 and best_owner != me[k]:
+                at = -1
+                i0, i1, j0, j1 = _cell_range(qx, qy, tol, x0, y0, vcell, vnx, vny)
+                for i in range(i0, i1 + 1):
+                    for j in range(j0, j1 + 1):
+                        c = i * vny + j
+                        for u in range(start[c], start[c + 1]):
+                            v = entries[u]
+                            dx = vertices[v, 0] - qx
+                            dy = vertices[v, 1] - qy
+                            d2 = dx * dx + dy * dy
+                            if d2 < best or (d2 == best and at >= 0 and v < at):
+                                best = d2
+                                at = v
+                if at >= 0 and owner[at] != me[k]:
                     out[side, k] = p
                     break
+    return out
+
+
+@compiled
+def far_own_vertex_within(points, line, at_end, radius, far, vertices, owner, arc, total,
+                          x0, y0, vcell, vnx, vny, start, entries):
+    """Per point k: whether a vertex of its own line ``line[k]`` lies within ``radius`` (inclusive) and
+    more than ``far`` along that line from the end the point continues (its last vertex if at_end[k],
+    else its first; ``arc``: each vertex's arc length from its line's start, ``total``: each line's
+    length). ``vertices`` binned by ``point_cells``."""
+    n = len(points)
+    out = np.zeros(n, dtype=np.bool_)
+    r2 = radius * radius
+    for k in range(n):
+        px, py, me = points[k, 0], points[k, 1], line[k]
+        i0, i1, j0, j1 = _cell_range(px, py, radius, x0, y0, vcell, vnx, vny)
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                c = i * vny + j
+                for u in range(start[c], start[c + 1]):
+                    v = entries[u]
+                    if owner[v] != me:
+                        continue
+                    dx = vertices[v, 0] - px
+                    dy = vertices[v, 1] - py
+                    if dx * dx + dy * dy <= r2:
+                        from_end = total[me] - arc[v] if at_end[k] else arc[v]
+                        if from_end > far:
+                            out[k] = True
+                            break
+                if out[k]:
+                    break
+            if out[k]:
+                break
     return out
 
 
@@ -571,6 +625,71 @@ def first_two_opt_gain(s, e, i, cand):
 
 
 @compiled
+def point_cells(points, cell):
+    """Bin ``points`` (n, 2) into square cells of side ``cell`` over their bounding box: (x0, y0, nx, ny,
+    start, entries), cell (i, j) holding ``entries[start[i * ny + j]:start[i * ny + j + 1]]`` in increasing
+    point order (a counting sort). For ``nearest_within``."""
+    n = points.shape[0]
+    x0, y0, x1, y1 = np.inf, np.inf, -np.inf, -np.inf
+    for k in range(n):
+        x0 = min(x0, points[k, 0])
+        y0 = min(y0, points[k, 1])
+        x1 = max(x1, points[k, 0])
+        y1 = max(y1, points[k, 1])
+    if n == 0:
+        x0, y0, x1, y1 = 0.0, 0.0, 0.0, 0.0
+    nx = int((x1 - x0) / cell) + 1
+    ny = int((y1 - y0) / cell) + 1
+    key = np.empty(n, dtype=np.int64)
+    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    for k in range(n):
+        key[k] = min(int((points[k, 0] - x0) / cell), nx - 1) * ny + min(int((points[k, 1] - y0) / cell), ny - 1)
+        start[key[k] + 1] += 1
+    for c in range(nx * ny):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    entries = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        entries[fill[key[k]]] = k
+        fill[key[k]] += 1
+    return x0, y0, nx, ny, start, entries
+
+
+@compiled
+def nearest_within(probes, bound, points, x0, y0, cell, nx, ny, start, entries):
+    """For each probe, the index of the nearest of ``points`` (binned by ``point_cells``) and its
+    distance, among those strictly closer than its ``bound``; (-1, inf) if none is (or the probe is NaN).
+
+    The answer is the exact nearest (squared distances as cKDTree compares them); of points at equal
+    distance the lowest index (a k-d tree returns whichever its traversal meets first). Only the cells
+    the disk of radius ``bound`` touches are read, so a bound near the points' spacing keeps it a few
+    dozen distances per probe."""
+    m = probes.shape[0]
+    index = np.full(m, -1, dtype=np.int64)
+    distance = np.full(m, np.inf)
+    for p in range(m):
+        px, py, b = probes[p, 0], probes[p, 1], bound[p]
+        if not b > 0.0:
+            continue
+        i0, i1, j0, j1 = _cell_range(px, py, b, x0, y0, cell, nx, ny)
+        best, at = b * b, -1
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                c = i * ny + j
+                for u in range(start[c], start[c + 1]):
+                    k = entries[u]
+                    dx = px - points[k, 0]
+                    dy = py - points[k, 1]
+                    d2 = dx * dx + dy * dy
+                    if d2 < best or (d2 == best and at >= 0 and k < at):
+                        best, at = d2, k
+        if at >= 0:
+            index[p] = at
+            distance[p] = math.sqrt(best)
+    return index, distance
+
+
+@compiled
 def crossing_owner_pairs(points, owner, cell):
     """Owner pairs (a, b), a < b, of segments of different owners that cross properly (each segment's
     end points strictly on opposite sides of the other; touching and collinear overlap do not count).
@@ -632,3 +751,30 @@ def crossing_owner_pairs(points, owner, cell):
                     found[m, 1] = max(owner[k], owner[q])
                     m += 1
     return found[:m].copy()
+
+
+class PointCells:
+    """The points of a set nearest to probes, within a bound: ``nearest`` answers as
+    ``cKDTree.query(probes, distance_upper_bound=bound)`` does (distance, index; index ``len(points)`` and
+    distance inf where no point is strictly within the bound), exactly, with ties to the lowest index.
+
+    A compiled scan of the square cells (side ``cell``, best near the largest bound) that the bound's disk
+    touches: the free-space probes ask for bounds of at most a spacing, where it answered the 40 x 13 mm
+    fold's 32 000 probes 2-4 x faster than the k-d tree on two threads, and builds faster too."""
+
+    def __init__(self, points: np.ndarray, cell: float) -> None:
+        self.points = np.ascontiguousarray(points, dtype=float)
+        self.cell = float(cell)
+        self.x0, self.y0, self.nx, self.ny, self.start, self.entries = point_cells(self.points, self.cell)
+
+    def nearest(self, probes: np.ndarray, bound) -> tuple[np.ndarray, np.ndarray]:
+        probes = np.ascontiguousarray(probes, dtype=float).reshape(-1, 2)
+        bound = np.ascontiguousarray(np.broadcast_to(np.asarray(bound, dtype=float), (len(probes),)))
+        index, distance = nearest_within(probes, bound, self.points, *self.binning)
+        return distance, np.where(index < 0, len(self.points), index)
+
+    @property
+    def binning(self) -> tuple:
+        """(x0, y0, cell, nx, ny, start, entries): the arguments the cell-list kernels take after the
+        points."""
+        return self.x0, self.y0, self.cell, self.nx, self.ny, self.start, self.entries

@@ -12,7 +12,8 @@ two half-extents e_left and e_right:
   difference of the spacing, which is most of the remaining holes and overlap (thin slivers);
 * constant width: ``bend`` fits normal shifts by least squares on the same seams (``neighbour_seams``).
 
-Lookups use a KD-tree of all vertices (densified to a quarter spacing), vectorised over vertices.
+Lookups scan a cell list of all vertices (``kernels.PointCells``; densified to a quarter spacing),
+vectorised over vertices.
 """
 from __future__ import annotations
 
@@ -22,10 +23,10 @@ import numpy as np
 import scipy.sparse as sparse
 from scipy.ndimage import gaussian_filter1d
 from scipy.sparse.linalg import cg
-from scipy.spatial import cKDTree
 
 from .fill import (ON_EDGE_RATIO, arc_lengths, densify, is_ring, line_owner, line_spans, revert_new_crossings,
                    stacked_tangents)
+from . import kernels
 from .grid import FieldGrid
 
 _SAMPLES = 8  # probes per side out to the cap; then bisection
@@ -96,9 +97,7 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
     dense = [densify(l, tree_step_ratio * spacing) for l in lines]
     owner = np.concatenate([np.full(len(d), k) for k, d in enumerate(dense)])
     all_dense = np.vstack(dense)
-    # unbalanced and uncompacted: builds in about half the time, same nearest distances (a tie between two
-    # vertices may resolve to the other one)
-    tree = cKDTree(all_dense, balanced_tree=False, compact_nodes=False)
+    cells = kernels.PointCells(all_dense, cap)
     # Outward tangents at line ends: space beyond another line's flat end is not that line's to paint,
     # so a probe whose nearest vertex is an end it has passed counts as free.
     outward = np.zeros_like(all_dense)
@@ -119,9 +118,8 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
             """Whether the probes at distances t from the vertices ``at`` (indices) are theirs to paint."""
             probe = verts[at] + t[:, None] * direction[at]
             # the vertex itself is t away (densify keeps every vertex), so nothing farther can be the
-            # nearest: the bound only prunes the search (same answer, 30 % faster on the 40 x 13 mm fold)
-            bound = float(t.max()) * (1.0 + 1e-9) + 1e-12 if len(t) else 0.0
-            _, idx = tree.query(probe, workers=-1, distance_upper_bound=bound)  # the same answer on every core count
+            # nearest: the bound only prunes the search
+            _, idx = cells.nearest(probe, t * (1.0 + 1e-9) + 1e-12)
             past_end = np.einsum("ij,ij->i", probe - all_dense[idx], outward[idx]) > 0.0
             return ((owner[idx] == vid[at]) | past_end) & (grid.distance(probe) > -outside_tolerance)
 
@@ -342,7 +340,7 @@ def neighbour_seams(lines: list[np.ndarray], extents, grid: FieldGrid, *, spacin
     owner = line_owner(lines)
     local = np.concatenate([np.arange(len(l)) for l in lines])
     n = len(verts)
-    tree = cKDTree(verts, balanced_tree=False, compact_nodes=False)  # (as in half_extents)
+    cells = kernels.PointCells(verts, 0.5 * spacing)
     along = np.flatnonzero(owner[:-1] == owner[1:])
     step = float(np.linalg.norm(verts[along + 1] - verts[along], axis=1).mean()) if len(along) else spacing
     self_reach = 2.0 * spacing  # a line's own vertices farther than this along it may be its neighbour
@@ -364,7 +362,7 @@ def neighbour_seams(lines: list[np.ndarray], extents, grid: FieldGrid, *, spacin
         probe = verts[i] + (2.0 * e[i])[:, None] * direction[i]
         # only a vertex nearer than half a spacing is kept, so the search is bounded there (same nearest
         # where one is that near; none found reads as index n, clamped, and is dropped by the distance)
-        dist, j = tree.query(probe, workers=-1, distance_upper_bound=0.5 * spacing)
+        dist, j = cells.nearest(probe, 0.5 * spacing)
         j = np.minimum(j, n - 1)
         other = (owner[j] != owner[i]) | (np.abs(local[j] - local[i]) * step > self_reach)
         keep = other & (dist < 0.5 * spacing)
