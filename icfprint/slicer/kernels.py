@@ -624,11 +624,17 @@ def first_two_opt_gain(s, e, i, cand):
     return -1
 
 
+@compiled(inline="always")
+def _point_cell(points, k, x0, y0, cell, nx, ny):
+    return min(int((points[k, 0] - x0) / cell), nx - 1) * ny + min(int((points[k, 1] - y0) / cell), ny - 1)
+
+
 @compiled
 def point_cells(points, cell):
     """Bin ``points`` (n, 2) into square cells of side ``cell`` over their bounding box: (x0, y0, nx, ny,
     start, entries), cell (i, j) holding ``entries[start[i * ny + j]:start[i * ny + j + 1]]`` in increasing
-    point order (a counting sort). For ``nearest_within``."""
+    point order. A counting sort placing points from the last, so no array but the two it returns (3 M
+    points in 4 M cells on a 100 x 100 mm pattern: 56 MB)."""
     n = points.shape[0]
     x0, y0, x1, y1 = np.inf, np.inf, -np.inf, -np.inf
     for k in range(n):
@@ -640,18 +646,17 @@ def point_cells(points, cell):
         x0, y0, x1, y1 = 0.0, 0.0, 0.0, 0.0
     nx = int((x1 - x0) / cell) + 1
     ny = int((y1 - y0) / cell) + 1
-    key = np.empty(n, dtype=np.int64)
     start = np.zeros(nx * ny + 1, dtype=np.int64)
     for k in range(n):
-        key[k] = min(int((points[k, 0] - x0) / cell), nx - 1) * ny + min(int((points[k, 1] - y0) / cell), ny - 1)
-        start[key[k] + 1] += 1
-    for c in range(nx * ny):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
+        start[_point_cell(points, k, x0, y0, cell, nx, ny)] += 1
+    for c in range(1, nx * ny):  # start[c]: the end of cell c, until the points are placed
+        start[c] += start[c - 1]
+    start[nx * ny] = n
     entries = np.empty(n, dtype=np.int64)
-    for k in range(n):
-        entries[fill[key[k]]] = k
-        fill[key[k]] += 1
+    for k in range(n - 1, -1, -1):
+        c = _point_cell(points, k, x0, y0, cell, nx, ny)
+        start[c] -= 1
+        entries[start[c]] = k
     return x0, y0, nx, ny, start, entries
 
 
