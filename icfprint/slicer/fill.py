@@ -1150,14 +1150,16 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
 
     if not lines:
         return []
-    ends, heads = [], []
-    for line in lines:
-        for end, prev in ((line[0], line[min(1, len(line) - 1)]), (line[-1], line[max(len(line) - 2, 0)])):
-            v = end - prev
-            n = np.hypot(v[0], v[1])
-            ends.append(end)
-            heads.append(v / n if n > 0 else v)
-    ends, heads = np.asarray(ends), np.asarray(heads)
+    # each line's first and last vertex (rows 2k, 2k + 1) and the unit heading out of it along its end
+    # segment (zero for a one-point line), all lines at once
+    points = np.vstack(lines)
+    sizes = np.array([len(l) for l in lines])
+    first, last = line_spans(sizes)
+    inward = np.minimum(sizes - 1, 1)
+    ends = np.stack([points[first], points[last]], axis=1).reshape(-1, 2)
+    v = ends - np.stack([points[first + inward], points[last - inward]], axis=1).reshape(-1, 2)
+    n = np.hypot(v[:, 0], v[:, 1])[:, None]
+    heads = np.divide(v, n, out=v.copy(), where=n > 0)
     samples = 24
     t = np.linspace(0.0, reach, samples + 1)[1:]
     probe = ends[:, None, :] + t[None, :, None] * heads[:, None, :]
