@@ -399,7 +399,8 @@ def test_point_cells_nearest_matches_a_kd_tree_and_breaks_ties_to_the_lowest_ind
     """PointCells.nearest against cKDTree.query with the same upper bounds: random points with random
     per-probe bounds (some probes far outside the points' box, one NaN), at three cell sizes, and a
     lattice where probes at cell-centre midpoints are equidistant from four points: there the lowest
-    index is returned (a k-d tree returns whichever its traversal meets first)."""
+    index is returned (a k-d tree returns whichever its traversal meets first). Points with NaN or
+    infinite coordinates are binned but never nearest."""
     from scipy.spatial import cKDTree
 
     from icfprint.slicer.kernels import PointCells
@@ -420,6 +421,14 @@ def test_point_cells_nearest_matches_a_kd_tree_and_breaks_ties_to_the_lowest_ind
         assert (i == len(points)).sum() > 100 and (i < len(points)).sum() > 1000
         d, i = cells.nearest(np.array([[np.nan, 1.0]]), 1.0)
         assert i[0] == len(points) and d[0] == np.inf
+    # points with NaN or infinite coordinates are binned (each exactly once) and never the nearest; an
+    # infinite bound reads every cell
+    odd = np.vstack([points, [[np.nan, 1.0], [2.0, np.inf], [-np.inf, -np.inf]]])
+    cells = PointCells(odd, 0.17)
+    assert np.array_equal(np.sort(cells.entries), np.arange(len(odd))) and cells.start[-1] == len(odd)
+    d, i = cells.nearest(probes, bound)
+    assert np.array_equal(i, np.where(ref_i == len(points), len(odd), ref_i)) and np.array_equal(d, ref_d)
+    assert np.array_equal(cells.nearest(probes[:50], np.inf)[1], tree.query(probes[:50])[1])
     lattice = np.stack(np.meshgrid(np.arange(6.0), np.arange(6.0), indexing="ij"), axis=-1).reshape(-1, 2) * 0.25
     lattice = lattice[rng.permutation(len(lattice))]
     mids = np.array([[0.125, 0.125], [0.625, 0.375], [1.125, 0.875]])

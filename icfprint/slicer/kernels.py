@@ -256,14 +256,19 @@ def stamp_disks_where(raster, i, j, di, dj, inner, where):
 @compiled(inline="always")
 def _cell_range(x, y, r, x0, y0, cell, nx, ny):
     """The cells (i0, i1, j0, j1, inclusive) of a ``point_cells`` list that the square of half-side r
-    about (x, y) touches; i1 < i0 if none (or a NaN coordinate)."""
+    about (x, y) touches; i1 < i0 if none (or a NaN coordinate; an infinite r or coordinate clamps)."""
     lo_x = (x - r - x0) / cell
     hi_x = (x + r - x0) / cell
     lo_y = (y - r - y0) / cell
     hi_y = (y + r - y0) / cell
     if not (hi_x >= 0.0 and hi_y >= 0.0 and lo_x < nx and lo_y < ny):
         return 0, -1, 0, -1
-    return max(int(lo_x), 0), min(int(hi_x), nx - 1), max(int(lo_y), 0), min(int(hi_y), ny - 1)
+    # each bound compared before the cast (an infinite one has no int)
+    i0 = int(lo_x) if lo_x > 0.0 else 0
+    j0 = int(lo_y) if lo_y > 0.0 else 0
+    i1 = int(hi_x) if hi_x < nx - 1 else nx - 1
+    j1 = int(hi_y) if hi_y < ny - 1 else ny - 1
+    return i0, i1, j0, j1
 
 
 @compiled
@@ -626,7 +631,12 @@ def first_two_opt_gain(s, e, i, cand):
 
 @compiled(inline="always")
 def _point_cell(points, k, x0, y0, cell, nx, ny):
-    return min(int((points[k, 0] - x0) / cell), nx - 1) * ny + min(int((points[k, 1] - y0) / cell), ny - 1)
+    """Flat ``point_cells`` cell of point k, clamped to the cells (a NaN coordinate to the first)."""
+    fx = (points[k, 0] - x0) / cell
+    fy = (points[k, 1] - y0) / cell
+    i = 0 if not fx >= 0.0 else (nx - 1 if fx >= nx - 1 else int(fx))  # compared before the cast: inf
+    j = 0 if not fy >= 0.0 else (ny - 1 if fy >= ny - 1 else int(fy))
+    return i * ny + j
 
 
 @compiled
@@ -634,15 +644,17 @@ def point_cells(points, cell):
     """Bin ``points`` (n, 2) into square cells of side ``cell`` over their bounding box: (x0, y0, nx, ny,
     start, entries), cell (i, j) holding ``entries[start[i * ny + j]:start[i * ny + j + 1]]`` in increasing
     point order. A counting sort placing points from the last, so no array but the two it returns (3 M
-    points in 4 M cells on a 100 x 100 mm pattern: 56 MB)."""
+    points in 4 M cells on a 100 x 100 mm pattern: 56 MB). The box is of the finite points; a point with
+    a NaN coordinate goes to a cell on the box's edge (it is no one's nearest: its distances are NaN)."""
     n = points.shape[0]
     x0, y0, x1, y1 = np.inf, np.inf, -np.inf, -np.inf
     for k in range(n):
-        x0 = min(x0, points[k, 0])
-        y0 = min(y0, points[k, 1])
-        x1 = max(x1, points[k, 0])
-        y1 = max(y1, points[k, 1])
-    if n == 0:
+        if math.isfinite(points[k, 0]) and math.isfinite(points[k, 1]):
+            x0 = min(x0, points[k, 0])
+            y0 = min(y0, points[k, 1])
+            x1 = max(x1, points[k, 0])
+            y1 = max(y1, points[k, 1])
+    if not x0 <= x1:  # no finite point
         x0, y0, x1, y1 = 0.0, 0.0, 0.0, 0.0
     nx = int((x1 - x0) / cell) + 1
     ny = int((y1 - y0) / cell) + 1
