@@ -461,3 +461,20 @@ def test_far_own_vertex_within_matches_a_brute_force_scan():
         got = kernels.far_own_vertex_within(points, line, at_end, radius, far, vertices, owner, arc, total,
                                             *kernels.PointCells(vertices, cell).binning)
         assert np.array_equal(got, expected)
+
+
+def test_total_turning_is_the_sum_of_the_turn_angles():
+    """On a circular arc of angle theta sampled at n points every turn is theta / (n - 1), so the total is
+    (n - 2) theta / (n - 1); on random walks it is numpy's sum of |arctan2(cross, dot)| (to 1e-12: numpy's
+    arctan2 is its own SIMD routine, 1 ulp off libm's in about one value in ten); under three points, 0."""
+    for n, theta in ((3, 0.3), (50, 2.0), (400, 7.0)):
+        s = np.linspace(0.0, theta, n)
+        arc = np.column_stack([np.cos(s), np.sin(s)]) * 0.7
+        assert kernels.total_turning(arc) == pytest.approx((n - 2) * theta / (n - 1), rel=1e-12)
+    rng = np.random.default_rng(5)
+    for n in (4, 9, 130, 131, 1000):
+        walk = np.cumsum(rng.normal(size=(n, 2)), axis=0)
+        d = np.diff(walk, axis=0)
+        turns = np.abs(np.arctan2(d[1:, 0] * d[:-1, 1] - d[1:, 1] * d[:-1, 0], np.einsum("ij,ij->i", d[1:], d[:-1])))
+        assert kernels.total_turning(walk) == pytest.approx(turns.sum(), rel=1e-12)
+    assert kernels.total_turning(np.zeros((2, 2))) == 0.0

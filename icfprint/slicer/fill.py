@@ -173,10 +173,8 @@ def _self_clearance(points: np.ndarray, radius: float) -> np.ndarray:
     valid = np.ones(len(points), dtype=bool)
     if len(points) < 4:
         return valid
-    d = np.diff(points, axis=0)
-    cross = d[1:, 0] * d[:-1, 1] - d[1:, 1] * d[:-1, 0]
-    turning = np.abs(np.arctan2(cross, np.einsum("ij,ij->i", d[1:], d[:-1])))
-    if turning.sum() < 0.5 * np.pi:  # a curve that turns less than a right angle cannot come back
+    turning = kernels.total_turning(np.ascontiguousarray(points, dtype=float))
+    if turning < 0.5 * np.pi:  # a curve that turns less than a right angle cannot come back
         return valid
     arc = arc_lengths(points)
     pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
@@ -190,7 +188,7 @@ def _self_clearance(points: np.ndarray, radius: float) -> np.ndarray:
     # itself is cut before the first segment that crosses an earlier one (to cross itself a polyline
     # must turn by more than pi). Run by run: the pairs above may have clipped a longer spiral's end and
     # left a loop in the part before (a 0.74 mm spiral of radius 0.09 mm, fuzz round 16).
-    if turning.sum() > np.pi:
+    if turning > np.pi:
         import shapely
 
         for a, b in valid_runs(valid):

@@ -568,6 +568,24 @@ def _pairwise_sum(values, n):
 
 
 @compiled
+def total_turning(polyline):
+    """Sum over interior vertices of the absolute turn angle (rad) between consecutive segments,
+    |atan2(cross, dot)| of the segment vectors, added as numpy adds (``fill._self_clearance``'s test of
+    whether a line can come back on itself, once per traced line)."""
+    n = len(polyline)
+    if n < 3:
+        return 0.0
+    turns = np.empty(n - 2)
+    for k in range(n - 2):
+        ax = polyline[k + 1, 0] - polyline[k, 0]
+        ay = polyline[k + 1, 1] - polyline[k, 1]
+        bx = polyline[k + 2, 0] - polyline[k + 1, 0]
+        by = polyline[k + 2, 1] - polyline[k + 1, 1]
+        turns[k] = abs(math.atan2(bx * ay - by * ax, bx * ax + by * ay))
+    return _pairwise_sum(turns, n - 2)
+
+
+@compiled
 def polyline_length(polyline):
     """Sum of a polyline's segment lengths, each sqrt(dx^2 + dy^2), added as numpy adds."""
     n = len(polyline)
