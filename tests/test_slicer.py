@@ -2016,3 +2016,20 @@ def test_two_opt_matches_a_plain_reference_on_random_tours():
         want = reference(lines, order, flipped)
         assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
         assert travel_length(lines, *got) <= travel_length(lines, order, flipped) + 1e-9
+
+
+@given(st.lists(st.booleans(), max_size=40))
+@hsettings(max_examples=200, deadline=None)
+def test_valid_runs_are_the_maximal_runs_of_true(flags):
+    """fill.valid_runs against a plain scan: every maximal run of True as (start, stop), in order (the
+    all-True shortcut included; nothing for an empty or all-False mask)."""
+    from icfprint.slicer.fill import valid_runs
+
+    expected, start = [], None
+    for k, flag in enumerate(flags + [False]):
+        if flag and start is None:
+            start = k
+        elif not flag and start is not None:
+            expected.append((start, k))
+            start = None
+    assert valid_runs(np.array(flags, dtype=bool)) == expected

@@ -160,6 +160,8 @@ def line_owner(lines: list[np.ndarray]) -> np.ndarray:
 
 def valid_runs(valid: np.ndarray) -> list[tuple[int, int]]:
     """(start, stop) index ranges of consecutive True values."""
+    if len(valid) and valid.all():  # most traced lines: one run, without the four array steps below
+        return [(0, len(valid))]
     padded = np.concatenate([[False], valid, [False]])
     edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
     return list(zip(edges[0::2].tolist(), edges[1::2].tolist()))
