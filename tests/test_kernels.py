@@ -121,6 +121,33 @@ def test_stamp_disks_where_is_the_inner_union_plus_the_outer_one_on_allowed_cell
     assert np.array_equal(raster, expected) and (large & ~where & ~small).any()
 
 
+def test_stamps_along_walks_skip_only_what_the_previous_disk_set():
+    """Centres a line's densely sampled cells give (steps of -2..2 cells, repeats, runs over the raster's
+    edges, jumps): each centre writes only what the previous disk did not set, and the rasters are still
+    exactly the unions (of the disk; of the inner disk plus the outer one on allowed cells), for two
+    disk radii and inner radii."""
+    rng = np.random.default_rng(12)
+    for trial in range(40):
+        nx, ny = 50, 44
+        steps = rng.integers(-2, 3, (300, 2))
+        steps[rng.random(300) < 0.02] = rng.integers(-20, 21, 2)  # a jump now and then
+        walk = np.cumsum(steps, axis=0) + [nx // 2, ny // 2]
+        i, j = walk[:, 0], walk[:, 1]
+        outer_r, inner_r = (4.2, 2.9) if trial % 2 else (6.6, 5.1)
+        di, dj = _disk_offsets(outer_r)
+        inner = di ** 2 + dj ** 2 <= inner_r ** 2
+        where = rng.random((nx, ny)) < 0.6
+        full, mixed = np.zeros((nx, ny), dtype=bool), np.zeros((nx, ny), dtype=bool)
+        kernels.stamp_disks(full, i, j, di, dj)
+        kernels.stamp_disks_where(mixed, i, j, di, dj, inner, where)
+        small, large = np.zeros_like(full), np.zeros_like(full)
+        for a, b in zip(i, j):
+            small[np.clip(a + di[inner], 0, nx - 1), np.clip(b + dj[inner], 0, ny - 1)] = True
+            large[np.clip(a + di, 0, nx - 1), np.clip(b + dj, 0, ny - 1)] = True
+        assert np.array_equal(full, large)
+        assert np.array_equal(mixed, small | (large & where))
+
+
 def test_first_side_hits_match_a_kd_tree_query_per_probe():
     """The gap probes: per point and side, the first probe outside the shape (the signed distance,
     bilinear, < 0) or whose nearest vertex within tol (a k-d tree query with that upper bound, one per
