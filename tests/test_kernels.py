@@ -456,6 +456,11 @@ def test_point_cells_nearest_matches_a_kd_tree_and_breaks_ties_to_the_lowest_ind
     d, i = cells.nearest(probes, bound)
     assert np.array_equal(i, np.where(ref_i == len(points), len(odd), ref_i)) and np.array_equal(d, ref_d)
     assert np.array_equal(cells.nearest(probes[:50], np.inf)[1], tree.query(probes[:50])[1])
+    # a cell far under the points' spacing (or none) is coarsened to at most four cells per point (or 2^16)
+    for tiny in (1e-9, 0.0):
+        cells = PointCells(points, tiny)
+        assert cells.nx * cells.ny <= max(4 * len(points), 1 << 16) and cells.cell > 0.0
+        assert np.array_equal(cells.nearest(probes, bound)[1], ref_i)
     lattice = np.stack(np.meshgrid(np.arange(6.0), np.arange(6.0), indexing="ij"), axis=-1).reshape(-1, 2) * 0.25
     lattice = lattice[rng.permutation(len(lattice))]
     mids = np.array([[0.125, 0.125], [0.625, 0.375], [1.125, 0.875]])
@@ -505,3 +510,44 @@ def test_total_turning_is_the_sum_of_the_turn_angles():
         turns = np.abs(np.arctan2(d[1:, 0] * d[:-1, 1] - d[1:, 1] * d[:-1, 0], np.einsum("ij,ij->i", d[1:], d[:-1])))
         assert kernels.total_turning(walk) == pytest.approx(turns.sum(), rel=1e-12)
     assert kernels.total_turning(np.zeros((2, 2))) == 0.0
+
+
+def test_blocked_vertex_within_matches_the_ball_query_rule():
+    """The link clearance test: a vertex within the radius of a probe blocks the link unless it belongs
+    to one of the two joined lines and lies within ``free_length`` of that line's joined end (the second
+    line decides if both are one). Against the numpy rule on every vertex, random lines, probes, ends and
+    both joined lines the same, at two cell sizes."""
+    rng = np.random.default_rng(21)
+    n_lines, per_line = 8, 60
+    vertices = rng.uniform(0.0, 3.0, (n_lines * per_line, 2))
+    owner = np.repeat(np.arange(n_lines), per_line)
+    arc = np.concatenate([np.sort(rng.uniform(0.0, 4.0, per_line)) for _ in range(n_lines)])
+    total = arc.reshape(n_lines, per_line)[:, -1] + 0.05
+    outcomes, same_line_outcomes = set(), set()
+    for trial in range(400):
+        probes = rng.uniform(0.0, 3.0, (rng.integers(1, 6), 2))
+        radius, free = rng.uniform(0.02, 0.3), rng.uniform(0.0, 4.0)
+        ea, eb = rng.integers(0, 2 * n_lines, 2)
+        v, o, s = vertices, owner, arc
+        if trial % 4 == 0:  # one line's two ends, and only that line's vertices (so its own rule decides)
+            eb = 2 * (ea // 2) + 1 - ea % 2
+            keep = owner == ea // 2
+            v, o, s = vertices[keep], owner[keep], arc[keep]
+        near = np.unique(np.flatnonzero((np.hypot(*(probes[:, None, :] - v[None]).transpose(2, 0, 1))
+                                         <= radius).any(axis=0)))
+        blocked = np.ones(len(near), dtype=bool)
+        for end in (ea, eb):
+            mine = o[near] == end // 2
+            along = total[end // 2] - s[near[mine]] if end % 2 else s[near[mine]]
+            blocked[mine] = along > free
+        expected = bool(blocked.any())
+        outcomes.add(expected)
+        if trial % 4 == 0 and len(near):
+            # the second end's rule, not the first's (they differ here)
+            same_line_outcomes.add((expected, bool((s[near] > free).any())))
+        for cell in (0.05, 0.4):
+            got = kernels.blocked_vertex_within(probes, radius, ea // 2, bool(ea % 2), eb // 2, bool(eb % 2), free,
+                                                np.ascontiguousarray(v), o, s, total,
+                                                *kernels.PointCells(v, cell).binning)
+            assert got == expected
+    assert outcomes == {True, False} and any(a != b for a, b in same_line_outcomes)

@@ -349,6 +349,39 @@ def far_own_vertex_within(points, line, at_end, radius, far, vertices, owner, ar
 
 
 @compiled
+def blocked_vertex_within(probes, radius, line_a, a_from_last, line_b, b_from_last, free_length, vertices, owner,
+                          arc, total, x0, y0, vcell, vnx, vny, start, entries):
+    """Whether a vertex lies within ``radius`` (inclusive) of one of ``probes`` that is not one of the two
+    joined lines' own vertices near their joined ends: a vertex of line ``line_b`` (or else of
+    ``line_a``) counts only if more than ``free_length`` along its line from that line's joined end (its
+    last vertex if ``b_from_last``, else its first; ``arc``: each vertex's arc length from its line's
+    start, ``total``: each line's length). ``vertices`` binned by ``point_cells``. Stops at the first."""
+    r2 = radius * radius
+    for p in range(len(probes)):
+        px, py = probes[p, 0], probes[p, 1]
+        i0, i1, j0, j1 = _cell_range(px, py, radius, x0, y0, vcell, vnx, vny)
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                c = i * vny + j
+                for u in range(start[c], start[c + 1]):
+                    v = entries[u]
+                    dx = vertices[v, 0] - px
+                    dy = vertices[v, 1] - py
+                    if not dx * dx + dy * dy <= r2:
+                        continue
+                    o = owner[v]
+                    if o == line_b:
+                        along = total[o] - arc[v] if b_from_last else arc[v]
+                    elif o == line_a:
+                        along = total[o] - arc[v] if a_from_last else arc[v]
+                    else:
+                        return True
+                    if along > free_length:
+                        return True
+    return False
+
+
+@compiled
 def first_blocked(raster, ox, oy, cell, base, direction, probes):
     """Per point k, the first of ``probes`` (increasing distances, mm) at which base[k] + probe x
     direction[k] falls on a set cell of the 2-D ``raster`` (cells of ``cell`` mm from (ox, oy), nearest
@@ -658,10 +691,11 @@ def _point_cell(points, k, x0, y0, cell, nx, ny):
 
 
 @compiled
-def point_cells(points, cell):
-    """Bin ``points`` (n, 2) into square cells of side ``cell`` over their bounding box: (x0, y0, nx, ny,
-    start, entries), cell (i, j) holding ``entries[start[i * ny + j]:start[i * ny + j + 1]]`` in increasing
-    point order. A counting sort placing points from the last, so no array but the two it returns (3 M
+def point_cells(points, cell, max_cells):
+    """Bin ``points`` (n, 2) into square cells of side ``cell`` over their bounding box: (x0, y0, cell,
+    nx, ny, start, entries), cell (i, j) holding ``entries[start[i * ny + j]:start[i * ny + j + 1]]`` in
+    increasing point order. The cell is doubled until there are at most ``max_cells`` (any cell size
+    gives the same answers, a tiny one only memory). A counting sort placing points from the last, so no array but the two it returns (3 M
     points in 4 M cells on a 100 x 100 mm pattern: 56 MB). The box is of the finite points; a point with
     a NaN coordinate goes to a cell on the box's edge (it is no one's nearest: its distances are NaN)."""
     n = points.shape[0]
@@ -674,6 +708,11 @@ def point_cells(points, cell):
             y1 = max(y1, points[k, 1])
     if not x0 <= x1:  # no finite point
         x0, y0, x1, y1 = 0.0, 0.0, 0.0, 0.0
+    if not cell > 0.0:
+        cell = 1.0
+    while (x1 - x0) / cell + 1.0 > max_cells or (y1 - y0) / cell + 1.0 > max_cells \
+            or ((x1 - x0) / cell + 1.0) * ((y1 - y0) / cell + 1.0) > max_cells:
+        cell *= 2.0
     nx = int((x1 - x0) / cell) + 1
     ny = int((y1 - y0) / cell) + 1
     start = np.zeros(nx * ny + 1, dtype=np.int64)
@@ -687,7 +726,7 @@ def point_cells(points, cell):
         c = _point_cell(points, k, x0, y0, cell, nx, ny)
         start[c] -= 1
         entries[start[c]] = k
-    return x0, y0, nx, ny, start, entries
+    return x0, y0, cell, nx, ny, start, entries
 
 
 @compiled
@@ -799,8 +838,10 @@ class PointCells:
 
     def __init__(self, points: np.ndarray, cell: float) -> None:
         self.points = np.ascontiguousarray(points, dtype=float)
-        self.cell = float(cell)
-        self.x0, self.y0, self.nx, self.ny, self.start, self.entries = point_cells(self.points, self.cell)
+        # at most four cells per point (and 65 536): a cell far under the points' spacing only costs memory
+        max_cells = float(max(4 * len(self.points), 1 << 16))
+        self.x0, self.y0, self.cell, self.nx, self.ny, self.start, self.entries = point_cells(
+            self.points, float(cell), max_cells)
 
     def nearest(self, probes: np.ndarray, bound) -> tuple[np.ndarray, np.ndarray]:
         probes = np.ascontiguousarray(probes, dtype=float).reshape(-1, 2)

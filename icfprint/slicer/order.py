@@ -14,7 +14,6 @@
 from __future__ import annotations
 
 import copy
-import itertools
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -82,19 +81,15 @@ def _end_headings(lines: list[np.ndarray]) -> np.ndarray:
 
 
 class _Vertices:
-    """All lines' vertices in one KD-tree, with each vertex's line and arc length from its line's start."""
+    """All lines' vertices binned in cells (``kernels.PointCells``, of about the clearance the links keep),
+    with each vertex's line and arc length from its line's start."""
 
-    def __init__(self, lines: list[np.ndarray]):
-        self.tree = cKDTree(np.vstack(lines))
+    def __init__(self, lines: list[np.ndarray], cell: float):
+        self.cells = kernels.PointCells(np.vstack(lines), cell)
         self.owner = line_owner(lines)
         self.arcs = [arc_lengths(l) for l in lines]
         self.arc = np.concatenate(self.arcs)
         self.total = np.array([a[-1] for a in self.arcs])
-
-    def from_end(self, vertices: np.ndarray, end: int) -> np.ndarray:
-        """Arc length from line end ``end`` (2k: start of line k, 2k + 1: its end) to each vertex."""
-        k = end // 2
-        return self.total[k] - self.arc[vertices] if end % 2 else self.arc[vertices]
 
 
 class _Segments:
@@ -264,16 +259,11 @@ def _link_is_clear(a: np.ndarray, b: np.ndarray, grid: FieldGrid, vertices: _Ver
     # "along" = centre within half the half-width, where over a quarter of the band is out
     if edge_half_width is not None and (dist < 0.5 * edge_half_width).mean() * length > edge_run_max_mm:
         return False
-    hits = np.fromiter(itertools.chain.from_iterable(vertices.tree.query_ball_point(pr[1:-1], clearance_mm)),
-                       dtype=np.intp)
-    if not len(hits):
-        return True
-    near_end = length + clearance_mm + trimmed_mm
-    blocked = np.ones(len(hits), dtype=bool)
-    for end in ends:
-        mine = vertices.owner[hits] == end // 2
-        blocked[mine] = vertices.from_end(hits[mine], end) > near_end
-    return not blocked.any()
+    (a_line, a_from_last), (b_line, b_from_last) = divmod(ends[0], 2), divmod(ends[1], 2)
+    return not kernels.blocked_vertex_within(np.ascontiguousarray(pr[1:-1]), clearance_mm, a_line, bool(a_from_last),
+                                             b_line, bool(b_from_last), length + clearance_mm + trimmed_mm,
+                                             vertices.cells.points, vertices.owner, vertices.arc, vertices.total,
+                                             *vertices.cells.binning)
 
 
 class _Chains:
@@ -360,7 +350,7 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
     n = len(lines)
     if n < 2:
         return list(lines), (list(widths) if widths is not None else None)
-    vertices = _Vertices(lines)
+    vertices = _Vertices(lines, clearance_mm)
     segments = _Segments(lines)
     ends = np.array([[l[0], l[-1]] for l in lines]).reshape(-1, 2)  # end 2k = start of k, 2k+1 = end of k
     # each end's heading once (an end is in many candidate pairs: ~50 per end on the 100 mm radial)
@@ -500,7 +490,7 @@ def splice_facing_ends(lines: list[np.ndarray], grid: FieldGrid, shape, *, spaci
           & (sideways <= SPLICE_LATERAL_RATIO * spacing) & (along >= -SPLICE_BEHIND_RATIO * spacing)
           & (trim <= SPLICE_TRIM_RATIO * spacing))
     # vertices a trim removes still count as lines for the clearance: a little conservative
-    vertices = _Vertices(lines)
+    vertices = _Vertices(lines, clearance_mm)
     arcs = vertices.arcs
     trimmed = [np.zeros(2) for _ in lines]  # arc length cut from (start, end) of each line
     cos_turn = np.cos(np.radians(SPLICE_TURN_DEG + SPLICE_TURN_SLACK_DEG))
