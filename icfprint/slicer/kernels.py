@@ -695,9 +695,10 @@ def point_cells(points, cell, max_cells):
     """Bin ``points`` (n, 2) into square cells of side ``cell`` over their bounding box: (x0, y0, cell,
     nx, ny, start, entries), cell (i, j) holding ``entries[start[i * ny + j]:start[i * ny + j + 1]]`` in
     increasing point order. The cell is doubled until there are at most ``max_cells`` (any cell size
-    gives the same answers, a tiny one only memory). A counting sort placing points from the last, so no array but the two it returns (3 M
-    points in 4 M cells on a 100 x 100 mm pattern: 56 MB). The box is of the finite points; a point with
-    a NaN coordinate goes to a cell on the box's edge (it is no one's nearest: its distances are NaN)."""
+    gives the same answers, a tiny one only costs memory). A counting sort placing points from the last,
+    so no array but the two it returns (3 M points in 4 M cells on a 100 x 100 mm pattern: 56 MB). The box
+    is of the finite points; a point with a NaN or infinite coordinate goes to a cell on the box's edge
+    (it is no one's nearest: its distances are NaN or infinite)."""
     n = points.shape[0]
     x0, y0, x1, y1 = np.inf, np.inf, -np.inf, -np.inf
     for k in range(n):
