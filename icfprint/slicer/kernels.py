@@ -297,17 +297,15 @@ def first_side_hits(points, normals, probes, tol, vertices, owner, me, x0, y0, v
                 best = tol2
                 at = -1
                 i0, i1, j0, j1 = _cell_range(qx, qy, tol, x0, y0, vcell, vnx, vny)
-                for i in range(i0, i1 + 1):
-                    for j in range(j0, j1 + 1):
-                        c = i * vny + j
-                        for u in range(start[c], start[c + 1]):
-                            v = entries[u]
-                            dx = vertices[v, 0] - qx
-                            dy = vertices[v, 1] - qy
-                            d2 = dx * dx + dy * dy
-                            if d2 < best or (d2 == best and at >= 0 and v < at):
-                                best = d2
-                                at = v
+                for i in range(i0, i1 + 1):  # a row's cells j0..j1 are one run of entries
+                    for u in range(start[i * vny + j0], start[i * vny + j1 + 1]):
+                        v = entries[u]
+                        dx = vertices[v, 0] - qx
+                        dy = vertices[v, 1] - qy
+                        d2 = dx * dx + dy * dy
+                        if d2 < best or (d2 == best and at >= 0 and v < at):
+                            best = d2
+                            at = v
                 if at >= 0 and owner[at] != me[k]:
                     out[side, k] = p
                     break
@@ -327,22 +325,18 @@ def far_own_vertex_within(points, line, at_end, radius, far, vertices, owner, ar
     for k in range(n):
         px, py, me = points[k, 0], points[k, 1], line[k]
         i0, i1, j0, j1 = _cell_range(px, py, radius, x0, y0, vcell, vnx, vny)
-        for i in range(i0, i1 + 1):
-            for j in range(j0, j1 + 1):
-                c = i * vny + j
-                for u in range(start[c], start[c + 1]):
-                    v = entries[u]
-                    if owner[v] != me:
-                        continue
-                    dx = vertices[v, 0] - px
-                    dy = vertices[v, 1] - py
-                    if dx * dx + dy * dy <= r2:
-                        from_end = total[me] - arc[v] if at_end[k] else arc[v]
-                        if from_end > far:
-                            out[k] = True
-                            break
-                if out[k]:
-                    break
+        for i in range(i0, i1 + 1):  # a row's cells j0..j1 are one run of entries
+            for u in range(start[i * vny + j0], start[i * vny + j1 + 1]):
+                v = entries[u]
+                if owner[v] != me:
+                    continue
+                dx = vertices[v, 0] - px
+                dy = vertices[v, 1] - py
+                if dx * dx + dy * dy <= r2:
+                    from_end = total[me] - arc[v] if at_end[k] else arc[v]
+                    if from_end > far:
+                        out[k] = True
+                        break
             if out[k]:
                 break
     return out
@@ -360,24 +354,22 @@ def blocked_vertex_within(probes, radius, line_a, a_from_last, line_b, b_from_la
     for p in range(len(probes)):
         px, py = probes[p, 0], probes[p, 1]
         i0, i1, j0, j1 = _cell_range(px, py, radius, x0, y0, vcell, vnx, vny)
-        for i in range(i0, i1 + 1):
-            for j in range(j0, j1 + 1):
-                c = i * vny + j
-                for u in range(start[c], start[c + 1]):
-                    v = entries[u]
-                    dx = vertices[v, 0] - px
-                    dy = vertices[v, 1] - py
-                    if not dx * dx + dy * dy <= r2:
-                        continue
-                    o = owner[v]
-                    if o == line_b:
-                        along = total[o] - arc[v] if b_from_last else arc[v]
-                    elif o == line_a:
-                        along = total[o] - arc[v] if a_from_last else arc[v]
-                    else:
-                        return True
-                    if along > free_length:
-                        return True
+        for i in range(i0, i1 + 1):  # a row's cells j0..j1 are one run of entries
+            for u in range(start[i * vny + j0], start[i * vny + j1 + 1]):
+                v = entries[u]
+                dx = vertices[v, 0] - px
+                dy = vertices[v, 1] - py
+                if not dx * dx + dy * dy <= r2:
+                    continue
+                o = owner[v]
+                if o == line_b:
+                    along = total[o] - arc[v] if b_from_last else arc[v]
+                elif o == line_a:
+                    along = total[o] - arc[v] if a_from_last else arc[v]
+                else:
+                    return True
+                if along > free_length:
+                    return True
     return False
 
 
@@ -748,16 +740,14 @@ def nearest_within(probes, bound, points, x0, y0, cell, nx, ny, start, entries):
             continue
         i0, i1, j0, j1 = _cell_range(px, py, b, x0, y0, cell, nx, ny)
         best, at = b * b, -1
-        for i in range(i0, i1 + 1):
-            for j in range(j0, j1 + 1):
-                c = i * ny + j
-                for u in range(start[c], start[c + 1]):
-                    k = entries[u]
-                    dx = px - points[k, 0]
-                    dy = py - points[k, 1]
-                    d2 = dx * dx + dy * dy
-                    if d2 < best or (d2 == best and at >= 0 and k < at):
-                        best, at = d2, k
+        for i in range(i0, i1 + 1):  # a row's cells j0..j1 are one run of entries
+            for u in range(start[i * ny + j0], start[i * ny + j1 + 1]):
+                k = entries[u]
+                dx = px - points[k, 0]
+                dy = py - points[k, 1]
+                d2 = dx * dx + dy * dy
+                if d2 < best or (d2 == best and at >= 0 and k < at):
+                    best, at = d2, k
         if at >= 0:
             index[p] = at
             distance[p] = math.sqrt(best)
