@@ -551,3 +551,39 @@ def test_blocked_vertex_within_matches_the_ball_query_rule():
                                                 *kernels.PointCells(v, cell).binning)
             assert got == expected
     assert outcomes == {True, False} and any(a != b for a, b in same_line_outcomes)
+
+
+def test_inclusive_radius_scans_keep_a_point_rounded_onto_a_cell_edge():
+    """A point one ulp inside the radius whose x - r rounds up onto a cell's edge: the cell range keeps
+    its cell (a millionth of a cell of slack), so the inclusive radius tests agree with
+    cKDTree.query_ball_point (without the slack, the point's cell was skipped). Cases built at random;
+    and a bounding box wider than a float can span is refused, not binned out of bounds."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(1)
+    built = 0
+    for _ in range(20000):
+        r = rng.uniform(0.05, 0.5)
+        x = rng.uniform(0.0, 2 * r)
+        below = np.nextafter(x - r, -np.inf)
+        if not (x - below) ** 2 <= r * r:
+            continue
+        for cell in (0.25, 0.125, 1.0, 0.5, 0.0625):
+            x0 = (x - r) - cell
+            if ((x - r) - x0) / cell >= 1.0 and int((below - x0) / cell) == 0:
+                break
+        else:
+            continue
+        points = np.array([[x0, 5.0], [below, 0.0], [x0 + 3.0, 5.0]])
+        cells = kernels.PointCells(points, cell)
+        owner, arc, total = np.array([1, 0, 1]), np.array([0.0, 10.0, 0.0]), np.array([10.0, 10.0])
+        probe = np.array([[x, 0.0]])
+        inside = 1 in cKDTree(points).query_ball_point(probe[0], r)
+        assert kernels.blocked_vertex_within(probe, r, 5, False, 6, False, 1.0, cells.points, owner, arc, total,
+                                             *cells.binning) == inside
+        assert kernels.far_own_vertex_within(probe, np.array([0]), np.array([False]), r, 1.0, cells.points, owner,
+                                             arc, total, *cells.binning)[0] == inside
+        built += 1
+    assert built > 0
+    with pytest.raises(ValueError, match="wider than a float"):
+        kernels.PointCells(np.array([[-1e308, 1e308], [1e308, -1e308]]), 0.1)

@@ -2033,3 +2033,21 @@ def test_valid_runs_are_the_maximal_runs_of_true(flags):
             expected.append((start, k))
             start = None
     assert valid_runs(np.array(flags, dtype=bool)) == expected
+
+
+@pytest.mark.parametrize("variable_width", [False, True])
+def test_a_shape_far_from_the_origin_slices_as_at_the_origin(variable_width):
+    """Coordinates of 100 m: a probe t from its vertex is t away only up to rounding that grows with the
+    coordinates, so the free-space probes' bound carries a slack relative to them (with a fixed 1e-12 mm
+    a probe found no vertex within it and the slice raised). A uniform field at the origin and 100 m away:
+    coverage and overlap within 0.5 %, director error within 0.05 deg (the lines differ by rounding,
+    which moves the variable-width recentring by micrometres: 98.61 / 0.57 / 0.62 against 98.58 / 0.58 /
+    0.64)."""
+    out = []
+    for corner in ((0.0, 0.0), (1e5, -1e5)):
+        shape = D.rect(size_mm=(4.0, 3.0), corner_mm=corner)
+        field = D.uniform(shape=shape, angle_rad=0.4)
+        q = slice_quality(slice_field(field, SliceSettings(variable_width=variable_width)), field)
+        out.append((q["coverage"], q["overlap"], q["angle_error_deg"]))
+    (c0, o0, e0), (c1, o1, e1) = out
+    assert abs(c1 - c0) < 0.005 and abs(o1 - o0) < 0.005 and abs(e1 - e0) < 0.05

@@ -1154,6 +1154,8 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
     # segment (zero for a one-point line), all lines at once
     points = np.vstack(lines)
     sizes = np.array([len(l) for l in lines])
+    if sizes.min() < 1:
+        raise ValueError("extend_to_boundary: a line without points")
     first, last = line_spans(sizes)
     inward = np.minimum(sizes - 1, 1)
     ends = np.stack([points[first], points[last]], axis=1).reshape(-1, 2)

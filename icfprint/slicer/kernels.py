@@ -257,10 +257,12 @@ def stamp_disks_where(raster, i, j, di, dj, inner, where):
 def _cell_range(x, y, r, x0, y0, cell, nx, ny):
     """The cells (i0, i1, j0, j1, inclusive) of a ``point_cells`` list that the square of half-side r
     about (x, y) touches; i1 < i0 if none (or a NaN coordinate; an infinite r or coordinate clamps)."""
-    lo_x = (x - r - x0) / cell
-    hi_x = (x + r - x0) / cell
-    lo_y = (y - r - y0) / cell
-    hi_y = (y + r - y0) / cell
+    # a millionth of a cell of slack: x - r rounded onto a cell's edge must not drop a point one ulp
+    # inside the radius (the radius tests are inclusive), which costs a row of cells once in a million
+    lo_x = (x - r - x0) / cell - 1e-6
+    hi_x = (x + r - x0) / cell + 1e-6
+    lo_y = (y - r - y0) / cell - 1e-6
+    hi_y = (y + r - y0) / cell + 1e-6
     if not (hi_x >= 0.0 and hi_y >= 0.0 and lo_x < nx and lo_y < ny):
         return 0, -1, 0, -1
     # each bound compared before the cast (an infinite one has no int)
@@ -701,6 +703,8 @@ def point_cells(points, cell, max_cells):
             y1 = max(y1, points[k, 1])
     if not x0 <= x1:  # no finite point
         x0, y0, x1, y1 = 0.0, 0.0, 0.0, 0.0
+    if not (math.isfinite(x1 - x0) and math.isfinite(y1 - y0)):
+        raise ValueError("point_cells: the points' bounding box is wider than a float can span")
     if not cell > 0.0:
         cell = 1.0
     while (x1 - x0) / cell + 1.0 > max_cells or (y1 - y0) / cell + 1.0 > max_cells \

@@ -98,6 +98,8 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
     owner = np.concatenate([np.full(len(d), k) for k, d in enumerate(dense)])
     all_dense = np.vstack(dense)
     cells = kernels.PointCells(all_dense, cap)
+    # the probe v + t n is t from v up to its rounding, which grows with the coordinates
+    slack = 1e-9 + 1e-12 * float(np.abs(all_dense).max(initial=0.0))
     # Outward tangents at line ends: space beyond another line's flat end is not that line's to paint,
     # so a probe whose nearest vertex is an end it has passed counts as free.
     outward = np.zeros_like(all_dense)
@@ -119,7 +121,7 @@ def half_extents(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, ca
             probe = verts[at] + t[:, None] * direction[at]
             # the vertex itself is t away (densify keeps every vertex), so nothing farther can be the
             # nearest: the bound only prunes the search
-            _, idx = cells.nearest(probe, t * (1.0 + 1e-9) + 1e-12)
+            _, idx = cells.nearest(probe, t * (1.0 + 1e-9) + slack)
             past_end = np.einsum("ij,ij->i", probe - all_dense[idx], outward[idx]) > 0.0
             return ((owner[idx] == vid[at]) | past_end) & (grid.distance(probe) > -outside_tolerance)
 
