@@ -515,8 +515,10 @@ def test_total_turning_is_the_sum_of_the_turn_angles():
 def test_blocked_vertex_within_matches_the_ball_query_rule():
     """The link clearance test: a vertex within the radius of a probe blocks the link unless it belongs
     to one of the two joined lines and lies within ``free_length`` of that line's joined end (the second
-    line decides if both are one). Against the numpy rule on every vertex, random lines, probes, ends and
-    both joined lines the same, at two cell sizes."""
+    line decides if both are one). Against the rule the old code applied to a k-d tree's ball query,
+    random lines, probes, ends and both joined lines the same, at two cell sizes."""
+    from scipy.spatial import cKDTree
+
     rng = np.random.default_rng(21)
     n_lines, per_line = 8, 60
     vertices = rng.uniform(0.0, 3.0, (n_lines * per_line, 2))
@@ -533,8 +535,8 @@ def test_blocked_vertex_within_matches_the_ball_query_rule():
             eb = 2 * (ea // 2) + 1 - ea % 2
             keep = owner == ea // 2
             v, o, s = vertices[keep], owner[keep], arc[keep]
-        near = np.unique(np.flatnonzero((np.hypot(*(probes[:, None, :] - v[None]).transpose(2, 0, 1))
-                                         <= radius).any(axis=0)))
+        # the vertices the replaced code saw: a k-d tree's ball query about each probe
+        near = np.unique(np.concatenate([cKDTree(v).query_ball_point(q, radius) for q in probes]).astype(np.intp))
         blocked = np.ones(len(near), dtype=bool)
         for end in (ea, eb):
             mine = o[near] == end // 2
