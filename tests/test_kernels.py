@@ -471,16 +471,23 @@ def test_point_cells_nearest_matches_a_kd_tree_and_breaks_ties_to_the_lowest_ind
         assert len(tied) == 4 and k == tied.min()
 
 
+def _random_lines(rng, n_lines, per_line, *, tail):
+    """Lines of random vertices in a 3 mm square for the cell-scan kernels: (vertices, owner, arc, total),
+    each line's arc lengths sorted random values up to 4 mm and its length ``tail`` beyond its last."""
+    vertices = rng.uniform(0.0, 3.0, (n_lines * per_line, 2))
+    owner = np.repeat(np.arange(n_lines), per_line)
+    arc = np.concatenate([np.sort(rng.uniform(0.0, 4.0, per_line)) for _ in range(n_lines)])
+    total = arc.reshape(n_lines, per_line)[:, -1] + tail
+    return vertices, owner, arc, total
+
+
 def test_far_own_vertex_within_matches_a_brute_force_scan():
     """The gap extension's own-line test: per point, whether a vertex of its own line lies within the
     radius and more than ``far`` along that line from the end the point continues, against numpy over
     every vertex; random lines (sorted arc lengths per line) and points, both ends, three cell sizes."""
     rng = np.random.default_rng(11)
-    n_lines, per_line = 15, 80
-    vertices = rng.uniform(0.0, 3.0, (n_lines * per_line, 2))
-    owner = np.repeat(np.arange(n_lines), per_line)
-    arc = np.concatenate([np.sort(rng.uniform(0.0, 4.0, per_line)) for _ in range(n_lines)])
-    total = arc.reshape(n_lines, per_line)[:, -1] + 0.1
+    n_lines = 15
+    vertices, owner, arc, total = _random_lines(rng, n_lines, 80, tail=0.1)
     points = rng.uniform(-0.2, 3.2, (500, 2))
     line = rng.integers(0, n_lines, 500)
     at_end = rng.random(500) < 0.5
@@ -520,11 +527,8 @@ def test_blocked_vertex_within_matches_the_ball_query_rule():
     from scipy.spatial import cKDTree
 
     rng = np.random.default_rng(21)
-    n_lines, per_line = 8, 60
-    vertices = rng.uniform(0.0, 3.0, (n_lines * per_line, 2))
-    owner = np.repeat(np.arange(n_lines), per_line)
-    arc = np.concatenate([np.sort(rng.uniform(0.0, 4.0, per_line)) for _ in range(n_lines)])
-    total = arc.reshape(n_lines, per_line)[:, -1] + 0.05
+    n_lines = 8
+    vertices, owner, arc, total = _random_lines(rng, n_lines, 60, tail=0.05)
     outcomes, same_line_outcomes = set(), set()
     for trial in range(400):
         probes = rng.uniform(0.0, 3.0, (rng.integers(1, 6), 2))
