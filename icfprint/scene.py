@@ -100,6 +100,8 @@ class SliceConfig:
     alternate_offset: bool = _f(True)
     serpentine: bool = _f(False, doc="join neighbouring lines that end on one edge by a U-turn along it: fewer "
                                      "starts and stops, but the turns run across the director")
+    radial_fan: bool = _f(True, doc="variable width on a radial pattern: straight rays from its centre whose "
+                                    "number doubles at fixed radii, so every ray narrows on both sides at once")
     bend_max_turn_deg: float | None = _f(None, min=0, max=45,
                                          doc="constant width: mean turn away from the director spent on even "
                                              "spacing; default 0.9 x the turn the field's splay asks for, "

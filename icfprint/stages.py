@@ -317,8 +317,9 @@ def slice_settings(scene: Scene):
     unset_is_default = {} if s.edge_max_error_deg is None else {"edge_max_error_deg": s.edge_max_error_deg}
     return SliceSettings(line_width_mm=s.line_width_mm, spacing_mm=s.spacing_mm, min_path_mm=s.min_path_mm,
                          variable_width=prints_variable_width(scene), width_range=s.width_range,
-                         alternate_offset=s.alternate_offset, serpentine=s.serpentine, layers=scene.layers,
-                         layer_height_mm=scene.layer_height_mm, bend_max_turn_deg=s.bend_max_turn_deg,
+                         alternate_offset=s.alternate_offset, serpentine=s.serpentine, radial_fan=s.radial_fan,
+                         layers=scene.layers, layer_height_mm=scene.layer_height_mm,
+                         bend_max_turn_deg=s.bend_max_turn_deg,
                          termination_ratio=s.termination_ratio, insert_ratio=s.insert_ratio,
                          splay_insert_ratio=s.splay_insert_ratio, gap_ratio=s.gap_ratio,
                          **unset_is_default)

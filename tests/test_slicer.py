@@ -377,15 +377,6 @@ def test_variable_width_meets_the_issue_targets_on_every_fold_template(fold_type
     assert q["angle_error_deg"] <= 1.0
 
 
-@pytest.mark.slow
-def test_variable_width_beats_vector_slicer_on_the_radial_disk():
-    field = D.radial(shape=D.disk(radius_mm=5.0))
-    _, q = _quality(field, variable_width=True)
-    assert q["coverage"] >= VS_RADIAL["coverage"] - 0.005
-    assert q["overlap"] <= 0.04
-    assert q["angle_error_deg"] <= 2.0
-
-
 def test_travel_is_ordered_better_than_as_traced():
     from icfprint.slicer.order import order_paths, travel_length
 

@@ -20,10 +20,14 @@ from .order import EDGE_RUN_RATIO, link_paths, order_paths, splice_facing_ends
 from .quality import PIXELS_PER_LINE, director_error_floor, paint, raster_metrics
 from .settings import SliceSettings
 from .bend import bend_lines, lines_bend_budget_deg
-from .spacing import variable_widths
+from .fan import fan_lines, plan_fan, radial_centre
+from .spacing import WIDTH_VERTEX_SPACING, variable_widths
 
 __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
 
+# x line width: the most a fan ray's width changes from one vertex to the next (``fan._vertex_radii``):
+# E per segment prints the mean width, so the taper is drawn in steps of at most 2 um at 0.2 mm
+FAN_WIDTH_CHANGE_RATIO = 0.01
 FOLLOW_EDGE_MAX_DETOUR_RATIO = 2.0  # x line width: the longest detour along the edge (fill.follow_the_edge)
 GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm lines)
 # An offset layer printing less than this x the even layer's length is not used: where the offset fits
@@ -67,14 +71,53 @@ def region_seams(field) -> list:
     return out
 
 
+def fan_centre(field, grid, settings: SliceSettings):
+    """The centre of ``field`` (sampled on ``grid``) if it is radial and printed as a fan of rays
+    (variable width, ``radial_fan``, the centre within the shape's convex hull), else None."""
+    import shapely
+
+    if not (settings.variable_width and settings.radial_fan):
+        return None
+    centre = radial_centre(grid)
+    if centre is None:
+        return None
+    point = shapely.Point(centre)
+    # Outside the shape's hull the rays sweep a narrow sector whose bounding edges they cross at grazing
+    # angles, where a flat bead end leaves a wedge unprinted (a 6 x 4 mm box 50 mm from the centre:
+    # 98.1 % coverage against the streamlines' 99.8 %, whose contour lines run along such edges).
+    if not field.shape.convex_hull.intersects(point):
+        return None
+    # A centre inside the shape nearer than min_path to its edge starts rays there that end sooner;
+    # streamlines run through the defect instead (a 5 mm disk centred 0.2 mm from its rim).
+    if field.shape.intersects(point) and field.shape.boundary.distance(point) < settings.min_path_mm:
+        return None
+    return centre
+
+
+def _fan_layer(field, settings: SliceSettings, centre, phase: float):
+    """A radial field's rays and widths (``fan``); ``phase`` turns them by that fraction of the outer
+    level's angle between rays (0.5 on offset layers: between the even layer's outer rays)."""
+    s = settings
+    narrowest, widest = (v * s.line_width_mm for v in s.width_range)
+    fan = plan_fan(field.shape, centre, narrowest=narrowest, widest=widest, min_path=s.min_path_mm)
+    return fan_lines(fan, field.shape, phase=phase, narrowest=narrowest, widest=widest,
+                     step=WIDTH_VERTEX_SPACING * s.spacing_mm, min_path=s.min_path_mm, shortest=s.line_width_mm,
+                     max_width_change=FAN_WIDTH_CHANGE_RATIO * s.line_width_mm)
+
+
 def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None, seed_shift=None,
-                progress=None) -> LayerPaths:
-    """One layer: its polylines (each (n, 2)) and widths ((n,)) in print order, and the bend's budget."""
+                progress=None, fan_phase: float = 0.0) -> LayerPaths:
+    """One layer: its polylines (each (n, 2)) and widths ((n,)) in print order, and the bend's budget.
+    A radial field at variable width is printed as a fan (``fan_centre``), turned by ``fan_phase``."""
     _check_field(field)
     s = settings
     if grid is None:
         grid = sample_field(field, cell_mm=s.spacing_mm / GRID_CELLS_PER_SPACING,
                             margin_mm=2.0 * max(s.spacing_mm, s.line_width_mm))
+    centre = fan_centre(field, grid, s)
+    if centre is not None:
+        lines, widths = _fan_layer(field, s, centre, fan_phase)
+        return _linked_layer(field, s, grid, lines, widths, budget=None)
     lines = fill_streamlines(grid, field.shape, spacing=s.spacing_mm, line_width=s.line_width_mm,
                              min_path=s.min_path_mm, termination_ratio=s.termination,
                              insert_ratio=s.insertion, edge_max_error_deg=s.edge_max_error_deg,
@@ -104,6 +147,12 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                                max_mean_turn_deg=budget, min_path=s.min_path_mm,
                                to_edges=seed_shift is None)
         widths = [np.full(len(l), s.line_width_mm) for l in lines]
+    return _linked_layer(field, s, grid, lines, widths, budget=budget)
+
+
+def _linked_layer(field, s: SliceSettings, grid, lines, widths, *, budget) -> LayerPaths:
+    """The layer's lines joined by links into paths, lengthened to min_path, kept on the shape, and in
+    print order."""
     chains, chain_widths = link_paths(lines, grid, link_max_mm=s.link_max_mm,
                                       link_max_error_deg=s.link_max_error_deg,
                                       clearance_mm=s.termination * s.spacing_mm, widths=widths,
@@ -243,6 +292,8 @@ def offset_layer(field, settings: SliceSettings, grid, even, progress=None):
     even layer itself where that does not fit (a strip narrower than about two lines has no room for
     the offset: the offset slice failed or printed two 0.15 mm stubs on a 0.25 mm strip). The offset
     layer is kept if it prints at least ``OFFSET_MIN_LENGTH_RATIO`` of the even layer's length."""
+    if fan_centre(field, grid, settings) is not None:
+        return slice_layer(field, settings, grid=grid, progress=progress, fan_phase=0.5)
     try:
         lock = HalfSpacingLock(even.lines, settings.spacing_mm)
         odd = slice_layer(field, settings, grid=grid, initial_seeds=offset_seeds(even.lines, settings.spacing_mm),

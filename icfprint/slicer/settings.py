@@ -75,6 +75,8 @@ class SliceSettings:
       between the link and the director along it stays below this; ``link_max_mm`` -- the longest link.
     * ``serpentine`` -- also join neighbouring lines that end on the same edge by a U-turn link along it
       (``order.link_paths``): far fewer starts and stops, but each turn runs across the director.
+    * ``radial_fan`` -- variable width on a radial field (a +1 splay defect, ``fan.radial_centre``):
+      print straight rays whose number doubles at fixed radii (``fan``) instead of streamlines.
     * ``bend_max_turn_deg`` -- constant width: the traced lines are bent towards an even spacing
       (``bend.bend_lines``), adding at most this angle to the director on average (length-weighted mean
       of the segments' own turn less the director's turn across the move); 0 prints the streamlines
@@ -98,6 +100,7 @@ class SliceSettings:
     link_max_error_deg: float = 20.0
     link_max_mm: float = 2.0
     serpentine: bool = False
+    radial_fan: bool = True
     bend_max_turn_deg: float | None = None  # None: 0.9 x the splay's turn, within 0.8-2.7 deg
 
     @property
@@ -165,8 +168,10 @@ class SliceSettings:
         if not (isinstance(self.min_path_mm, (int, float)) and math.isfinite(self.min_path_mm)
                 and self.min_path_mm >= 0.0):
             raise ValueError(f"slice.min_path_mm must be a number >= 0, got {self.min_path_mm!r}")
-        if not all(isinstance(v, bool) for v in (self.variable_width, self.alternate_offset, self.serpentine)):
-            raise ValueError("slice.variable_width, slice.alternate_offset and slice.serpentine must be booleans")
+        if not all(isinstance(v, bool) for v in (self.variable_width, self.alternate_offset, self.serpentine,
+                                                 self.radial_fan)):
+            raise ValueError("slice.variable_width, slice.alternate_offset, slice.serpentine and slice.radial_fan "
+                             "must be booleans")
         try:
             low, high = (float(v) for v in self.width_range)
         except (TypeError, ValueError):

@@ -1,0 +1,323 @@
+"""Variable-width paths for a radial director field: straight rays from the +1 defect, their number
+doubling at fixed radii.
+
+Why not the streamlines of ``fill``: with variable width, the two neighbours of a line that starts
+between them must each give up half their width at once. Greedy seeding starts such lines at staggered
+radii, so a line between two starts is narrowed on one side only; a bead cannot be off-centre on its
+path, so the line either overlaps the new one or moves sideways, off the director
+(``spacing.recentre``). The 5 mm radial disk printed 99.52 % / 2.93 % / 1.37 deg (coverage / overlap /
+error) that way. In a fan whose new rays all start at one radius per level, every ray narrows on both
+sides at once: nothing moves sideways, and the bands tile the shape apart from the width steps.
+
+Geometry, for a centre c and N rays at angles 2 pi (j + phase) / N (j = 0 .. N - 1):
+
+* level k holds the n_k = N / 2^k rays with 2^k dividing j, down to the core level, whose rays start
+  at c (n_k odd, or 2);
+* where level k is the finest present, rays are 2 pi / n_k apart, and the band of width
+  W = 2 r tan(pi / n_k) (``band_width``) reaches the bisectors of the gaps on both sides: the bands
+  tile the plane;
+* the rays new at level k start where the coarser level's bands reach twice the narrowest width w_lo,
+  r_k = w_lo / tan(pi / n_{k+1}) (``Fan.start_radii``): they start at w_lo, and their neighbours step
+  down from 2 w_lo to w_lo there (over ``WIDTH_STEP_MM``, centred on r_k).
+
+N is chosen (``plan_fan``) to minimise the metric's error floor (``quality.director_error_floor``):
+a band of width W whose director turns at 1 / r across it scores W / (4 r) = tan(pi / n_k) / 2 on
+level k, so the floor is the area-weighted sum of that over the levels. Allowed are the N whose widest
+band in the shape is at most the widest width, whose core has at most ``FAN_MAX_CORE_RAYS`` rays, and
+whose new rays rarely need an early start to reach min_path before the edge (``ray_starts``). On a disk
+of radius R centred on c the floor is (w_lo / 4R)(1 + 2x^2) / x for a top level that starts at x R:
+least, 0.97 deg at 0.12 mm and R = 5 mm, for x = 1 / sqrt 2.
+
+A ray runs along the director exactly, so the fan is used only where the field is radial to round-off
+(``radial_centre``), and only at variable width: at constant width the spacing within a level varies
+by 2 x, which one width cannot follow.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..director import wrap_line_angle
+from .grid import FieldGrid
+
+# The most rays that meet at the centre: the core's rays overlap each other within
+# w_lo / (2 tan(pi / m)) of it (35 um for 3 rays at 0.12 mm, 0.25 mm for 7).
+FAN_MAX_CORE_RAYS = 7
+# rad: the largest angle between the director and the ray from the fitted centre that still counts as
+# radial. The grid holds an analytic field to round-off (1e-15); a radial pattern loaded from pixels is
+# interpolated between them (errors of 1e-3 and more) and is sliced as streamlines.
+RADIAL_TOLERANCE_RAD = 1e-6
+# mm: where new rays start, their neighbours' width steps down over this length, centred on the start
+# (linear between two vertices: a jump cannot be drawn). The step's hole and overlap are two triangles
+# of about WIDTH_STEP_MM x w_lo / 8 each per neighbour; 10 um is ten times the shortest step a path keeps.
+WIDTH_STEP_MM = 0.01
+# Fraction of the shape's area: how much early-started ray (length x narrowest width) a fan may have
+# before a fan with fewer early starts is preferred over a lower error floor (``plan_fan``).
+FAN_MAX_EARLY_AREA = 0.01
+
+
+@dataclass(frozen=True)
+class Fan:
+    """A fan of rays: ``level_counts`` n_0 = N > n_1 > ... (the core last); the rays new at level k
+    start at ``start_radii[k]`` from ``centre`` (the core's at 0)."""
+    centre: tuple[float, float]
+    level_counts: tuple[int, ...]
+    start_radii: tuple[float, ...]
+
+    @property
+    def rays(self) -> int:
+        return self.level_counts[0]
+
+    def level_of(self, ray: int) -> int:
+        """The level at which ray ``ray`` (0 .. N - 1) first appears: the coarsest level holding it."""
+        level = 0
+        while level + 1 < len(self.level_counts) and ray % (self.rays // self.level_counts[level + 1]) == 0:
+            level += 1
+        return level
+
+    def count_at(self, radius: np.ndarray) -> np.ndarray:
+        """How many rays are present at each radius (the finest level whose rays have started)."""
+        radius = np.asarray(radius, dtype=float)
+        count = np.full(radius.shape, self.level_counts[-1])
+        for n, start in zip(self.level_counts[-2::-1], self.start_radii[-2::-1]):
+            count = np.where(radius >= start, n, count)
+        return count
+
+
+def band_width(radius: np.ndarray, rays: np.ndarray) -> np.ndarray:
+    """Width (mm) of a ray's band reaching the bisectors of its gaps, at ``radius`` from the centre of
+    ``rays`` evenly spread rays: 2 r tan(pi / n) (for n = 2, one line through the centre: unbounded)."""
+    rays = np.asarray(rays)
+    half_gap = np.pi / rays
+    return np.where(rays > 2, 2.0 * np.asarray(radius) * np.tan(np.minimum(half_gap, 0.5 * np.pi - 1e-12)), np.inf)
+
+
+def radial_centre(grid: FieldGrid, *, tolerance_rad: float = RADIAL_TOLERANCE_RAD) -> tuple[float, float] | None:
+    """The centre c of the field sampled on ``grid`` if the director at every inside cell points along
+    the line from c (a radial field, any shape, c inside it or not), else None.
+
+    c is the least-squares meeting point of the director lines through the cell centres; the test is then
+    the angle between each director and the direction from c, at the cells farther than a cell from c
+    (at c itself the director is a convention)."""
+    i, j = np.nonzero(grid.inside)
+    if len(i) < 3:
+        return None
+    points = np.stack([grid.origin[0] + grid.cell_mm * i, grid.origin[1] + grid.cell_mm * j], axis=1)
+    psi = 0.5 * np.arctan2(grid.s2[i, j], grid.c2[i, j])
+    normal = np.stack([-np.sin(psi), np.cos(psi)], axis=1)  # c lies on the director line: normal . (c - p) = 0
+    # centred on the cells' mean, so that the normal equations do not lose digits to the coordinates
+    mean = points.mean(axis=0)
+    rel = points - mean
+    a = normal.T @ normal
+    b = normal.T @ np.einsum("ij,ij->i", normal, rel)
+    # directors all (nearly) parallel: no meeting point (a uniform field)
+    if np.linalg.cond(a) > 1e12:
+        return None
+    centre = np.linalg.solve(a, b)
+    away = rel - centre
+    far = np.hypot(away[:, 0], away[:, 1]) > grid.cell_mm
+    if not far.any():
+        return None
+    off = wrap_line_angle(psi[far] - np.arctan2(away[far, 1], away[far, 0]))
+    if np.max(np.abs(off)) > tolerance_rad:
+        return None
+    return (float(centre[0] + mean[0]), float(centre[1] + mean[1]))
+
+
+def _odd_part(n: int) -> int:
+    while n % 2 == 0:
+        n //= 2
+    return n
+
+
+def fan_levels(rays: int, narrowest: float) -> tuple[tuple[int, ...], tuple[float, ...]]:
+    """(level_counts, start_radii) of a fan of ``rays`` rays (>= 2) at narrowest width ``narrowest``."""
+    counts = [rays]
+    while counts[-1] % 2 == 0 and counts[-1] > 2:
+        counts.append(counts[-1] // 2)
+    # the rays new at level k start where level k + 1's bands are 2 x narrowest wide
+    starts = [narrowest / math.tan(math.pi / counts[k + 1]) if counts[k + 1] > 2 else 0.0
+              for k in range(len(counts) - 1)]
+    return tuple(counts), tuple(starts) + (0.0,)
+
+
+def _disk_areas(shape, centre, radii) -> dict:
+    """Area of ``shape`` within each radius of ``centre`` (inf: the whole shape)."""
+    import shapely
+
+    point = shapely.Point(centre)
+    return {r: (shape.area if not math.isfinite(r) else 0.0 if r <= 0.0
+                else shapely.intersection(shape, point.buffer(r, quad_segs=64)).area) for r in set(radii)}
+
+
+def fan_error_floor(shape, centre, level_counts, start_radii) -> float:
+    """The fan's error floor (rad, area-weighted over ``shape``): tan(pi / n_k) / 2 on the annulus where
+    level k is the finest present (a core of 2 rays, one line: pi / 4, the metric's cap)."""
+    outer = (math.inf,) + tuple(start_radii[:-1])
+    areas = _disk_areas(shape, centre, outer + tuple(start_radii))
+    total = 0.0
+    for n, lo, hi in zip(level_counts, start_radii, outer):
+        floor = 0.5 * math.tan(math.pi / n) if n > 2 else 0.25 * math.pi
+        total += floor * (areas[hi] - areas[lo])
+    return total / shape.area
+
+
+def _farthest(shape, centre) -> float:
+    """The largest distance from ``centre`` to a point of ``shape`` (a polygon's farthest point is a vertex)."""
+    import shapely
+
+    return float(np.max(np.hypot(*(shapely.get_coordinates(shape) - np.asarray(centre, dtype=float)).T)))
+
+
+def plan_fan(shape, centre, *, narrowest: float, widest: float, min_path: float) -> Fan:
+    """The fan of least error floor (``fan_error_floor``) over ``shape`` whose bands stay within
+    [narrowest, widest] (mm), among ray counts whose core has at most ``FAN_MAX_CORE_RAYS`` rays and
+    whose rays ``ray_starts`` starts early for min_path over at most ``FAN_MAX_EARLY_AREA`` of the shape
+    (length started early x narrowest; if none does, the least such area). An early start puts a ray
+    where its level's bands are narrower than the narrowest: a 2 mm disk's least-floor fan (80 rays,
+    from 1.525 mm) started its 40 outer rays 0.53 mm early and overlapped 7.5 % (48 rays: 0.4 %)."""
+    far = _farthest(shape, centre)
+    # the top level's widest band, 2 far tan(pi / N), must fit; beyond `high` the top level starts
+    # outside the shape (its start radius narrowest / tan(2 pi / N) exceeds `far`)
+    low = max(2, math.ceil(math.pi / math.atan(widest / (2.0 * far))))
+    high = max(low, math.ceil(2.0 * math.pi / math.atan(narrowest / far)))
+    candidates = [n for n in range(low, high + 1) if _odd_part(n) <= FAN_MAX_CORE_RAYS]
+    if not candidates:  # the next power of two above `low` always qualifies
+        candidates = [2 ** math.ceil(math.log2(low))]
+    scored = []
+    for n in candidates:
+        counts, radii = fan_levels(n, narrowest)
+        fan = Fan(centre=(float(centre[0]), float(centre[1])), level_counts=counts, start_radii=radii)
+        pieces = ray_pieces(shape, centre, 2.0 * np.pi * np.arange(n) / n, far + 1.0)
+        level_starts = np.array([radii[fan.level_of(j)] for j in range(n)])
+        early = level_starts - ray_starts(fan, pieces, min_path=min_path, widest=widest)
+        early_area = float(np.sum(early[np.isfinite(early) & (early > 0.0)])) * narrowest / shape.area
+        scored.append((max(early_area, FAN_MAX_EARLY_AREA), fan_error_floor(shape, centre, counts, radii), fan))
+    return min(scored, key=lambda t: t[:2])[2]
+
+
+def ray_pieces(shape, centre, angles: np.ndarray, far: float) -> list[list[tuple[float, float]]]:
+    """Per ray from ``centre`` at each of ``angles``, the radii (entry, exit) of its stretches inside
+    ``shape`` out to ``far``, outwards."""
+    import shapely
+
+    c = np.asarray(centre, dtype=float)
+    u = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    rays = shapely.linestrings(np.stack([np.broadcast_to(c, u.shape), c + far * u], axis=1))
+    parts, ray = shapely.get_parts(shapely.intersection(rays, shape), return_index=True)
+    lines = shapely.get_type_id(parts) == 1  # LineStrings (a ray touching a vertex gives a Point)
+    parts, ray = parts[lines], ray[lines]
+    radii = [np.einsum("ij,ij->i", shapely.get_coordinates(shapely.get_point(parts, k)) - c, u[ray])
+             for k in (0, -1)]
+    entry, exit_ = np.minimum(*radii), np.maximum(*radii)
+    out: list[list[tuple[float, float]]] = [[] for _ in angles]
+    for j, a, b in zip(ray.tolist(), entry.tolist(), exit_.tolist()):
+        if b > a:
+            out[j].append((a, b))
+    return [sorted(p) for p in out]
+
+
+def ray_starts(fan: Fan, pieces, *, min_path: float, widest: float) -> np.ndarray:
+    """Per ray, the radius from which it is printed: its level's (``Fan.start_radii``), except where the
+    stretch of the shape it would start in leaves it shorter than ``min_path`` (a new ray near the edge
+    would print a stub). There it is left out of that stretch if its neighbours can cover the gap without
+    it (their bands, twice as wide apart, stay within ``widest`` out to the stretch's exit: no
+    sideways mismatch, which an earlier start brings), else it starts ``min_path`` before the exit (not
+    before the ray enters the shape). Left out, it starts at its next stretch's entry (inf: none)."""
+    starts = np.array([fan.start_radii[fan.level_of(j)] for j in range(fan.rays)])
+    for j, stretches in enumerate(pieces):
+        level = fan.level_of(j)
+        for entry, exit_ in stretches:
+            if not (entry < starts[j] < exit_ and exit_ - starts[j] < min_path):
+                continue
+            if band_width(exit_, fan.level_counts[level] // 2) <= widest:
+                later = [e for e, _ in stretches if e > exit_]
+                starts[j] = min(later) if later else np.inf
+            else:
+                starts[j] = max(entry, exit_ - min_path)
+    return starts
+
+
+def _nearest_started(starts: np.ndarray, ray: int, step: int) -> np.ndarray:
+    """Running minimum of the start radii of the rays ray + step, ray + 2 step, ... (step = +-1), over at
+    most half the fan: entry d - 1 is the radius beyond which a ray within d places has started."""
+    n = len(starts)
+    return np.minimum.accumulate(starts[(ray + step * np.arange(1, n // 2 + 1)) % n])
+
+
+def ray_widths(radii: np.ndarray, ray: int, starts: np.ndarray, *, narrowest: float, widest: float) -> np.ndarray:
+    """Widths (mm) of ray ``ray``'s vertices at ``radii``: r (tan(g_l / 2) + tan(g_r / 2)), g the angles
+    to the nearest started ray on either side (``band_width`` where both are equal), clamped to
+    [narrowest, widest]."""
+    n = len(starts)
+    total = np.zeros(len(radii))
+    for step in (-1, 1):
+        reach = _nearest_started(starts, ray, step)
+        # first d whose running minimum is <= r: the nearest started ray is d places away
+        places = np.searchsorted(-reach, -np.asarray(radii), side="left") + 1
+        half_gap = np.minimum(np.pi * places / n, 0.5 * np.pi - 1e-9)
+        total += np.asarray(radii) * np.tan(half_gap)
+    return np.clip(total, narrowest, widest)
+
+
+def _width_steps(ray: int, starts: np.ndarray) -> np.ndarray:
+    """The radii at which ray ``ray``'s nearest started neighbour on either side changes."""
+    steps = [np.unique(_nearest_started(starts, ray, step)) for step in (-1, 1)]
+    return np.unique(np.concatenate(steps))
+
+
+def fan_lines(fan: Fan, shape, *, phase: float, narrowest: float, widest: float, step: float, min_path: float,
+              shortest: float, max_width_change: float) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The fan's rays clipped to ``shape`` (one line per stretch inside it, from the centre outwards,
+    starting at ``ray_starts``), vertices at most ``step`` apart and ``max_width_change`` in width
+    (``_vertex_radii``), and their widths per vertex (``ray_widths``). Ray j lies at angle
+    2 pi (j + phase) / N. Stretches shorter than ``shortest`` (the line width; a ray grazing a corner)
+    are left out: a bead shorter than it is wide is a blob."""
+    centre = np.asarray(fan.centre, dtype=float)
+    angles = 2.0 * np.pi * (np.arange(fan.rays) + phase) / fan.rays
+    pieces = ray_pieces(shape, centre, angles, _farthest(shape, centre) + 1.0)
+    starts = ray_starts(fan, pieces, min_path=min_path, widest=widest)
+    lines, widths = [], []
+    for j, (angle, stretches) in enumerate(zip(angles, pieces)):
+        u = np.array([math.cos(angle), math.sin(angle)])
+        steps_at = None
+        for entry, exit_ in stretches:
+            a = max(entry, starts[j])
+            if exit_ - a < shortest:
+                continue
+            if steps_at is None:
+                steps_at = _width_steps(j, starts)
+
+            def width(r, j=j):
+                return ray_widths(r, j, starts, narrowest=narrowest, widest=widest)
+
+            radii = _vertex_radii(a, exit_, step, steps_at, width, max_width_change)
+            lines.append(centre + radii[:, None] * u)
+            widths.append(width(radii))
+    return lines, widths
+
+
+def _vertex_radii(a: float, b: float, step: float, steps_at, width, max_change: float) -> np.ndarray:
+    """Radii of a ray piece's vertices from ``a`` to ``b``: a pair ``WIDTH_STEP_MM`` apart centred on
+    each radius in ``steps_at`` inside the piece (where its width steps), and between them evenly
+    spaced vertices at most ``step`` apart and close enough that ``width`` (radii -> widths) changes by
+    at most ``max_change`` from one to the next. A printer meters one width per segment: the band
+    between two vertices is as wide as their mean, not the taper the rays' widths follow (with 0.05 mm
+    segments the radial disk's read-back coverage fell 0.4 % under the tapered raster's)."""
+    half = 0.5 * WIDTH_STEP_MM
+    inside = []
+    for r in sorted(r for r in steps_at if a + 2.0 * WIDTH_STEP_MM < r < b - 2.0 * WIDTH_STEP_MM):
+        # steps nearer than two step lengths (both neighbours' rays starting at about one radius) are one
+        if not inside or r - inside[-1] >= 2.0 * WIDTH_STEP_MM:
+            inside.append(r)
+    bounds = [a] + [x for r in inside for x in (r - half, r + half)] + [b]
+    # stretches between the steps: (a, r1 - half), (r1 + half, r2 - half), ..., (rk + half, b), each
+    # evenly divided; the segment from one stretch's end to the next one's start is a step
+    out = []
+    for lo, hi in zip(bounds[0::2], bounds[1::2]):
+        change = abs(float(width(np.array([hi]))[0] - width(np.array([lo]))[0]))
+        n = max(1, math.ceil((hi - lo) / step), math.ceil(change / max_change))
+        out.append(np.linspace(lo, hi, n + 1))
+    return np.concatenate(out)

@@ -1,0 +1,325 @@
+"""The radial fan (variable width on a +1 splay defect): centre detection, the tiling of its bands, the
+levels, the error floor it is planned by, and the printed result against the issue's targets."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import assume, given, settings as hsettings, strategies as st
+from shapely.geometry import LineString
+
+from icfprint import director as D
+from icfprint.slicer import SliceSettings, fan_centre, sample_field, slice_field, slice_quality
+from icfprint.slicer.fan import (Fan, band_width, fan_error_floor, fan_levels, plan_fan, radial_centre,
+                                 ray_widths)
+from test_slicer import SHORT_PATH_END_TOL, _short_paths_touch_boundary
+
+LO, HI = 0.12, 0.28  # the default width range at 0.2 mm lines
+
+
+def _grid(field):
+    return sample_field(field, cell_mm=0.05, margin_mm=0.4)  # as slice_layer samples it at 0.2 mm
+
+
+@pytest.mark.parametrize("shape, centre", [
+    (D.disk(radius_mm=5.0), (0.0, 0.0)),
+    (shapely.box(-3.0, -4.0, 7.0, 6.0), (0.0, 0.0)),
+    (shapely.box(3.0, -2.0, 8.0, 2.0), (0.0, 0.0)),  # the centre outside the shape
+    (D.disk(radius_mm=3.0, centre_mm=(1.0, 2.0)), (0.5, 1.7)),
+])
+def test_radial_centre_is_found_in_any_shape(shape, centre):
+    found = radial_centre(_grid(D.radial(shape=shape, centre_mm=centre)))
+    assert found == pytest.approx(centre, abs=1e-9)
+
+
+def test_radial_centre_moves_with_the_pattern():
+    moved = D.rigid_transform(D.radial(shape=D.disk(radius_mm=2.0), centre_mm=(0.3, 0.0)),
+                              angle_rad=0.7, offset_mm=(5.0, -2.0))
+    c, s = math.cos(0.7), math.sin(0.7)
+    assert radial_centre(_grid(moved)) == pytest.approx((5.0 + 0.3 * c, -2.0 + 0.3 * s), abs=1e-9)
+
+
+def _custom(angle, shape):
+    return D.DirectorField(regions=(D.DirectorRegion(polygon=shape, angle=angle, label="custom"),), name="custom")
+
+
+@pytest.mark.parametrize("make", [
+    lambda: D.azimuthal(shape=D.disk(radius_mm=5.0)),
+    lambda: D.uniform(shape=D.disk(radius_mm=5.0), angle_rad=0.3),
+    lambda: D.arc_strip(length_mm=10.0, width_mm=2.0),
+    # a spiral: 0.1 rad off radial everywhere
+    lambda: _custom(lambda x, y: np.arctan2(y, x) + 0.1, D.disk(radius_mm=5.0)),
+    # radial but for a 1e-4 rad ripple: not within the 1e-6 rad the fan needs
+    lambda: _custom(lambda x, y: np.arctan2(y, x) + 1e-4 * np.sin(3.0 * x), D.disk(radius_mm=5.0)),
+    # radial at pixel centres, interpolated between them
+    lambda: D.from_grid(theta=np.arctan2(*np.meshgrid(np.linspace(-4.75, 4.75, 20), np.linspace(-4.75, 4.75, 20),
+                                                      indexing="xy")[::-1]).T,
+                        mask=np.ones((20, 20), bool), pixel_mm=0.5, origin_mm=(-4.75, -4.75)),
+])
+def test_radial_centre_is_none_for_fields_that_are_not_radial(make):
+    assert radial_centre(_grid(make())) is None
+
+
+@pytest.mark.parametrize("rays", [3, 6, 48, 192])
+def test_bands_of_evenly_spread_rays_meet_on_the_bisectors(rays):
+    """Independent geometry: the corner of ray 0's band at radius r (half the width along its normal)
+    lies on the bisector between ray 0 and ray 1, so neighbouring bands abut with neither gap nor
+    overlap."""
+    for r in (0.1, 1.0, 4.0):
+        corner = np.array([r, 0.5 * float(band_width(r, rays))])
+        bisector = np.array([math.cos(math.pi / rays), math.sin(math.pi / rays)])
+        assert abs(corner[0] * bisector[1] - corner[1] * bisector[0]) < 1e-12  # cross product: on the line
+
+
+def test_each_level_starts_where_the_coarser_bands_are_twice_the_narrowest():
+    counts, starts = fan_levels(192, LO)
+    assert counts == (192, 96, 48, 24, 12, 6, 3)
+    assert starts[-1] == 0.0 and all(a > b for a, b in zip(starts, starts[1:]))
+    for k in range(len(counts) - 1):
+        assert float(band_width(starts[k], counts[k + 1])) == pytest.approx(2 * LO, rel=1e-12)
+        # the new level's bands: tan(x) = tan(2x) (1 - tan^2 x) / 2, a little under the narrowest
+        fine = float(band_width(starts[k], counts[k]))
+        assert LO * (1.0 - math.tan(math.pi / counts[k]) ** 2) - 1e-12 <= fine <= LO
+
+
+def test_fan_count_at_follows_the_levels():
+    counts, starts = fan_levels(40, LO)  # 40, 20, 10, 5
+    fan = Fan(centre=(0.0, 0.0), level_counts=counts, start_radii=starts)
+    radii = np.array([0.0, starts[2] - 1e-9, starts[2], starts[1], starts[0] + 1.0])
+    assert fan.count_at(radii).tolist() == [5, 5, 10, 20, 40]
+    # level k holds the rays j with 2^k | j: 40 (all), 20 (even), 10 (j % 4 == 0), 5 (j % 8 == 0)
+    assert [fan.level_of(j) for j in (0, 8, 5, 10, 20, 2, 1)] == [3, 3, 0, 1, 2, 1, 0]
+
+
+@pytest.mark.parametrize("shape, centre", [
+    (D.disk(radius_mm=5.0), (0.0, 0.0)),
+    (shapely.box(-3.0, -4.0, 7.0, 6.0), (0.5, 0.2)),
+])
+def test_fan_error_floor_matches_a_direct_integration(shape, centre):
+    """Against the mean over a 0.01 mm grid of points in the shape of tan(pi / n(r)) / 2, n(r) the rays
+    present at the point's radius: the grid sum's error is of the order of a cell over the shape's size
+    (0.01 / 5), so 0.5 % is ample."""
+    fan = plan_fan(shape, centre, narrowest=LO, widest=HI, min_path=1.0)
+    x0, y0, x1, y1 = shape.bounds
+    x, y = np.meshgrid(np.arange(x0, x1, 0.01) + 0.005, np.arange(y0, y1, 0.01) + 0.005)
+    x, y = x.ravel(), y.ravel()
+    keep = shapely.contains_xy(shape, x, y)
+    n = fan.count_at(np.hypot(x[keep] - centre[0], y[keep] - centre[1]))
+    direct = np.mean(np.where(n > 2, 0.5 * np.tan(np.pi / n), 0.25 * np.pi))
+    assert fan_error_floor(shape, centre, fan.level_counts, fan.start_radii) == pytest.approx(direct, rel=5e-3)
+
+
+def test_the_planned_fan_on_a_disk_is_near_its_closed_form_optimum():
+    """A disk of radius R centred on the defect, top level from x R: floor (w_lo / 4R)(1 + 2 x^2) / x for
+    small angles, least at x = 1 / sqrt 2: w_lo / (sqrt 2 R) = 0.97 deg at 0.12 mm, R = 5 mm. The planned
+    (whole) ray count lands within 1 % of it, and no allowed count does better."""
+    shape = D.disk(radius_mm=5.0)
+    fan = plan_fan(shape, (0.0, 0.0), narrowest=LO, widest=HI, min_path=1.0)
+    best = LO / (math.sqrt(2.0) * 5.0)
+    floor = fan_error_floor(shape, (0.0, 0.0), fan.level_counts, fan.start_radii)
+    assert floor == pytest.approx(best, rel=0.01)
+    for n in range(112, 262):
+        counts, starts = fan_levels(n, LO)
+        if counts[-1] <= 7 and band_width(5.0, n) <= HI:
+            assert fan_error_floor(shape, (0.0, 0.0), counts, starts) >= floor - 1e-15
+
+
+def test_ray_widths_reach_the_bisectors_to_the_nearest_started_rays():
+    """Against a brute-force scan: at each radius, the angle to the first ray on either side that has
+    started there; the band reaches the bisector on both sides, r (tan(g_l / 2) + tan(g_r / 2))."""
+    rng = np.random.default_rng(3)
+    n = 24
+    starts = rng.uniform(0.0, 3.0, n)
+    starts[::6] = 0.0
+    radii = np.linspace(0.05, 4.0, 40)
+    for ray in range(n):
+        expected = []
+        for r in radii:
+            half_gaps = []
+            for step in (-1, 1):
+                d = next(d for d in range(1, n) if starts[(ray + step * d) % n] <= r)
+                half_gaps.append(math.pi * d / n)
+            expected.append(r * sum(math.tan(g) for g in half_gaps))
+        got = ray_widths(radii, ray, starts, narrowest=0.0, widest=np.inf)
+        assert got == pytest.approx(np.array(expected), rel=1e-12)
+
+
+def _fan_slice(field, layers=1, **kw):
+    tp = slice_field(field, SliceSettings(variable_width=True, layers=layers, **kw))
+    return tp, slice_quality(tp, field)
+
+
+@pytest.mark.slow
+def test_the_fan_meets_the_variable_width_targets_on_the_radial_disk():
+    """Issue 6's variable-width targets (coverage >= 99.5 %, overlap <= 2 %, error <= 1 deg; measured
+    99.99 / 0.11 / 0.96 on both layers, the streamlines' 99.52 / 2.90 / 1.37), no path under 1 mm, and no
+    pile-up at the defect: within 0.4 mm of it the bands printed (length x width) cover at most 1.3 x
+    its area, a pile-up of every ray would be 60 x (measured 1.0: the core's 3 rays overlap within 35 um)."""
+    field = D.radial(shape=D.disk(radius_mm=5.0))
+    tp, q = _fan_slice(field, layers=2)
+    for layer in (0, 1):
+        q = slice_quality(tp, field, layer=layer)
+        assert q["coverage"] >= 0.995 and q["overlap"] <= 0.02 and q["angle_error_deg"] <= 1.0, q
+        assert q["min_path_mm"] >= 1.0
+        painted = 0.0
+        for p in np.flatnonzero(tp.layer == layer):
+            seg, start = tp.path(p), tp.starts[p]
+            width = 0.5 * (tp.width_mm[start:tp.starts[p + 1] - 1] + tp.width_mm[start + 1:tp.starts[p + 1]])
+            mid = 0.5 * (seg[1:] + seg[:-1])
+            inner = np.linalg.norm(mid, axis=1) < 0.4
+            painted += (np.linalg.norm(np.diff(seg, axis=0), axis=1) * width)[inner].sum()
+        assert painted <= 1.3 * math.pi * 0.4 ** 2
+
+
+def test_the_streamlines_still_slice_a_radial_disk_at_variable_width_when_asked():
+    """radial_fan = false: the streamlines, as before the fan (measured 99.52 / 2.90 / 1.37)."""
+    field = D.radial(shape=D.disk(radius_mm=5.0))
+    _, q = _fan_slice(field, radial_fan=False)
+    assert q["coverage"] >= 0.99 and q["overlap"] <= 0.04 and q["angle_error_deg"] <= 2.0
+
+
+def test_fan_rays_follow_the_director_exactly():
+    """Every ray's vertices lie on the line from the centre at its angle (to round-off), and what the
+    slice prints follows the director but for the links between rays (under 2 % of the length)."""
+    from icfprint.slicer.fan import fan_lines
+
+    centre = np.array([0.4, -0.2])
+    field = D.radial(shape=D.disk(radius_mm=3.0), centre_mm=tuple(centre))
+    fan = plan_fan(field.shape, centre, narrowest=LO, widest=HI, min_path=1.0)
+    lines, widths = fan_lines(fan, field.shape, phase=0.25, narrowest=LO, widest=HI, step=0.05, min_path=1.0,
+                              shortest=0.2, max_width_change=0.002)
+    rays_seen = set()
+    for line in lines:
+        away = line - centre
+        angle = np.arctan2(away[-1, 1], away[-1, 0])
+        j = int(round(np.mod(angle / (2 * np.pi) * fan.rays - 0.25, fan.rays))) % fan.rays
+        rays_seen.add(j)
+        expected = 2 * np.pi * (j + 0.25) / fan.rays
+        off = away[:, 0] * np.sin(expected) - away[:, 1] * np.cos(expected)
+        assert np.abs(off).max() < 1e-12
+    # every ray that starts nearer the centre than the nearest edge (2.55 mm) is printed
+    assert rays_seen >= {j for j in range(fan.rays) if fan.start_radii[fan.level_of(j)] < 2.5}
+    tp, _ = _fan_slice(field)
+    exact = tp.director_error_rad < 1e-9
+    lengths = tp.segment_lengths()
+    assert lengths[exact].sum() >= 0.98 * lengths.sum()
+
+
+@pytest.mark.parametrize("name, shape, centre", [
+    ("annulus", D.disk(radius_mm=5.0).difference(D.disk(radius_mm=1.5)), (0.0, 0.0)),
+    ("disk with a hole", D.disk(radius_mm=5.0).difference(D.disk(radius_mm=1.0, centre_mm=(2.5, 0.0))), (0.0, 0.0)),
+    ("L shape", shapely.box(0, 0, 6, 6).difference(shapely.box(3, 3, 6, 6)), (2.0, 2.0)),
+    ("square off centre", shapely.box(-3, -4, 7, 6), (0.0, 0.0)),
+])
+def test_fan_paths_on_holes_and_concave_corners(name, shape, centre):
+    """Inside the shape, widths in range, no path crossing another or itself, short paths only where the
+    shape cuts them, and better than the streamlines on overlap and error (measured: annulus 99.97 /
+    0.04 / 0.74 against 99.64 / 2.23 / 1.08; disk with a hole 99.82 / 0.18 / 0.95 against 99.42 / 2.74 /
+    1.38; L 98.20 / 2.12 / 1.48 against 98.50 / 4.00 / 2.18; square 99.58 / 0.22 / 0.82 against 99.04 /
+    2.78 / 1.29). Coverage on the L is 0.3 % under the streamlines': rays cross its inner edges at
+    grazing angles, where a flat bead end leaves a wedge."""
+    field = D.radial(shape=shape, centre_mm=centre)
+    assert fan_centre(field, _grid(field), SliceSettings(variable_width=True)) == pytest.approx(centre, abs=1e-9)
+    tp, q = _fan_slice(field)
+    _, q_lines = _fan_slice(field, radial_fan=False)
+    assert q["overlap"] < q_lines["overlap"] and q["angle_error_deg"] < q_lines["angle_error_deg"]
+    assert q["coverage"] > q_lines["coverage"] - 0.005
+    assert tp.width_mm.min() >= LO - 1e-12 and tp.width_mm.max() <= HI + 1e-12
+    assert shapely.distance(shape, shapely.points(tp.points)).max() < 1e-6
+    lines = [LineString(tp.path(p)) for p in range(tp.n_paths)]
+    assert all(l.is_simple for l in lines)
+    tree = shapely.STRtree(lines)
+    for i, j in tree.query(lines, predicate="intersects").T:
+        if i < j:
+            # rays that meet at the defect touch there, and nowhere else
+            where = lines[i].intersection(lines[j])
+            assert where.geom_type == "Point" and where.distance(shapely.Point(centre)) < 1e-9, (i, j, where)
+    assert _short_paths_touch_boundary(tp, field, 1.0, tol=SHORT_PATH_END_TOL)
+
+
+@pytest.mark.parametrize("field, why", [
+    (D.radial(shape=shapely.box(50.0, 0.0, 56.0, 4.0)), "centre outside the shape's hull"),
+    (D.radial(shape=D.disk(radius_mm=5.0), centre_mm=(4.8, 0.0)), "centre within min_path of the edge"),
+    (D.radial(shape=D.disk(radius_mm=0.3)), "centre within min_path of the edge"),
+])
+def test_the_streamlines_slice_where_a_fan_would_print_worse(field, why):
+    """Outside the hull the rays graze the sector's edges (fan 98.1 % coverage on the far box against the
+    streamlines' 99.8 %); a defect near the edge would start rays that end within min_path."""
+    settings = SliceSettings(variable_width=True)
+    assert fan_centre(field, _grid(field), settings) is None, why
+    a = slice_field(field, settings)
+    b = slice_field(field, SliceSettings(variable_width=True, radial_fan=False))
+    assert np.array_equal(a.points, b.points) and np.array_equal(a.width_mm, b.width_mm)
+
+
+def test_radial_fan_is_a_scene_key_on_by_default():
+    import tomllib
+
+    from icfprint.scene import SceneError, dump_scene, scene_from_dict
+    from icfprint.stages import slice_settings
+
+    assert slice_settings(scene_from_dict({})).radial_fan is True
+    off = scene_from_dict({"slice": {"radial_fan": False}})
+    assert slice_settings(off).radial_fan is False
+    assert scene_from_dict(tomllib.loads(dump_scene(off)), base_dir=off.base_dir) == off
+    with pytest.raises(SceneError, match="slice.radial_fan"):
+        scene_from_dict({"slice": {"radial_fan": "yes"}})
+    with pytest.raises(ValueError, match="slice.radial_fan"):
+        SliceSettings(radial_fan=1)
+
+
+def test_constant_width_never_uses_the_fan():
+    field = D.radial(shape=D.disk(radius_mm=5.0))
+    assert fan_centre(field, _grid(field), SliceSettings()) is None
+
+
+def test_alternate_layers_turn_the_fan_by_half_its_outer_spacing():
+    field = D.radial(shape=D.disk(radius_mm=3.0))
+    tp = slice_field(field, SliceSettings(variable_width=True, layers=2))
+    grid = _grid(field)
+    fan = plan_fan(field.shape, fan_centre(field, grid, SliceSettings(variable_width=True)), narrowest=LO, widest=HI,
+                   min_path=1.0)
+
+    def phases(layer):
+        ends = [tp.path(p) for p in range(tp.n_paths) if tp.layer[p] == layer]
+        angles = np.concatenate([np.arctan2(e[:, 1], e[:, 0])[np.hypot(e[:, 0], e[:, 1]) > 2.9] for e in ends])
+        return np.mod(angles / (2.0 * np.pi / fan.rays), 1.0)
+
+    assert np.allclose(np.minimum(phases(0), 1.0 - phases(0)), 0.0, atol=1e-6)
+    assert np.allclose(phases(1), 0.5, atol=1e-6)
+
+
+@hsettings(max_examples=12, deadline=None)
+@given(radius=st.floats(2.0, 6.0), cx=st.floats(-0.5, 0.5), cy=st.floats(-0.5, 0.5),
+       hole=st.floats(0.0, 0.8), line=st.sampled_from([0.2, 0.3]))
+def test_fan_invariants_over_disks_with_holes(radius, cx, cy, hole, line):
+    """Random disks (the defect off their centre, an optional hole beside it, two line widths): widths in
+    the range, vertices in the shape, short paths only where the shape cuts them, and no worse than the
+    streamlines on coverage and overlap (0.5 % of slack), nor on error unless at its own floor (0.1 deg
+    of slack: on a 2.27 mm disk the streamlines score 2.20 deg by leaving 0.7 % of the disk unprinted,
+    the fan 2.25 on its floor of 2.26 with all of it printed; measured on 2 mm disks with
+    the defect 0.5 mm off centre: fan 98.97 / 3.97 / 2.28, streamlines 98.96 / 4.97 / 2.64: rays of a
+    level that would start too near the near rim start early or not at all, beside neighbours that
+    then print off-centre in their gaps)."""
+    shape = D.disk(radius_mm=radius)
+    if hole > 0.0:
+        # a hole's edge nearer the defect than min_path makes the slicer print streamlines instead
+        hx = cx + 1.1 + hole
+        assume(hx + hole < radius - 0.2)
+        shape = shape.difference(D.disk(radius_mm=hole, centre_mm=(hx, cy)))
+    field = D.radial(shape=shape, centre_mm=(cx, cy))
+    settings = SliceSettings(variable_width=True, line_width_mm=line, spacing_mm=line)
+    assert fan_centre(field, _grid(field), settings) is not None
+    tp = slice_field(field, settings)
+    q = slice_quality(tp, field)
+    lines = slice_field(field, SliceSettings(variable_width=True, line_width_mm=line, spacing_mm=line,
+                                             radial_fan=False))
+    q_lines = slice_quality(lines, field)
+    assert tp.width_mm.min() >= 0.6 * line - 1e-12 and tp.width_mm.max() <= 1.4 * line + 1e-12
+    assert shapely.distance(shape, shapely.points(tp.points)).max() < 1e-6
+    assert q["coverage"] >= q_lines["coverage"] - 0.005, (q, q_lines)
+    assert q["overlap"] <= q_lines["overlap"] + 0.005, (q, q_lines)
+    assert q["angle_error_deg"] <= max(q_lines["angle_error_deg"], q["angle_error_floor_deg"]) + 0.1, (q, q_lines)
+    assert _short_paths_touch_boundary(tp, field, 1.0, tol=SHORT_PATH_END_TOL, line_width=line)
