@@ -9,9 +9,11 @@ minus the bed origin written in the header. The painter is written apart from
 read-back width (constant along the segment, as E per segment prints it; the slicer's rasteriser
 interpolates widths between vertices) plus the round join's sector on the outer side of each turn, a
 pixel counted once per path (no path here comes back over itself), the error at a pixel the mean over
-the segments covering it. Measured differences on the three cases below (and on the odd layer of
-the two with two layers): coverage up to 0.13 %, overlap 0.11 %, spill 0.03 %, error 0.01 deg. The
-tolerances (0.3 %, 0.3 %, 0.2 %, 0.05 deg) leave 2-7 times that for the pixel phase, which moves small
+the segments covering it. Measured differences on the four cases below (and on the odd layer of
+the three with two layers): coverage up to 0.19 %, overlap 0.21 %, spill 0.09 %, error 0.02 deg (the
+largest coverage and overlap are the variable-width radial disk's and arc strip's: one width per
+segment against the raster's taper). The
+tolerances (0.3 %, 0.3 %, 0.2 %, 0.05 deg) leave 1.4-3 times that for the pixel phase, which moves small
 shapes by up to 0.4 % coverage (fuzz round 8), but stay far below the defects they guard against (a
 zero-length path: 50 % coverage; a ring printed thrice: +8 % overlap).
 """
