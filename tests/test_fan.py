@@ -254,6 +254,25 @@ def test_the_streamlines_slice_where_a_fan_would_print_worse(field, why):
     assert np.array_equal(a.points, b.points) and np.array_equal(a.width_mm, b.width_mm)
 
 
+def test_rays_that_miss_the_shape_are_skipped():
+    """An L whose radial centre lies in its notch (inside the hull, outside the shape): the rays towards
+    the notch miss the shape, and their empty intersections broke the radii's arrays (fuzz helper)."""
+    field = D.radial(shape=shapely.box(0, 0, 6, 6).difference(shapely.box(3, 3, 6, 6)), centre_mm=(4.0, 4.0))
+    assert fan_centre(field, _grid(field), SliceSettings(variable_width=True)) is not None
+    tp, q = _fan_slice(field, layers=2)
+    assert tp.n_paths > 0 and q["coverage"] > 0.97
+
+
+def test_a_shape_no_ray_fits_in_is_left_to_the_streamlines():
+    """A ring narrower than a line width round the defect: no ray is longer than a line width, and the
+    streamlines' clear error is the answer (the fan returned no path at all)."""
+    from icfprint.slicer import ShapeTooSmall
+
+    field = D.radial(shape=D.disk(radius_mm=0.4).difference(D.disk(radius_mm=0.25)))
+    with pytest.raises(ShapeTooSmall, match="line_width_mm = 0.3"):
+        slice_field(field, SliceSettings(variable_width=True, line_width_mm=0.3, spacing_mm=0.3))
+
+
 def test_radial_fan_is_a_scene_key_on_by_default():
     import tomllib
 

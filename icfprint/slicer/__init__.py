@@ -117,7 +117,9 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     centre = fan_centre(field, grid, s)
     if centre is not None:
         lines, widths = _fan_layer(field, s, centre, fan_phase)
-        return _linked_layer(field, s, grid, lines, widths, budget=None)
+        # no ray longer than a line width (a ring narrower than one): the streamlines decide
+        if lines:
+            return _linked_layer(field, s, grid, lines, widths, budget=None)
     lines = fill_streamlines(grid, field.shape, spacing=s.spacing_mm, line_width=s.line_width_mm,
                              min_path=s.min_path_mm, termination_ratio=s.termination,
                              insert_ratio=s.insertion, edge_max_error_deg=s.edge_max_error_deg,
@@ -291,10 +293,11 @@ def offset_layer(field, settings: SliceSettings, grid, even, progress=None):
     every later seed moved to half a spacing from the nearest even line: ``HalfSpacingLock``), or the
     even layer itself where that does not fit (a strip narrower than about two lines has no room for
     the offset: the offset slice failed or printed two 0.15 mm stubs on a 0.25 mm strip). The offset
-    layer is kept if it prints at least ``OFFSET_MIN_LENGTH_RATIO`` of the even layer's length."""
-    if fan_centre(field, grid, settings) is not None:
-        return slice_layer(field, settings, grid=grid, progress=progress, fan_phase=0.5)
+    layer is kept if it prints at least ``OFFSET_MIN_LENGTH_RATIO`` of the even layer's length. A radial
+    field's fan (``fan_centre``) is turned instead, by half its outer level's angle between rays."""
     try:
+        if fan_centre(field, grid, settings) is not None:  # the fan turned by half its outer rays' angle
+            return slice_layer(field, settings, grid=grid, progress=progress, fan_phase=0.5)
         lock = HalfSpacingLock(even.lines, settings.spacing_mm)
         odd = slice_layer(field, settings, grid=grid, initial_seeds=offset_seeds(even.lines, settings.spacing_mm),
                           seed_shift=lock, progress=progress)

@@ -207,7 +207,8 @@ def ray_pieces(shape, centre, angles: np.ndarray, far: float) -> list[list[tuple
     u = np.stack([np.cos(angles), np.sin(angles)], axis=1)
     rays = shapely.linestrings(np.stack([np.broadcast_to(c, u.shape), c + far * u], axis=1))
     parts, ray = shapely.get_parts(shapely.intersection(rays, shape), return_index=True)
-    lines = shapely.get_type_id(parts) == 1  # LineStrings (a ray touching a vertex gives a Point)
+    # LineStrings (a ray touching a vertex gives a Point; one missing the shape, an empty LineString)
+    lines = (shapely.get_type_id(parts) == 1) & ~shapely.is_empty(parts)
     parts, ray = parts[lines], ray[lines]
     radii = [np.einsum("ij,ij->i", shapely.get_coordinates(shapely.get_point(parts, k)) - c, u[ray])
              for k in (0, -1)]
