@@ -81,6 +81,10 @@ def quality_tables(quick: bool, baseline: float):
         for name, make in patterns(quick).items():
             q, ts, tr = measure(make(), settings)
             print(row(name, q, ts, tr, baseline), flush=True)
+            if settings.variable_width and name.startswith("radial"):
+                # the radial field prints as a fan (slicer.fan); its streamlines for comparison
+                q, ts, tr = measure(make(), replace(settings, radial_fan=False))
+                print(row(f"{name}, streamlines (radial_fan = false)", q, ts, tr, baseline), flush=True)
     # [slice] serpentine: U-turns along the edges, against the default on a strip whose lines all cross it
     print(f"\n### constant width, serpentine = true (U-turns along the edges)\n\n{HEADER}")
     strip = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=np.pi / 2)
@@ -215,7 +219,10 @@ def speed(baseline: float):
               20.0, 1)]
     for name, make, target, runs in cases:
         field = make()
-        for label, settings in (("", SliceSettings()), (", unbent", UNBENT)):
+        variants = [("", SliceSettings()), (", unbent", UNBENT)]
+        if name.startswith("radial"):  # variable width prints it as a fan of rays (slicer.fan)
+            variants.append((", variable width (the fan)", SliceSettings(variable_width=True)))
+        for label, settings in variants:
             q, ts, tr = measure(field, settings)
             times = [ts] + [measure_slice(field, settings) for _ in range(runs - 1)]
             median = float(np.median(times))
