@@ -12,8 +12,8 @@ from shapely.geometry import LineString
 
 from icfprint import director as D
 from icfprint.slicer import SliceSettings, fan_centre, sample_field, slice_field, slice_quality
-from icfprint.slicer.fan import (Fan, band_width, fan_error_floor, fan_levels, plan_fan, radial_centre,
-                                 ray_widths)
+from icfprint.slicer.fan import (WIDTH_STEP_MM, Fan, band_width, fan_error_floor, fan_levels, nearest_started,
+                                 plan_fan, radial_centre, ray_pieces, ray_starts, ray_widths)
 from test_slicer import SHORT_PATH_END_TOL, _short_paths_touch_boundary
 
 LO, HI = 0.12, 0.28  # the default width range at 0.2 mm lines
@@ -101,12 +101,16 @@ def test_fan_error_floor_matches_a_direct_integration(shape, centre):
     """Against the mean over a 0.01 mm grid of points in the shape of tan(pi / n(r)) / 2, n(r) the rays
     present at the point's radius: the grid sum's error is of the order of a cell over the shape's size
     (0.01 / 5), so 0.5 % is ample."""
-    fan = plan_fan(shape, centre, narrowest=LO, widest=HI, min_path=1.0)
+    fan = plan_fan(shape, centre, narrowest=LO, widest=HI, min_path=1.0, shortest=0.2)
     x0, y0, x1, y1 = shape.bounds
     x, y = np.meshgrid(np.arange(x0, x1, 0.01) + 0.005, np.arange(y0, y1, 0.01) + 0.005)
     x, y = x.ravel(), y.ravel()
     keep = shapely.contains_xy(shape, x, y)
-    n = fan.count_at(np.hypot(x[keep] - centre[0], y[keep] - centre[1]))
+    r = np.hypot(x[keep] - centre[0], y[keep] - centre[1])
+    # rays present at r: those of the finest level whose start radius r has passed (levels fine to coarse)
+    n = np.full(len(r), fan.level_counts[-1])
+    for count, start in zip(fan.level_counts[::-1], fan.start_radii[::-1]):
+        n = np.where(r >= start, count, n)
     direct = np.mean(np.where(n > 2, 0.5 * np.tan(np.pi / n), 0.25 * np.pi))
     assert fan_error_floor(shape, centre, fan.level_counts, fan.start_radii) == pytest.approx(direct, rel=5e-3)
 
@@ -116,7 +120,7 @@ def test_the_planned_fan_on_a_disk_is_near_its_closed_form_optimum():
     small angles, least at x = 1 / sqrt 2: w_lo / (sqrt 2 R) = 0.97 deg at 0.12 mm, R = 5 mm. The planned
     (whole) ray count lands within 1 % of it, and no allowed count does better."""
     shape = D.disk(radius_mm=5.0)
-    fan = plan_fan(shape, (0.0, 0.0), narrowest=LO, widest=HI, min_path=1.0)
+    fan = plan_fan(shape, (0.0, 0.0), narrowest=LO, widest=HI, min_path=1.0, shortest=0.2)
     best = LO / (math.sqrt(2.0) * 5.0)
     floor = fan_error_floor(shape, (0.0, 0.0), fan.level_counts, fan.start_radii)
     assert floor == pytest.approx(best, rel=0.01)
@@ -126,24 +130,47 @@ def test_the_planned_fan_on_a_disk_is_near_its_closed_form_optimum():
             assert fan_error_floor(shape, (0.0, 0.0), counts, starts) >= floor - 1e-15
 
 
-def test_ray_widths_reach_the_bisectors_to_the_nearest_started_rays():
+@pytest.mark.parametrize("case", ["mixed", "sparse"])
+def test_ray_widths_reach_the_bisectors_to_the_nearest_started_rays(case):
     """Against a brute-force scan: at each radius, the angle to the first ray on either side that has
-    started there; the band reaches the bisector on both sides, r (tan(g_l / 2) + tan(g_r / 2))."""
+    started there (within half the fan; none: the widest width); the band reaches the bisector on both
+    sides, r (tan(g_l / 2) + tan(g_r / 2)). "sparse": only two rays started, so most rays see no
+    neighbour within half the fan on one side."""
     rng = np.random.default_rng(3)
-    n = 24
-    starts = rng.uniform(0.0, 3.0, n)
-    starts[::6] = 0.0
+    n, widest = 24, 10.0
+    if case == "mixed":
+        starts = rng.uniform(0.0, 3.0, n)
+        starts[::6] = 0.0
+    else:
+        starts = np.full(n, 50.0)
+        starts[[0, 1]] = 0.0
     radii = np.linspace(0.05, 4.0, 40)
     for ray in range(n):
         expected = []
         for r in radii:
-            half_gaps = []
+            reach = 0.0
             for step in (-1, 1):
-                d = next(d for d in range(1, n) if starts[(ray + step * d) % n] <= r)
-                half_gaps.append(math.pi * d / n)
-            expected.append(r * sum(math.tan(g) for g in half_gaps))
-        got = ray_widths(radii, ray, starts, narrowest=0.0, widest=np.inf)
+                d = next((d for d in range(1, n // 2 + 1) if starts[(ray + step * d) % n] <= r), None)
+                reach += np.inf if d is None else r * math.tan(math.pi * d / n)
+            expected.append(min(reach, widest))
+        got = ray_widths(radii, nearest_started(starts, ray), n, narrowest=0.0, widest=widest)
         assert got == pytest.approx(np.array(expected), rel=1e-12)
+
+
+def test_new_rays_near_the_edge_are_left_out_or_started_early():
+    """A 2 mm disk, 80 rays: the 40 outer rays would start at 1.525 mm and print 0.475 mm to the rim,
+    under min_path. Their neighbours, twice as far apart, would need 2 x 2 tan(pi / 40) = 0.314 mm at the
+    rim: over a widest width of 0.28 the outer rays start early, 1 mm before the rim; under 0.35 they are
+    left out (start at inf); the other rays keep their levels' starts."""
+    counts, radii = fan_levels(80, LO)
+    fan = Fan(centre=(0.0, 0.0), level_counts=counts, start_radii=radii)
+    pieces = ray_pieces(D.disk(radius_mm=2.0), (0.0, 0.0), 2 * np.pi * np.arange(80) / 80, 3.0)
+    outer = np.arange(80) % 2 == 1
+    for widest, expected in ((0.28, 1.0), (0.35, np.inf)):
+        starts = ray_starts(fan, pieces, min_path=1.0, widest=widest, shortest=0.2)
+        # the disk's polygon puts the rim within 1e-4 of 2 mm
+        assert starts[outer] == pytest.approx(np.full(40, expected), abs=2e-4)
+        assert np.array_equal(starts[~outer], fan.level_starts()[~outer])
 
 
 def _fan_slice(field, layers=1, **kw):
@@ -187,7 +214,7 @@ def test_fan_rays_follow_the_director_exactly():
 
     centre = np.array([0.4, -0.2])
     field = D.radial(shape=D.disk(radius_mm=3.0), centre_mm=tuple(centre))
-    fan = plan_fan(field.shape, centre, narrowest=LO, widest=HI, min_path=1.0)
+    fan = plan_fan(field.shape, centre, narrowest=LO, widest=HI, min_path=1.0, shortest=0.2)
     lines, widths = fan_lines(fan, field.shape, phase=0.25, narrowest=LO, widest=HI, step=0.05, min_path=1.0,
                               shortest=0.2, max_width_change=0.002)
     rays_seen = set()
@@ -201,6 +228,15 @@ def test_fan_rays_follow_the_director_exactly():
         assert np.abs(off).max() < 1e-12
     # every ray that starts nearer the centre than the nearest edge (2.55 mm) is printed
     assert rays_seen >= {j for j in range(fan.rays) if fan.start_radii[fan.level_of(j)] < 2.5}
+    for line, width in zip(lines, widths):
+        r = np.hypot(*(line - centre).T)
+        # a new ray starts at the narrowest width (its neighbours, started, are one gap away)
+        if r[0] > 1e-9:
+            assert width[0] == pytest.approx(LO, abs=1e-12)
+        # the taper is drawn in steps of at most 2 um; larger ones are the ~10 um width steps where
+        # neighbours start
+        jumps = np.abs(np.diff(width)) > 0.002 * (1 + 1e-9)
+        assert np.all(np.diff(r)[jumps] <= 3 * WIDTH_STEP_MM + 1e-12)
     tp, _ = _fan_slice(field)
     exact = tp.director_error_rad < 1e-9
     lengths = tp.segment_lengths()
@@ -241,6 +277,8 @@ def test_fan_paths_on_holes_and_concave_corners(name, shape, centre):
 
 @pytest.mark.parametrize("field, why", [
     (D.radial(shape=shapely.box(50.0, 0.0, 56.0, 4.0)), "centre outside the shape's hull"),
+    (D.radial(shape=shapely.box(0, 0, 6, 6).difference(shapely.box(3, 3, 6, 6)), centre_mm=(3.0, 3.0)),
+     "centre on the edge (an L's inner corner; its fit lands off the shape by round-off)"),
     (D.radial(shape=D.disk(radius_mm=5.0), centre_mm=(4.8, 0.0)), "centre within min_path of the edge"),
     (D.radial(shape=D.disk(radius_mm=0.3)), "centre within min_path of the edge"),
 ])
@@ -273,6 +311,19 @@ def test_a_shape_no_ray_fits_in_is_left_to_the_streamlines():
         slice_field(field, SliceSettings(variable_width=True, line_width_mm=0.3, spacing_mm=0.3))
 
 
+def test_the_fan_is_laid_out_at_the_spacing():
+    """At 0.3 mm spacing and 0.2 mm lines the fan tiles at 0.18-0.42 mm and prints 2 / 3 of that: the
+    printed length and the coverage drop by about 2 / 3 against spacing = line width (measured 0.67 and
+    0.667), the widths stay in the range of the line width."""
+    field = D.radial(shape=D.disk(radius_mm=5.0))
+    tight, q_tight = _fan_slice(field)
+    loose, q_loose = _fan_slice(field, spacing_mm=0.3)
+    ratio = loose.path_lengths().sum() / tight.path_lengths().sum()
+    assert ratio == pytest.approx(2 / 3, rel=0.05)
+    assert q_loose["coverage"] == pytest.approx(2 / 3, abs=0.02)
+    assert loose.width_mm.min() >= LO - 1e-12 and loose.width_mm.max() <= HI + 1e-12
+
+
 def test_radial_fan_is_a_scene_key_on_by_default():
     import tomllib
 
@@ -289,9 +340,13 @@ def test_radial_fan_is_a_scene_key_on_by_default():
         SliceSettings(radial_fan=1)
 
 
-def test_constant_width_never_uses_the_fan():
+@pytest.mark.parametrize("settings", [SliceSettings(), SliceSettings(variable_width=True, width_range=(0.8, 1.2)),
+                                      SliceSettings(variable_width=True, width_range=(1.0, 1.0))])
+def test_the_fan_needs_variable_width_over_a_factor_two(settings):
+    """A level's bands span 2 x in width: at constant width or a narrower range the streamlines print
+    (the fan at 0.8-1.2 covered 95.1 % of the 5 mm disk, the streamlines 98.1 %)."""
     field = D.radial(shape=D.disk(radius_mm=5.0))
-    assert fan_centre(field, _grid(field), SliceSettings()) is None
+    assert fan_centre(field, _grid(field), settings) is None
 
 
 def test_alternate_layers_turn_the_fan_by_half_its_outer_spacing():
@@ -299,7 +354,7 @@ def test_alternate_layers_turn_the_fan_by_half_its_outer_spacing():
     tp = slice_field(field, SliceSettings(variable_width=True, layers=2))
     grid = _grid(field)
     fan = plan_fan(field.shape, fan_centre(field, grid, SliceSettings(variable_width=True)), narrowest=LO, widest=HI,
-                   min_path=1.0)
+                   min_path=1.0, shortest=0.2)
 
     def phases(layer):
         ends = [tp.path(p) for p in range(tp.n_paths) if tp.layer[p] == layer]

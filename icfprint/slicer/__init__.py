@@ -20,14 +20,14 @@ from .order import EDGE_RUN_RATIO, link_paths, order_paths, splice_facing_ends
 from .quality import PIXELS_PER_LINE, director_error_floor, paint, raster_metrics
 from .settings import SliceSettings
 from .bend import bend_lines, lines_bend_budget_deg
+from . import fan
 from .fan import fan_lines, plan_fan, radial_centre
 from .spacing import WIDTH_VERTEX_SPACING, variable_widths
 
 __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
 
-# x line width: the most a fan ray's width changes from one vertex to the next (``fan._vertex_radii``):
-# E per segment prints the mean width, so the taper is drawn in steps of at most 2 um at 0.2 mm
-FAN_WIDTH_CHANGE_RATIO = 0.01
+# x line width: the fan is used only if the shape reaches this far from the radial centre (``fan_centre``)
+FAN_MIN_REACH_RATIO = 5.0
 FOLLOW_EDGE_MAX_DETOUR_RATIO = 2.0  # x line width: the longest detour along the edge (fill.follow_the_edge)
 GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm lines)
 # An offset layer printing less than this x the even layer's length is not used: where the offset fits
@@ -40,6 +40,9 @@ MIN_STEP_MM = 1e-3
 # How far a path's segment may leave the shape (mm): the 0.1 um the G-code rounds to (chords of a curved
 # edge between vertices on it sag 0.01-0.15 um outside)
 OUTSIDE_TOLERANCE_MM = 1e-4
+# How near the shape (mm) a radial centre counts as on it (``fan_centre``): far above a fitted centre's
+# round-off, far below anything printed
+ON_SHAPE_MM = 1e-9
 # x line width: a vertex the final clamp would move farther than this onto the edge is dropped instead
 # where the clamp makes paths cross (the bend pushed the ones that did 0.07-0.12 mm out, knob fuzz); a
 # U-turn's vertices a few um outside are still clamped
@@ -78,6 +81,12 @@ def fan_centre(field, grid, settings: SliceSettings):
 
     if not (settings.variable_width and settings.radial_fan):
         return None
+    narrowest, widest = settings.width_range
+    # A level's bands span a factor 2 in width (new rays start where their neighbours are twice the
+    # narrowest): a narrower range clamps them and leaves holes (0.9-1.1: 86 % coverage on a 41 mm disk
+    # against the streamlines' 99.5 %, fuzz helper)
+    if widest < 2.0 * narrowest:
+        return None
     centre = radial_centre(grid)
     if centre is None:
         return None
@@ -87,36 +96,56 @@ def fan_centre(field, grid, settings: SliceSettings):
     # 98.1 % coverage against the streamlines' 99.8 %, whose contour lines run along such edges).
     if not field.shape.convex_hull.intersects(point):
         return None
+    # A shape a few beads across is mostly the fan's core, where the rays crowd (a 1.2 mm polygon at
+    # 0.42 mm lines: 68 / 9.4 % coverage / overlap against the streamlines' 75 / 0.7 %)
+    if fan.farthest(field.shape, centre) < FAN_MIN_REACH_RATIO * settings.line_width_mm:
+        return None
     # A centre inside the shape nearer than min_path to its edge starts rays there that end sooner;
-    # streamlines run through the defect instead (a 5 mm disk centred 0.2 mm from its rim).
-    if field.shape.intersects(point) and field.shape.boundary.distance(point) < settings.min_path_mm:
+    # streamlines run through the defect instead (a 5 mm disk centred 0.2 mm from its rim). On the edge
+    # counts as inside: the fitted centre of an L's inner corner lies 4e-16 mm off it, either side.
+    if field.shape.distance(point) < ON_SHAPE_MM and field.shape.boundary.distance(point) < settings.min_path_mm:
         return None
     return centre
 
 
-def _fan_layer(field, settings: SliceSettings, centre, phase: float):
-    """A radial field's rays and widths (``fan``); ``phase`` turns them by that fraction of the outer
-    level's angle between rays (0.5 on offset layers: between the even layer's outer rays)."""
+def plan_layer_fan(field, grid, settings: SliceSettings):
+    """The fan every layer of ``field`` prints (``fan.plan_fan``; in spacing units, see ``_fan_layer``),
+    or None where its layers are streamlines (``fan_centre``)."""
+    centre = fan_centre(field, grid, settings)
+    if centre is None:
+        return None
+    narrowest, widest = (v * settings.spacing_mm for v in settings.width_range)
+    return plan_fan(field.shape, centre, narrowest=narrowest, widest=widest, min_path=settings.min_path_mm,
+                    shortest=settings.line_width_mm)
+
+
+def _fan_layer(field, settings: SliceSettings, plan, phase: float):
+    """The rays and widths of the fan ``plan``; ``phase`` turns it by that fraction of the outer level's
+    angle between rays (0.5 on offset layers: between the even layer's outer rays). The fan is laid out
+    in spacing units, its bands tiling at ``width_range`` x spacing, and printed at line_width / spacing
+    of that, as the streamlines are spaced by ``spacing_mm`` and printed at widths that follow it."""
     s = settings
-    narrowest, widest = (v * s.line_width_mm for v in s.width_range)
-    fan = plan_fan(field.shape, centre, narrowest=narrowest, widest=widest, min_path=s.min_path_mm)
-    return fan_lines(fan, field.shape, phase=phase, narrowest=narrowest, widest=widest,
-                     step=WIDTH_VERTEX_SPACING * s.spacing_mm, min_path=s.min_path_mm, shortest=s.line_width_mm,
-                     max_width_change=FAN_WIDTH_CHANGE_RATIO * s.line_width_mm)
+    narrowest, widest = (v * s.spacing_mm for v in s.width_range)
+    lines, pitches = fan_lines(plan, field.shape, phase=phase, narrowest=narrowest, widest=widest,
+                               step=WIDTH_VERTEX_SPACING * s.spacing_mm, min_path=s.min_path_mm,
+                               shortest=s.line_width_mm, max_width_change=fan.FAN_WIDTH_CHANGE_RATIO * s.spacing_mm)
+    return lines, [p * (s.line_width_mm / s.spacing_mm) for p in pitches]
 
 
 def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None, seed_shift=None,
-                progress=None, fan_phase: float = 0.0) -> LayerPaths:
+                progress=None, fan_plan="auto", fan_phase: float = 0.0) -> LayerPaths:
     """One layer: its polylines (each (n, 2)) and widths ((n,)) in print order, and the bend's budget.
-    A radial field at variable width is printed as a fan (``fan_centre``), turned by ``fan_phase``."""
+    A radial field at variable width is printed as the fan ``fan_plan`` ("auto": ``plan_layer_fan``;
+    None: streamlines), turned by ``fan_phase``."""
     _check_field(field)
     s = settings
     if grid is None:
         grid = sample_field(field, cell_mm=s.spacing_mm / GRID_CELLS_PER_SPACING,
                             margin_mm=2.0 * max(s.spacing_mm, s.line_width_mm))
-    centre = fan_centre(field, grid, s)
-    if centre is not None:
-        lines, widths = _fan_layer(field, s, centre, fan_phase)
+    if isinstance(fan_plan, str):
+        fan_plan = plan_layer_fan(field, grid, s)
+    if fan_plan is not None:
+        lines, widths = _fan_layer(field, s, fan_plan, fan_phase)
         # no ray longer than a line width (a ring narrower than one): the streamlines decide
         if lines:
             return _linked_layer(field, s, grid, lines, widths, budget=None)
@@ -288,16 +317,18 @@ def _split_where_outside(chains, widths, shape, grid, *, min_length: float):
     return [l for l, _ in pieces], [w for _, w in pieces]
 
 
-def offset_layer(field, settings: SliceSettings, grid, even, progress=None):
+def offset_layer(field, settings: SliceSettings, grid, even, progress=None, fan_plan="auto"):
     """The odd layers' paths: re-sliced from seeds half a spacing beside the even layer's lines (and with
     every later seed moved to half a spacing from the nearest even line: ``HalfSpacingLock``), or the
     even layer itself where that does not fit (a strip narrower than about two lines has no room for
     the offset: the offset slice failed or printed two 0.15 mm stubs on a 0.25 mm strip). The offset
     layer is kept if it prints at least ``OFFSET_MIN_LENGTH_RATIO`` of the even layer's length. A radial
     field's fan (``fan_centre``) is turned instead, by half its outer level's angle between rays."""
+    if isinstance(fan_plan, str):
+        fan_plan = plan_layer_fan(field, grid, settings)
     try:
-        if fan_centre(field, grid, settings) is not None:  # the fan turned by half its outer rays' angle
-            return slice_layer(field, settings, grid=grid, progress=progress, fan_phase=0.5)
+        if fan_plan is not None:  # the fan turned by half its outer rays' angle
+            return slice_layer(field, settings, grid=grid, progress=progress, fan_plan=fan_plan, fan_phase=0.5)
         lock = HalfSpacingLock(even.lines, settings.spacing_mm)
         odd = slice_layer(field, settings, grid=grid, initial_seeds=offset_seeds(even.lines, settings.spacing_mm),
                           seed_shift=lock, progress=progress)
@@ -343,10 +374,11 @@ def _sliced(field, settings: SliceSettings, progress):
             return None
         return lambda f: progress(offset + share * float(f))
 
-    even = slice_layer(field, s, grid=grid, progress=sub(0.0))
+    plan = plan_layer_fan(field, grid, s)  # once: the centre's fit reads every inside cell
+    even = slice_layer(field, s, grid=grid, progress=sub(0.0), fan_plan=plan)
     odd = even
     if two:
-        odd = offset_layer(field, s, grid, even, progress=sub(0.5))
+        odd = offset_layer(field, s, grid, even, progress=sub(0.5), fan_plan=plan)
     layers = [even if k % 2 == 0 else odd for k in range(s.layers)]
     toolpaths = assemble(layers, layer_height_mm=s.layer_height_mm, angle_function=field.angle)
     if progress is not None:

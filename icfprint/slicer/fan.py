@@ -43,16 +43,26 @@ from ..director import wrap_line_angle
 from .grid import FieldGrid
 
 # The most rays that meet at the centre: the core's rays overlap each other within
-# w_lo / (2 tan(pi / m)) of it (35 um for 3 rays at 0.12 mm, 0.25 mm for 7).
+# w_lo / (2 tan(pi / m)) of it (35 um for 3 rays at 0.12 mm, 0.125 mm for 7).
 FAN_MAX_CORE_RAYS = 7
 # rad: the largest angle between the director and the ray from the fitted centre that still counts as
 # radial. The grid holds an analytic field to round-off (1e-15); a radial pattern loaded from pixels is
 # interpolated between them (errors of 1e-3 and more) and is sliced as streamlines.
 RADIAL_TOLERANCE_RAD = 1e-6
+RADIAL_SAMPLE_CELLS = 4096  # cells ``radial_centre`` fits and tests first
 # mm: where new rays start, their neighbours' width steps down over this length, centred on the start
 # (linear between two vertices: a jump cannot be drawn). The step's hole and overlap are two triangles
 # of about WIDTH_STEP_MM x w_lo / 8 each per neighbour; 10 um is ten times the shortest step a path keeps.
 WIDTH_STEP_MM = 0.01
+# x line width: the most a ray's width changes from one vertex to the next (``_vertex_radii``). E per
+# segment prints the mean width, so the taper is drawn in steps of at most 2 um at 0.2 mm lines.
+FAN_WIDTH_CHANGE_RATIO = 0.01
+# mm: the shortest segment ``_vertex_radii`` makes, twice the shortest step a path keeps
+# (``slicer.MIN_STEP_MM``), where a steep taper near the centre asks for finer ones
+MIN_SEGMENT_MM = 2e-3
+# rad: half gaps are capped just under a right angle, where the bands' reach r tan(half gap) diverges
+# (a ray with no started neighbour within half the fan: its width is then the widest)
+MAX_HALF_GAP = 0.5 * math.pi - 1e-9
 # Fraction of the shape's area: how much early-started ray (length x narrowest width) a fan may have
 # before a fan with fewer early starts is preferred over a lower error floor (``plan_fan``).
 FAN_MAX_EARLY_AREA = 0.01
@@ -77,6 +87,10 @@ class Fan:
             level += 1
         return level
 
+    def level_starts(self) -> np.ndarray:
+        """Per ray, the radius its level starts at."""
+        return np.array([self.start_radii[self.level_of(j)] for j in range(self.rays)])
+
     def count_at(self, radius: np.ndarray) -> np.ndarray:
         """How many rays are present at each radius (the finest level whose rays have started)."""
         radius = np.asarray(radius, dtype=float)
@@ -86,12 +100,18 @@ class Fan:
         return count
 
 
-def band_width(radius: np.ndarray, rays: np.ndarray) -> np.ndarray:
+def half_band(radius, half_gap):
+    """How far (mm) a ray's band must reach sideways at ``radius`` from the centre to meet the bisector
+    of a gap of 2 x ``half_gap`` (rad) to the next ray: r tan(half gap)."""
+    return np.asarray(radius) * np.tan(np.minimum(half_gap, MAX_HALF_GAP))
+
+
+def band_width(radius, rays):
     """Width (mm) of a ray's band reaching the bisectors of its gaps, at ``radius`` from the centre of
-    ``rays`` evenly spread rays: 2 r tan(pi / n) (for n = 2, one line through the centre: unbounded)."""
+    ``rays`` evenly spread rays: 2 r tan(pi / n) (``half_band`` on both sides; for n = 2, one line
+    through the centre: unbounded)."""
     rays = np.asarray(rays)
-    half_gap = np.pi / rays
-    return np.where(rays > 2, 2.0 * np.asarray(radius) * np.tan(np.minimum(half_gap, 0.5 * np.pi - 1e-12)), np.inf)
+    return np.where(rays > 2, 2.0 * half_band(radius, np.pi / rays), np.inf)
 
 
 def radial_centre(grid: FieldGrid, *, tolerance_rad: float = RADIAL_TOLERANCE_RAD) -> tuple[float, float] | None:
@@ -100,10 +120,21 @@ def radial_centre(grid: FieldGrid, *, tolerance_rad: float = RADIAL_TOLERANCE_RA
 
     c is the least-squares meeting point of the director lines through the cell centres; the test is then
     the angle between each director and the direction from c, at the cells farther than a cell from c
-    (at c itself the director is a convention)."""
+    (at c itself the director is a convention). Fitted and tested on a sample of the cells first, so
+    that a field that is not radial is turned away at a fraction of the cost (0.6 s for the 4 M cells of
+    a 100 mm radial square)."""
     i, j = np.nonzero(grid.inside)
     if len(i) < 3:
         return None
+    sample = np.linspace(0, len(i) - 1, min(len(i), RADIAL_SAMPLE_CELLS)).astype(np.int64)
+    centre = _fitted_centre(grid, i[sample], j[sample], tolerance_rad)
+    if centre is None or len(sample) == len(i):
+        return centre
+    return _fitted_centre(grid, i, j, tolerance_rad)
+
+
+def _fitted_centre(grid: FieldGrid, i: np.ndarray, j: np.ndarray, tolerance_rad: float):
+    """``radial_centre`` on the cells (i, j)."""
     points = np.stack([grid.origin[0] + grid.cell_mm * i, grid.origin[1] + grid.cell_mm * j], axis=1)
     psi = 0.5 * np.arctan2(grid.s2[i, j], grid.c2[i, j])
     normal = np.stack([-np.sin(psi), np.cos(psi)], axis=1)  # c lies on the director line: normal . (c - p) = 0
@@ -117,10 +148,10 @@ def radial_centre(grid: FieldGrid, *, tolerance_rad: float = RADIAL_TOLERANCE_RA
         return None
     centre = np.linalg.solve(a, b)
     away = rel - centre
-    far = np.hypot(away[:, 0], away[:, 1]) > grid.cell_mm
-    if not far.any():
+    tested = np.hypot(away[:, 0], away[:, 1]) > grid.cell_mm
+    if not tested.any():
         return None
-    off = wrap_line_angle(psi[far] - np.arctan2(away[far, 1], away[far, 0]))
+    off = wrap_line_angle(psi[tested] - np.arctan2(away[tested, 1], away[tested, 0]))
     if np.max(np.abs(off)) > tolerance_rad:
         return None
     return (float(centre[0] + mean[0]), float(centre[1] + mean[1]))
@@ -137,7 +168,8 @@ def fan_levels(rays: int, narrowest: float) -> tuple[tuple[int, ...], tuple[floa
     counts = [rays]
     while counts[-1] % 2 == 0 and counts[-1] > 2:
         counts.append(counts[-1] // 2)
-    # the rays new at level k start where level k + 1's bands are 2 x narrowest wide
+    # the rays new at level k start where level k + 1's bands are 2 x narrowest wide (band_width solved
+    # for r); after a core of 2 (one line, unbounded band) at once
     starts = [narrowest / math.tan(math.pi / counts[k + 1]) if counts[k + 1] > 2 else 0.0
               for k in range(len(counts) - 1)]
     return tuple(counts), tuple(starts) + (0.0,)
@@ -164,21 +196,21 @@ def fan_error_floor(shape, centre, level_counts, start_radii) -> float:
     return total / shape.area
 
 
-def _farthest(shape, centre) -> float:
+def farthest(shape, centre) -> float:
     """The largest distance from ``centre`` to a point of ``shape`` (a polygon's farthest point is a vertex)."""
     import shapely
 
     return float(np.max(np.hypot(*(shapely.get_coordinates(shape) - np.asarray(centre, dtype=float)).T)))
 
 
-def plan_fan(shape, centre, *, narrowest: float, widest: float, min_path: float) -> Fan:
+def plan_fan(shape, centre, *, narrowest: float, widest: float, min_path: float, shortest: float) -> Fan:
     """The fan of least error floor (``fan_error_floor``) over ``shape`` whose bands stay within
     [narrowest, widest] (mm), among ray counts whose core has at most ``FAN_MAX_CORE_RAYS`` rays and
-    whose rays ``ray_starts`` starts early for min_path over at most ``FAN_MAX_EARLY_AREA`` of the shape
+    whose rays ``ray_starts`` (with ``shortest``) starts early for min_path over at most ``FAN_MAX_EARLY_AREA`` of the shape
     (length started early x narrowest; if none does, the least such area). An early start puts a ray
     where its level's bands are narrower than the narrowest: a 2 mm disk's least-floor fan (80 rays,
     from 1.525 mm) started its 40 outer rays 0.53 mm early and overlapped 7.5 % (48 rays: 0.4 %)."""
-    far = _farthest(shape, centre)
+    far = farthest(shape, centre)
     # the top level's widest band, 2 far tan(pi / N), must fit; beyond `high` the top level starts
     # outside the shape (its start radius narrowest / tan(2 pi / N) exceeds `far`)
     low = max(2, math.ceil(math.pi / math.atan(widest / (2.0 * far))))
@@ -191,8 +223,7 @@ def plan_fan(shape, centre, *, narrowest: float, widest: float, min_path: float)
         counts, radii = fan_levels(n, narrowest)
         fan = Fan(centre=(float(centre[0]), float(centre[1])), level_counts=counts, start_radii=radii)
         pieces = ray_pieces(shape, centre, 2.0 * np.pi * np.arange(n) / n, far + 1.0)
-        level_starts = np.array([radii[fan.level_of(j)] for j in range(n)])
-        early = level_starts - ray_starts(fan, pieces, min_path=min_path, widest=widest)
+        early = fan.level_starts() - ray_starts(fan, pieces, min_path=min_path, widest=widest, shortest=shortest)
         early_area = float(np.sum(early[np.isfinite(early) & (early > 0.0)])) * narrowest / shape.area
         scored.append((max(early_area, FAN_MAX_EARLY_AREA), fan_error_floor(shape, centre, counts, radii), fan))
     return min(scored, key=lambda t: t[:2])[2]
@@ -220,14 +251,16 @@ def ray_pieces(shape, centre, angles: np.ndarray, far: float) -> list[list[tuple
     return [sorted(p) for p in out]
 
 
-def ray_starts(fan: Fan, pieces, *, min_path: float, widest: float) -> np.ndarray:
-    """Per ray, the radius from which it is printed: its level's (``Fan.start_radii``), except where the
-    stretch of the shape it would start in leaves it shorter than ``min_path`` (a new ray near the edge
-    would print a stub). There it is left out of that stretch if its neighbours can cover the gap without
-    it (their bands, twice as wide apart, stay within ``widest`` out to the stretch's exit: no
-    sideways mismatch, which an earlier start brings), else it starts ``min_path`` before the exit (not
-    before the ray enters the shape). Left out, it starts at its next stretch's entry (inf: none)."""
-    starts = np.array([fan.start_radii[fan.level_of(j)] for j in range(fan.rays)])
+def ray_starts(fan: Fan, pieces, *, min_path: float, widest: float, shortest: float) -> np.ndarray:
+    """Per ray, the radius from which it is printed (inf: nowhere): its level's (``Fan.start_radii``),
+    except where the stretch of the shape it would start in leaves it shorter than ``min_path`` (a new
+    ray near the edge would print a stub). There it is left out of that stretch if its neighbours can
+    cover the gap without it (their bands, twice as wide apart, stay within ``widest`` out to the
+    stretch's exit: no sideways mismatch, which an earlier start brings), else it starts ``min_path``
+    before the exit (not before the ray enters the shape). Then it starts where its first stretch at
+    least ``shortest`` long begins (shorter ones are not printed): its neighbours' widths are those of
+    the rays printed, ``ray_widths``."""
+    starts = fan.level_starts()
     for j, stretches in enumerate(pieces):
         level = fan.level_of(j)
         for entry, exit_ in stretches:
@@ -238,35 +271,36 @@ def ray_starts(fan: Fan, pieces, *, min_path: float, widest: float) -> np.ndarra
                 starts[j] = min(later) if later else np.inf
             else:
                 starts[j] = max(entry, exit_ - min_path)
+        starts[j] = next((max(entry, starts[j]) for entry, exit_ in stretches
+                          if exit_ - max(entry, starts[j]) >= shortest), np.inf)
     return starts
 
 
-def _nearest_started(starts: np.ndarray, ray: int, step: int) -> np.ndarray:
-    """Running minimum of the start radii of the rays ray + step, ray + 2 step, ... (step = +-1), over at
-    most half the fan: entry d - 1 is the radius beyond which a ray within d places has started."""
+def nearest_started(starts: np.ndarray, ray: int) -> tuple[np.ndarray, np.ndarray]:
+    """For ray ``ray``, on either side (the rays ray - 1, ray - 2, ... and ray + 1, ray + 2, ..., at most
+    half the fan), the running minimum of their start radii: entry d - 1 is the radius beyond which a
+    ray within d places on that side has started."""
     n = len(starts)
-    return np.minimum.accumulate(starts[(ray + step * np.arange(1, n // 2 + 1)) % n])
+    d = np.arange(1, n // 2 + 1)
+    return tuple(np.minimum.accumulate(starts[(ray + side * d) % n]) for side in (-1, 1))
 
 
-def ray_widths(radii: np.ndarray, ray: int, starts: np.ndarray, *, narrowest: float, widest: float) -> np.ndarray:
-    """Widths (mm) of ray ``ray``'s vertices at ``radii``: r (tan(g_l / 2) + tan(g_r / 2)), g the angles
-    to the nearest started ray on either side (``band_width`` where both are equal), clamped to
-    [narrowest, widest]."""
-    n = len(starts)
+def ray_widths(radii: np.ndarray, reaches, rays: int, *, narrowest: float, widest: float) -> np.ndarray:
+    """Widths (mm) of a ray's vertices at ``radii``: its band reaches the bisectors to the nearest
+    started ray on either side (``half_band``; ``reaches`` from ``nearest_started``; ``band_width`` where
+    both gaps are equal), clamped to [narrowest, widest]."""
+    radii = np.asarray(radii, dtype=float)
     total = np.zeros(len(radii))
-    for step in (-1, 1):
-        reach = _nearest_started(starts, ray, step)
+    for reach in reaches:
         # first d whose running minimum is <= r: the nearest started ray is d places away
-        places = np.searchsorted(-reach, -np.asarray(radii), side="left") + 1
-        half_gap = np.minimum(np.pi * places / n, 0.5 * np.pi - 1e-9)
-        total += np.asarray(radii) * np.tan(half_gap)
+        places = np.searchsorted(-reach, -radii, side="left") + 1
+        total += half_band(radii, np.pi * places / rays)
     return np.clip(total, narrowest, widest)
 
 
-def _width_steps(ray: int, starts: np.ndarray) -> np.ndarray:
-    """The radii at which ray ``ray``'s nearest started neighbour on either side changes."""
-    steps = [np.unique(_nearest_started(starts, ray, step)) for step in (-1, 1)]
-    return np.unique(np.concatenate(steps))
+def _width_steps(reaches) -> np.ndarray:
+    """The radii at which a ray's nearest started neighbour on either side changes (``nearest_started``)."""
+    return np.unique(np.concatenate([np.unique(reach) for reach in reaches]))
 
 
 def fan_lines(fan: Fan, shape, *, phase: float, narrowest: float, widest: float, step: float, min_path: float,
@@ -278,47 +312,52 @@ def fan_lines(fan: Fan, shape, *, phase: float, narrowest: float, widest: float,
     are left out: a bead shorter than it is wide is a blob."""
     centre = np.asarray(fan.centre, dtype=float)
     angles = 2.0 * np.pi * (np.arange(fan.rays) + phase) / fan.rays
-    pieces = ray_pieces(shape, centre, angles, _farthest(shape, centre) + 1.0)
-    starts = ray_starts(fan, pieces, min_path=min_path, widest=widest)
+    pieces = ray_pieces(shape, centre, angles, farthest(shape, centre) + 1.0)
+    starts = ray_starts(fan, pieces, min_path=min_path, widest=widest, shortest=shortest)
     lines, widths = [], []
     for j, (angle, stretches) in enumerate(zip(angles, pieces)):
         u = np.array([math.cos(angle), math.sin(angle)])
-        steps_at = None
+        reaches = None
         for entry, exit_ in stretches:
             a = max(entry, starts[j])
             if exit_ - a < shortest:
                 continue
-            if steps_at is None:
-                steps_at = _width_steps(j, starts)
+            if reaches is None:
+                reaches = nearest_started(starts, j)
 
-            def width(r, j=j):
-                return ray_widths(r, j, starts, narrowest=narrowest, widest=widest)
+            def taper(r, reaches=reaches):  # the width before its clamp: linear in r between steps
+                return ray_widths(r, reaches, fan.rays, narrowest=0.0, widest=np.inf)
 
-            radii = _vertex_radii(a, exit_, step, steps_at, width, max_width_change)
+            radii = _vertex_radii(a, exit_, step, _width_steps(reaches), taper, max_width_change)
             lines.append(centre + radii[:, None] * u)
-            widths.append(width(radii))
+            widths.append(np.clip(taper(radii), narrowest, widest))
     return lines, widths
 
 
-def _vertex_radii(a: float, b: float, step: float, steps_at, width, max_change: float) -> np.ndarray:
-    """Radii of a ray piece's vertices from ``a`` to ``b``: a pair ``WIDTH_STEP_MM`` apart centred on
-    each radius in ``steps_at`` inside the piece (where its width steps), and between them evenly
-    spaced vertices at most ``step`` apart and close enough that ``width`` (radii -> widths) changes by
-    at most ``max_change`` from one to the next. A printer meters one width per segment: the band
-    between two vertices is as wide as their mean, not the taper the rays' widths follow (with 0.05 mm
-    segments the radial disk's read-back coverage fell 0.4 % under the tapered raster's)."""
+def _vertex_radii(a: float, b: float, step: float, steps_at, taper, max_change: float) -> np.ndarray:
+    """Radii of a ray piece's vertices from ``a`` to ``b``: a pair about ``WIDTH_STEP_MM`` apart round
+    each radius in ``steps_at`` inside the piece (where its width steps; steps nearer than two step
+    lengths share one pair), and between the pairs evenly spaced vertices at most ``step`` apart and
+    close enough that ``taper`` (radii -> unclamped widths, linear in r between steps) changes by at
+    most ``max_change`` from one to the next (unless that needs segments under ``MIN_SEGMENT_MM``); the
+    clamped widths change by no more.
+    A printer meters one width per segment: the band between two vertices is as wide as their mean, not
+    the taper the rays' widths follow (with 0.05 mm segments the radial disk's read-back coverage fell
+    0.4 % under the tapered raster's)."""
     half = 0.5 * WIDTH_STEP_MM
-    inside = []
+    pairs: list[list[float]] = []
     for r in sorted(r for r in steps_at if a + 2.0 * WIDTH_STEP_MM < r < b - 2.0 * WIDTH_STEP_MM):
-        # steps nearer than two step lengths (both neighbours' rays starting at about one radius) are one
-        if not inside or r - inside[-1] >= 2.0 * WIDTH_STEP_MM:
-            inside.append(r)
-    bounds = [a] + [x for r in inside for x in (r - half, r + half)] + [b]
-    # stretches between the steps: (a, r1 - half), (r1 + half, r2 - half), ..., (rk + half, b), each
-    # evenly divided; the segment from one stretch's end to the next one's start is a step
+        if pairs and r - pairs[-1][1] < 2.0 * WIDTH_STEP_MM:
+            pairs[-1][1] = r + half  # both neighbours' rays starting at about one radius: one step
+        else:
+            pairs.append([r - half, r + half])
+    bounds = [a] + [x for pair in pairs for x in pair] + [b]
+    # stretches between the steps: (a, p1 start), (p1 end, p2 start), ..., (pk end, b), each evenly
+    # divided; the segment from one stretch's end to the next one's start is a step
     out = []
     for lo, hi in zip(bounds[0::2], bounds[1::2]):
-        change = abs(float(width(np.array([hi]))[0] - width(np.array([lo]))[0]))
+        change = abs(float(np.diff(taper(np.array([lo, hi])))[0]))
         n = max(1, math.ceil((hi - lo) / step), math.ceil(change / max_change))
+        n = min(n, max(1, int((hi - lo) / MIN_SEGMENT_MM)))
         out.append(np.linspace(lo, hi, n + 1))
     return np.concatenate(out)
