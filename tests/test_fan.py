@@ -342,11 +342,32 @@ def test_radial_fan_is_a_scene_key_on_by_default():
 
 @pytest.mark.parametrize("settings", [SliceSettings(), SliceSettings(variable_width=True, width_range=(0.8, 1.2)),
                                       SliceSettings(variable_width=True, width_range=(1.0, 1.0))])
-def test_the_fan_needs_variable_width_over_a_factor_two(settings):
-    """A level's bands span 2 x in width: at constant width or a narrower range the streamlines print
-    (the fan at 0.8-1.2 covered 95.1 % of the 5 mm disk, the streamlines 98.1 %)."""
+def test_the_fan_needs_variable_width_over_a_wide_range(settings):
+    """A level's bands span 2 x in width: at constant width or a range under 1.8 x the streamlines print
+    (the fan at 0.8-1.2 covered 95.1 % of the 5 mm disk, the streamlines 98.1 %); at 0.75-1.4 the fan
+    does (99.65 / 0.17 / 1.19 against 99.55 / 3.50 / 1.70)."""
     field = D.radial(shape=D.disk(radius_mm=5.0))
     assert fan_centre(field, _grid(field), settings) is None
+    assert fan_centre(field, _grid(field), SliceSettings(variable_width=True, width_range=(0.75, 1.4))) is not None
+
+
+def test_wedge_share_of_a_square_about_its_centre_has_its_closed_form():
+    """An edge at distance a from the centre, from -a to a along it: the integral of |cos b| is
+    2 (sqrt 2 - 1) a, so a square of half-side a loses W (sqrt 2 - 1) / (4 a) of its area (0.41 % at
+    W = 0.2 mm, a = 5 mm). Sampled every 0.05 mm the sum is within 1e-4 of it."""
+    from icfprint.slicer.fan import wedge_share
+
+    a, w = 5.0, 0.2
+    got = wedge_share(shapely.box(-a, -a, a, a), (0.0, 0.0), w, sample_mm=0.05)
+    assert got == pytest.approx(w * (math.sqrt(2.0) - 1.0) / (4.0 * a), rel=1e-4)
+
+
+def test_a_strip_the_rays_graze_prints_streamlines():
+    """A 23 x 0.7 mm strip about a centre on its axis (min_path 0, so the edge rule does not decide): the
+    rays cross its long edges at grazing angles, 7 % of it estimated in wedges; the fan printed 94.1 %
+    against the streamlines' 98.6 %."""
+    field = D.radial(shape=shapely.box(-11.43, -0.3468, 11.43, 0.3468), centre_mm=(2.716, 0.0))
+    assert fan_centre(field, _grid(field), SliceSettings(variable_width=True, min_path_mm=0.0)) is None
 
 
 def test_alternate_layers_turn_the_fan_by_half_its_outer_spacing():

@@ -26,8 +26,14 @@ from .spacing import WIDTH_VERTEX_SPACING, variable_widths
 
 __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
 
-# x line width: the fan is used only if the shape reaches this far from the radial centre (``fan_centre``)
+# When a radial field is printed as a fan (``fan_centre``): the shape reaches this many line widths from
+# its centre, the width range spans at least this factor, and the rays' flat ends leave at most this
+# share of the shape in wedges where they cross its edges obliquely (``fan.wedge_share``: 0.4 % on a
+# 10 mm square about its centre, 1.1 % on an L, 1.9 % on a 10 x 2 mm strip, whose fans print better than
+# the streamlines; 9.7 % on a 23 x 0.7 mm strip, whose fan does not)
 FAN_MIN_REACH_RATIO = 5.0
+FAN_MIN_WIDTH_RATIO = 1.8
+FAN_MAX_WEDGE_SHARE = 0.03
 FOLLOW_EDGE_MAX_DETOUR_RATIO = 2.0  # x line width: the longest detour along the edge (fill.follow_the_edge)
 GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm lines)
 # An offset layer printing less than this x the even layer's length is not used: where the offset fits
@@ -83,9 +89,10 @@ def fan_centre(field, grid, settings: SliceSettings):
         return None
     narrowest, widest = settings.width_range
     # A level's bands span a factor 2 in width (new rays start where their neighbours are twice the
-    # narrowest): a narrower range clamps them and leaves holes (0.9-1.1: 86 % coverage on a 41 mm disk
-    # against the streamlines' 99.5 %, fuzz helper)
-    if widest < 2.0 * narrowest:
+    # narrowest): a narrower range clamps them and leaves holes. On the 5 mm disk and a 10 mm square
+    # 0.7-1.3, 0.75-1.4 and 0.8-1.5 still print better than the streamlines (coverage within 0.2 %,
+    # overlap 0.1-0.8 % against 3-3.8 %), 0.8-1.2 does not (95.2 / 94.7 % against 98.1 / 98.3 %)
+    if widest < FAN_MIN_WIDTH_RATIO * narrowest:
         return None
     centre = radial_centre(grid)
     if centre is None:
@@ -95,6 +102,10 @@ def fan_centre(field, grid, settings: SliceSettings):
     # angles, where a flat bead end leaves a wedge unprinted (a 6 x 4 mm box 50 mm from the centre:
     # 98.1 % coverage against the streamlines' 99.8 %, whose contour lines run along such edges).
     if not field.shape.convex_hull.intersects(point):
+        return None
+    # Rays that cross the edges obliquely leave wedges at their flat ends, which the streamlines avoid
+    # by running along such edges (a 23 x 0.7 mm strip: 94.1 % coverage against 98.6 %)
+    if fan.wedge_share(field.shape, centre, settings.line_width_mm, sample_mm=settings.spacing_mm) > FAN_MAX_WEDGE_SHARE:
         return None
     # A shape a few beads across is mostly the fan's core, where the rays crowd (a 1.2 mm polygon at
     # 0.42 mm lines: 68 / 9.4 % coverage / overlap against the streamlines' 75 / 0.7 %)

@@ -229,6 +229,26 @@ def plan_fan(shape, centre, *, narrowest: float, widest: float, min_path: float,
     return min(scored, key=lambda t: t[:2])[2]
 
 
+def wedge_share(shape, centre, width: float, *, sample_mm: float) -> float:
+    """The share of ``shape`` that the flat ends of beads ``width`` wide along rays from ``centre`` leave
+    unprinted where the rays cross its edges obliquely: W |cos b| / 8 per unit of edge, b the angle
+    between ray and edge (each ray's end leaves a triangle of (W / 2)^2 / (2 tan b) beside it, and rays
+    meet the edge sin b / W apart), summed along the edges sampled every ``sample_mm``. Rays across a
+    thin strip graze its long edges: 9.7 % estimated for a 23 x 0.7 mm strip whose fan printed 94.1 %."""
+    import shapely
+
+    c = np.asarray(centre, dtype=float)
+    total = 0.0
+    for ring in (r for part in getattr(shape, "geoms", [shape]) for r in (part.exterior, *part.interiors)):
+        points = shapely.get_coordinates(shapely.segmentize(ring, sample_mm))
+        edge, away = np.diff(points, axis=0), 0.5 * (points[1:] + points[:-1]) - c
+        length, reach = np.hypot(*edge.T), np.hypot(*away.T)
+        ok = (length > 0.0) & (reach > 0.0)
+        cos = np.abs(np.einsum("ij,ij->i", edge[ok], away[ok])) / (length[ok] * reach[ok])
+        total += float(np.sum(length[ok] * cos)) * width / 8.0
+    return total / shape.area
+
+
 def ray_pieces(shape, centre, angles: np.ndarray, far: float) -> list[list[tuple[float, float]]]:
     """Per ray from ``centre`` at each of ``angles``, the radii (entry, exit) of its stretches inside
     ``shape`` out to ``far``, outwards."""
