@@ -219,10 +219,7 @@ def speed(baseline: float):
               20.0, 1)]
     for name, make, target, runs in cases:
         field = make()
-        variants = [("", SliceSettings()), (", unbent", UNBENT)]
-        if name.startswith("radial"):  # variable width prints it as a fan of rays (slicer.fan)
-            variants.append((", variable width (the fan)", SliceSettings(variable_width=True)))
-        for label, settings in variants:
+        for label, settings in (("", SliceSettings()), (", unbent", UNBENT)):
             q, ts, tr = measure(field, settings)
             times = [ts] + [measure_slice(field, settings) for _ in range(runs - 1)]
             median = float(np.median(times))
@@ -230,7 +227,15 @@ def speed(baseline: float):
                   f"{median / baseline:.1f} | {tr:.2f} | {q['paths']} | "
                   f"{100 * q['coverage']:.1f} | {100 * q['overlap']:.1f} | {q['angle_error_deg']:.2f} |", flush=True)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    print(f"\npeak resident memory of this process: {peak_mb:.0f} MB (target <= 1024 MB)")
+    # Variable width prints the radial pattern as a fan of rays (slicer.fan): after the peak above,
+    # since its quality raster (tapered widths on 20 M pixels) alone holds about 1 GB
+    field = cases[1][1]()
+    q, ts, tr = measure(field, SliceSettings(variable_width=True))
+    print(f"| radial 100 x 100 mm, variable width (the fan) | 20 | 1 | {ts:.2f} | {ts:.2f}-{ts:.2f} | "
+          f"{ts / baseline:.1f} | {tr:.2f} | {q['paths']} | {100 * q['coverage']:.1f} | "
+          f"{100 * q['overlap']:.1f} | {q['angle_error_deg']:.2f} |", flush=True)
+    print(f"\npeak resident memory of this process: {peak_mb:.0f} MB (target <= 1024 MB) before the variable-width row, "
+          f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0:.0f} MB after it")
 
 
 def measure_slice(field, settings) -> float:

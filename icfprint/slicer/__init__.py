@@ -22,7 +22,7 @@ from .settings import SliceSettings
 from .bend import bend_lines, lines_bend_budget_deg
 from . import fan
 from .fan import fan_lines, plan_fan, radial_centre
-from .spacing import WIDTH_VERTEX_SPACING, variable_widths
+from .spacing import variable_widths
 
 __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
 
@@ -138,7 +138,7 @@ def _fan_layer(field, settings: SliceSettings, plan, phase: float):
     s = settings
     narrowest, widest = (v * s.spacing_mm for v in s.width_range)
     lines, pitches = fan_lines(plan, field.shape, phase=phase, narrowest=narrowest, widest=widest,
-                               step=WIDTH_VERTEX_SPACING * s.spacing_mm, min_path=s.min_path_mm,
+                               step=fan.FAN_VERTEX_SPACING_RATIO * s.spacing_mm, min_path=s.min_path_mm,
                                shortest=s.line_width_mm, max_width_change=fan.FAN_WIDTH_CHANGE_RATIO * s.spacing_mm)
     return lines, [p * (s.line_width_mm / s.spacing_mm) for p in pitches]
 

@@ -57,6 +57,11 @@ WIDTH_STEP_MM = 0.01
 # x line width: the most a ray's width changes from one vertex to the next (``_vertex_radii``). E per
 # segment prints the mean width, so the taper is drawn in steps of at most 2 um at 0.2 mm lines.
 FAN_WIDTH_CHANGE_RATIO = 0.01
+# x spacing: the longest segment of a ray. Its width is linear in r between the steps, which the
+# segments follow to FAN_WIDTH_CHANGE_RATIO, so no finer spacing is needed (the streamlines' variable
+# widths take a vertex every quarter spacing, where they follow measured free space); at a quarter
+# spacing the 100 mm radial square's fan had 2.9 M vertices and its raster 1.36 GB.
+FAN_VERTEX_SPACING_RATIO = 1.0
 # mm: the shortest segment ``_vertex_radii`` makes, twice the shortest step a path keeps
 # (``slicer.MIN_STEP_MM``), where a steep taper near the centre asks for finer ones
 MIN_SEGMENT_MM = 2e-3
