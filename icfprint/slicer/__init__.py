@@ -126,8 +126,14 @@ def plan_layer_fan(field, grid, settings: SliceSettings):
     if centre is None:
         return None
     narrowest, widest = (v * settings.spacing_mm for v in settings.width_range)
-    return plan_fan(field.shape, centre, narrowest=narrowest, widest=widest, min_path=settings.min_path_mm,
+    plan = plan_fan(field.shape, centre, narrowest=narrowest, widest=widest, min_path=settings.min_path_mm,
                     shortest=settings.line_width_mm)
+    # no ray longer than a line width (a ring narrower than one round the centre): streamlines, on
+    # every layer (the offset layer too starts half a spacing beside layer 0's lines)
+    if not fan.printed_rays(plan, field.shape, min_path=settings.min_path_mm, widest=widest,
+                            shortest=settings.line_width_mm):
+        return None
+    return plan
 
 
 def _fan_layer(field, settings: SliceSettings, plan, phase: float):
@@ -157,7 +163,7 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
         fan_plan = plan_layer_fan(field, grid, s)
     if fan_plan is not None:
         lines, widths = _fan_layer(field, s, fan_plan, fan_phase)
-        # no ray longer than a line width (a ring narrower than one): the streamlines decide
+        # turned on an offset layer, every ray can miss a sliver that layer 0's fan met
         if lines:
             return _linked_layer(field, s, grid, lines, widths, budget=None)
     lines = fill_streamlines(grid, field.shape, spacing=s.spacing_mm, line_width=s.line_width_mm,

@@ -328,6 +328,13 @@ def _width_steps(reaches) -> np.ndarray:
     return np.unique(np.concatenate([np.unique(reach) for reach in reaches]))
 
 
+def printed_rays(fan: Fan, shape, *, min_path: float, widest: float, shortest: float) -> int:
+    """How many of the fan's rays (unturned) ``fan_lines`` prints."""
+    angles = 2.0 * np.pi * np.arange(fan.rays) / fan.rays
+    pieces = ray_pieces(shape, fan.centre, angles, farthest(shape, fan.centre) + 1.0)
+    return int(np.isfinite(ray_starts(fan, pieces, min_path=min_path, widest=widest, shortest=shortest)).sum())
+
+
 def fan_lines(fan: Fan, shape, *, phase: float, narrowest: float, widest: float, step: float, min_path: float,
               shortest: float, max_width_change: float) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """The fan's rays clipped to ``shape`` (one line per stretch inside it, from the centre outwards,
