@@ -84,13 +84,12 @@ def test_each_level_starts_where_the_coarser_bands_are_twice_the_narrowest():
         assert LO * (1.0 - math.tan(math.pi / counts[k]) ** 2) - 1e-12 <= fine <= LO
 
 
-def test_fan_count_at_follows_the_levels():
+def test_each_ray_belongs_to_the_coarsest_level_holding_it():
     counts, starts = fan_levels(40, LO)  # 40, 20, 10, 5
     fan = Fan(centre=(0.0, 0.0), level_counts=counts, start_radii=starts)
-    radii = np.array([0.0, starts[2] - 1e-9, starts[2], starts[1], starts[0] + 1.0])
-    assert fan.count_at(radii).tolist() == [5, 5, 10, 20, 40]
     # level k holds the rays j with 2^k | j: 40 (all), 20 (even), 10 (j % 4 == 0), 5 (j % 8 == 0)
     assert [fan.level_of(j) for j in (0, 8, 5, 10, 20, 2, 1)] == [3, 3, 0, 1, 2, 1, 0]
+    assert fan.level_starts()[[0, 8, 5, 10]].tolist() == [0.0, 0.0, starts[0], starts[1]]
 
 
 @pytest.mark.parametrize("shape, centre", [

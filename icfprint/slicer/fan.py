@@ -96,14 +96,6 @@ class Fan:
         """Per ray, the radius its level starts at."""
         return np.array([self.start_radii[self.level_of(j)] for j in range(self.rays)])
 
-    def count_at(self, radius: np.ndarray) -> np.ndarray:
-        """How many rays are present at each radius (the finest level whose rays have started)."""
-        radius = np.asarray(radius, dtype=float)
-        count = np.full(radius.shape, self.level_counts[-1])
-        for n, start in zip(self.level_counts[-2::-1], self.start_radii[-2::-1]):
-            count = np.where(radius >= start, n, count)
-        return count
-
 
 def half_band(radius, half_gap):
     """How far (mm) a ray's band must reach sideways at ``radius`` from the centre to meet the bisector
