@@ -198,7 +198,9 @@ def summary(report: dict, files) -> str:
         rows.append(("ridge", f"{r['model']}: energy/length {_fmt(r['energy_per_length'])} mm^2, "
                               f"f {_fmt(r['f_mm'])} mm"))
     if sl:
-        rows += [("paths", f"{sl['paths']} in {sl['layers']} layers, {_fmt(sl['printed_length_mm'])} mm printed"),
+        laid_out = f" ({sl['method']})" if sl.get("method", "streamlines") != "streamlines" else ""
+        rows += [("paths", f"{sl['paths']} in {sl['layers']} layers, {_fmt(sl['printed_length_mm'])} mm printed"
+                           + laid_out),
                  ("coverage / overlap", f"{100 * sl['coverage']:.1f} % / {100 * sl['overlap']:.1f} %"),
                  ("director error", f"{sl['angle_error_deg']:.2f} deg (the pattern's floor at this width: "
                                      f"{sl['angle_error_floor_deg']:.2f} deg"

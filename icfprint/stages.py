@@ -173,7 +173,7 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
         # the odd layers differ from layer 0 (offset by half a spacing) unless the shape had no room
         odd = slice_quality(toolpaths, field, layer=1, line_width_mm=scene.slice.line_width_mm)
         quality["offset_layer"] = {key: odd[key] for key in ("coverage", "overlap", "spill", "angle_error_deg",
-                                                              "bend_budget_deg") if key in odd}
+                                                              "bend_budget_deg", "method") if key in odd}
         stacked = stacked_share(toolpaths, 0, 1, spacing_mm=scene.slice.spacing_mm)
         quality["offset_layer"]["stacked_share"] = stacked
         if stacked >= OFFSET_SHARE:

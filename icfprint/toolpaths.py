@@ -26,6 +26,9 @@ class Toolpaths:
     # layer was not bent; a trailing layer without paths may have one too); empty when the paths were not
     # sliced from a field (calibration prints)
     bend_budget_deg: tuple = ()
+    # per printed layer, how the slicer laid its lines out ("streamlines" or "radial fan",
+    # ``slicer.layers.METHODS``); empty when the paths were not sliced from a field
+    layer_methods: tuple = ()
 
     def __post_init__(self) -> None:
         n, p = len(self.points), len(self.layer)
@@ -39,6 +42,8 @@ class Toolpaths:
             raise ValueError("Toolpaths.z_mm must have shape (P,) and width_mm shape (N,)")
         if self.bend_budget_deg and len(self.bend_budget_deg) < self.n_layers:
             raise ValueError("Toolpaths.bend_budget_deg must have an entry for every layer (or none)")
+        if self.layer_methods and len(self.layer_methods) < self.n_layers:
+            raise ValueError("Toolpaths.layer_methods must have an entry for every layer (or none)")
         if self.director_error_rad.shape != (n - p,):
             raise ValueError("Toolpaths.director_error_rad must have one value per segment (N - P)")
 

@@ -323,6 +323,27 @@ def test_the_fan_is_laid_out_at_the_spacing():
     assert loose.width_mm.min() >= LO - 1e-12 and loose.width_mm.max() <= HI + 1e-12
 
 
+def test_the_report_says_how_each_layer_was_laid_out(tmp_path):
+    """slice.method (and offset_layer.method) in the JSON report, and the CLI summary names the fan."""
+    import json
+
+    import tomli_w
+
+    from icfprint.cli import main
+
+    scene = tmp_path / "fan.toml"
+    body = {"name": "fan", "material": {"preset": "thermal"},
+            "pattern": {"kind": "radial", "layers": 2, "layer_height_mm": 0.1,
+                        "shape": {"kind": "disk", "radius_mm": 2.5}},
+            "slice": {"variable_width": True}, "printer": {"profile": "marlin"}, "outputs": {"want": ["gcode"]}}
+    for fan, method in ((True, "radial fan"), (False, "streamlines")):
+        body["slice"]["radial_fan"] = fan
+        scene.write_text(tomli_w.dumps(body))
+        assert main(["run", str(scene), "--out", str(tmp_path)]) == 0
+        report = json.loads((tmp_path / "fan.json").read_text())["slice"]
+        assert report["method"] == method and report["offset_layer"]["method"] == method
+
+
 def test_radial_fan_is_a_scene_key_on_by_default():
     import tomllib
 

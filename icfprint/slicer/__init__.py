@@ -165,7 +165,7 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
         lines, widths = _fan_layer(field, s, fan_plan, fan_phase)
         # turned on an offset layer, every ray can miss a sliver that layer 0's fan met
         if lines:
-            return _linked_layer(field, s, grid, lines, widths, budget=None)
+            return _linked_layer(field, s, grid, lines, widths, budget=None, method="radial fan")
     lines = fill_streamlines(grid, field.shape, spacing=s.spacing_mm, line_width=s.line_width_mm,
                              min_path=s.min_path_mm, termination_ratio=s.termination,
                              insert_ratio=s.insertion, edge_max_error_deg=s.edge_max_error_deg,
@@ -198,7 +198,8 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     return _linked_layer(field, s, grid, lines, widths, budget=budget)
 
 
-def _linked_layer(field, s: SliceSettings, grid, lines, widths, *, budget) -> LayerPaths:
+def _linked_layer(field, s: SliceSettings, grid, lines, widths, *, budget, method: str = "streamlines"
+                  ) -> LayerPaths:
     """The layer's lines joined by links into paths, lengthened to min_path, kept on the shape, and in
     print order."""
     chains, chain_widths = link_paths(lines, grid, link_max_mm=s.link_max_mm,
@@ -220,7 +221,7 @@ def _linked_layer(field, s: SliceSettings, grid, lines, widths, *, budget) -> La
     order, flipped, _ = order_paths(chains, start=(xmin, ymin))
     out_lines = [chains[p][::-1] if f else chains[p] for p, f in zip(order, flipped)]
     out_widths = [chain_widths[p][::-1] if f else chain_widths[p] for p, f in zip(order, flipped)]
-    return LayerPaths(out_lines, out_widths, budget)
+    return LayerPaths(out_lines, out_widths, budget, method)
 
 
 def _min_path_after_clamp(unclamped, clamped, shape, min_path: float, *, within: float, on_edge: float):
@@ -409,7 +410,8 @@ def slice_quality(toolpaths, field, *, layer: int = 0, line_width_mm: float | No
     Keys: layers, paths, paths_per_layer, printed_length_mm, travel_length_mm (within layers, between
     consecutive paths), coverage, overlap, spill, angle_error_deg, angle_error_floor_deg (what paths that
     follow the director exactly would score at this width: ``quality.director_error_floor``),
-    min_path_mm (shortest path printed); bend_budget_deg (the mean turn the constant-width bend was
+    min_path_mm (shortest path printed); method (how ``layer``'s lines were laid out: "streamlines" or
+    "radial fan", when sliced from a field); bend_budget_deg (the mean turn the constant-width bend was
     allowed on ``layer``, when it was bent: unset, ``bend_max_turn_deg`` follows the field).
     The raster uses pixels of ``line_width_mm / 9`` (default: the median path width).
     """
@@ -436,6 +438,8 @@ def slice_quality(toolpaths, field, *, layer: int = 0, line_width_mm: float | No
     metrics = raster_metrics(raster)
     budget = toolpaths.bend_budget_deg[layer] if toolpaths.bend_budget_deg else None
     bent = {} if budget is None else {"bend_budget_deg": float(budget)}
+    if toolpaths.layer_methods:
+        bent["method"] = toolpaths.layer_methods[layer]
     return {
         "layers": int(n_layers),
         "paths": int(toolpaths.n_paths),

@@ -31,11 +31,18 @@ def director_error(points: np.ndarray, starts: np.ndarray, angle_function) -> np
 
 
 class LayerPaths(NamedTuple):
-    """One sliced layer: polylines (each (n, 2)) and their widths ((n,)) in print order, and the mean turn
-    (deg) the constant-width bend was allowed on them (None: not bent, e.g. variable width)."""
+    """One sliced layer: polylines (each (n, 2)) and their widths ((n,)) in print order, the mean turn
+    (deg) the constant-width bend was allowed on them (None: not bent, e.g. variable width), and how its
+    lines were laid out (``METHODS``)."""
     lines: list
     widths: list
     bend_budget_deg: float | None = None
+    method: str = "streamlines"
+
+
+# How a layer's lines were laid out: evenly spaced streamlines (``fill``), or a radial field's fan of
+# rays (``fan``)
+METHODS = ("streamlines", "radial fan")
 
 
 def assemble(layers: list[LayerPaths], *, layer_height_mm: float, angle_function) -> Toolpaths:
@@ -56,7 +63,8 @@ def assemble(layers: list[LayerPaths], *, layer_height_mm: float, angle_function
     return Toolpaths(points=points, starts=starts, layer=layer, z_mm=layer_z(layer, layer_height_mm),
                      width_mm=width, director_error_rad=director_error(points, starts, angle_function),
                      layer_height_mm=float(layer_height_mm),
-                     bend_budget_deg=tuple(layer.bend_budget_deg for layer in layers))
+                     bend_budget_deg=tuple(layer.bend_budget_deg for layer in layers),
+                     layer_methods=tuple(layer.method for layer in layers))
 
 
 # x spacing: the most HalfSpacingLock moves a seed. Share of odd-layer vertices within a quarter spacing of
