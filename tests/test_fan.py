@@ -311,16 +311,18 @@ def test_a_shape_no_ray_fits_in_is_left_to_the_streamlines():
 
 
 def test_the_fan_is_laid_out_at_the_spacing():
-    """At 0.3 mm spacing and 0.2 mm lines the fan tiles at 0.18-0.42 mm and prints 2 / 3 of that: the
-    printed length and the coverage drop by about 2 / 3 against spacing = line width (measured 0.67 and
-    0.667), the widths stay in the range of the line width."""
+    """At 0.3 mm spacing and 0.2 mm lines the fan tiles at 0.18-0.42 mm and prints each band as wide as
+    the line allows (0.12-0.28 mm), as the streamlines' variable widths follow their spacing: the printed
+    length drops to about 2 / 3 (measured 0.67), the bands under 0.28 mm still tile (no overlap), the
+    wider ones leave holes; at 0.15 mm spacing the bands under 0.12 mm overlap."""
     field = D.radial(shape=D.disk(radius_mm=5.0))
     tight, q_tight = _fan_slice(field)
     loose, q_loose = _fan_slice(field, spacing_mm=0.3)
-    ratio = loose.path_lengths().sum() / tight.path_lengths().sum()
-    assert ratio == pytest.approx(2 / 3, rel=0.05)
-    assert q_loose["coverage"] == pytest.approx(2 / 3, abs=0.02)
+    assert loose.path_lengths().sum() / tight.path_lengths().sum() == pytest.approx(2 / 3, rel=0.05)
     assert loose.width_mm.min() >= LO - 1e-12 and loose.width_mm.max() <= HI + 1e-12
+    assert 0.8 < q_loose["coverage"] < 0.99 and q_loose["overlap"] < 0.005
+    dense, q_dense = _fan_slice(field, spacing_mm=0.15)
+    assert q_dense["coverage"] > 0.999 and q_dense["overlap"] > 0.02
 
 
 def test_the_report_says_how_each_layer_was_laid_out(tmp_path):

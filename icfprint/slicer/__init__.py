@@ -139,14 +139,17 @@ def plan_layer_fan(field, grid, settings: SliceSettings):
 def _fan_layer(field, settings: SliceSettings, plan, phase: float):
     """The rays and widths of the fan ``plan``; ``phase`` turns it by that fraction of the outer level's
     angle between rays (0.5 on offset layers: between the even layer's outer rays). The fan is laid out
-    in spacing units, its bands tiling at ``width_range`` x spacing, and printed at line_width / spacing
-    of that, as the streamlines are spaced by ``spacing_mm`` and printed at widths that follow it."""
+    at the spacing, its bands tiling at ``width_range`` x spacing, and each band is printed as wide as it
+    is within the widths the range allows the line (``width_range`` x line width), as the streamlines'
+    variable widths follow their spacing within it: wider where the spacing exceeds the line width (holes
+    where even the widest cannot fill), narrower where it is less (overlap)."""
     s = settings
     narrowest, widest = (v * s.spacing_mm for v in s.width_range)
     lines, pitches = fan_lines(plan, field.shape, phase=phase, narrowest=narrowest, widest=widest,
                                step=fan.FAN_VERTEX_SPACING_RATIO * s.spacing_mm, min_path=s.min_path_mm,
                                shortest=s.line_width_mm, max_width_change=fan.FAN_WIDTH_CHANGE_RATIO * s.spacing_mm)
-    return lines, [p * (s.line_width_mm / s.spacing_mm) for p in pitches]
+    low, high = (v * s.line_width_mm for v in s.width_range)
+    return lines, [np.clip(p, low, high) for p in pitches]
 
 
 def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None, seed_shift=None,
