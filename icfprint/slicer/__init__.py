@@ -81,8 +81,9 @@ def region_seams(field) -> list:
 
 
 def fan_centre(field, grid, settings: SliceSettings):
-    """The centre of ``field`` (sampled on ``grid``) if it is radial and printed as a fan of rays
-    (variable width, ``radial_fan``, the centre within the shape's convex hull), else None."""
+    """The centre of ``field`` (sampled on ``grid``) if it is radial and printed as a fan of rays, else
+    None: at variable width with ``radial_fan``, where the fan prints better than the streamlines (the
+    rules below, with ``FAN_MIN_WIDTH_RATIO``, ``FAN_MAX_WEDGE_SHARE`` and ``FAN_MIN_REACH_RATIO``)."""
     import shapely
 
     if not (settings.variable_width and settings.radial_fan):
@@ -126,14 +127,10 @@ def plan_layer_fan(field, grid, settings: SliceSettings):
     if centre is None:
         return None
     narrowest, widest = (v * settings.spacing_mm for v in settings.width_range)
-    plan = plan_fan(field.shape, centre, narrowest=narrowest, widest=widest, min_path=settings.min_path_mm,
+    # None where no ray is longer than a line width (a ring narrower than one round the centre):
+    # streamlines on every layer (the offset layer too starts half a spacing beside layer 0's lines)
+    return plan_fan(field.shape, centre, narrowest=narrowest, widest=widest, min_path=settings.min_path_mm,
                     shortest=settings.line_width_mm)
-    # no ray longer than a line width (a ring narrower than one round the centre): streamlines, on
-    # every layer (the offset layer too starts half a spacing beside layer 0's lines)
-    if not fan.printed_rays(plan, field.shape, min_path=settings.min_path_mm, widest=widest,
-                            shortest=settings.line_width_mm):
-        return None
-    return plan
 
 
 def _fan_layer(field, settings: SliceSettings, plan, phase: float):

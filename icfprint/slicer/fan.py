@@ -200,13 +200,15 @@ def farthest(shape, centre) -> float:
     return float(np.max(np.hypot(*(shapely.get_coordinates(shape) - np.asarray(centre, dtype=float)).T)))
 
 
-def plan_fan(shape, centre, *, narrowest: float, widest: float, min_path: float, shortest: float) -> Fan:
+def plan_fan(shape, centre, *, narrowest: float, widest: float, min_path: float, shortest: float) -> Fan | None:
     """The fan of least error floor (``fan_error_floor``) over ``shape`` whose bands stay within
     [narrowest, widest] (mm), among ray counts whose core has at most ``FAN_MAX_CORE_RAYS`` rays and
-    whose rays ``ray_starts`` (with ``shortest``) starts early for min_path over at most ``FAN_MAX_EARLY_AREA`` of the shape
-    (length started early x narrowest; if none does, the least such area). An early start puts a ray
-    where its level's bands are narrower than the narrowest: a 2 mm disk's least-floor fan (80 rays,
-    from 1.525 mm) started its 40 outer rays 0.53 mm early and overlapped 7.5 % (48 rays: 0.4 %)."""
+    whose rays ``ray_starts`` (with ``shortest``) starts early for min_path over at most
+    ``FAN_MAX_EARLY_AREA`` of the shape (length started early x narrowest; if none does, the least such
+    area); None if that fan prints no ray (a ring narrower than ``shortest`` round the centre). An early
+    start puts a ray where its level's bands are narrower than the narrowest: a 2 mm disk's least-floor
+    fan (80 rays, from 1.525 mm) started its 40 outer rays 0.53 mm early and overlapped 7.5 % (48 rays:
+    0.4 %)."""
     far = farthest(shape, centre)
     # the top level's widest band, 2 far tan(pi / N), must fit; beyond `high` the top level starts
     # outside the shape (its start radius narrowest / tan(2 pi / N) exceeds `far`)
@@ -220,10 +222,13 @@ def plan_fan(shape, centre, *, narrowest: float, widest: float, min_path: float,
         counts, radii = fan_levels(n, narrowest)
         fan = Fan(centre=(float(centre[0]), float(centre[1])), level_counts=counts, start_radii=radii)
         pieces = ray_pieces(shape, centre, 2.0 * np.pi * np.arange(n) / n, far + 1.0)
-        early = fan.level_starts() - ray_starts(fan, pieces, min_path=min_path, widest=widest, shortest=shortest)
+        starts = ray_starts(fan, pieces, min_path=min_path, widest=widest, shortest=shortest)
+        early = fan.level_starts() - starts
         early_area = float(np.sum(early[np.isfinite(early) & (early > 0.0)])) * narrowest / shape.area
-        scored.append((max(early_area, FAN_MAX_EARLY_AREA), fan_error_floor(shape, centre, counts, radii), fan))
-    return min(scored, key=lambda t: t[:2])[2]
+        scored.append((max(early_area, FAN_MAX_EARLY_AREA), fan_error_floor(shape, centre, counts, radii), fan,
+                       bool(np.isfinite(starts).any())))
+    *_, best, prints = min(scored, key=lambda t: t[:2])
+    return best if prints else None
 
 
 def wedge_share(shape, centre, width: float, *, sample_mm: float) -> float:
@@ -318,13 +323,6 @@ def ray_widths(radii: np.ndarray, reaches, rays: int, *, narrowest: float, wides
 def _width_steps(reaches) -> np.ndarray:
     """The radii at which a ray's nearest started neighbour on either side changes (``nearest_started``)."""
     return np.unique(np.concatenate([np.unique(reach) for reach in reaches]))
-
-
-def printed_rays(fan: Fan, shape, *, min_path: float, widest: float, shortest: float) -> int:
-    """How many of the fan's rays (unturned) ``fan_lines`` prints."""
-    angles = 2.0 * np.pi * np.arange(fan.rays) / fan.rays
-    pieces = ray_pieces(shape, fan.centre, angles, farthest(shape, fan.centre) + 1.0)
-    return int(np.isfinite(ray_starts(fan, pieces, min_path=min_path, widest=widest, shortest=shortest)).sum())
 
 
 def fan_lines(fan: Fan, shape, *, phase: float, narrowest: float, widest: float, step: float, min_path: float,
