@@ -1174,6 +1174,56 @@ def test_contours_only_where_a_line_end_could_not_reach_the_edge(angle_deg, cont
     assert (share > 0.08) if contours else (share < 0.01), share
 
 
+@pytest.mark.parametrize("width_mm", [2.0, 2.8, 3.2, 4.0])
+def test_variable_width_contours_run_along_the_director_across_their_whole_band(width_mm):
+    """With variable width an edge contour is printed only where the director runs within
+    edge_max_error_deg (15) of it across its whole band, out to a line width (0.2 mm) from the boundary.
+    Independent reference: the arc strip's closed form psi = arccos(2y / w - 1) / 2 (S22) a distance d
+    under its top edge, arccos(1 - 2 d / w) / 2: 18.4 / 15.5 / 14.5 / 12.9 deg at d = 0.2 for
+    w = 2 / 2.8 / 3.2 / 4 mm, so the top contour stays only at 3.2 and 4 mm. Constant width keeps it on
+    all four (its lines cannot widen into the wedges; the contour's centre line, 0.1 mm in, is under
+    15 deg on each: 12.9 deg at w = 2). The grid's bilinear director is within 0.05 deg of the closed form
+    there, far inside the 0.5 deg margin of the nearest case."""
+    from icfprint.slicer.fill import edge_lines
+    from icfprint.slicer.grid import sample_field
+
+    field = D.arc_strip(length_mm=10.0, width_mm=width_mm)
+    grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
+    band_edge_deg = math.degrees(0.5 * math.acos(1.0 - 2.0 * 0.2 / width_mm))
+
+    def top_contour(whole_band):
+        runs = edge_lines(grid, field.shape, half_width=0.1, step=0.1, max_error_deg=15.0, min_length=1.0,
+                          whole_band=whole_band)
+        return [r for r in runs if np.abs(r[:, 1] - (width_mm - 0.1)).max() < 1e-6]
+
+    assert len(top_contour(False)) == 1
+    assert len(top_contour(True)) == (1 if band_edge_deg < 15.0 else 0), band_edge_deg
+    assert SliceSettings(variable_width=True).contour_whole_band and not SliceSettings().contour_whole_band
+
+
+def test_variable_width_arc_strip_ends_meet_its_top_edge():
+    """Without its top contour (above) the variable-width arc strip's lines run up to the top edge y = w,
+    which the director meets tangentially: each end within a line width of the edge is followed along
+    its streamline onto it (to the grid's bisection, 1e-4 mm), even past another line's end that came
+    within half the narrowest band (0.06 mm: ``boundary_follow_clearance_mm``; at the termination
+    distance, 0.11 mm, most were refused and left a wedge hole under the edge). The paths then follow
+    the director there: the mean error was 2.42 deg with the contour, 1.43 deg now at 99.09 % coverage
+    (98.81 before), 3.45 % overlap (2.88); asserted at 1.6 deg and 98.9 %, the metric's margins for a
+    change of the slicer's rounding. Ends near the short sides are left out: the corners have lines of
+    their own."""
+    field = D.arc_strip(length_mm=10.0, width_mm=2.0)
+    settings = SliceSettings(variable_width=True)
+    assert settings.boundary_follow_clearance_mm == pytest.approx(0.06)
+    assert SliceSettings().boundary_follow_clearance_mm == pytest.approx(0.1)
+    tp = slice_field(field, settings)
+    ends = np.array([tp.path(p)[k] for p in range(tp.n_paths) for k in (0, -1)])
+    top = ends[(ends[:, 1] > 2.0 - 0.2) & (ends[:, 0] > 0.3) & (ends[:, 0] < 9.7)]
+    assert len(top) >= 10
+    assert np.abs(top[:, 1] - 2.0).max() < 1e-4
+    q = slice_quality(tp, field)
+    assert q["angle_error_deg"] < 1.6 and q["coverage"] > 0.989, q
+
+
 def _u_turn_segments(tp, field, max_turn_deg=45.0):
     """Printed segments more than ``max_turn_deg`` off the director at their middle: (start, end) pairs.
     On a uniform field only the U-turns between lines cross it (an independent reading of the links)."""

@@ -172,7 +172,8 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                              seams=region_seams(field),
                              initial_seeds=initial_seeds, seed_shift=seed_shift, progress=progress,
                              gap_ratio=s.gap_extension, edge_stop=s.edge_stop_mm,
-                             splayed_insert_ratio=s.splayed_insertion)
+                             splayed_insert_ratio=s.splayed_insertion, contour_whole_band=s.contour_whole_band,
+                             follow_clearance=s.boundary_follow_clearance_mm)
     if not lines:
         raise ShapeTooSmall(f"shape too small to slice: no path of line_width_mm = {s.line_width_mm} fits in "
                             f"its {field.shape.area:.3g} mm^2")

@@ -394,11 +394,30 @@ def _reach_the_edge(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray, h
     return at_edge >= np.arcsin(0.5 / BOUNDARY_FOLLOW_RATIO)
 
 
+def _band_along_director(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray, half_width: float,
+                         cos_max: float) -> np.ndarray:
+    """Per point of an inset contour (half a width inside the boundary, ``tangents`` its direction),
+    whether the director at its band's inner edge, a line width from the boundary, is also within
+    arccos(cos_max) of it.
+
+    With variable width the lines that stop short of an edge widen into the wedges there, and the
+    followed ends (``extend_to_boundary``) print the rest; a contour whose band crosses a director
+    turning fast then costs more than it closes. The arc strip's top edge (the director turns from 0 on
+    the edge to 18.4 deg a width in): with its contour 98.81 / 2.88 / 2.42 deg (coverage / overlap /
+    error), the band 12-15 deg off over 8 % of the strip; without it 98.39 / 3.13 / 1.54, and with the
+    ends followed past other lines' ends (``SliceSettings.boundary_follow_clearance_mm``) 99.09 / 3.45 /
+    1.43 (results file, twenty-first pass). The folds' contours (10.1 deg a width in) stay, and so do
+    wider arc strips' (3 mm: 15.0 deg)."""
+    inner = points + half_width * grid.boundary_normal(points)  # the contour is half a width in
+    return np.abs(np.einsum("ij,ij->i", grid.director(inner), tangents)) >= cos_max
+
+
 def _along_director_runs(grid: FieldGrid, pts: np.ndarray, cos_max: float, min_length: float, closed: bool,
-                         edge_offset: float = 0.0):
+                         edge_offset: float = 0.0, whole_band: bool = False):
     """Stretches of a sampled curve where the director runs within arccos(cos_max) of the curve and (an
     inset contour, ``edge_offset`` > 0 its distance from the boundary) the streamlines do not reach the
-    edge by themselves (``_reach_the_edge``).
+    edge by themselves (``_reach_the_edge``); with ``whole_band``, also at the band's inner edge
+    (``_band_along_director``).
 
     Tested per segment (director at its midpoint against its own direction), so a stretch ends exactly
     at a corner of the curve, which ``_sample`` keeps as a sample: a tangent by central differences
@@ -416,6 +435,8 @@ def _along_director_runs(grid: FieldGrid, pts: np.ndarray, cos_max: float, min_l
     along = np.abs(np.einsum("ij,ij->i", grid.director(mid), tangent)) >= cos_max
     if edge_offset > 0.0 and along.any():
         along[along] = ~_reach_the_edge(grid, mid[along], tangent[along], edge_offset)
+    if whole_band and edge_offset > 0.0 and along.any():
+        along[along] = _band_along_director(grid, mid[along], tangent[along], edge_offset, cos_max)
     if closed and along.all():
         return [pts]  # a closed ring (e.g. an azimuthal disk's rim)
     if closed and along[0] and along[-1]:  # a stretch wrapping through the ring's start point
@@ -436,9 +457,9 @@ def _sample(curve, step: float) -> np.ndarray:
 
 
 def edge_lines(grid: FieldGrid, shape, *, half_width: float, step: float, max_error_deg: float,
-               min_length: float, seams=()) -> list[np.ndarray]:
+               min_length: float, seams=(), whole_band: bool = False) -> list[np.ndarray]:
     """Lines half a line width inside the boundary, along the stretches where the director runs within
-    ``max_error_deg`` of the boundary.
+    ``max_error_deg`` of the boundary (with ``whole_band``, across the line's whole band).
 
     Streamlines meet such an edge at a grazing angle and stop at staggered points, leaving a thin unprinted
     wedge along it (the arc strip's inner edge y = w, the S- seam); one contour line there closes it for a
@@ -456,7 +477,7 @@ def edge_lines(grid: FieldGrid, shape, *, half_width: float, step: float, max_er
     for poly in getattr(inner, "geoms", [inner]):
         for ring in [poly.exterior, *poly.interiors]:
             out.extend(_along_director_runs(grid, _sample(ring, step), cos_max, min_length, closed=True,
-                                            edge_offset=half_width))
+                                            edge_offset=half_width, whole_band=whole_band))
     # Interior seams between regions (a fold's seam): the same grazing convergence happens there when the
     # director runs along the seam (S-, A-), so a line goes on the seam itself, clipped to the inset shape.
     for seam in seams:
@@ -482,7 +503,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                      edge_max_error_deg: float = 0.0, seams=(), progress=None, hole_ratio: float = HOLE_RATIO,
                      hole_min_ratio: float = HOLE_MIN_RATIO, gap_ratio: float | None = None,
                      edge_stop: float | None = None, seed_shift=None,
-                     splayed_insert_ratio: float | None = None) -> list[np.ndarray]:
+                     splayed_insert_ratio: float | None = None, contour_whole_band: bool = False,
+                     follow_clearance: float | None = None) -> list[np.ndarray]:
     """Evenly spaced streamlines over ``shape``; returns polylines (each (n, 2), n >= 2), in acceptance order.
 
     ``initial_seeds`` (k, 2) replaces the default first seeds (boundary-parallel points, then a lattice);
@@ -493,6 +515,9 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     Lines stop ``edge_stop`` mm from an edge contour line (None: at the termination distance, as from
     any line). Where the field splays (``splayed_cells``) seeds keep ``splayed_insert_ratio`` x spacing
     from lines if that is more than the insertion ratio (None: the insertion ratio everywhere).
+    ``contour_whole_band``: edge contours only where the director runs along them across their whole
+    band (``edge_lines``). Line ends followed onto the boundary keep ``follow_clearance`` mm from other
+    lines (None: the termination distance).
     """
     import shapely
 
@@ -643,7 +668,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     # to fill what is left. Then the lattice seeds again, for regions no front reached.
     if initial_seeds is None:
         for edge_run in edge_lines(grid, shape, half_width=half_width, step=step,
-                                   max_error_deg=edge_max_error_deg, min_length=min_path, seams=seams):
+                                   max_error_deg=edge_max_error_deg, min_length=min_path, seams=seams,
+                                   whole_band=contour_whole_band):
             # Under the same collision rules as traced lines: in a strip narrower than two line widths
             # the inset boundary's two long sides (or one thin loop's way out and back) lie closer than
             # the termination distance and were both printed (99 % overlap on a 0.21 mm strip).
@@ -705,7 +731,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                                     hard=HARD_RATIO * spacing,
                                     step=step)
     accepted = extend_to_boundary(accepted, grid, reach=line_width, near=half_width + 2.0 * grid.cell_mm,
-                                  follow=BOUNDARY_FOLLOW_RATIO * line_width, clearance=d_test)
+                                  follow=BOUNDARY_FOLLOW_RATIO * line_width,
+                                  clearance=d_test if follow_clearance is None else follow_clearance)
     return _drop_unforced_short_lines(accepted, short_reasons, grid, min_path=min_path,
                                       on_edge=AT_BOUNDARY_RATIO * line_width)
 

@@ -150,6 +150,21 @@ class SliceSettings:
         return EDGE_STOP_WIDTH_RATIO * self.line_width_mm
 
     @property
+    def contour_whole_band(self) -> bool:
+        """Whether an edge contour line must run along the director across its whole band, out to a line
+        width from the boundary, not only on its centre line: with variable width, where the lines' own
+        widening fills the wedges a missing contour leaves (``fill.edge_lines``)."""
+        return self.variable_width
+
+    @property
+    def boundary_follow_clearance_mm(self) -> float:
+        """How close a line end followed along its streamline onto the boundary may pass another line
+        (mm): half the narrowest band printed, so that neither band covers the other's centre line
+        (``fill.extend_to_boundary``)."""
+        low = float(self.width_range[0]) if self.variable_width else 1.0
+        return 0.5 * low * self.line_width_mm
+
+    @property
     def gap_extension(self) -> float:
         """A line end stopped beside one neighbour is continued while the gap it leaves is wider than
         2 x this x spacing: ``gap_ratio`` if given, else the termination ratio with
