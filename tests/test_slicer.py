@@ -1224,6 +1224,55 @@ def test_variable_width_arc_strip_ends_meet_its_top_edge():
     assert q["angle_error_deg"] < 1.6 and q["coverage"] > 0.989, q
 
 
+def test_left_out_contour_band_share_printed():
+    """``dropped_contour_printed_share``: None where the whole-band test leaves no contour out (a 4 mm
+    arc strip, 12.9 deg a width in); on the 10 x 2 mm strip (18.4 deg) the share of the left-out band
+    that given lines print as bands of their half width: none for no line, all of it for the contour
+    itself, and for a line along the band's middle half as wide, 1/2 (shapely's areas, to 1e-3: the
+    band's ends are cut by the strip's short sides, where the contour stops short)."""
+    from icfprint.slicer.fill import dropped_contour_printed_share, edge_lines
+    from icfprint.slicer.grid import sample_field
+
+    def share(field, lines, half_width=0.1):
+        grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
+        return dropped_contour_printed_share(grid, field.shape, lines, half_width=half_width, step=0.1,
+                                             max_error_deg=15.0, min_length=1.0)
+
+    assert share(D.arc_strip(length_mm=10.0, width_mm=4.0), []) is None
+    field = D.arc_strip(length_mm=10.0, width_mm=2.0)
+    grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
+    (contour,) = [r for r in edge_lines(grid, field.shape, half_width=0.1, step=0.1, max_error_deg=15.0,
+                                         min_length=1.0) if np.abs(r[:, 1] - 1.9).max() < 1e-6]
+    assert share(field, []) == 0.0
+    assert share(field, [contour]) == pytest.approx(1.0, abs=1e-3)
+    # a line along the contour 0.05 mm nearer the edge: its band [1.85, 2.05] prints 0.15 of the 0.2 mm
+    x0, x1 = contour[:, 0].min(), contour[:, 0].max()
+    assert share(field, [np.array([[x0, 1.95], [x1, 1.95]])]) == pytest.approx(0.75, abs=1e-3)
+
+
+def test_variable_width_puts_a_contour_back_where_its_lines_leave_its_band_unprinted():
+    """Fuzz of the twenty-first pass (seed 2539): on a 12.3 x 1.73 mm arc strip at 0.222 mm lines with
+    min_path 1.98 mm and edge_max_error_deg = 20 the top contour fails the whole-band test (21 deg a
+    width in), but the lines converging on the edge stop each other 0.3 mm short of it: without the
+    contour 96.1 / 6.6 %, with it 97.1 / 3.7 %. The layer is refilled with its contours where the lines
+    print under CONTOUR_BAND_MIN_PRINTED (0.9) of the left-out band (here 0.11). Checked by the printed
+    length along the contour's line y = w - w_line / 2 (within 3 deg of horizontal and 0.02 mm of it, the
+    recentring's move: 11.7 mm; none without the contour, where the director there is 14 deg off) and the
+    coverage, asserted 0.5 % under the measured 97.1 %."""
+    from icfprint.slicer.fill import CONTOUR_BAND_MIN_PRINTED
+
+    assert CONTOUR_BAND_MIN_PRINTED == 0.9
+    w, lw = 1.7294164181247051, 0.2221
+    field = D.arc_strip(length_mm=12.28285840529748, width_mm=w)
+    tp, q = _quality(field, line_width_mm=lw, spacing_mm=lw, min_path_mm=1.9831, serpentine=True,
+                     variable_width=True, width_range=(0.637, 1.204), edge_max_error_deg=20.0)
+    seg = np.diff(tp.points, axis=0)[tp.segment_mask()]
+    a = tp.points[:-1][tp.segment_mask()]
+    on_contour = (np.abs(a[:, 1] - (w - lw / 2)) < 0.02) & (np.abs(seg[:, 1]) < np.tan(np.radians(3.0)) * np.abs(seg[:, 0]))
+    assert np.hypot(seg[on_contour, 0], seg[on_contour, 1]).sum() > 10.0
+    assert q["coverage"] > 0.966, q
+
+
 def _u_turn_segments(tp, field, max_turn_deg=45.0):
     """Printed segments more than ``max_turn_deg`` off the director at their middle: (start, end) pairs.
     On a uniform field only the U-turns between lines cross it (an independent reading of the links)."""

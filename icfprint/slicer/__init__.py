@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fill import (AT_BOUNDARY_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, MIN_PATH_MARGIN, ON_EDGE_RATIO,
-                   clamp_into_shape, crossing_pairs, exact_crossing_pairs, fill_streamlines, follow_the_edge,
+from .fill import (AT_BOUNDARY_RATIO, CONTOUR_BAND_MIN_PRINTED, HARD_RATIO, LENGTH_SLACK_RATIO, MIN_PATH_MARGIN,
+                   ON_EDGE_RATIO, clamp_into_shape, crossing_pairs, dropped_contour_printed_share,
+                   exact_crossing_pairs, fill_streamlines, follow_the_edge,
                    kept_vertices, polyline_length, revert_new_crossings, segments_leaving,
                    stretched_clear_of_others, stretch_to_min_path, valid_runs)
 from .grid import sample_field
@@ -166,14 +167,22 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
         # turned on an offset layer, every ray can miss a sliver that layer 0's fan met
         if lines:
             return _linked_layer(field, s, grid, lines, widths, budget=None, method="radial fan")
-    lines = fill_streamlines(grid, field.shape, spacing=s.spacing_mm, line_width=s.line_width_mm,
-                             min_path=s.min_path_mm, termination_ratio=s.termination,
-                             insert_ratio=s.insertion, edge_max_error_deg=s.edge_max_error_deg,
-                             seams=region_seams(field),
-                             initial_seeds=initial_seeds, seed_shift=seed_shift, progress=progress,
-                             gap_ratio=s.gap_extension, edge_stop=s.edge_stop_mm,
-                             splayed_insert_ratio=s.splayed_insertion, contour_whole_band=s.contour_whole_band,
-                             follow_clearance=s.boundary_follow_clearance_mm)
+    fill = dict(spacing=s.spacing_mm, line_width=s.line_width_mm, min_path=s.min_path_mm,
+                termination_ratio=s.termination, insert_ratio=s.insertion,
+                edge_max_error_deg=s.edge_max_error_deg, seams=region_seams(field), initial_seeds=initial_seeds,
+                seed_shift=seed_shift, gap_ratio=s.gap_extension, edge_stop=s.edge_stop_mm,
+                splayed_insert_ratio=s.splayed_insertion, follow_clearance=s.boundary_follow_clearance_mm)
+    lines = fill_streamlines(grid, field.shape, progress=progress, contour_whole_band=s.contour_whole_band, **fill)
+    if s.contour_whole_band and initial_seeds is None:
+        printed = dropped_contour_printed_share(grid, field.shape, lines, half_width=0.5 * s.line_width_mm,
+                                                step=0.5 * s.spacing_mm, max_error_deg=s.edge_max_error_deg,
+                                                min_length=s.min_path_mm, seams=fill["seams"])
+        # The lines do not always reach the edge a left-out contour ran along: where they converge on it
+        # they stop each other short (fuzz of this pass: 395 of 5021 random variable-width slices lost
+        # over 1 % coverage, down to 11 %, with 11-78 % of the left-out bands printed; the 10 x 2 mm arc
+        # strip prints 95 % of its own). Below CONTOUR_BAND_MIN_PRINTED the contours are put back.
+        if printed is not None and printed < CONTOUR_BAND_MIN_PRINTED:
+            lines = fill_streamlines(grid, field.shape, progress=None, contour_whole_band=False, **fill)
     if not lines:
         raise ShapeTooSmall(f"shape too small to slice: no path of line_width_mm = {s.line_width_mm} fits in "
                             f"its {field.shape.area:.3g} mm^2")

@@ -46,6 +46,9 @@ from .grid import ROTATION_STEP_RATIO, FieldGrid, sideways_rotation
 from .trace import FIT_TOLERANCE_MM, Tracer, boundary_inset, unblocked_tracer
 
 RASTER_CELLS_PER_SPACING = 8
+# Variable width: the share of a left-out contour's band (``dropped_contour_printed_share``) the lines
+# must print without it, else the contours are put back (``slice_layer``)
+CONTOUR_BAND_MIN_PRINTED = 0.9
 HARD_RATIO = 0.45  # x spacing: the closest a line lengthened to min_path may come to another line
 HOLE_RATIO = 0.7  # x spacing: a region this far from every line after the fill gets a hole-filling seed
 HOLE_MIN_RATIO = 0.5  # x min_path: shortest hole-filling line with an end on the boundary (shape corners)
@@ -487,6 +490,27 @@ def edge_lines(grid: FieldGrid, shape, *, half_width: float, step: float, max_er
                 continue
             out.extend(_along_director_runs(grid, _sample(part, step), cos_max, min_length, closed=False))
     return out
+
+
+def dropped_contour_printed_share(grid: FieldGrid, shape, lines: list[np.ndarray], *, half_width: float,
+                                  step: float, max_error_deg: float, min_length: float, seams=()) -> float | None:
+    """Of the bands of the edge contours that the whole-band test leaves out (``edge_lines`` with and
+    without ``whole_band``), the share (by area) that ``lines``, as bands of their half width, print;
+    None if the test leaves none out."""
+    import shapely
+
+    def bands(runs):
+        return shapely.union_all([shapely.buffer(shapely.LineString(r), half_width, cap_style="flat") for r in runs])
+
+    kw = dict(half_width=half_width, step=step, max_error_deg=max_error_deg, min_length=min_length, seams=seams)
+    every, kept = edge_lines(grid, shape, **kw), edge_lines(grid, shape, whole_band=True, **kw)
+    if len(every) == len(kept) and all(len(a) == len(b) for a, b in zip(every, kept)):
+        return None
+    left_out = shapely.intersection(shapely.difference(bands(every), bands(kept)), shape)
+    if left_out.area <= 0.0:
+        return None
+    printed = bands([l for l in lines if len(l) >= 2])
+    return float(shapely.intersection(left_out, printed).area / left_out.area)
 
 
 def _lattice_seeds(grid: FieldGrid, spacing: float) -> np.ndarray:
