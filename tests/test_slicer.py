@@ -1228,8 +1228,8 @@ def test_left_out_contour_band_share_printed():
     """``dropped_contour_printed_share``: None where the whole-band test leaves no contour out (a 4 mm
     arc strip, 12.9 deg a width in); on the 10 x 2 mm strip (18.4 deg) the share of the left-out band
     that given lines print as bands of their half width: none for no line, all of it for the contour
-    itself, and for a line along the band's middle half as wide, 1/2 (shapely's areas, to 1e-3: the
-    band's ends are cut by the strip's short sides, where the contour stops short)."""
+    itself, and 3/4 for a line along it 0.05 mm nearer the edge (its band reaches 0.15 of the band's
+    0.2 mm inside the strip; shapely's areas, to 1e-3)."""
     from icfprint.slicer.fill import dropped_contour_printed_share, edge_lines
     from icfprint.slicer.grid import sample_field
 

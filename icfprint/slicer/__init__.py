@@ -174,13 +174,15 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                 splayed_insert_ratio=s.splayed_insertion, follow_clearance=s.boundary_follow_clearance_mm)
     lines = fill_streamlines(grid, field.shape, progress=progress, contour_whole_band=s.contour_whole_band, **fill)
     if s.contour_whole_band and initial_seeds is None:
+        # the contours as fill_streamlines samples them (half a width in, at steps of half a spacing)
         printed = dropped_contour_printed_share(grid, field.shape, lines, half_width=0.5 * s.line_width_mm,
                                                 step=0.5 * s.spacing_mm, max_error_deg=s.edge_max_error_deg,
                                                 min_length=s.min_path_mm, seams=fill["seams"])
         # The lines do not always reach the edge a left-out contour ran along: where they converge on it
-        # they stop each other short (fuzz of this pass: 395 of 5021 random variable-width slices lost
-        # over 1 % coverage, down to 11 %, with 11-78 % of the left-out bands printed; the 10 x 2 mm arc
-        # strip prints 95 % of its own). Below CONTOUR_BAND_MIN_PRINTED the contours are put back.
+        # they stop each other short (fuzz, results file's twenty-first pass: 395 of 5021 random
+        # variable-width slices lost over 1 % coverage, one 10.9 %, with 11-78 % of the left-out bands
+        # printed; the 10 x 2 mm arc strip prints 95 % of its own). Below CONTOUR_BAND_MIN_PRINTED the
+        # contours are put back.
         if printed is not None and printed < CONTOUR_BAND_MIN_PRINTED:
             lines = fill_streamlines(grid, field.shape, progress=None, contour_whole_band=False, **fill)
     if not lines:
