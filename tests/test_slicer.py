@@ -1208,9 +1208,10 @@ def test_variable_width_arc_strip_ends_meet_its_top_edge():
     within half the narrowest band (0.06 mm: ``boundary_follow_clearance_mm``; at the termination
     distance, 0.11 mm, most were refused and left a wedge hole under the edge). The paths then follow
     the director there: the mean error was 2.42 deg with the contour, 1.43 deg now at 99.09 % coverage
-    (98.81 before), 3.45 % overlap (2.88); asserted at 1.6 deg and 98.9 %, the metric's margins for a
-    change of the slicer's rounding. Ends near the short sides are left out: the corners have lines of
-    their own."""
+    (98.81 before), 3.45 % overlap (2.88); asserted at 1.6 deg and 98.9 %: the old code fails the first
+    by 0.82 deg and the second by 0.09 %, the new passes them by 0.17 deg and 0.19 %, over the 0.15 %
+    that the pixel grid's phase alone moves a figure (results file, twenty-first pass). Ends near the
+    short sides are left out: the corners have lines of their own."""
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     settings = SliceSettings(variable_width=True)
     assert settings.boundary_follow_clearance_mm == pytest.approx(0.06)
