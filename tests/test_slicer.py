@@ -1234,10 +1234,10 @@ def test_left_out_contour_band_share_printed():
     from icfprint.slicer.fill import dropped_contour_printed_share, edge_lines
     from icfprint.slicer.grid import sample_field
 
-    def share(field, lines, half_width=0.1):
+    def share(field, lines):
         grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
-        return dropped_contour_printed_share(grid, field.shape, lines, half_width=half_width, step=0.1,
-                                             max_error_deg=15.0, min_length=1.0)
+        return dropped_contour_printed_share(grid, field.shape, lines, spacing=0.2, line_width=0.2,
+                                             edge_max_error_deg=15.0, min_path=1.0)
 
     assert share(D.arc_strip(length_mm=10.0, width_mm=4.0), []) is None
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)

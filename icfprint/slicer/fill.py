@@ -492,17 +492,26 @@ def edge_lines(grid: FieldGrid, shape, *, half_width: float, step: float, max_er
     return out
 
 
-def dropped_contour_printed_share(grid: FieldGrid, shape, lines: list[np.ndarray], *, half_width: float,
-                                  step: float, max_error_deg: float, min_length: float, seams=()) -> float | None:
-    """Of the bands of the edge contours that the whole-band test leaves out (``edge_lines`` with and
-    without ``whole_band``), the share (by area) that ``lines``, as bands of their half width, print;
-    None if the test leaves none out."""
+def _step_and_half_width(spacing: float, line_width: float) -> tuple[float, float]:
+    """``fill_streamlines``' trace (and contour sampling) step and its lines' half width (mm)."""
+    return 0.5 * spacing, 0.5 * line_width
+
+
+def dropped_contour_printed_share(grid: FieldGrid, shape, lines: list[np.ndarray], *, spacing: float,
+                                  line_width: float, edge_max_error_deg: float, min_path: float,
+                                  seams=()) -> float | None:
+    """Of the bands of the edge contours that ``fill_streamlines`` (with the same arguments) leaves out
+    with ``contour_whole_band`` (``edge_lines`` with and without ``whole_band``), the share (by area) that
+    ``lines``, as bands of half a line width, print; None if the test leaves none out."""
     import shapely
+
+    step, half_width = _step_and_half_width(spacing, line_width)
 
     def bands(runs):
         return shapely.union_all([shapely.buffer(shapely.LineString(r), half_width, cap_style="flat") for r in runs])
 
-    kw = dict(half_width=half_width, step=step, max_error_deg=max_error_deg, min_length=min_length, seams=seams)
+    shape = shapely.normalize(shape)  # as fill_streamlines samples it
+    kw = dict(half_width=half_width, step=step, max_error_deg=edge_max_error_deg, min_length=min_path, seams=seams)
     every, kept = edge_lines(grid, shape, **kw), edge_lines(grid, shape, whole_band=True, **kw)
     if len(every) == len(kept) and all(len(a) == len(b) for a, b in zip(every, kept)):
         return None
@@ -549,8 +558,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     # start vertex or orientation (shapely.box vs a polygon of the same corners) sliced differently
     # (rectangle 10 x 3, uniform along x: 100.0 / 0.0 % vs 98.4 / 1.5 % coverage / overlap).
     shape = shapely.normalize(shape)
-    step = 0.5 * spacing
-    half_width = 0.5 * line_width
+    step, half_width = _step_and_half_width(spacing, line_width)
     d_test = termination_ratio * spacing
     xmin, ymin, xmax, ymax = shape.bounds
     max_length = 4.0 * ((xmax - xmin) + (ymax - ymin)) + 10.0 * spacing
