@@ -207,6 +207,23 @@ def scan_variable(baseline: float):
                   f"{q['angle_error_deg']:.2f} | {q['paths']} | {q['min_path_mm']:.2f} |", flush=True)
 
 
+WIDTH_RANGE_LOW_ENDS = (0.6, 0.5, 0.4, 0.3)  # x line width; the high end stays at the default 1.4
+
+
+def scan_width_range(baseline: float):
+    """Variable width: how narrow a line may get. Where lines converge they print at the range's low end
+    until one of them stops (0.05 under it, but never under 0.55: ``SliceSettings.termination``), and
+    the bands held at it overlap their neighbours."""
+    print("\n### variable width: the width range's low end (high end 1.4)\n")
+    print("| pattern | low end | coverage % | overlap % | error deg | paths | shortest mm |\n|---|---|---|---|---|---|---|")
+    for name, make in patterns(False).items():
+        for low in WIDTH_RANGE_LOW_ENDS:
+            s = SliceSettings(variable_width=True, width_range=(low, 1.4))
+            q, _, _ = measure(make(), s)
+            print(f"| {name} | {low:.1f} | {100 * q['coverage']:.2f} | {100 * q['overlap']:.2f} | "
+                  f"{q['angle_error_deg']:.2f} | {q['paths']} | {q['min_path_mm']:.2f} |", flush=True)
+
+
 def speed(baseline: float):
     """The issue's speed targets. The fold is sliced seven times and its median reported: single runs on
     the shared machine vary by 10-40 % (0.86-1.39 s in three runs of one version, 2026-12-14), more than
@@ -265,6 +282,7 @@ def main(argv=None) -> int:
         scan_one_setting(baseline)
         scan_termination_steps(baseline)
         scan_variable(baseline)
+        scan_width_range(baseline)
     if args.speed:
         speed(baseline)
     return 0
