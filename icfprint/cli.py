@@ -109,16 +109,17 @@ def _cmd_scene(args, want_override=None, drop=()) -> int:
     if getattr(args, "print_config", False):
         sys.stdout.write(dump_scene(scene))
         return EXIT_OK
+    if scene.calibration_only:
+        # run/predict/slice of such a scene would print the default S+ fold and ignore [calibration];
+        # --explain is refused too, as the run it would explain is (audit: it explained an S+ fold, exit 0)
+        raise SceneError(f"{args.scene} describes a calibration print ([calibration] and no [fold], "
+                         f"[pattern] or [ridge]): run it with `icfprint calibrate {args.scene}`")
     if getattr(args, "explain", False):
         sys.stdout.write(explain(scene))
         refused = unproducible(scene, plan_for(scene))
         if refused is not None:  # the same exit status as the run it explains (CLI fuzz: it was 0)
             raise SceneError(refused)
         return EXIT_OK
-    if scene.calibration_only:
-        # run/predict/slice of such a scene would print the default S+ fold and ignore [calibration]
-        raise SceneError(f"{args.scene} describes a calibration print ([calibration] and no [fold], "
-                         f"[pattern] or [ridge]): run it with `icfprint calibrate {args.scene}`")
     result = run_scene(scene, out_dir=args.out, progress=sys.stdout.isatty() and not args.json)
     return _emit(args, result, report_mod.summary)
 

@@ -588,7 +588,9 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
     out["material"] = ({"preset": m.preset, "lambda_thick": m.lambda_thick} if m.preset else
                        {"lambda_par": m.lambda_par, "lambda_perp": m.lambda_perp, "lambda_thick": m.lambda_thick})
     for key in ("fold", "pattern", "ridge"):
-        if getattr(scene, key) is not None:
+        # a calibration print's scene carries the default fold only because every scene has a source;
+        # written out, it would load back as a fold scene (audit: `run` of the dump printed an S+ fold)
+        if getattr(scene, key) is not None and not (key == "fold" and scene.calibration_only):
             out[key] = _plain(getattr(scene, key))
     for key in ("predict", "slice"):
         out[key] = _plain(getattr(scene, key))

@@ -6,7 +6,7 @@ import tomllib
 import pytest
 
 from icfprint.cli import main
-from icfprint.scene import default_scene, scene_from_dict
+from icfprint.scene import default_scene, load_scene, scene_from_dict
 
 
 def run_cli(argv, capsys):
@@ -190,6 +190,23 @@ def test_calibration_scene_is_refused_by_the_scene_commands(command, capsys, tmp
     assert not (tmp_path / "o").exists()
     code, out, err = run_cli(["calibrate", str(scene), "--out", str(tmp_path / "c")], capsys)
     assert code == 0, err
+
+
+def test_a_calibration_scene_is_refused_by_explain_and_its_printed_config_stays_one(capsys, tmp_path):
+    """--explain of a calibration scene explained the default S+ fold and exited 0 while the run it
+    explains is refused; its --print-config wrote that default fold out, so the printed scene loaded back
+    as a fold and `run` of it printed an S+ fold (user audit)."""
+    scene = tmp_path / "cal.toml"
+    scene.write_text('name = "cal"\n[calibration]\nspeeds_mm_s = [2.0, 4.0]\n')
+    code, out, err = run_cli(["run", str(scene), "--explain"], capsys)
+    assert code == 2 and "icfprint calibrate" in err and out == ""
+    code, printed, err = run_cli(["run", str(scene), "--print-config"], capsys)
+    assert code == 0 and "[fold]" not in printed and "[calibration]" in printed
+    again = tmp_path / "printed.toml"
+    again.write_text(printed)
+    assert load_scene(again).calibration_only and load_scene(again) == load_scene(scene)
+    code, out, err = run_cli(["run", str(again), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "icfprint calibrate" in err and not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize("slice_table, warned", [("min_path_mm = 5", True), ("", False),
