@@ -176,6 +176,9 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
                                                               "bend_budget_deg", "method") if key in odd}
         stacked = stacked_share(toolpaths, 0, 1, spacing_mm=scene.slice.spacing_mm)
         quality["offset_layer"]["stacked_share"] = stacked
+        thin = offset_layer_note(quality["coverage"], odd["coverage"])
+        if thin:
+            notes.append(thin)
         if stacked >= OFFSET_SHARE:
             if repeats_layer(toolpaths, 0, 1):
                 notes.append("slice.alternate_offset: this shape has no room for a layer offset by half a "
@@ -192,6 +195,25 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
 
 LOW_COVERAGE = 0.85  # below every bench pattern at the defaults (constant width: 0.92 or more)
 OFFSET_SHARE = 0.9  # see stacked_share
+
+
+# The odd layers' coverage may fall this far under layer 0's before the report says so: a strip N lines
+# wide fits N - 1 lines offset by half a spacing, and loses half a spacing along each edge the lines run
+# along (user audit: a 2 mm uniform strip's odd layers print 90 %, a 1 mm one's 80 %, without a word,
+# and the print is thinner than predicted). The example scenes' odd layers are within 4.1 % of layer 0
+# (the azimuthal disk; the folds 0.9-1.8 %).
+OFFSET_LAYER_DEFICIT = 0.05
+
+
+def offset_layer_note(coverage: float, offset_coverage: float) -> str | None:
+    """A warning when the odd layers print more than ``OFFSET_LAYER_DEFICIT`` of the shape less than
+    layer 0 (a shape that layer 0 prints sparsely too has ``low_coverage_note``)."""
+    if offset_coverage >= coverage - OFFSET_LAYER_DEFICIT:
+        return None
+    return (f"slice.alternate_offset: the odd layers print only {offset_coverage:.1%} of the shape "
+            f"(layer 0 {coverage:.1%}): offset by half a spacing, fewer lines fit (half a spacing is left "
+            "along edges they run along), so those layers lay less ink; slice.alternate_offset = false "
+            "prints every layer as layer 0")
 
 
 def low_coverage_note(coverage: float, s) -> str | None:

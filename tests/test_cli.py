@@ -149,7 +149,9 @@ def test_two_layer_strip_reports_its_offset_layer(width, repeats, offset_coverag
     out, report = run_strip(tmp_path, capsys, width)
     # pixels of w/9 resolve 0.25 mm as 11 rows (9 painted: 81.8 %), 1 mm as 45 (36 painted: 80 %)
     assert report["slice"]["offset_layer"]["coverage"] == pytest.approx(offset_coverage, abs=0.02)
-    assert any("alternate_offset" in w for w in report["warnings"]) == repeats
+    assert any("seams stack" in w for w in report["warnings"]) == repeats
+    # the odd layers print less than layer 0 where they do not repeat it (test_odd_layers_that_print_less)
+    assert any("the odd layers print only" in w for w in report["warnings"]) == (not repeats)
     # the odd layer's vertices on layer 0's lines: all where it repeats layer 0, none half a spacing over
     stacked = report["slice"]["offset_layer"]["stacked_share"]
     assert stacked == 1.0 if repeats else stacked < 0.05
@@ -227,6 +229,29 @@ def test_a_sparse_slice_says_which_key_makes_it_sparse(slice_table, warned, caps
     assert bool(notes) == warned
     if warned:
         assert (report["slice"]["coverage"] < 0.85) and slice_table.split(" =")[0] in notes[0]
+
+
+@pytest.mark.parametrize("width, warned", [(1.0, True), (6.0, False)])
+def test_odd_layers_that_print_less_say_so(width, warned, capsys, tmp_path):
+    """Lines along a strip w wide: layer 0 fits w / s of them, the odd layers, offset by half a spacing,
+    one fewer, so they print 1 - s / w of the strip (80 % at 1 mm, 96.7 % at 6 mm, at s = 0.2 mm). The
+    report said nothing of it (user audit); it warns from 5 % under layer 0, and not with
+    alternate_offset = false, which prints every layer as layer 0."""
+    for offset in ("true", "false"):
+        scene = tmp_path / "strip.toml"
+        scene.write_text(f'name = "strip"\n[pattern]\nkind = "uniform"\nlayers = 2\n'
+                         f'shape = {{kind = "rect", size_mm = [10.0, {width}]}}\n'
+                         f'[slice]\nalternate_offset = {offset}\n[outputs]\nwant = ["gcode"]\n')
+        code, _, err = run_cli(["slice", str(scene), "--out", str(tmp_path / "o"), "--json"], capsys)
+        assert code == 0, err
+        report = json.loads((tmp_path / "o" / "strip.json").read_text())
+        notes = [w for w in report["warnings"] if w.startswith("slice.alternate_offset: the odd layers")]
+        if offset == "false":
+            assert not notes and "offset_layer" not in report["slice"]
+            continue
+        # 0.5 % for the raster's pixel rows at the strip's two edges
+        assert report["slice"]["offset_layer"]["coverage"] == pytest.approx(1 - 0.2 / width, abs=0.005)
+        assert bool(notes) == warned
 
 
 def test_the_sparse_slice_note_names_splay_insert_ratio_only_where_it_acts():
