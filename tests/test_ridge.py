@@ -585,3 +585,19 @@ def test_relax_ridge_flat_flank_is_relaxed_near_it_and_flagged():
     assert res.energy_per_length != near.energy_per_length
     with pytest.raises(ValueError, match=r"alpha\[0\]"):
         ridge.relax_ridge(model="thin", radius_mm=1.0, thickness_mm=0.01, alpha=(-0.5, 0.4 * PI))
+
+
+@pytest.mark.parametrize("t, flanks, valid", [(0.01, None, True), (0.12, None, False), (0.01, (0.1, 5.0), False)])
+def test_analytic_and_thin_models_share_the_thin_sheet_validity(t, flanks, valid):
+    """Both models take f = sqrt(2 R0 t / 3) small against R0 (f/R0 <= 0.15) and flanks of at least 5
+    decay lengths f / sqrt(sin alpha). Here R0 = 1: t = 0.12 gives f/R0 = 0.283, and a 0.1 mm flank is
+    under 5 f / sqrt(sin 0.3 pi) = 0.45 mm. The analytic model checked only S6a and called such ridges
+    valid (user audit: the default S+ fold, f/R0 = 0.27, where thin and fe said not)."""
+    alpha = (0.3 * math.pi, 0.4 * math.pi)
+    f = math.sqrt(2.0 * t / 3.0)
+    assert (f <= 0.15 and (flanks is None or min(flanks) >= 5 * f / math.sqrt(math.sin(alpha[0])))) == valid
+    for relax in (relax_ridge_analytic, relax_ridge_thin):
+        result = relax(radius_mm=1.0, thickness_mm=t, alpha=alpha, flank_lengths_mm=flanks)
+        assert result.valid == valid, (relax.__name__, result.validity_note)
+        assert ("use fe" in result.validity_note) == (not valid)
+        assert "model_error_bound" in result.validity_note or not valid

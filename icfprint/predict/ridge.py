@@ -56,6 +56,10 @@ _G_MIN = -math.exp(-0.75 * math.pi) / math.sqrt(2.0)
 # max|R'| of S37 above which the analytic model is flagged as near the edge of S6a (its own
 # assumptions fail well before |R'| = 1: the square root in Z = int sqrt(1 - R'^2) ds turns over).
 ANALYTIC_SLOPE_MARGIN = 0.9
+# where a validity note sends the reader for the model error (the note named a function, which the
+# report's reader cannot look up: user audit)
+MODEL_ERROR_NOTE = ("the report's model_error_bound (model_error_estimate; none where the "
+                    "measured range does not cover the geometry)")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -200,6 +204,27 @@ def _cumulative_integral(y: np.ndarray, x: np.ndarray, x0_index: int) -> np.ndar
     return cum - cum[x0_index]
 
 
+def thin_sheet_notes(model: str, r0: float, f: float, alphas, flanks) -> list[str]:
+    """Why a thin-sheet ridge model (analytic S37 or thin S40: both take f small against R0, Rbar ~ R0 in
+    S33, and flanks long enough for the profile to decay) does not hold here; [] where it does.
+
+    A flank shorter than 5 decay lengths f/sqrt(sin alpha) (``flanks`` None: infinite), or f/R0 over
+    ``_THIN_F_OVER_R_MAX``. The analytic model used to check only S6a, and called a ridge valid where
+    the thin model, the more exact of the two, was not (user audit: the default S+ fold, f/R0 = 0.27)."""
+    notes = []
+    if flanks is not None:
+        short = [i + 1 for i, (length, a) in enumerate(zip(flanks, alphas))
+                 if length / f * math.sqrt(math.sin(a)) < 5.0]
+        if short:
+            notes.append(f"flank {' and '.join(map(str, short))} shorter than 5 decay lengths "
+                         f"f/sqrt(sin alpha) (f = {f:.4g} mm): the {model} model's infinite-flank "
+                         "assumption fails; use fe")
+    if f / r0 > _THIN_F_OVER_R_MAX:
+        notes.append(f"f/R0 = {f / r0:.3f} > {_THIN_F_OVER_R_MAX:g}: the ridge is not small against its "
+                     "radius (Rbar ~ R0 in S33 fails); use fe")
+    return notes
+
+
 def relax_ridge_analytic(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=None,
                          tolerance=1e-4, n_points: int = 401) -> RidgeResult:
     """Analytic blunted ridge: S37 profile, Z(s) = int_0^s sqrt(1 - R'^2) ds, S38 energy.
@@ -235,16 +260,21 @@ def relax_ridge_analytic(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=Non
     # clamps that end (its other end slides in Z): the blunted slice then sits inside the wedge
     z = z + s[-1] * math.sin(a1)
     max_slope = float(batch["max_slope"])
-    valid = bool(batch["valid"])
-    if not valid:
+    thin = thin_sheet_notes("analytic", r0, f, (a1, a2), flanks)
+    valid = bool(batch["valid"]) and not thin
+    if not batch["valid"]:
         note = (f"S37 is outside its admissible domain (S6a): max|R'| = {max_slope:.3f} >= 1, "
                 "the profile has no real Z(s); use the thin or fe model")
     elif batch["near_edge"]:
         note = (f"S37 is near the edge of its admissible domain (S6a): max|R'| = {max_slope:.3f}; "
                 "the nearly-cylindrical approximation is poor here")
+    elif thin:
+        note = f"max|R'| = {max_slope:.3f} < 1 (S6a)"
     else:
         note = (f"S37/S38 nearly-cylindrical thin model, max|R'| = {max_slope:.3f} < 1; "
-                "model error vs full FE: see model_error_estimate")
+                f"model error vs full FE: {MODEL_ERROR_NOTE}")
+    if thin:
+        note = "; ".join(thin + [note])
     return RidgeResult(
         model="analytic", success=True, message="closed form (S37/S38)", niter=0, f_mm=f,
         energy_per_length=float(batch["energy_per_length"]), error_estimate=0.0, valid=valid,
@@ -586,15 +616,8 @@ def relax_ridge_thin(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=None,
     if flanks is not None:
         truncated = (flanks[0] / f >= l1, flanks[1] / f >= l2)
         l1, l2 = min(l1, flanks[0] / f), min(l2, flanks[1] / f)
-    short = [i + 1 for i, (length, a) in enumerate(((l1, a1), (l2, a2)))
-             if length * math.sqrt(math.sin(a)) < 5.0]
-    if short:
-        notes.append(f"flank {' and '.join(map(str, short))} shorter than 5 decay lengths "
-                     f"f/sqrt(sin alpha) (f = {f:.4g} mm): the thin model's infinite-flank "
-                     "assumption fails; use fe")
-    if f / r0 > _THIN_F_OVER_R_MAX:
-        notes.append(f"f/R0 = {f / r0:.3f} > {_THIN_F_OVER_R_MAX:g}: the ridge is not small against its "
-                     "radius (Rbar ~ R0 in S33 fails); use fe")
+    # (the domain is 10 or more decay lengths a side, so only a flank can be short)
+    notes.extend(thin_sheet_notes("thin", r0, f, (a1, a2), flanks))
     if abs(math.cos(a1) + math.cos(a2)) < 1e-14:
         # flat fold (a1 + a2 = pi): no kink, theta = a2 everywhere solves the problem exactly
         fine = None
@@ -621,7 +644,7 @@ def relax_ridge_thin(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=None,
     valid = ok and not notes
     if ok and not notes:
         notes.append(f"thin far-from-cylindrical model (S40), f/R0 = {f / r0:.3g}; "
-                     "model error vs full FE: see model_error_estimate")
+                     f"model error vs full FE: {MODEL_ERROR_NOTE}")
     if not ok:
         notes.insert(0, f"solve_bvp failed: {msg}")
     return RidgeResult(
