@@ -51,6 +51,7 @@ _PLAN = {
                batch=1_000, repeats=1),
 }
 TARGETS = {"fe_s_at_1e-4": 0.2, "thin_s_at_1e-6": 0.05, "analytic_s_per_geometry": 1e-5}
+THIN_BASELINE_TOLERANCE = 1e-4  # the time ratios' baseline: the thin model at its default tolerance
 
 
 def _best_time(fn, repeats: int):
@@ -90,9 +91,6 @@ def _bench_geometry(g: BenchGeometry, plan: dict, progress) -> dict:
     ref_wall = time.perf_counter() - start
     reference = float(ref.extra.get("richardson_energy_per_length", ref.energy_per_length))
     rows = []
-    # baseline for the time ratios: the thin model at its default tolerance
-    _, baseline = _best_time(lambda: ridge.relax_ridge_thin(**kw, tolerance=1e-4), plan["repeats"])
-
     thin_ref = ridge.relax_ridge_thin(**kw, tolerance=plan["thin_reference"]).energy_per_length
     for tol in plan["thin"]:
         _say(progress, f"{g.name}: thin, tolerance {tol:g}")
@@ -117,6 +115,9 @@ def _bench_geometry(g: BenchGeometry, plan: dict, progress) -> dict:
                  "energy_per_length": rho_a, "error_vs_reference": abs(rho_a / reference - 1),
                  "numerical_error": 0.0, "error_estimate": 0.0, "batch": n,
                  "single_call_s": single_wall, "valid": bool(single.valid)})
+    # baseline for the time ratios: the thin model's own row at its default tolerance (every plan runs
+    # it), not a second timing of the same call, whose noise put that row at 0.7-0.98 (user audit)
+    baseline = next(r["wall_s"] for r in rows if r["model"] == "thin" and r["tolerance"] == THIN_BASELINE_TOLERANCE)
     for row in rows:
         row["time_ratio_vs_thin_1e-4"] = row["wall_s"] / baseline
     return {
@@ -179,8 +180,11 @@ def format_tables(results: dict) -> str:
 
     def fmt(v):
         return "not reached" if v is None else f"{v:.3g} s"
+    # --quick takes FE at 1e-4 as its reference, so no run of it is measured against a tighter one
+    fe_unmeasured = "not measured (--quick: FE at 1e-4 is the reference)" if results["quick"] else None
     for name, tgt in results["targets"].items():
-        lines.append(f"| {name} | {fmt(tgt['fe_s_at_1e-4'])} | {fmt(tgt['thin_s_at_1e-6'])} "
+        fe = fe_unmeasured if fe_unmeasured and tgt["fe_s_at_1e-4"] is None else fmt(tgt["fe_s_at_1e-4"])
+        lines.append(f"| {name} | {fe} | {fmt(tgt['thin_s_at_1e-6'])} "
                      f"| {tgt['analytic_s_per_geometry'] * 1e6:.3g} us |")
     lines.append("")
     return "\n".join(lines)

@@ -44,6 +44,17 @@ def test_quick_bench_covers_every_model_on_both_geometries(quick_bench):
         for r in geo["runs"]:
             assert r["wall_s"] > 0 and r["time_ratio_vs_thin_1e-4"] > 0
             assert r["error_vs_reference"] >= 0
+        # the ratios' baseline is the thin 1e-4 row itself (a second timing of it put it at 0.7-0.98)
+        baseline_row = [r for r in geo["runs"] if r["model"] == "thin" and r["tolerance"] == 1e-4]
+        assert len(baseline_row) == 1 and baseline_row[0]["time_ratio_vs_thin_1e-4"] == 1.0
+
+
+def test_quick_bench_does_not_call_the_fe_target_missed(quick_bench):
+    """--quick's reference is FE at 1e-4, so no FE run is measured against a tighter one: the targets
+    table said "not reached" for a run that took 0.01 s (user audit)."""
+    text, results, _, _ = quick_bench
+    rows = [line for line in text.splitlines() if line.startswith("| fig_s")]
+    assert len(rows) == 2 and all("not measured" in row and "not reached" not in row for row in rows)
 
 
 def test_quick_bench_errors_are_the_known_model_errors(quick_bench):

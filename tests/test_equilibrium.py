@@ -400,6 +400,35 @@ def test_prediction_report_contract():
     assert "closed_form_kappa" not in sp["prediction"]
 
 
+@pytest.mark.parametrize("fold", ["S+", "S-", "A+", "A-"])
+def test_sprung_reachable_openings_against_a_sweep_of_kappa(fold):
+    """The openings alpha1 + alpha2 (S1) over kappa from the bound max|kappa_g| to 1e6 times it, sampled
+    densely, span the closed-form range (to the sweep's end, a 1e-6 relative ridge radius: within 1e-5
+    rad of pi); S+ and A+ open below pi, S- and A- above."""
+    kg, _, _ = fold_inputs(fold, layers=1)
+    low, high = eqm.sprung_reachable_openings(*kg)
+    bound = max(abs(k) for k in kg)
+    kappa = bound * np.logspace(0.0, 6.0, 20001)
+    openings = eqm.fold_angle(kg[0], kappa) + eqm.fold_angle(kg[1], kappa)
+    assert openings.min() == pytest.approx(low, abs=1e-5) and openings.max() == pytest.approx(high, abs=1e-5)
+    assert (high == math.pi) if fold in ("S+", "A+") else (low == math.pi)
+
+
+@pytest.mark.parametrize("gamma_deg, warned", [(200.0, True), (120.0, False)])
+def test_a_sprung_rest_angle_the_fold_cannot_take_is_named(gamma_deg, warned):
+    """An S+ fold opens below 180 deg: a stiff hinge at 200 deg drove it to a ridge micrometres across
+    (kappa ~ 440 /mm) with only the self-contact warning (user audit)."""
+    kg, ws, t = fold_inputs("S+", layers=1)
+    eq = eqm.solve_equilibrium(kappa_g=kg, widths_mm=ws, thickness_mm=t, hinge="sprung",
+                               hinge_angle_deg=gamma_deg, hinge_stiffness=1e9)
+    notes = [w for w in eqm.prediction_report(eq, 16.0)["warnings"] if "hinge_angle_deg" in w]
+    assert bool(notes) == warned
+    if warned:
+        assert "outside the openings" in notes[0] and "180.0 deg" in notes[0]
+    else:
+        assert eq.opening_angle == pytest.approx(math.radians(gamma_deg), rel=1e-3)
+
+
 @pytest.mark.parametrize("kwargs,match", [
     (dict(kappa_g=(0.3, 0.1), widths_mm=(4.0, 1.0), thickness_mm=0.1), "kappa_g \\* width must be < 1"),
     (dict(kappa_g=(0.1, 0.1), widths_mm=(-1.0, 1.0), thickness_mm=0.1), "widths_mm\\[0\\]"),

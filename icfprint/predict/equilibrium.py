@@ -167,6 +167,19 @@ def fold_angle(kappa_g, kappa):
     return np.where((k == 0) & (kappa_g == 0), 0.5 * math.pi, alpha)
 
 
+def sprung_reachable_openings(kappa_g1: float, kappa_g2: float) -> tuple[float, float]:
+    """The opening angles α1 + α2 a fold can take on κ ≥ max|κ_gi| (S1), as (low, high) in rad.
+
+    Each α_i = arccos(κ_gi/κ) is monotone in κ, towards π/2 as κ → ∞, so the opening runs from its value
+    at the admissibility bound to π (not reached): below π for S+/A+ (κ_g ≥ 0), above for S−/A−. A sprung
+    hinge's rest angle γ outside this range cannot be met: the minimum sits at the end nearer γ, and
+    with a stiff hinge far past π (γ = 200° on an S+ fold) at a ridge micrometres across (user audit:
+    κ = 441 /mm, 1494 turns, with only the self-contact warning)."""
+    bound = max(abs(kappa_g1), abs(kappa_g2))
+    at_bound = float(fold_angle(kappa_g1, bound) + fold_angle(kappa_g2, bound)) if bound > 0 else math.pi
+    return min(at_bound, math.pi), max(at_bound, math.pi)
+
+
 def fold_angle_derivative(kappa_g, kappa):
     """dα/dκ for α = arccos(κ_g/κ): κ_g / (κ √(κ² − κ_g²)); infinite at κ = |κ_g| ≠ 0, 0 for κ_g = 0."""
     kappa_g = np.asarray(kappa_g, dtype=float)
@@ -570,6 +583,14 @@ def prediction_report(eq: Equilibrium, seam_length_mm: float) -> dict:
             "the admissibility bound kappa >= max|kappa_g| is active: flank "
             + " and ".join(str(i) for i in flat_flanks)
             + " folds flat onto the ridge plane (alpha = 0 or 180 deg)")
+    if eq.hinge == "sprung" and not eq.flat:
+        low, high = sprung_reachable_openings(*eq.kappa_g)
+        if not low <= eq.hinge_angle <= high:
+            warnings.append(
+                f"predict.hinge_angle_deg = {math.degrees(eq.hinge_angle):g} is outside the openings this fold "
+                f"can take ({math.degrees(low):.1f}-{math.degrees(high):.1f} deg, from the admissibility bound "
+                f"to a vanishing ridge radius): the sprung hinge pulls the fold to the nearer end (opening "
+                f"{math.degrees(eq.opening_angle):.1f} deg, kappa = {eq.kappa:.4g} /mm)")
     if not eq.success:
         warnings.append(f"equilibrium: {eq.message}")
     return {"prediction": prediction, "fold": {"turns": n_turns}, "warnings": warnings}
