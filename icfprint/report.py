@@ -97,17 +97,19 @@ def build_report(scene: Scene, execution: Execution) -> tuple[dict, dict[str, by
     if "slice" in results:
         report["slice"] = dict(results["slice"]["quality"])
         warnings.extend(results["slice"].get("notes", []))
-        from .stages import constant_width_note, unused_slice_keys
+        from .stages import constant_width_note, overlapping_lines_note, unused_slice_keys
 
-        note = constant_width_note(scene)
-        if note is not None:
-            warnings.append(note)
+        for note in (constant_width_note(scene), overlapping_lines_note(scene)):
+            if note is not None:
+                warnings.append(note)
         warnings.extend(unused_slice_keys(scene))
     if "plan" in results:
         from .gcode import gcode_summary
-        from .stages import unused_printer_keys
+        from .stages import first_layer_note, unused_printer_keys
 
         warnings.extend(unused_printer_keys(scene))
+        if "equilibrium" in results and (note := first_layer_note(scene)) is not None:
+            warnings.append(note)
 
         move_plan, text = results["plan"]
         report["gcode"] = {"file": f"{scene.name}.gcode", **gcode_summary(move_plan)}

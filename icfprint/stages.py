@@ -307,6 +307,31 @@ def unused_slice_keys(scene: Scene) -> list[str]:
     return notes
 
 
+def overlapping_lines_note(scene: Scene) -> str | None:
+    """A warning when the lines are spaced closer than they are wide: every line then overlaps its
+    neighbours by design (user audit: line_width_mm = 0.4 at spacing_mm = 0.2 printed 80 % overlap
+    without a word). Not refused: a denser deposit may be intended."""
+    s = scene.slice
+    if s.spacing_mm >= s.line_width_mm:
+        return None
+    return (f"slice.spacing_mm = {s.spacing_mm:g} is under slice.line_width_mm = {s.line_width_mm:g}: "
+            f"neighbouring lines overlap by {1 - s.spacing_mm / s.line_width_mm:.0%} of their width")
+
+
+def first_layer_note(scene: Scene) -> str | None:
+    """A warning when the G-code's first layer is not the fold's layer height: the printed sheet is then
+    thicker or thinner than the layers x layer_height the prediction takes (user audit: 2 layers of
+    0.08 mm print 0.18 mm thick on the profile's 0.1 mm first layer, the prediction used 0.16 mm)."""
+    if scene.fold is None:
+        return None
+    first, height, layers = scene.printer.first_layer_height_mm, scene.fold.layer_height_mm, scene.fold.layers
+    if abs(first - height) <= 1e-9 * height:
+        return None
+    return (f"printer.first_layer_height_mm = {first:g} is not fold.layer_height_mm = {height:g}: the G-code "
+            f"prints {first + (layers - 1) * height:.4g} mm of layers, the prediction takes layers x "
+            f"layer_height = {layers * height:.4g} mm (before actuation)")
+
+
 def unused_printer_keys(scene: Scene) -> list[str]:
     """Warnings for [printer] keys set away from the profile's values that its dialect never writes."""
     from .gcode.profiles import PROFILES

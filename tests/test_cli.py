@@ -254,6 +254,25 @@ def test_odd_layers_that_print_less_say_so(width, warned, capsys, tmp_path):
         assert bool(notes) == warned
 
 
+@pytest.mark.parametrize("tables, warned", [("[fold]\nlayer_height_mm = 0.08\nlayers = 2\n"
+                                             "[slice]\nline_width_mm = 0.4\nspacing_mm = 0.2\n", True),
+                                            ("[fold]\nlayers = 2\n", False)])
+def test_lines_closer_than_wide_and_a_first_layer_off_the_layer_height_are_named(tables, warned, capsys, tmp_path):
+    """0.4 mm lines 0.2 mm apart overlap by half their width; and the profile's 0.1 mm first layer under
+    0.08 mm layers prints 0.1 + 0.08 = 0.18 mm where the prediction takes 2 x 0.08 = 0.16 mm. Both went
+    unsaid (user audit); the default fold (0.1 mm layers, 0.2 mm lines and spacing) says neither."""
+    scene = tmp_path / "fold.toml"
+    scene.write_text(f'name = "fold"\n{tables}[outputs]\nwant = ["prediction", "gcode"]\n')
+    code, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    warnings = json.loads((tmp_path / "o" / "fold.json").read_text())["warnings"]
+    overlap = [w for w in warnings if "is under slice.line_width_mm" in w]
+    first = [w for w in warnings if w.startswith("printer.first_layer_height_mm")]
+    assert bool(overlap) == bool(first) == warned
+    if warned:
+        assert "50%" in overlap[0] and "0.18 mm" in first[0] and "0.16 mm" in first[0]
+
+
 def test_the_sparse_slice_note_names_splay_insert_ratio_only_where_it_acts():
     """splay_insert_ratio acts only above the insertion ratio in use: at 0.95 it is named; at 0.85 under
     insert_ratio = 0.9 it changes nothing, and only insert_ratio is (review)."""
