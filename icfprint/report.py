@@ -68,6 +68,9 @@ def build_report(scene: Scene, execution: Execution) -> tuple[dict, dict[str, by
     warnings: list[str] = report["warnings"]
     report["material"] = material_section(scene)
     files: dict[str, bytes | str] = {}
+    from .stages import unused_predict_keys
+
+    warnings.extend(unused_predict_keys(scene))
 
     geometry = results.get("geometry")
     if geometry is not None and hasattr(geometry, "kappa_g"):

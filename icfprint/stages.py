@@ -307,6 +307,28 @@ def unused_slice_keys(scene: Scene) -> list[str]:
     return notes
 
 
+def unused_predict_keys(scene: Scene) -> list[str]:
+    """Warnings for [predict] keys set away from their defaults that this scene never reads (user
+    audit: hinge = "shell" or ridge = "fe" in a [pattern] scene, and flank with the shell hinge, were
+    accepted without a word, while angle_deg on a non-uniform pattern is refused). A [pattern] scene
+    predicts no fold; a bare [ridge] reads only the ridge model and the tolerances; the shell hinge
+    relaxes the whole fold, with no flank model."""
+    from .scene import PredictConfig
+
+    p, default = scene.predict, PredictConfig()
+    changed = [key for key in ("hinge", "flank", "ridge", "tolerance", "model_tolerance")
+               if getattr(p, key) != getattr(default, key)]
+    if scene.pattern is not None:
+        unused, why = changed, "a [pattern] scene has no fold prediction"
+    elif scene.ridge is not None:
+        unused, why = [k for k in changed if k in ("hinge", "flank")], "a bare [ridge] has no fold to hinge"
+    elif p.hinge == "shell":
+        unused, why = [k for k in changed if k == "flank"], "the shell hinge relaxes the whole fold, flanks included"
+    else:
+        unused, why = [], ""
+    return [f"predict.{key} = {getattr(p, key)!r} is not used: {why}" for key in unused]
+
+
 def overlapping_lines_note(scene: Scene) -> str | None:
     """A warning when the lines are spaced closer than they are wide: every line then overlaps its
     neighbours by design (user audit: line_width_mm = 0.4 at spacing_mm = 0.2 printed 80 % overlap

@@ -273,6 +273,23 @@ def test_lines_closer_than_wide_and_a_first_layer_off_the_layer_height_are_named
         assert "50%" in overlap[0] and "0.18 mm" in first[0] and "0.16 mm" in first[0]
 
 
+@pytest.mark.parametrize("tables, unused", [
+    ('[pattern]\nkind = "radial"\n[predict]\nhinge = "shell"\nridge = "fe"\n', ["hinge", "ridge"]),
+    ('[predict]\nhinge = "shell"\nflank = "narrow"\n', ["flank"]),
+    ('[predict]\nflank = "narrow"\n', []),
+    ('[ridge]\n[predict]\nhinge = "free"\nridge = "thin"\n', ["hinge"])])
+def test_predict_keys_a_scene_does_not_read_are_named(tables, unused, capsys, tmp_path):
+    """A [pattern] scene predicts no fold, a bare [ridge] reads only the ridge model and tolerances, the
+    shell hinge has no flank model: such keys were accepted without a word (user audit)."""
+    scene = tmp_path / "k.toml"
+    scene.write_text(f'name = "k"\n{tables}[outputs]\nwant = ["preview"]\n')
+    code, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    warnings = json.loads((tmp_path / "o" / "k.json").read_text())["warnings"]
+    named = [w.split(" = ")[0].removeprefix("predict.") for w in warnings if w.startswith("predict.")]
+    assert named == unused
+
+
 def test_the_sparse_slice_note_names_splay_insert_ratio_only_where_it_acts():
     """splay_insert_ratio acts only above the insertion ratio in use: at 0.95 it is named; at 0.85 under
     insert_ratio = 0.9 it changes nothing, and only insert_ratio is (review)."""

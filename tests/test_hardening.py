@@ -324,6 +324,9 @@ def test_print_config_of_any_valid_scene_loads_back_to_it(doc, tmp_path_factory)
     printed.write_text(out)
     assert load_scene(printed) == dataclasses.replace(scene, base_dir=tmp)
     code, out, err = cli(["run", scene_file, "--explain", "--out", tmp / "out"])
+    if scene.calibration_only:  # refused by run, so by --explain too: `icfprint calibrate` runs it
+        assert code == 2 and out == "" and "icfprint calibrate" in err and not (tmp / "out").exists()
+        return
     assert "will run:" in out and not (tmp / "out").exists()
     # a plan the run would refuse (an output the scene cannot give) exits as that run would
     if "refused:" in out:
