@@ -67,7 +67,7 @@ def _parser() -> argparse.ArgumentParser:
     cal.add_argument("--speeds", type=_csv_list("--speeds", float), metavar="MM_S,...")
     cal.add_argument("--spacings", type=_csv_list("--spacings", float), metavar="MM,...")
     cal.add_argument("--priming", type=_csv_list("--priming", float), metavar="S,...")
-    cal.add_argument("--printer", metavar="P", help="printer profile")
+    cal.add_argument("--printer", metavar="P", help="printer profile: its stock values, with the [printer] keys the scene sets")
     cal.add_argument("--out", metavar="DIR", default="gcode_out")
     cal.add_argument("--json", action="store_true", help="print the JSON report to stdout")
 

@@ -110,8 +110,7 @@ def run_calibration(scene: Scene | None, *, speeds: Sequence[float] | None, spac
     if printer is not None:
         if printer not in PROFILES:
             raise SceneError(f"--printer {printer!r} is not valid; choose one of: {', '.join(PROFILES)}")
-        profile = PROFILES[printer] if scene is None else dataclasses.replace(
-            base.printer, name=PROFILES[printer].name, dialect=PROFILES[printer].dialect)
+        profile = PROFILES[printer] if scene is None else _switched_profile(base.printer, PROFILES[printer])
     out = prepare_out_dir(out_dir)
     from .calibration import calibration_job
 
@@ -123,6 +122,18 @@ def run_calibration(scene: Scene | None, *, speeds: Sequence[float] | None, spac
     report, files = report_mod.calibration_report(base, cal, profile, job, name=name)
     written = write_files(out, files)
     return RunResult(report=report, files=tuple(written))
+
+
+def _switched_profile(scene_profile, target):
+    """``target``'s stock profile with the fields the scene set away from its own profile's stock values.
+    Renaming the scene's profile kept every field of the old printer (user audit: a hyrel scene with
+    --printer marlin printed with uv = true, which a stock marlin run does not)."""
+    from .gcode.profiles import PROFILES, PrinterProfile
+
+    stock = PROFILES[scene_profile.name]
+    changed = {f.name: getattr(scene_profile, f.name) for f in dataclasses.fields(PrinterProfile)
+               if f.name not in ("name", "dialect") and getattr(scene_profile, f.name) != getattr(stock, f.name)}
+    return dataclasses.replace(target, **changed)
 
 
 MAX_GCODE_BYTES = 1024 * 2**20

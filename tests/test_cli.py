@@ -365,3 +365,18 @@ def test_keys_a_run_does_not_read_are_warned_about(tables, warned, capsys, tmp_p
     code, _, err = run_cli(["run", str(plain), "--out", str(tmp_path / "p")], capsys)
     assert code == 0, err
     assert not any("is not used" in w for w in json.loads((tmp_path / "p" / "k.json").read_text())["warnings"])
+
+
+def test_calibrate_printer_flag_takes_the_stock_profile_and_the_scenes_own_keys(capsys, tmp_path):
+    """--printer marlin on a hyrel scene renamed the scene's profile and kept every hyrel value (uv = true,
+    which stock marlin has false: user audit). Now: marlin's stock values, plus the keys the scene set."""
+    scene = tmp_path / "cal.toml"
+    scene.write_text('name = "cal"\n[printer]\nprofile = "hyrel-30m"\nnozzle_temp_c = 70\n'
+                     '[calibration]\nspeeds_mm_s = [2.0]\n')
+    code, _, err = run_cli(["calibrate", str(scene), "--printer", "marlin", "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    header = {line.split("printer.")[1].split(" = ")[0]: line.split(" = ")[1]
+              for line in (tmp_path / "o" / "cal.gcode").read_text().splitlines()
+              if line.startswith(";   printer.")}
+    # (uv is the one stock value the two profiles differ in)
+    assert header["uv"] == "false" and header["nozzle_temp_c"] == "70"
