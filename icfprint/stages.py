@@ -186,7 +186,8 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
             else:
                 notes.append(f"slice.alternate_offset: {100 * stacked:.0f} % of the odd layers' vertices lie "
                              "within a quarter spacing of layer 0's lines, so line seams stack there")
-    low = low_coverage_note(quality["coverage"], settings)
+    low = low_coverage_note(quality["coverage"], settings,
+                            min_path_matters=lambda: min_path_costs_coverage(field, settings, quality["coverage"]))
     if low:
         notes.append(low)
     quality["wall_s"] = wall
@@ -216,15 +217,40 @@ def offset_layer_note(coverage: float, offset_coverage: float) -> str | None:
             "prints every layer as layer 0")
 
 
-def low_coverage_note(coverage: float, s) -> str | None:
+MIN_PATH_GAIN = 0.01  # of the shape: what min_path_mm must cost a sparse slice to be named as its cause
+
+
+def min_path_costs_coverage(field, settings, coverage: float) -> bool:
+    """Whether layer 0, sliced again with min_path_mm at one line width, prints at least
+    ``MIN_PATH_GAIN`` more of the shape than ``coverage``: only then does the sparse-slice note send the
+    user to min_path_mm (user audit: a 10 x 0.25 mm strip, one 10 mm line, 81.8 % printed, was blamed on
+    it). Runs only for a slice under ``LOW_COVERAGE``."""
+    from .slicer import ShapeTooSmall, slice_layer
+    from .slicer.quality import PIXELS_PER_LINE, paint, raster_metrics
+
+    try:
+        layer = slice_layer(field, dataclasses.replace(settings, min_path_mm=settings.line_width_mm))
+    except ShapeTooSmall:
+        return False
+    if not layer.lines:
+        return False
+    starts = np.concatenate([[0], np.cumsum([len(line) for line in layer.lines])])
+    raster = paint(np.vstack(layer.lines), np.concatenate(layer.widths), starts, field.shape, field.angle,
+                   pixel_mm=settings.line_width_mm / PIXELS_PER_LINE)
+    return raster_metrics(raster)["coverage"] >= coverage + MIN_PATH_GAIN
+
+
+def low_coverage_note(coverage: float, s, min_path_matters=lambda: True) -> str | None:
     """A warning when the slice prints under ``LOW_COVERAGE`` of the shape, naming the keys that cause it
     (the run still succeeds: a sparse print can be intended). A min_path_mm longer than the pattern's
     lines dropped 97 % of a 5 mm radial disk without a word (fuzz round 3). ``s``: the SliceSettings the
-    paths were sliced with (``slice_settings``: hyrel-30m slices constant width whatever the key says)."""
+    paths were sliced with (``slice_settings``: hyrel-30m slices constant width whatever the key says);
+    ``min_path_matters``: called (only for a sparse slice) to tell whether min_path_mm is a cause."""
     if coverage >= LOW_COVERAGE:
         return None
     causes = []
-    if s.min_path_mm > s.line_width_mm:  # below a line width it drops nothing a blob rule would keep
+    # below a line width min_path drops nothing a blob rule would keep
+    if s.min_path_mm > s.line_width_mm and min_path_matters():
         causes.append(f"lines shorter than slice.min_path_mm = {s.min_path_mm:g} mm are dropped unless the "
                       f"shape itself is that small")
     if s.spacing_mm > s.line_width_mm:

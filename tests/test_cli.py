@@ -290,6 +290,21 @@ def test_predict_keys_a_scene_does_not_read_are_named(tables, unused, capsys, tm
     assert named == unused
 
 
+def test_a_sparse_slice_is_not_blamed_on_min_path_where_no_line_is_short(capsys, tmp_path):
+    """A 10 x 0.25 mm strip along the director fits one 0.2 mm line (0.2 / 0.25 = 80 % of it, 81.8 % in
+    the raster's rows), 10 mm long: the note named slice.min_path_mm, which drops nothing there (user
+    audit); re-sliced with min_path at a line width it prints no more, so the note says the shape is narrow."""
+    scene = tmp_path / "strip.toml"
+    scene.write_text('name = "strip"\n[pattern]\nkind = "uniform"\nshape = {kind = "rect", size_mm = [10.0, 0.25]}\n'
+                     '[outputs]\nwant = ["gcode"]\n')
+    code, _, err = run_cli(["slice", str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    report = json.loads((tmp_path / "o" / "strip.json").read_text())
+    notes = [w for w in report["warnings"] if w.startswith("slice: only")]
+    assert report["slice"]["coverage"] < 0.85 and report["slice"]["min_path_mm"] > 9.0
+    assert len(notes) == 1 and "min_path_mm" not in notes[0] and "narrow" in notes[0]
+
+
 def test_the_sparse_slice_note_names_splay_insert_ratio_only_where_it_acts():
     """splay_insert_ratio acts only above the insertion ratio in use: at 0.95 it is named; at 0.85 under
     insert_ratio = 0.9 it changes nothing, and only insert_ratio is (review)."""
