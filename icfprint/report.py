@@ -38,7 +38,7 @@ def jsonable(value: Any, where: str = "report") -> Any:
         v = float(value)
         if not math.isfinite(v):
             raise ValueError(f"{where} is not finite ({v})")
-        return v
+        return v + 0.0  # -0.0 -> 0.0: a flat sheet's kappa_g printed as [-0.0, -0.0] (user audit)
     return value
 
 
@@ -182,6 +182,11 @@ def _fmt(value, digits: int = 4) -> str:
     return str(value)
 
 
+def _count(n: int, noun: str) -> str:
+    """'1 layer', '4 layers' (the summary said '1 in 1 layers', '1 samples': user audit)."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 def summary(report: dict, files) -> str:
     """A short table for people: the numbers that matter and the files written."""
     rows: list[tuple[str, str]] = []
@@ -204,7 +209,7 @@ def summary(report: dict, files) -> str:
                               f"f {_fmt(r['f_mm'])} mm"))
     if sl:
         laid_out = f" ({sl['method']})" if sl.get("method", "streamlines") != "streamlines" else ""
-        rows += [("paths", f"{sl['paths']} in {sl['layers']} layers, {_fmt(sl['printed_length_mm'])} mm printed"
+        rows += [("paths", f"{sl['paths']} in {_count(sl['layers'], 'layer')}, {sl['printed_length_mm']:.1f} mm printed"
                            + laid_out),
                  ("coverage / overlap", f"{100 * sl['coverage']:.1f} % / {100 * sl['overlap']:.1f} %"),
                  ("director error", f"{sl['angle_error_deg']:.2f} deg (the pattern's floor at this width: "
@@ -247,7 +252,7 @@ def calibration_report(scene: Scene, cal, profile, job, name: str = "calibration
 
 def calibration_summary(report: dict, files) -> str:
     c, g = report["calibration"], report["gcode"]
-    return (f"icfprint {report['version']}: calibration grid of {c['samples']} samples "
+    return (f"icfprint {report['version']}: calibration grid of {_count(c['samples'], 'sample')} "
             f"(speeds {_fmt(c['speeds_mm_s'])} mm/s, spacings {_fmt(c['spacings_mm'])} mm, "
             f"priming {_fmt(c['priming_s'])} s) on {c['printer']}\n"
             f"  print time {g['print_time_s'] / 60:.1f} min\n  files {', '.join(str(f) for f in files)}\n")

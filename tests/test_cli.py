@@ -395,3 +395,16 @@ def test_calibrate_printer_flag_takes_the_stock_profile_and_the_scenes_own_keys(
               if line.startswith(";   printer.")}
     # (uv is the one stock value the two profiles differ in)
     assert header["uv"] == "false" and header["nozzle_temp_c"] == "70"
+
+
+def test_a_flat_sheet_reports_zero_not_minus_zero_and_the_summary_counts_in_the_singular(capsys, tmp_path):
+    """lambda_par = lambda_perp folds nothing: kappa_g printed as [-0.0, -0.0] for an S- fold; and the
+    summary said "1 in 1 layers" (user audit)."""
+    scene = tmp_path / "flat.toml"
+    scene.write_text('name = "flat"\n[material]\nlambda_par = 1.2\nlambda_perp = 1.2\n'
+                     '[fold]\ntype = "S-"\nlayers = 1\n[outputs]\nwant = ["prediction", "gcode"]\n')
+    code, out, err = run_cli(["run", str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    text = (tmp_path / "o" / "flat.json").read_text()
+    assert "-0.0" not in text and json.loads(text)["fold"]["kappa_g"] == [0.0, 0.0]
+    assert " in 1 layer, " in out
