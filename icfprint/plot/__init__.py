@@ -8,7 +8,8 @@ import io
 def figure_png(fig, dpi: int = 110) -> bytes:
     """Render a Figure to PNG bytes. Metadata is fixed so the same figure gives the same bytes."""
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=dpi, metadata={"Software": None})
+    # tight: constrained layout does not see 3D axes' labels, and the preview clipped its x label (user audit)
+    fig.savefig(buffer, format="png", dpi=dpi, metadata={"Software": None}, bbox_inches="tight", pad_inches=0.08)
     return buffer.getvalue()
 
 
