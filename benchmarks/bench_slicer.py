@@ -269,7 +269,7 @@ def main(argv=None) -> int:
     parser.add_argument("--speed", action="store_true", help="also the 40 x 13 mm fold and 100 x 100 mm radial")
     args = parser.parse_args(argv)
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
-    # The first slice in a process loads the compiled kernels (slicer.kernels, about 0.2 s; 5-8 s once
+    # The first slice in a process loads the compiled kernels (slicer.kernels, about 0.2 s; about 13 s once
     # after an install, when numba compiles them): timed apart, so that every row is a warm slice.
     first = measure_slice(field, SliceSettings())
     baseline = measure_slice(field, SliceSettings())

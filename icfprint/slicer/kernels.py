@@ -9,7 +9,7 @@ nearest point within a bound on a cell list (``point_cells``, ``nearest_within``
 Jobard-Lefer filling is sequential by nature (each new line must see every line accepted before it),
 so these loops cannot be vectorised across lines; in Python and numpy (thousands of calls on short
 arrays) they were a quarter of the slice of a 100 x 100 mm radial pattern (tracing 3.1 s, painting 2.0 s
-of 26 s). numba compiles them once (``cache=True``, 5-8 s; see ``compiled``) from the same arithmetic,
+of 26 s). numba compiles them once (``cache=True``, about 13 s on a 2-core machine; see ``compiled``) from the same arithmetic,
 without fastmath, so results follow IEEE rounding as the numpy code did (polyline lengths even add in
 numpy's pairwise order). No kernel checks bounds: callers pass C-contiguous float arrays and grids of at
 least 2 x 2 nodes (``FieldGrid`` enforces it), and every cell index is clamped to its grid inside the
@@ -31,7 +31,7 @@ _LENGTH, _BOUNDARY, _LINE, _DEFECT, _CLOSED = range(5)
 def compiled(function=None, **options):
     """``numba.njit(cache=True)``, or without the cache where numba finds nowhere to write it (a read-only
     install with no writable user cache directory raised at import, and every scene load with it): the
-    loops then compile in each process (5-8 s) instead of once."""
+    loops then compile in each process (about 13 s) instead of once."""
     def wrap(f):
         try:
             return numba.njit(cache=True, **options)(f)
