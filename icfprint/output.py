@@ -8,6 +8,7 @@ renames already done are undone, so the folder holds the earlier run's files, no
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import tempfile
@@ -38,6 +39,31 @@ def prepare_out_dir(out_dir: str | Path) -> Path:
     if not os.access(out, os.W_OK | os.X_OK):
         raise OutputError(f"--out {out} is not writable")
     return out
+
+
+@contextlib.contextmanager
+def out_dir_for_run(out_dir: str | Path):
+    """``prepare_out_dir``, and on an error before anything is written the folders it created are
+    removed again, if still empty (user audit: a run that failed in a stage left an empty --out)."""
+    missing = []
+    try:
+        path = Path(out_dir)
+        for folder in (path, *path.parents):
+            if folder.exists():
+                break
+            missing.append(folder)
+    except (OSError, TypeError, ValueError):  # a name the system refuses: prepare_out_dir says so
+        missing = []
+    out = prepare_out_dir(out_dir)
+    try:
+        yield out
+    except BaseException:
+        for folder in missing:  # deepest first
+            try:
+                folder.rmdir()  # only an empty folder: anything written stays
+            except OSError:
+                break
+        raise
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Sequence
 
 from . import report as report_mod
-from .output import prepare_out_dir, write_files
+from .output import out_dir_for_run, write_files
 from .pipeline import Plan, execute, plan_stages
 from .scene import Scene, SceneError
 from .stages import OUTPUTS_TABLE, STAGES
@@ -55,20 +55,20 @@ def unproducible(scene: Scene, plan: Plan) -> str | None:
 def run_scene(scene: Scene, *, out_dir: str | Path = "gcode_out", progress: bool = False) -> RunResult:
     """Run every stage the scene's wanted outputs need; write the report and files atomically.
     Raises SceneError (bad input) if a wanted output cannot be produced from the scene."""
-    out = prepare_out_dir(out_dir)  # fail on a bad --out before spending time
-    plan = plan_for(scene)
-    message = unproducible(scene, plan)
-    if message is not None:
-        raise SceneError(message)
-    bar = _progress_bar(len(plan.run), progress)
-    try:
-        execution = execute(plan, STAGES, scene, on_stage=lambda name: _tick(bar, name))
-    finally:
-        if bar is not None:
-            bar.update(bar.total - bar.n)
-            bar.close()
-    report, files = report_mod.build_report(scene, execution)
-    written = write_files(out, files)
+    with out_dir_for_run(out_dir) as out:  # fail on a bad --out before spending time
+        plan = plan_for(scene)
+        message = unproducible(scene, plan)
+        if message is not None:
+            raise SceneError(message)
+        bar = _progress_bar(len(plan.run), progress)
+        try:
+            execution = execute(plan, STAGES, scene, on_stage=lambda name: _tick(bar, name))
+        finally:
+            if bar is not None:
+                bar.update(bar.total - bar.n)
+                bar.close()
+        report, files = report_mod.build_report(scene, execution)
+        written = write_files(out, files)
     return RunResult(report=report, files=tuple(written))
 
 
@@ -111,16 +111,16 @@ def run_calibration(scene: Scene | None, *, speeds: Sequence[float] | None, spac
         if printer not in PROFILES:
             raise SceneError(f"--printer {printer!r} is not valid; choose one of: {', '.join(PROFILES)}")
         profile = PROFILES[printer] if scene is None else _switched_profile(base.printer, PROFILES[printer])
-    out = prepare_out_dir(out_dir)
     from .calibration import calibration_job
 
     name = scene.name if scene is not None else "calibration"
-    job = calibration_job(speeds_mm_s=cal.speeds_mm_s, spacings_mm=cal.spacings_mm, priming_s=cal.priming_s,
-                          sample_mm=cal.sample_mm, gap_mm=cal.gap_mm, profile=profile,
-                          line_width_mm=base.slice.line_width_mm, layer_height_mm=base.layer_height_mm,
-                          title=name)
-    report, files = report_mod.calibration_report(base, cal, profile, job, name=name)
-    written = write_files(out, files)
+    with out_dir_for_run(out_dir) as out:
+        job = calibration_job(speeds_mm_s=cal.speeds_mm_s, spacings_mm=cal.spacings_mm, priming_s=cal.priming_s,
+                              sample_mm=cal.sample_mm, gap_mm=cal.gap_mm, profile=profile,
+                              line_width_mm=base.slice.line_width_mm, layer_height_mm=base.layer_height_mm,
+                              title=name)
+        report, files = report_mod.calibration_report(base, cal, profile, job, name=name)
+        written = write_files(out, files)
     return RunResult(report=report, files=tuple(written))
 
 

@@ -408,3 +408,15 @@ def test_a_flat_sheet_reports_zero_not_minus_zero_and_the_summary_counts_in_the_
     text = (tmp_path / "o" / "flat.json").read_text()
     assert "-0.0" not in text and json.loads(text)["fold"]["kappa_g"] == [0.0, 0.0]
     assert " in 1 layer, " in out
+
+
+def test_a_run_that_fails_in_a_stage_leaves_no_folder_it_made(capsys, tmp_path):
+    """A fold too small to slice fails in the slice stage (exit 2): the --out folders the run created
+    for it are gone again (user audit: an empty folder was left), and a folder that existed stays."""
+    scene = tmp_path / "tiny.toml"
+    scene.write_text('name = "tiny"\n[fold]\nwidth_mm = 0.05\nlength_mm = 0.05\n')
+    code, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "new" / "deeper")], capsys)
+    assert code == 2 and "too small" in err and not (tmp_path / "new").exists()
+    (tmp_path / "kept").mkdir()
+    code, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "kept")], capsys)
+    assert code == 2 and (tmp_path / "kept").is_dir() and not any((tmp_path / "kept").iterdir())
