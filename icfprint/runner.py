@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -10,7 +11,7 @@ from . import report as report_mod
 from .output import out_dir_for_run, write_files
 from .pipeline import Plan, execute, plan_stages
 from .scene import Scene, SceneError
-from .stages import OUTPUTS_TABLE, STAGES
+from .stages import OUTPUTS_TABLE, STAGE_PROGRESS, STAGES
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -61,9 +62,11 @@ def run_scene(scene: Scene, *, out_dir: str | Path = "gcode_out", progress: bool
         if message is not None:
             raise SceneError(message)
         bar = _progress_bar(len(plan.run), progress)
+        token = STAGE_PROGRESS.set(None if bar is None else (lambda fraction: _within_stage(bar, fraction)))
         try:
             execution = execute(plan, STAGES, scene, on_stage=lambda name: _tick(bar, name))
         finally:
+            STAGE_PROGRESS.reset(token)
             if bar is not None:
                 bar.update(bar.total - bar.n)
                 bar.close()
@@ -77,7 +80,7 @@ def _progress_bar(total: int, enabled: bool):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="stage", leave=False, bar_format="{desc:<24}{bar}| {n}/{total} stages")
+    return tqdm(total=total, unit="stage", leave=False, bar_format="{desc:<30}{bar}| {percentage:3.0f} %")
 
 
 def _tick(bar, name: str) -> None:
@@ -85,8 +88,15 @@ def _tick(bar, name: str) -> None:
     if bar is None:
         return
     if bar.desc:
-        bar.update(1)
-    bar.set_description_str(name)
+        bar.update(math.floor(bar.n) + 1 - bar.n)  # (a stage that reported fractions ends on a whole one)
+    bar.set_description_str(f"{name} ({math.floor(bar.n) + 1}/{bar.total})")
+
+
+def _within_stage(bar, fraction: float) -> None:
+    """Move the bar to the running stage's ``fraction`` (0-1) of its own step."""
+    target = math.floor(bar.n) + min(max(float(fraction), 0.0), 0.999)
+    if target > bar.n:
+        bar.update(target - bar.n)
 
 
 def run_calibration(scene: Scene | None, *, speeds: Sequence[float] | None, spacings: Sequence[float] | None,

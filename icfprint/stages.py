@@ -5,6 +5,7 @@ this module only adapts scene records to their arguments. The table order is a t
 """
 from __future__ import annotations
 
+import contextvars
 import dataclasses
 import math
 from typing import Any, Mapping
@@ -165,7 +166,7 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
     field = director_field(results["geometry"])
     settings = slice_settings(scene)
     start = time.perf_counter()
-    toolpaths = slice_field(field, settings)
+    toolpaths = slice_field(field, settings, progress=STAGE_PROGRESS.get())
     wall = time.perf_counter() - start
     quality = dict(slice_quality(toolpaths, field, line_width_mm=scene.slice.line_width_mm))
     notes = []
@@ -193,6 +194,10 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
     quality["wall_s"] = wall
     return {"toolpaths": toolpaths, "quality": quality, "notes": notes}
 
+
+# Set by the runner while a stage runs: a callable taking the stage's done fraction (0-1), so that the
+# progress bar moves within a long stage (a 100 mm radial's slice is 15 s of one stage); None: no bar.
+STAGE_PROGRESS: contextvars.ContextVar = contextvars.ContextVar("stage_progress", default=None)
 
 LOW_COVERAGE = 0.85  # below every bench pattern at the defaults (constant width: 0.92 or more)
 OFFSET_SHARE = 0.9  # see stacked_share

@@ -420,3 +420,15 @@ def test_a_run_that_fails_in_a_stage_leaves_no_folder_it_made(capsys, tmp_path):
     (tmp_path / "kept").mkdir()
     code, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "kept")], capsys)
     assert code == 2 and (tmp_path / "kept").is_dir() and not any((tmp_path / "kept").iterdir())
+
+
+def test_the_progress_bar_moves_within_the_slice_stage(monkeypatch, tmp_path):
+    """On a terminal the run's bar counted stages only, so a 15 s slice held it still; the slice stage
+    now reports its done fraction to the bar (STAGE_PROGRESS), rising, within 0-1."""
+    import icfprint.runner as runner
+
+    seen = []
+    monkeypatch.setattr(runner, "_within_stage", lambda bar, fraction: seen.append(fraction))
+    scene = scene_from_dict({"name": "disk", "pattern": {"kind": "radial"}, "outputs": {"want": ["paths"]}})
+    runner.run_scene(scene, out_dir=tmp_path, progress=True)
+    assert len(seen) >= 3 and seen == sorted(seen) and 0.0 <= seen[0] and seen[-1] == 1.0
