@@ -147,7 +147,7 @@ def _cmd_calibrate(args) -> int:
 def _cmd_check(args) -> int:
     from .runner import check_file
 
-    ok, text, data = check_file(args.file, printer=args.printer)
+    ok, text, data = check_file(args.file, printer=args.printer, progress=sys.stderr.isatty() and not args.json)
     sys.stdout.write(json.dumps(data, indent=2) + "\n" if args.json else text)
     return EXIT_OK if ok else EXIT_BAD_INPUT
 

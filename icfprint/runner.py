@@ -147,10 +147,12 @@ def _switched_profile(scene_profile, target):
 
 
 MAX_GCODE_BYTES = 1024 * 2**20
+CHECK_PROGRESS_BYTES = 8 * 2**20  # about 3 s of checking
 
 
-def check_file(path: str | Path, *, printer: str | None) -> tuple[bool, str, dict]:
-    """Validate a G-code file with the independent checker: (ok, human text, JSON data)."""
+def check_file(path: str | Path, *, printer: str | None, progress: bool = False) -> tuple[bool, str, dict]:
+    """Validate a G-code file with the independent checker: (ok, human text, JSON data). ``progress``:
+    a bar on stderr for files over ``CHECK_PROGRESS_BYTES`` (a 128 MB file took 42 s without one)."""
     from .gcode.profiles import PROFILES
     from .scene import SceneError
 
@@ -171,5 +173,15 @@ def check_file(path: str | Path, *, printer: str | None) -> tuple[bool, str, dic
         raise SceneError(f"cannot read G-code file {path}: {getattr(exc, 'strerror', None) or exc}") from None
     from .gcode.check import check_gcode
 
-    result = check_gcode(text, printer=printer)
+    bar = None
+    if progress and len(raw) > CHECK_PROGRESS_BYTES:
+        from tqdm import tqdm
+
+        bar = tqdm(total=1.0, leave=False, bar_format="checking {bar}| {percentage:3.0f} %")
+    try:
+        result = check_gcode(text, printer=printer,
+                             progress=None if bar is None else (lambda f: bar.update(f - bar.n)))
+    finally:
+        if bar is not None:
+            bar.close()
     return result.ok, result.summary(str(path)), result.to_dict()

@@ -510,3 +510,16 @@ def test_header_names_the_bend_budget_only_when_the_scene_leaves_it_unset():
     assert bend_budget_note(unset, dataclasses.replace(tp, bend_budget_deg=(None, None))) is None
     set_by_user = dataclasses.replace(unset, slice=dataclasses.replace(unset.slice, bend_max_turn_deg=1.0))
     assert bend_budget_note(set_by_user, tp) is None
+
+
+def test_the_checker_reports_its_progress_on_long_files():
+    """check_gcode calls progress(fraction) every PROGRESS_LINES lines, rising within (0, 1]; a 128 MB
+    file took 42 s with no sign of life (user audit); the result is the same as without it."""
+    from icfprint.gcode.check import PROGRESS_LINES, check_gcode
+
+    text = "G21\nG90\n" + "G1 X1 Y1 F600\nG1 X2 Y2 F600\n" * PROGRESS_LINES
+    seen = []
+    with_progress = check_gcode(text, progress=seen.append)
+    lines = text.count("\n")
+    assert seen == [k * PROGRESS_LINES / lines for k in range(1, lines // PROGRESS_LINES + 1)]
+    assert with_progress.to_dict() == check_gcode(text).to_dict()

@@ -208,9 +208,14 @@ def _stated_profile(stated: dict, stock: PrinterProfile, findings: list) -> Prin
     return profile
 
 
-def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_findings: int = 200) -> CheckResult:
+PROGRESS_LINES = 100_000  # how often check_gcode reports progress (a 128 MB file has 3 M lines, 42 s)
+
+
+def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_findings: int = 200,
+                progress=None) -> CheckResult:
     """Check G-code ``text`` for ``printer`` (a profile name, a profile, or None: the dialect the file
-    declares, with that dialect's profile and the header's printer values, ``_stated_profile``)."""
+    declares, with that dialect's profile and the header's printer values, ``_stated_profile``).
+    ``progress(fraction)``, if given, is called every ``PROGRESS_LINES`` lines."""
     if not isinstance(text, str):
         raise ValueError(f"text must be a str, got {type(text).__name__}")
     findings: list[Finding] = []
@@ -254,6 +259,8 @@ def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_f
         lines.pop()
     line_rule = _line_rule(text, stated) if dialect == "marlin" else None
     for n, raw in enumerate(lines, start=1):
+        if progress is not None and n % PROGRESS_LINES == 0:
+            progress(n / len(lines))
         line = raw[:-1] if raw.endswith("\r") else raw
         if _SMUGGLE_RE.search(line):
             for ch, name in _SMUGGLE.items():
