@@ -33,6 +33,7 @@ def prepare_out_dir(out_dir: str | Path) -> Path:
     try:
         if out.exists() and not out.is_dir():
             raise OutputError(f"--out {out} is a file, not a folder")
+        out = _folder_to_make(out)
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"--out {out} cannot be created: {exc.strerror or exc}") from None
@@ -41,27 +42,32 @@ def prepare_out_dir(out_dir: str | Path) -> Path:
     return out
 
 
+def _folder_to_make(out: Path) -> Path:
+    """The folder mkdir should make for ``out``: ``out`` itself, or, where its parent does not resolve
+    (a/../b with no a), the normalised path: mkdir of a/../b made the missing a as a side effect (review)."""
+    return out if out.parent.exists() else Path(os.path.normpath(out))
+
+
 @contextlib.contextmanager
 def out_dir_for_run(out_dir: str | Path):
     """``prepare_out_dir``, and on an error before anything is written the folders it created are
     removed again, if still empty (user audit: a run that failed in a stage left an empty --out)."""
     missing = []
     try:
-        path = Path(out_dir)
+        path = Path(os.path.abspath(_folder_to_make(Path(out_dir))))  # the folders mkdir will make
         for folder in (path, *path.parents):
             if folder.exists():
                 break
             missing.append(folder)
     except (OSError, TypeError, ValueError):  # a name the system refuses: prepare_out_dir says so
         missing = []
-    out = prepare_out_dir(out_dir)
     try:
-        yield out
+        yield prepare_out_dir(out_dir)
     except BaseException:
         for folder in missing:  # deepest first
             try:
                 folder.rmdir()  # only an empty folder: anything written stays
-            except OSError:
+            except (OSError, ValueError):  # (ValueError: a name with a NUL byte, never made)
                 break
         raise
 

@@ -432,3 +432,12 @@ def test_the_progress_bar_moves_within_the_slice_stage(monkeypatch, tmp_path):
     scene = scene_from_dict({"name": "disk", "pattern": {"kind": "radial"}, "outputs": {"want": ["paths"]}})
     runner.run_scene(scene, out_dir=tmp_path, progress=True)
     assert len(seen) >= 3 and seen == sorted(seen) and 0.0 <= seen[0] and seen[-1] == 1.0
+
+
+def test_a_failed_run_keeps_an_existing_folder_named_through_a_missing_one(capsys, tmp_path, monkeypatch):
+    """--out a/../b names b: with b there and a not, the failed run removed b and left a (review)."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "b").mkdir()
+    (tmp_path / "tiny.toml").write_text('name = "tiny"\n[fold]\nwidth_mm = 0.05\nlength_mm = 0.05\n')
+    code, _, _ = run_cli(["run", "tiny.toml", "--out", "a/../b"], capsys)
+    assert code == 2 and (tmp_path / "b").is_dir() and not (tmp_path / "a").exists()
