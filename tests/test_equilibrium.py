@@ -414,7 +414,7 @@ def test_sprung_reachable_openings_against_a_sweep_of_kappa(fold):
     assert (high == math.pi) if fold in ("S+", "A+") else (low == math.pi)
 
 
-@pytest.mark.parametrize("gamma_deg, warned", [(200.0, True), (120.0, False)])
+@pytest.mark.parametrize("gamma_deg, warned", [(200.0, True), (180.0, True), (120.0, False)])
 def test_a_sprung_rest_angle_the_fold_cannot_take_is_named(gamma_deg, warned):
     """An S+ fold opens below 180 deg: a stiff hinge at 200 deg drove it to a ridge micrometres across
     (kappa ~ 440 /mm) with only the self-contact warning (user audit)."""
@@ -424,7 +424,7 @@ def test_a_sprung_rest_angle_the_fold_cannot_take_is_named(gamma_deg, warned):
     notes = [w for w in eqm.prediction_report(eq, 16.0)["warnings"] if "hinge_angle_deg" in w]
     assert bool(notes) == warned
     if warned:
-        assert "outside the openings" in notes[0] and "180.0 deg" in notes[0]
+        assert "not an opening this fold can take" in notes[0] and "0.0-180.0 deg" in notes[0]
     else:
         assert eq.opening_angle == pytest.approx(math.radians(gamma_deg), rel=1e-3)
 

@@ -585,12 +585,16 @@ def prediction_report(eq: Equilibrium, seam_length_mm: float) -> dict:
             + " folds flat onto the ridge plane (alpha = 0 or 180 deg)")
     if eq.hinge == "sprung" and not eq.flat:
         low, high = sprung_reachable_openings(*eq.kappa_g)
-        if not low <= eq.hinge_angle <= high:
+        # pi itself is the limit of a vanishing ridge radius, not an opening (a stiff hinge at 180 deg
+        # drove an S+ fold to kappa = 254 /mm: review)
+        reachable = low <= eq.hinge_angle <= high and eq.hinge_angle != math.pi
+        if not reachable:
             warnings.append(
-                f"predict.hinge_angle_deg = {math.degrees(eq.hinge_angle):g} is outside the openings this fold "
-                f"can take ({math.degrees(low):.1f}-{math.degrees(high):.1f} deg, from the admissibility bound "
-                f"to a vanishing ridge radius): the sprung hinge pulls the fold to the nearer end (opening "
-                f"{math.degrees(eq.opening_angle):.1f} deg, kappa = {eq.kappa:.4g} /mm)")
+                f"predict.hinge_angle_deg = {math.degrees(eq.hinge_angle):g} is not an opening this fold can "
+                f"take ({math.degrees(low):.1f}-{math.degrees(high):.1f} deg; 180 deg is the limit of a "
+                f"vanishing ridge radius): the sprung hinge pulls the opening towards it as far as the "
+                f"flanks' bending allows (opening {math.degrees(eq.opening_angle):.1f} deg, "
+                f"kappa = {eq.kappa:.4g} /mm)")
     if not eq.success:
         warnings.append(f"equilibrium: {eq.message}")
     return {"prediction": prediction, "fold": {"turns": n_turns}, "warnings": warnings}
