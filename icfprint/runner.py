@@ -120,7 +120,7 @@ def run_calibration(scene: Scene | None, *, speeds: Sequence[float] | None, spac
     if printer is not None:
         if printer not in PROFILES:
             raise SceneError(f"--printer {printer!r} is not valid; choose one of: {', '.join(PROFILES)}")
-        profile = PROFILES[printer] if scene is None else _switched_profile(base.printer, PROFILES[printer])
+        profile = PROFILES[printer] if scene is None else _switched_profile(base, PROFILES[printer])
     from .calibration import calibration_job
 
     name = scene.name if scene is not None else "calibration"
@@ -134,16 +134,12 @@ def run_calibration(scene: Scene | None, *, speeds: Sequence[float] | None, spac
     return RunResult(report=report, files=tuple(written))
 
 
-def _switched_profile(scene_profile, target):
-    """``target``'s stock profile with the fields the scene set away from its own profile's stock values.
-    Renaming the scene's profile kept every field of the old printer (user audit: a hyrel scene with
-    --printer marlin printed with uv = true, which a stock marlin run does not)."""
-    from .gcode.profiles import PROFILES, PrinterProfile
-
-    stock = PROFILES[scene_profile.name]
-    changed = {f.name: getattr(scene_profile, f.name) for f in dataclasses.fields(PrinterProfile)
-               if f.name not in ("name", "dialect") and getattr(scene_profile, f.name) != getattr(stock, f.name)}
-    return dataclasses.replace(target, **changed)
+def _switched_profile(scene: Scene, target):
+    """``target``'s stock profile with the [printer] keys the scene file set. Renaming the scene's
+    profile kept every field of the old printer (user audit: a hyrel scene with --printer marlin printed
+    with uv = true, which a stock marlin run does not); a key set to the old profile's own value is kept
+    too (review: uv = true set in a hyrel scene was dropped)."""
+    return dataclasses.replace(target, **{key: getattr(scene.printer, key) for key in scene.printer_keys})
 
 
 MAX_GCODE_BYTES = 1024 * 2**20

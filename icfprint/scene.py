@@ -156,8 +156,12 @@ class Scene:
     outputs: OutputsConfig = OutputsConfig()
     base_dir: Path = Path(".")  # the scene file's folder; relative paths resolve from here (not dumped)
     # [calibration] given and no [fold], [pattern] or [ridge]: a calibration print's scene, which the
-    # scene commands refuse (not dumped, not compared: the dumped scene has the default [fold])
+    # scene commands refuse (not compared; the dump leaves its implied default [fold] out, so it loads
+    # back calibration-only)
     calibration_only: bool = field(default=False, compare=False)
+    # the [printer] keys the scene file set (besides profile): what `calibrate --printer P` keeps on P's
+    # stock profile (not compared: a dumped scene sets them all)
+    printer_keys: tuple[str, ...] = field(default=(), compare=False)
 
     @property
     def layers(self) -> int:
@@ -464,6 +468,7 @@ def scene_from_dict(data: dict, *, base_dir: Path = Path("."), default_name: str
         slice=slice_config, printer=printer,
         calibration=_build(CalibrationConfig, data.get("calibration", {}), "calibration"),
         outputs=outputs, base_dir=base_dir, calibration_only="calibration" in data and not sources,
+        printer_keys=tuple(key for key in data.get("printer", {}) if key != "profile"),
     )
     _check_paths_layer(scene)
     return scene

@@ -386,15 +386,17 @@ def test_calibrate_printer_flag_takes_the_stock_profile_and_the_scenes_own_keys(
     """--printer marlin on a hyrel scene renamed the scene's profile and kept every hyrel value (uv = true,
     which stock marlin has false: user audit). Now: marlin's stock values, plus the keys the scene set."""
     scene = tmp_path / "cal.toml"
-    scene.write_text('name = "cal"\n[printer]\nprofile = "hyrel-30m"\nnozzle_temp_c = 70\n'
-                     '[calibration]\nspeeds_mm_s = [2.0]\n')
-    code, _, err = run_cli(["calibrate", str(scene), "--printer", "marlin", "--out", str(tmp_path / "o")], capsys)
-    assert code == 0, err
-    header = {line.split("printer.")[1].split(" = ")[0]: line.split(" = ")[1]
-              for line in (tmp_path / "o" / "cal.gcode").read_text().splitlines()
-              if line.startswith(";   printer.")}
-    # (uv is the one stock value the two profiles differ in)
-    assert header["uv"] == "false" and header["nozzle_temp_c"] == "70"
+    for uv, expected in (("", "false"), ("uv = true\n", "true")):  # a key set to hyrel's own value stays
+        scene.write_text(f'name = "cal"\n[printer]\nprofile = "hyrel-30m"\nnozzle_temp_c = 70\n{uv}'
+                         '[calibration]\nspeeds_mm_s = [2.0]\n')
+        code, _, err = run_cli(["calibrate", str(scene), "--printer", "marlin", "--out", str(tmp_path / "o")],
+                               capsys)
+        assert code == 0, err
+        header = {line.split("printer.")[1].split(" = ")[0]: line.split(" = ")[1]
+                  for line in (tmp_path / "o" / "cal.gcode").read_text().splitlines()
+                  if line.startswith(";   printer.")}
+        # (uv is the one stock value the two profiles differ in)
+        assert header["uv"] == expected and header["nozzle_temp_c"] == "70"
 
 
 def test_a_flat_sheet_reports_zero_not_minus_zero_and_the_summary_counts_in_the_singular(capsys, tmp_path):
