@@ -233,8 +233,11 @@ def min_path_costs_coverage(field, settings, coverage: float) -> bool:
     from .slicer import ShapeTooSmall, slice_layer
     from .slicer.quality import PIXELS_PER_LINE, paint, raster_metrics
 
+    from threadpoolctl import threadpool_limits
+
     try:
-        layer = slice_layer(field, dataclasses.replace(settings, min_path_mm=settings.line_width_mm))
+        with threadpool_limits(limits=1, user_api="blas"):  # as slice_field slices (see there)
+            layer = slice_layer(field, dataclasses.replace(settings, min_path_mm=settings.line_width_mm))
     except ShapeTooSmall:
         return False
     if not layer.lines:
@@ -347,12 +350,15 @@ def unused_predict_keys(scene: Scene) -> list[str]:
     from .scene import PredictConfig
 
     p, default = scene.predict, PredictConfig()
-    changed = [key for key in ("hinge", "flank", "ridge", "tolerance", "model_tolerance")
-               if getattr(p, key) != getattr(default, key)]
+    keys = ("hinge", "flank", "ridge", "tolerance", "model_tolerance")
+    if p.hinge == "sprung":  # (the loader refuses them with another hinge)
+        keys += ("hinge_angle_deg", "hinge_stiffness")
+    changed = [key for key in keys if getattr(p, key) != getattr(default, key)]
     if scene.pattern is not None:
         unused, why = changed, "a [pattern] scene has no fold prediction"
     elif scene.ridge is not None:
-        unused, why = [k for k in changed if k in ("hinge", "flank")], "a bare [ridge] has no fold to hinge"
+        unused, why = [k for k in changed if k not in ("ridge", "tolerance", "model_tolerance")], \
+            "a bare [ridge] has no fold to hinge"
     elif p.hinge == "shell":
         unused, why = [k for k in changed if k == "flank"], "the shell hinge relaxes the whole fold, flanks included"
     else:

@@ -277,7 +277,8 @@ def test_lines_closer_than_wide_and_a_first_layer_off_the_layer_height_are_named
     ('[pattern]\nkind = "radial"\n[predict]\nhinge = "shell"\nridge = "fe"\n', ["hinge", "ridge"]),
     ('[predict]\nhinge = "shell"\nflank = "narrow"\n', ["flank"]),
     ('[predict]\nflank = "narrow"\n', []),
-    ('[ridge]\n[predict]\nhinge = "free"\nridge = "thin"\n', ["hinge"])])
+    ('[ridge]\n[predict]\nhinge = "free"\nridge = "thin"\n', ["hinge"]),
+    ('[pattern]\nkind = "radial"\n[predict]\nhinge = "sprung"\nhinge_angle_deg = 100\n', ["hinge", "hinge_angle_deg"])])
 def test_predict_keys_a_scene_does_not_read_are_named(tables, unused, capsys, tmp_path):
     """A [pattern] scene predicts no fold, a bare [ridge] reads only the ridge model and tolerances, the
     shell hinge has no flank model: such keys were accepted without a word (user audit)."""

@@ -601,3 +601,23 @@ def test_analytic_and_thin_models_share_the_thin_sheet_validity(t, flanks, valid
         assert result.valid == valid, (relax.__name__, result.validity_note)
         assert ("use fe" in result.validity_note) == (not valid)
         assert "model_error_bound" in result.validity_note or not valid
+
+
+@pytest.mark.parametrize("alpha_over_pi", [0.07, 0.1, 0.115, 0.2, 0.3, 0.7])
+def test_auto_never_picks_a_thin_sheet_model_that_calls_itself_invalid_at_the_flank_limit(alpha_over_pi):
+    """The chooser and the models' validity compared the flank with 5 decay lengths f / sqrt(sin alpha)
+    in two forms that round differently: at exactly that length auto picked analytic, whose result then
+    reported itself invalid (23 of 199 angles: review). Flanks at the limit and a hair either side."""
+    from icfprint.predict.ridge import choose_ridge_model, relax_ridge
+
+    r0, t = 1.0, 0.01
+    a = alpha_over_pi * math.pi
+    limit = 5.0 * (blunting_length(r0, t) / math.sqrt(math.sin(a)))
+    for flank in (limit * (1 - 1e-12), limit, limit * (1 + 1e-12)):
+        # a loose model tolerance, so that the thin-sheet models are chosen wherever they hold
+        model, _ = choose_ridge_model(radius_mm=r0, thickness_mm=t, alpha=(a, a), flank_lengths_mm=(flank, flank),
+                                      model_tolerance=0.9)
+        if model != "fe":
+            result = relax_ridge(model=model, radius_mm=r0, thickness_mm=t, alpha=(a, a),
+                                 flank_lengths_mm=(flank, flank))
+            assert result.valid, (model, flank / limit, result.validity_note)

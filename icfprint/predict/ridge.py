@@ -58,7 +58,7 @@ _G_MIN = -math.exp(-0.75 * math.pi) / math.sqrt(2.0)
 ANALYTIC_SLOPE_MARGIN = 0.9
 # where a validity note sends the reader for the model error (the note named a function, which the
 # report's reader cannot look up: user audit)
-MODEL_ERROR_NOTE = ("the report's model_error_bound (model_error_estimate; none where the "
+MODEL_ERROR_NOTE = ("the report's model_error_bound (model_error_estimate; absent where the "
                     "measured range does not cover the geometry)")
 
 
@@ -213,8 +213,10 @@ def thin_sheet_notes(model: str, r0: float, f: float, alphas, flanks) -> list[st
     the thin model, the more exact of the two, was not (user audit: the default S+ fold, f/R0 = 0.27)."""
     notes = []
     if flanks is not None:
+        # (the same comparison as choose_ridge_model's, so that auto never picks a model that then
+        # reports itself invalid at exactly 5 decay lengths: review)
         short = [i + 1 for i, (length, a) in enumerate(zip(flanks, alphas))
-                 if length / f * math.sqrt(math.sin(a)) < 5.0]
+                 if length < 5.0 * (f / math.sqrt(math.sin(a)))]
         if short:
             notes.append(f"flank {' and '.join(map(str, short))} shorter than 5 decay lengths "
                          f"f/sqrt(sin alpha) (f = {f:.4g} mm): the {model} model's infinite-flank "
@@ -264,7 +266,7 @@ def relax_ridge_analytic(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=Non
     valid = bool(batch["valid"]) and not thin
     if not batch["valid"]:
         note = (f"S37 is outside its admissible domain (S6a): max|R'| = {max_slope:.3f} >= 1, "
-                "the profile has no real Z(s); use the thin or fe model")
+                "the profile has no real Z(s)" + ("" if thin else "; use the thin or fe model"))
     elif batch["near_edge"]:
         note = (f"S37 is near the edge of its admissible domain (S6a): max|R'| = {max_slope:.3f}; "
                 "the nearly-cylindrical approximation is poor here")
@@ -771,7 +773,7 @@ def choose_ridge_model(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=None,
     if flanks is not None:
         for i, (length, a) in enumerate(zip(flanks, (a1, a2))):
             decay = f / math.sqrt(math.sin(a))
-            if length < 5.0 * decay:
+            if length < 5.0 * decay:  # (thin_sheet_notes compares the same way)
                 thin_blockers.append(f"flank {i + 1} ({length:.3g} mm) is shorter than 5 decay lengths "
                                      f"f/sqrt(sin a{i + 1}) = {5 * decay:.3g} mm")
     if not thin_blockers:
