@@ -230,10 +230,10 @@ def min_path_costs_coverage(field, settings, coverage: float) -> bool:
     ``MIN_PATH_GAIN`` more of the shape than ``coverage``: only then does the sparse-slice note send the
     user to min_path_mm (user audit: a 10 x 0.25 mm strip, one 10 mm line, 81.8 % printed, was blamed on
     it). Runs only for a slice under ``LOW_COVERAGE``."""
+    from threadpoolctl import threadpool_limits
+
     from .slicer import ShapeTooSmall, slice_layer
     from .slicer.quality import PIXELS_PER_LINE, paint, raster_metrics
-
-    from threadpoolctl import threadpool_limits
 
     try:
         with threadpool_limits(limits=1, user_api="blas"):  # as slice_field slices (see there)

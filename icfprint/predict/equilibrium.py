@@ -172,9 +172,10 @@ def sprung_reachable_openings(kappa_g1: float, kappa_g2: float) -> tuple[float, 
 
     Each α_i = arccos(κ_gi/κ) is monotone in κ, towards π/2 as κ → ∞, so the opening runs from its value
     at the admissibility bound to π (not reached): below π for S+/A+ (κ_g ≥ 0), above for S−/A−. A sprung
-    hinge's rest angle γ outside this range cannot be met: the minimum sits at the end nearer γ, and
-    with a stiff hinge far past π (γ = 200° on an S+ fold) at a ridge micrometres across (user audit:
-    κ = 441 /mm, 1494 turns, with only the self-contact warning)."""
+    hinge's rest angle γ outside this range (or at π) cannot be met: the hinge pulls the opening towards
+    it as far as the flanks' bending allows, and a stiff hinge at or past π (γ = 200° on an S+ fold)
+    makes a ridge micrometres across (user audit: κ = 441 /mm, 1494 turns, with only the self-contact
+    warning)."""
     bound = max(abs(kappa_g1), abs(kappa_g2))
     at_bound = float(fold_angle(kappa_g1, bound) + fold_angle(kappa_g2, bound)) if bound > 0 else math.pi
     return min(at_bound, math.pi), max(at_bound, math.pi)
