@@ -409,6 +409,7 @@ def test_bad_input_raises(kwargs, match):
 # ----------------------------------------------------------------------------------------------
 @given(st.floats(0.04 * PI, 0.96 * PI), st.floats(0.04 * PI, 0.96 * PI))
 @settings(max_examples=15, deadline=None)
+@example(1.736723217463763, 1.567866905127459)  # Gauss-Bonnet cancels J to 8e-5 (a random run found it)
 def test_s34_excess_bound_bounds_the_bvp(a1, a2):
     c = math.cos(a1) + math.cos(a2)
     if abs(c) < 1e-3:
@@ -419,6 +420,24 @@ def test_s34_excess_bound_bounds_the_bvp(a1, a2):
     excess = thin.extra["energy_j"] / (0.25 * c * c) - 1
     # the bound is exact in the flat limit; 1e-5 covers the BVP error there
     assert excess <= ridge.s34_excess_bound(a1, a2) + 1e-5
+
+
+def test_thin_meets_its_tolerance_where_gauss_bonnet_nearly_cancels_j():
+    # a negative fold whose Gauss-Bonnet term cancels the solved J to 8e-5 of it, where S38's J, which
+    # sizes the domain, says 7e-3: the domain must still be long enough for the reported total. The
+    # reference is an independent solve on a domain 1.5x longer (truncation error 1e-16 of J by the
+    # 5 exp(-2 sqrt(sin a) l) law) at a 100x tighter collocation tolerance, on meshes halved to convergence
+    a1, a2, tol = 1.736723217463763, 1.567866905127459, 1e-6
+    r0, t = 1.0, 0.01
+    thin = relax_ridge_thin(radius_mm=r0, thickness_mm=t, alpha=(a1, a2), tolerance=tol)
+    assert thin.success and thin.error_estimate <= tol, thin.message
+    l1, l2 = (1.5 * length for length in thin.extra["domain_f"])
+    level = solve_thin_dimensionless(a1, a2, l1=l1, l2=l2, bvp_tol=1e-6)
+    for _ in range(4):
+        level = solve_thin_dimensionless(a1, a2, l1=l1, l2=l2, bvp_tol=1e-6, initial=ridge._doubled(level))
+    scale = ridge_energy_scale(r0, t)
+    reference = scale * level.energy_j + gauss_bonnet_energy(r0, t, a1, a2)
+    assert abs(thin.energy_per_length / reference - 1) <= tol
 
 
 def test_auto_picks_cheapest_adequate_model():

@@ -528,6 +528,8 @@ def _solve_thin_with_estimate(a1, a2, l1, l2, tolerance, max_refinements: int = 
     return fine, estimate, niter
 
 
+# The smallest relative truncation error of J worth a longer domain: J's own rounding in the energy ODE
+_J_ROUNDING = 1e-13
 # Below this sin(alpha) the far field no longer decays like exp(-sqrt(sin a) x) over the domain
 # (theta - alpha is not small against alpha there; measured: at alpha = 0.01 rad the truncation
 # error at 10 decay lengths is 100x the exponential law, at 0.03 rad it obeys it)
@@ -539,7 +541,7 @@ def _truncation_estimate(a1, a2, solution, bvp_tol, max_nodes, truncated, niter,
     """Relative truncation error of J of the infinite-flank domain, and the solution to refine.
 
     Normally the measured law 5 exp(-2 sqrt(sin a) l) per truncated side (measured with both flanks
-    long). Where it fails, the domain is lengthened 1.5x on that side (never past the physical flank,
+    long); where the law exceeds ``target`` the truncated sides are lengthened once to meet it. Where it fails, the domain is lengthened 1.5x on that side (never past the physical flank,
     ``limits``), and again while the change of J exceeds ``target`` (relative to J; at most
     ``max_lengthenings`` times); the last change is the estimate and the longest solve is returned:
     * for a flank at a very small angle (sin a < _SLOW_DECAY_SIN);
@@ -559,7 +561,23 @@ def _truncation_estimate(a1, a2, solution, bvp_tol, max_nodes, truncated, niter,
     slow = [c and (math.sin(a) < _SLOW_DECAY_SIN or short_clamped[1 - side])
             for side, (a, c) in enumerate(zip((a1, a2), cut))]
     if not any(slow):
-        return law_of(lengths, cut), niter, solution
+        law = law_of(lengths, cut)
+        if law <= target:
+            return law, niter, solution
+        # The domain was sized from S38's J; for a negative fold the Gauss-Bonnet term can cancel the solved
+        # J far more closely (a1 = 1.737, a2 = 1.568 rad: J + offset = 8e-5 J against S38's 7e-3), and the
+        # reported total's tolerance then asks for more decay lengths: lengthen the truncated sides to what
+        # the law asks for (J's rounding, 1e-13, caps it) and solve once more
+        share = max(target, _J_ROUNDING) / sum(cut)
+        lengths = [min(max(length, 0.5 * math.log(5.0 / share) / math.sqrt(math.sin(a))), limit) if c else length
+                   for length, a, c, limit in zip(lengths, (a1, a2), cut, limits)]
+        longer = solve_thin_dimensionless(a1, a2, l1=lengths[0], l2=lengths[1], bvp_tol=bvp_tol,
+                                          max_nodes=max_nodes)
+        niter += longer.niter
+        if not longer.success:
+            return float("inf"), niter, longer
+        cut = [c and length < limit for c, length, limit in zip(cut, lengths, limits)]
+        return law_of(lengths, cut), niter, longer
     current, change = solution, 0.0
     for _ in range(max_lengthenings):
         lengths = [min(length * 1.5, limit) if grow and c else length
