@@ -245,7 +245,7 @@ def speed(baseline: float):
                   f"{100 * q['coverage']:.1f} | {100 * q['overlap']:.1f} | {q['angle_error_deg']:.2f} |", flush=True)
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     # Variable width prints the radial pattern as a fan of rays (slicer.fan): after the peak above,
-    # since its quality raster (tapered widths on 20 M pixels) alone holds about 1 GB
+    # since its quality raster (20 M pixels) alone holds about 1 GB
     field = cases[1][1]()
     q, ts, tr = measure(field, SliceSettings(variable_width=True))
     print(f"| radial 100 x 100 mm, variable width (the fan) | 20 | 1 | {ts:.2f} | {ts:.2f}-{ts:.2f} | "

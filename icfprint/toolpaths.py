@@ -13,6 +13,14 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def printed_segment_width(width_from, width_to):
+    """The width a segment prints (mm): a G-code move meters one E, so one cross-section, and the marlin
+    cross-section is linear in the width (``gcode.plan.line_cross_section``), so the segment prints the
+    mean of its two vertices' widths along its whole length. The planner's E and the quality raster
+    both take it from here, so the report scores the band the printer lays, not a taper it cannot."""
+    return 0.5 * (np.asarray(width_from, dtype=float) + np.asarray(width_to, dtype=float))
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
 class Toolpaths:
     points: np.ndarray  # (N, 2) float, vertex positions in mm (reference frame)

@@ -180,7 +180,8 @@ def _fan_slice(field, layers=1, **kw):
 @pytest.mark.slow
 def test_the_fan_meets_the_variable_width_targets_on_the_radial_disk():
     """Issue 6's variable-width targets (coverage >= 99.5 %, overlap <= 2 %, error <= 1 deg; measured
-    99.99 / 0.11 / 0.96 on both layers, the streamlines' 99.52 / 2.90 / 1.37), no path under 1 mm, and no
+    99.83 / 0.26 / 0.96 and 99.80 / 0.29 / 0.96 on the two layers, painted at the widths the G-code's
+    segments print, the streamlines' 99.49 / 2.95 / 1.37), no path under 1 mm, and no
     pile-up at the defect: within 0.4 mm of it the bands printed (length x width) cover at most 1.3 x
     its area, a pile-up of every ray would be 60 x (measured 1.08: the core's 3 rays overlap within 35 um)."""
     field = D.radial(shape=D.disk(radius_mm=5.0))

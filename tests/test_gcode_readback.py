@@ -6,16 +6,16 @@ The reader (gcodeparser) takes only what a printer would: G1 moves that extrude 
 width read back from E by the formula in the file's header; Hyrel: the E flag, the width from M221 W),
 minus the bed origin written in the header. The painter is written apart from
 ``icfprint.slicer.quality`` and simpler: full loops over segments, each segment a rectangle of its
-read-back width (constant along the segment, as E per segment prints it; the slicer's rasteriser
-interpolates widths between vertices) plus the round join's sector on the outer side of each turn, a
-pixel counted once per path (no path here comes back over itself), the error at a pixel the mean over
-the segments covering it. Measured differences on the four cases below (and on the odd layer of
-the three with two layers): coverage up to 0.19 %, overlap 0.21 %, spill 0.09 %, error 0.02 deg (the
-largest coverage and overlap are the variable-width radial disk's and arc strip's: one width per
-segment against the raster's taper). The
-tolerances (0.3 %, 0.3 %, 0.2 %, 0.05 deg) leave 1.4-3 times that for the pixel phase, which moves small
-shapes by up to 0.4 % coverage (fuzz round 8), but stay far below the defects they guard against (a
-zero-length path: 50 % coverage; a ring printed thrice: +8 % overlap).
+read-back width (constant along the segment, as E per segment prints it, and as the slicer's raster
+paints it: ``toolpaths.printed_segment_width``) plus the round join's sector on the outer side of each
+turn, a pixel counted once per path (no path here comes back over itself), the error at a pixel the mean
+over the segments covering it. Measured differences on the four cases below (and on the odd layer of
+the three with two layers): coverage up to 0.06 %, overlap 0.10 %, spill 0.07 %, error 0.02 deg (before
+the slicer's raster painted the printed widths, a taper between vertices, the variable-width radial
+disk differed by 0.18 % coverage and 0.15 % overlap). The tolerances (0.3 %, 0.3 %, 0.2 %, 0.05 deg)
+leave room for the pixel phase, which moves small shapes by up to 0.4 % coverage (fuzz round 8), but
+stay far below the defects they guard against (a zero-length path: 50 % coverage; a ring printed
+thrice: +8 % overlap).
 """
 from __future__ import annotations
 

@@ -88,6 +88,18 @@ def test_variable_width_band_area_is_the_trapezoid():
     assert m["coverage"] == pytest.approx(1.6 / 20.0, rel=0.015)
 
 
+def test_a_segment_paints_the_one_width_its_g_code_move_prints():
+    # one segment from 0.12 to 0.28 mm wide, of which only x in [1, 3] lies in the shape: a G-code move
+    # meters one E, so it prints the mean width, 0.2 mm, along its whole length (in the shape 2 x 0.2 =
+    # 0.4 mm^2 of 6, by shapely's buffer of the centre line); a taper would paint 2 x 0.14 = 0.28 there
+    field = D.uniform(shape=D.rect(size_mm=(3.0, 2.0)), angle_rad=0.0)
+    centre = LineString([(1.0, 1.0 + 0.3 * PIXEL), (9.0, 1.0 + 0.3 * PIXEL)])
+    printed = centre.buffer(0.5 * 0.2, cap_style="flat").intersection(field.shape).area / field.shape.area
+    m = _metrics(field, [np.array(centre.coords)], [np.array([0.12, 0.28])])
+    # pixel quantisation of the band's two long edges (a pixel in 9 rows) and its flat start: ~1.5 % relative
+    assert m["coverage"] == pytest.approx(printed, rel=0.015)
+
+
 def test_painting_outside_counts_as_spill_and_a_second_coat_outside_as_overlap():
     field = D.uniform(shape=D.rect(size_mm=(10.0, 2.0)), angle_rad=0.0)
     # a line along the bottom edge: half its band is outside the shape

@@ -366,9 +366,10 @@ def test_variable_width_stays_in_range_and_reduces_overlap():
 @pytest.mark.parametrize("fold_type", ["S+", "S-", "A+", "A-"])
 def test_variable_width_meets_the_issue_targets_on_every_fold_template(fold_type):
     """Issue 6's variable-width targets (coverage >= 99.5 %, overlap <= 2 %, error <= 1 deg) on the
-    6.5 x 16 mm templates, measured S+ 99.66 / 1.39 / 0.76, S- 99.56 / 1.93 / 0.74, A+ 99.80 / 0.94 / 0.41,
-    A- 99.76 / 0.91 / 0.36 (S- was 99.45 % before seams were fitted to overlap by 0.45 um: abutting
-    bands left micrometre pinholes)."""
+    6.5 x 16 mm templates, measured S+ 99.63 / 1.41 / 0.76, S- 99.54 / 1.96 / 0.74, A+ 99.80 / 0.95 / 0.41,
+    A- 99.76 / 0.92 / 0.36, painted at the widths the G-code's segments print (S- was 99.45 % before seams
+    were fitted to overlap by 0.45 um: abutting bands left micrometre pinholes). Smaller templates miss
+    (a 4 x 10 mm S- fold 99.34 / 2.45 / 1.03: results file, twenty-third pass)."""
     field = fold_template(fold_type=fold_type, width_mm=6.5, length_mm=16.0, material=PRESETS["thermal"],
                           layers=1, layer_height_mm=0.1).field
     _, q = _quality(field, variable_width=True)
@@ -1210,7 +1211,8 @@ def test_variable_width_arc_strip_ends_meet_its_top_edge():
     the director there: the mean error was 2.42 deg with the contour, 1.43 deg now at 99.09 % coverage
     (98.81 before), 3.45 % overlap (2.88); asserted at 1.6 deg and 98.9 %: the old code fails the first
     by 0.82 deg and the second by 0.09 %, the new passes them by 0.17 deg and 0.19 %, over the 0.15 %
-    that the pixel grid's phase alone moves a figure (results file, twenty-first pass). Ends near the
+    that the pixel grid's phase alone moves a figure (results file, twenty-first pass; painted at the
+    widths the G-code's segments print, as the raster now does, 99.03 / 3.49 / 1.43). Ends near the
     short sides are left out: the corners have lines of their own."""
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     settings = SliceSettings(variable_width=True)

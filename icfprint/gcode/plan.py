@@ -28,8 +28,9 @@ Ink per print move:
   layer 0, S = flow multiplier), the rectangle Repetrel meters after ``M221`` (Hyrel wiki, "Flow Rate":
   width × height × distance; the writer sets M221 again before layer 1 where the heights differ).
 * ``marlin``: V = A(w, h)·S·L with Slic3r's rounded-rectangle cross-section
-  A = (w − h)·h + π(h/2)² (``line_cross_section``), w = mean width of the segment's two vertices,
-  h = the layer's height; plunger travel E = V / (π d²/4), d = ``syringe_diameter_mm``.
+  A = (w − h)·h + π(h/2)² (``line_cross_section``), w = the mean of the segment's two vertices' widths
+  (``toolpaths.printed_segment_width``), h = the layer's height; plunger travel E = V / (π d²/4),
+  d = ``syringe_diameter_mm``.
 """
 from __future__ import annotations
 
@@ -38,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..toolpaths import Toolpaths
+from ..toolpaths import Toolpaths, printed_segment_width
 from .profiles import PrinterProfile
 
 PRINT, TRAVEL, ZMOVE = 0, 1, 2  # MovePlan.kind codes
@@ -163,7 +164,7 @@ def plan_moves(toolpaths: Toolpaths, profile: PrinterProfile, *, line_width_mm: 
     seg_path = np.repeat(np.arange(n_paths), np.diff(starts) - 1)
     seg_len = np.linalg.norm(xy[seg_from + 1] - xy[seg_from], axis=1)
     width = np.asarray(toolpaths.width_mm, dtype=float)
-    seg_width = 0.5 * (width[seg_from] + width[seg_from + 1])
+    seg_width = printed_segment_width(width[seg_from], width[seg_from + 1])
     layer = np.asarray(toolpaths.layer, dtype=np.int64)
     h_path = np.where(layer == 0, profile.first_layer_height_mm, layer_height_mm)
 

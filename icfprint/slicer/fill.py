@@ -409,7 +409,8 @@ def _band_along_director(grid: FieldGrid, points: np.ndarray, tangents: np.ndarr
     the edge to 18.4 deg a width in): with its contour 98.81 / 2.88 / 2.42 deg (coverage / overlap /
     error), the band 12-15 deg off over 8 % of the strip; without it 98.39 / 3.13 / 1.54, and with the
     ends followed past other lines' ends (``SliceSettings.boundary_follow_clearance_mm``) 99.09 / 3.45 /
-    1.43 (results file, twenty-first pass). The folds' contours (10.1 deg a width in) stay, and so do
+    1.43 (results file, twenty-first pass, with the raster's former taper between vertices; 99.03 / 3.49 /
+    1.43 painted at the widths the segments print). The folds' contours (10.1 deg a width in) stay, and so do
     wider arc strips' (3 mm: 15.0 deg)."""
     inner = points + half_width * grid.boundary_normal(points)  # the contour is half a width in
     return np.abs(np.einsum("ij,ij->i", grid.director(inner), tangents)) >= cos_max

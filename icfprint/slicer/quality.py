@@ -4,8 +4,9 @@ Definitions (issue 6), for one layer:
 
 * pixels are squares of side ``line width / 9``; a pixel is *in the shape* if its centre is;
 * each path is painted as the band of its line width around its centre line: per segment the
-  rectangle of half-width w/2 (w interpolated linearly between the segment's two vertices, so variable
-  width paints its real width), plus at each interior vertex the round join's circular sector on the
+  rectangle of half-width w/2, w the width the segment prints (``toolpaths.printed_segment_width``:
+  E per move meters one width, the mean of its two vertices', so variable width paints the steps the
+  G-code lays, not a taper), plus at each interior vertex the round join's circular sector on the
   outer side of the turn, flat ends at the path's first and last vertex: for constant w exactly
   shapely's ``buffer(w/2, cap_style="flat", join_style="round")``;
 * *times painted*: for each pixel and path, the number of separate passes of that path over the pixel.
@@ -32,6 +33,7 @@ import numpy as np
 import shapely
 
 from ..director import wrap_line_angle
+from ..toolpaths import printed_segment_width
 
 PIXELS_PER_LINE = 9  # Vector Slicer's raster: pixel = line width / 9
 PIXEL_PHASE = (5 ** 0.5 - 1) / 2  # pixel centres' offset from the raster's corner (pixels), see paint
@@ -95,20 +97,20 @@ def rasterise_polygon(shape, origin: tuple[float, float], pixel: float, size: tu
 
 
 def _segments(points, widths, starts):
-    """Segment arrays of a set of paths: endpoints, widths, path id, flat-start / flat-end flags."""
+    """Segment arrays of a set of paths: endpoints, printed widths, path id, flat-start / flat-end flags."""
     n_paths = len(starts) - 1
     inside = np.ones(max(len(points) - 1, 0), dtype=bool)
     inside[starts[1:-1] - 1] = False
     first_vertex = np.arange(len(points) - 1)[inside]
     path_id = np.repeat(np.arange(n_paths), np.diff(starts) - 1)
     p0, p1 = points[first_vertex], points[first_vertex + 1]
-    w0, w1 = widths[first_vertex], widths[first_vertex + 1]
+    width = printed_segment_width(widths[first_vertex], widths[first_vertex + 1])
     is_first = np.isin(first_vertex, starts[:-1])
     is_last = np.isin(first_vertex + 1, starts[1:] - 1)
-    return p0, p1, w0, w1, path_id, is_first, is_last
+    return p0, p1, width, path_id, is_first, is_last
 
 
-def _split_long(p0, p1, w0, w1, path_id, is_first, is_last, max_len):
+def _split_long(p0, p1, width, path_id, is_first, is_last, max_len):
     """Cut segments longer than max_len into equal collinear pieces (flat-end flags stay at the ends)."""
     length = np.linalg.norm(p1 - p0, axis=1)
     count = np.maximum(np.ceil(length / max_len).astype(np.int64), 1)
@@ -118,12 +120,10 @@ def _split_long(p0, p1, w0, w1, path_id, is_first, is_last, max_len):
     tb = (offset + 1) / count[rep]
     q0 = p0[rep] + ta[:, None] * (p1 - p0)[rep]
     q1 = p0[rep] + tb[:, None] * (p1 - p0)[rep]
-    v0 = w0[rep] + ta * (w1 - w0)[rep]
-    v1 = w0[rep] + tb * (w1 - w0)[rep]
     first = is_first[rep] & (offset == 0)
     last = is_last[rep] & (offset == count[rep] - 1)
     direction = np.arctan2((p1 - p0)[rep, 1], (p1 - p0)[rep, 0])
-    return q0, q1, v0, v1, path_id[rep], first, last, direction
+    return q0, q1, width[rep], path_id[rep], first, last, direction
 
 
 def _neighbour_directions(q0, q1, first, last):
@@ -182,7 +182,7 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
     stencil = len(di)
     inside_flat = inside.ravel()
     seg = _split_long(*_segments(points, widths, starts), max_len)
-    q0, q1, v0, v1, pid, first, last, direction = seg
+    q0, q1, seg_width, pid, first, last, direction = seg
     d_prev, d_next = _neighbour_directions(q0, q1, first, last)
     # Chunk boundaries at path boundaries, so that every pass of a path is counted within one chunk.
     path_first_seg = np.searchsorted(pid, np.arange(len(starts)))
@@ -209,7 +209,7 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
         tc = np.clip(t, 0.0, 1.0)
         dx = px - (a[:, 0:1] + tc * ab[:, 0:1])
         dy = py - (a[:, 1:2] + tc * ab[:, 1:2])
-        half = 0.5 * (v0[c0:c1, None] + tc * (v1 - v0)[c0:c1, None])
+        half = 0.5 * seg_width[c0:c1, None]
         hit = dx * dx + dy * dy <= half * half
         # Beyond a segment's ends only the round join's sector counts: the part of the end disk that the
         # neighbouring segment's rectangle does not reach (behind its start / past the previous end).
