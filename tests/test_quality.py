@@ -79,7 +79,7 @@ def test_director_error_of_a_tilted_line_is_its_tilt():
     assert _metrics(field, [_line(b, a)])["angle_error_deg"] == pytest.approx(10.0, abs=1e-6)
 
 
-def test_variable_width_band_area_is_the_trapezoid():
+def test_variable_width_band_area_is_the_mean_width_times_the_length():
     field = D.uniform(shape=D.rect(size_mm=(10.0, 2.0)), angle_rad=0.0)
     line = _line((1.0, 1.0 + 0.3 * PIXEL), (9.0, 1.0 + 0.3 * PIXEL), n=81)
     widths = np.linspace(0.12, 0.28, 81)

@@ -541,7 +541,8 @@ def _truncation_estimate(a1, a2, solution, bvp_tol, max_nodes, truncated, niter,
     """Relative truncation error of J of the infinite-flank domain, and the solution to refine.
 
     Normally the measured law 5 exp(-2 sqrt(sin a) l) per truncated side (measured with both flanks
-    long); where the law exceeds ``target`` the truncated sides are lengthened once to meet it. Where it fails, the domain is lengthened 1.5x on that side (never past the physical flank,
+    long); where the law exceeds ``target`` the truncated sides are lengthened once to meet it. Where
+    the law fails, the domain is lengthened 1.5x on that side (never past the physical flank,
     ``limits``), and again while the change of J exceeds ``target`` (relative to J; at most
     ``max_lengthenings`` times); the last change is the estimate and the longest solve is returned:
     * for a flank at a very small angle (sin a < _SLOW_DECAY_SIN);
