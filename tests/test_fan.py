@@ -201,7 +201,7 @@ def test_the_fan_meets_the_variable_width_targets_on_the_radial_disk():
 
 
 def test_the_streamlines_still_slice_a_radial_disk_at_variable_width_when_asked():
-    """radial_fan = false: the streamlines, as before the fan (measured 99.52 / 2.90 / 1.37)."""
+    """radial_fan = false: the streamlines, as before the fan (measured 99.49 / 2.95 / 1.37)."""
     field = D.radial(shape=D.disk(radius_mm=5.0))
     _, q = _fan_slice(field, radial_fan=False)
     assert q["coverage"] >= 0.99 and q["overlap"] <= 0.04 and q["angle_error_deg"] <= 2.0
@@ -251,11 +251,12 @@ def test_fan_rays_follow_the_director_exactly():
 ])
 def test_fan_paths_on_holes_and_concave_corners(name, shape, centre):
     """Inside the shape, widths in range, no path crossing another or itself, short paths only where the
-    shape cuts them, and better than the streamlines on overlap and error (measured: annulus 99.98 /
-    0.04 / 0.74 against 99.64 / 2.23 / 1.08; disk with a hole 99.84 / 0.25 / 0.95 against 99.42 / 2.74 /
-    1.38; L 98.03 / 1.50 / 1.57 against 98.50 / 4.00 / 2.18; square 99.47 / 0.23 / 0.82 against 99.04 /
-    2.78 / 1.29). Coverage may be lower by the wedges the rays' flat ends leave where they cross edges
-    obliquely (``fan.wedge_share``): the L's is 0.5 % under the streamlines', its estimate 1.1 %."""
+    shape cuts them, and better than the streamlines on overlap and error (measured, painted at the
+    widths the segments print: annulus 99.83 / 0.19 / 0.74 against 99.62 / 2.21 / 1.08; disk with a hole
+    99.68 / 0.42 / 0.95 against 99.41 / 2.78 / 1.38; L 98.02 / 1.65 / 1.57 against 98.27 / 4.05 / 2.18;
+    square 99.33 / 0.36 / 0.82 against 99.18 / 2.80 / 1.28). Coverage may be lower by the wedges the rays'
+    flat ends leave where they cross edges obliquely (``fan.wedge_share``): the L's is 0.25 % under the
+    streamlines', its estimate 1.1 %."""
     field = D.radial(shape=shape, centre_mm=centre)
     assert fan_centre(field, _grid(field), SliceSettings(variable_width=True)) == pytest.approx(centre, abs=1e-9)
     tp, q = _fan_slice(field)

@@ -96,7 +96,8 @@ def test_a_segment_paints_the_one_width_its_g_code_move_prints():
     centre = LineString([(1.0, 1.0 + 0.3 * PIXEL), (9.0, 1.0 + 0.3 * PIXEL)])
     printed = centre.buffer(0.5 * 0.2, cap_style="flat").intersection(field.shape).area / field.shape.area
     m = _metrics(field, [np.array(centre.coords)], [np.array([0.12, 0.28])])
-    # pixel quantisation of the band's two long edges (a pixel in 9 rows) and its flat start: ~1.5 % relative
+    # the band is exactly 9 pixel rows (its centre 0.3 pixel off a row); what pixel quantisation is left is
+    # at the flat start and the shape's edge, one column each of 90: 1.5 % relative bounds it
     assert m["coverage"] == pytest.approx(printed, rel=0.015)
 
 

@@ -426,7 +426,8 @@ def test_thin_meets_its_tolerance_where_gauss_bonnet_nearly_cancels_j():
     # a negative fold whose Gauss-Bonnet term cancels the solved J to 8e-5 of it, where S38's J, which
     # sizes the domain, says 7e-3: the domain must still be long enough for the reported total. The
     # reference is an independent solve on a domain 1.5x longer (truncation error 1e-16 of J by the
-    # 5 exp(-2 sqrt(sin a) l) law) at a 100x tighter collocation tolerance, on meshes halved to convergence
+    # 5 exp(-2 sqrt(sin a) l) law) at a 100x tighter collocation tolerance, its mesh halved four times
+    # (the last halving moves J by 1.8e-12 of it, 2e-8 of the total: 50x under the tolerance)
     a1, a2, tol = 1.736723217463763, 1.567866905127459, 1e-6
     r0, t = 1.0, 0.01
     thin = relax_ridge_thin(radius_mm=r0, thickness_mm=t, alpha=(a1, a2), tolerance=tol)
@@ -438,6 +439,30 @@ def test_thin_meets_its_tolerance_where_gauss_bonnet_nearly_cancels_j():
     scale = ridge_energy_scale(r0, t)
     reference = scale * level.energy_j + gauss_bonnet_energy(r0, t, a1, a2)
     assert abs(thin.energy_per_length / reference - 1) <= tol
+
+
+def test_a_failed_longer_domain_keeps_the_shorter_solve_and_its_estimate(monkeypatch):
+    # the lengthening above is a second solve; where it fails, the first stands with its honest estimate
+    # (above the tolerance) rather than the whole relaxation failing
+    a1, a2, tol = 1.736723217463763, 1.567866905127459, 1e-6
+    first = relax_ridge_thin(radius_mm=1.0, thickness_mm=0.01, alpha=(a1, a2), tolerance=tol)
+    real = ridge.solve_thin_dimensionless
+    domains = []
+
+    def fails_when_longer(*args, l1, **kwargs):  # the first solve sets the domain; any longer one fails
+        domains.append(l1)
+        if l1 > domains[0] + 1e-9:
+            return ridge.ThinSolution(success=False, message="forced failure", niter=0, nodes=0,
+                                      energy_j=float("nan"), sol=None, l1=l1, l2=kwargs["l2"])
+        return real(*args, l1=l1, **kwargs)
+
+    monkeypatch.setattr(ridge, "solve_thin_dimensionless", fails_when_longer)
+    kept = relax_ridge_thin(radius_mm=1.0, thickness_mm=0.01, alpha=(a1, a2), tolerance=tol)
+    short = domains[0]
+    assert first.extra["domain_f"][0] > short  # the lengthening ran (and is what failed here)
+    assert kept.success and kept.extra["domain_f"][0] == pytest.approx(short)
+    assert tol < kept.error_estimate < 1e-4 and "above the requested tolerance" in kept.message
+    assert kept.energy_per_length == pytest.approx(first.energy_per_length, rel=1e-4)
 
 
 def test_auto_picks_cheapest_adequate_model():

@@ -1211,8 +1211,9 @@ def test_variable_width_arc_strip_ends_meet_its_top_edge():
     the director there: the mean error was 2.42 deg with the contour, 1.43 deg now at 99.09 % coverage
     (98.81 before), 3.45 % overlap (2.88); asserted at 1.6 deg and 98.9 %: the old code fails the first
     by 0.82 deg and the second by 0.09 %, the new passes them by 0.17 deg and 0.19 %, over the 0.15 %
-    that the pixel grid's phase alone moves a figure (results file, twenty-first pass; painted at the
-    widths the G-code's segments print, as the raster now does, 99.03 / 3.49 / 1.43). Ends near the
+    that the pixel grid's phase alone moves a figure (results file, twenty-first pass). Painted at the
+    widths the G-code's segments print, as the raster now does, it is 99.03 / 3.49 / 1.43, so the
+    coverage bound is 98.85 %: 0.18 % under it, 0.22 % over the old code's taper-painted 98.81. Ends near the
     short sides are left out: the corners have lines of their own."""
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     settings = SliceSettings(variable_width=True)
@@ -1224,7 +1225,7 @@ def test_variable_width_arc_strip_ends_meet_its_top_edge():
     assert len(top) >= 10
     assert np.abs(top[:, 1] - 2.0).max() < 1e-4
     q = slice_quality(tp, field)
-    assert q["angle_error_deg"] < 1.6 and q["coverage"] > 0.989, q
+    assert q["angle_error_deg"] < 1.6 and q["coverage"] > 0.9885, q
 
 
 def test_left_out_contour_band_share_printed():

@@ -541,8 +541,8 @@ def _truncation_estimate(a1, a2, solution, bvp_tol, max_nodes, truncated, niter,
     """Relative truncation error of J of the infinite-flank domain, and the solution to refine.
 
     Normally the measured law 5 exp(-2 sqrt(sin a) l) per truncated side (measured with both flanks
-    long); where the law exceeds ``target`` the truncated sides are lengthened once to meet it. Where
-    the law fails, the domain is lengthened 1.5x on that side (never past the physical flank,
+    long); where the law exceeds ``target`` the truncated sides are lengthened once to meet it (if that
+    solve fails, the shorter one and its estimate stand). Where the law fails, the domain is lengthened 1.5x on that side (never past the physical flank,
     ``limits``), and again while the change of J exceeds ``target`` (relative to J; at most
     ``max_lengthenings`` times); the last change is the estimate and the longest solve is returned:
     * for a flank at a very small angle (sin a < _SLOW_DECAY_SIN);
@@ -550,7 +550,10 @@ def _truncation_estimate(a1, a2, solution, bvp_tol, max_nodes, truncated, niter,
       0.19 f second flank, truncated at 40 f of a 49 f first flank, was 1e-3 off where the law said
       1e-8 (hypothesis, tests/test_ridge.py).
     A side lengthened to its physical flank edge is no longer truncated (the longer solve is the
-    finite-flank problem there).
+    finite-flank problem there). Where one side decays slowly, the other side's law is added to the
+    estimate but its side is not lengthened for it (a1 = pi - 0.025, a2 = 0.06 rad: 1.0e-8 against a
+    5.7e-9 target, under the slow side's 9.6e-7 and outside the models' measured angle range); the
+    estimate stays honest.
     """
     def law_of(lengths, cut):
         return sum(5.0 * math.exp(-2.0 * length * math.sqrt(math.sin(a)))
@@ -575,8 +578,8 @@ def _truncation_estimate(a1, a2, solution, bvp_tol, max_nodes, truncated, niter,
         longer = solve_thin_dimensionless(a1, a2, l1=lengths[0], l2=lengths[1], bvp_tol=bvp_tol,
                                           max_nodes=max_nodes)
         niter += longer.niter
-        if not longer.success:
-            return float("inf"), niter, longer
+        if not longer.success:  # keep the solve that worked and its honest (too large) estimate
+            return law, niter, solution
         cut = [c and length < limit for c, length, limit in zip(cut, lengths, limits)]
         return law_of(lengths, cut), niter, longer
     current, change = solution, 0.0
@@ -614,8 +617,9 @@ def relax_ridge_thin(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=None,
     drops (:func:`gauss_bonnet_energy`); the parts are in ``extra``. The hoop bending kappa2^2 and the
     Poisson/stretch corrections of the full model are not in it (they are O(sqrt(t/R0)) relative).
 
-    Domain: 10 or more decay lengths f/sqrt(sin alpha) per side; with ``flank_lengths_mm`` the
-    domain is cut at the flank edges (then clamped there). ``valid`` is False when a flank is
+    Domain: 10 or more decay lengths f/sqrt(sin alpha) per side, more where the tolerance asks for
+    it (``_thin_domain``, and ``_truncation_estimate`` where the Gauss–Bonnet term cancels more of J
+    than S38 said); with ``flank_lengths_mm`` the domain is cut at the flank edges (then clamped there). ``valid`` is False when a flank is
     shorter than 5 decay lengths or f is not small against R0 (f/R0 > 0.15). ``max_nodes`` caps
     the solve_bvp mesh; a solver failure gives success False, the solver's message and NaN energy.
     """

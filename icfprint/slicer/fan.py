@@ -51,8 +51,9 @@ FAN_MAX_CORE_RAYS = 7
 RADIAL_TOLERANCE_RAD = 1e-6
 RADIAL_SAMPLE_CELLS = 4096  # cells ``radial_centre`` fits and tests first
 # mm: where new rays start, their neighbours' width steps down over this length, centred on the start
-# (linear between two vertices: a jump cannot be drawn). The step's hole and overlap are two triangles
-# of about WIDTH_STEP_MM x w_lo / 8 each per neighbour; 10 um is ten times the shortest step a path keeps.
+# (a jump cannot be drawn: the step's segment prints the mean of its two widths). Its hole and overlap
+# are two rectangles of WIDTH_STEP_MM / 2 x w_lo / 4 per neighbour; 10 um is ten times the shortest step
+# a path keeps.
 WIDTH_STEP_MM = 0.01
 # x line width: the most a ray's width changes from one vertex to the next (``_vertex_radii``). E per
 # segment prints the mean width, so the taper is drawn in steps of at most 2 um at 0.2 mm lines.
@@ -365,7 +366,7 @@ def _vertex_radii(a: float, b: float, step: float, steps_at, taper, max_change: 
     clamped widths change by no more.
     A printer meters one width per segment: the band between two vertices is as wide as their mean, not
     the taper the rays' widths follow (with 0.05 mm segments the radial disk's read-back coverage fell
-    0.4 % under the tapered raster's)."""
+    0.4 % under what a raster painting the taper gave; the quality raster now paints the mean too)."""
     half = 0.5 * WIDTH_STEP_MM
     pairs: list[list[float]] = []
     for r in sorted(r for r in steps_at if a + 2.0 * WIDTH_STEP_MM < r < b - 2.0 * WIDTH_STEP_MM):

@@ -452,8 +452,9 @@ def variable_widths(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
     Returns (lines, widths) with one width per vertex.
     """
     lo, hi = width_range[0] * line_width, width_range[1] * line_width
-    # Widths are linear between vertices: vertices every quarter spacing resolve the jump of a
-    # neighbour's width where a line between them ends (half spacing left a triangle hole there).
+    # A segment prints one width, the mean of its vertices' (``toolpaths.printed_segment_width``):
+    # vertices every quarter spacing resolve the jump of a neighbour's width where a line between them
+    # ends (half spacing left a hole there).
     lines = [densify(l, WIDTH_VERTEX_SPACING * spacing) for l in lines]
     step = np.median([np.linalg.norm(np.diff(l, axis=0), axis=1).mean() for l in lines]) if lines else 1.0
     tol = EDGE_TOLERANCE * line_width
