@@ -1213,7 +1213,8 @@ def test_variable_width_arc_strip_ends_meet_its_top_edge():
     by 0.82 deg and the second by 0.09 %, the new passes them by 0.17 deg and 0.19 %, over the 0.15 %
     that the pixel grid's phase alone moves a figure (results file, twenty-first pass). Painted at the
     widths the G-code's segments print, as the raster now does, it is 99.03 / 3.49 / 1.43, so the
-    coverage bound is 98.85 %: 0.18 % under it, 0.22 % over the old code's taper-painted 98.81. Ends near the
+    coverage bound is 98.85 %, 0.18 % under it: only 0.04 % over the old code's taper-painted 98.81, so
+    the error bound is what tells the old code apart. Ends near the
     short sides are left out: the corners have lines of their own."""
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     settings = SliceSettings(variable_width=True)
