@@ -291,17 +291,22 @@ def test_predict_keys_a_scene_does_not_read_are_named(tables, unused, capsys, tm
     assert named == unused
 
 
+def _sparse_slice_notes(body: str, capsys, tmp_path):
+    """Slice a scene of ``body`` (G-code only): its report and its sparse-slice notes."""
+    scene = tmp_path / "sparse.toml"
+    scene.write_text('name = "sparse"\n' + body + '[outputs]\nwant = ["gcode"]\n')
+    code, _, err = run_cli(["slice", str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    report = json.loads((tmp_path / "o" / "sparse.json").read_text())
+    return report, [w for w in report["warnings"] if w.startswith("slice: only")]
+
+
 def test_a_sparse_slice_is_not_blamed_on_min_path_where_no_line_is_short(capsys, tmp_path):
     """A 10 x 0.25 mm strip along the director fits one 0.2 mm line (0.2 / 0.25 = 80 % of it, 81.8 % in
     the raster's rows), 10 mm long: the note named slice.min_path_mm, which drops nothing there (user
     audit); re-sliced with min_path at a line width it prints no more, so the note says the shape is narrow."""
-    scene = tmp_path / "strip.toml"
-    scene.write_text('name = "strip"\n[pattern]\nkind = "uniform"\nshape = {kind = "rect", size_mm = [10.0, 0.25]}\n'
-                     '[outputs]\nwant = ["gcode"]\n')
-    code, _, err = run_cli(["slice", str(scene), "--out", str(tmp_path / "o")], capsys)
-    assert code == 0, err
-    report = json.loads((tmp_path / "o" / "strip.json").read_text())
-    notes = [w for w in report["warnings"] if w.startswith("slice: only")]
+    report, notes = _sparse_slice_notes('[pattern]\nkind = "uniform"\nshape = {kind = "rect", size_mm = [10.0, 0.25]}\n',
+                                        capsys, tmp_path)
     assert report["slice"]["coverage"] < 0.85 and report["slice"]["min_path_mm"] > 9.0
     assert len(notes) == 1 and "min_path_mm" not in notes[0] and "narrow" in notes[0]
 
@@ -321,13 +326,8 @@ def test_a_sparse_slice_of_a_tiny_shape_blames_the_shape(capsys, tmp_path):
     """A 0.25 mm disk with min_path_mm = 0.1 and the default spacing: neither key makes it sparse, so
     the warning names the line width instead of telling the user to lower them (review finding; it
     prints 49 % of the disk)."""
-    scene = tmp_path / "dot.toml"
-    scene.write_text('name = "dot"\n[pattern]\nkind = "radial"\nshape = { kind = "disk", radius_mm = 0.25 }\n'
-                     '[slice]\nmin_path_mm = 0.1\n[outputs]\nwant = ["gcode"]\n')
-    code, _, err = run_cli(["slice", str(scene), "--out", str(tmp_path / "o")], capsys)
-    assert code == 0, err
-    report = json.loads((tmp_path / "o" / "dot.json").read_text())
-    notes = [w for w in report["warnings"] if w.startswith("slice: only")]
+    report, notes = _sparse_slice_notes('[pattern]\nkind = "radial"\nshape = { kind = "disk", radius_mm = 0.25 }\n'
+                                        '[slice]\nmin_path_mm = 0.1\n', capsys, tmp_path)
     assert report["slice"]["coverage"] < 0.85  # measured 49 %
     assert notes and "min_path_mm" not in notes[0] and "line_width_mm" in notes[0]
 
