@@ -540,11 +540,12 @@ def _truncation_estimate(a1, a2, solution, bvp_tol, max_nodes, truncated, niter,
                          target: float = math.inf, max_lengthenings: int = 4):
     """Relative truncation error of J of the infinite-flank domain, and the solution to refine.
 
-    Normally the measured law 5 exp(-2 sqrt(sin a) l) per truncated side (measured with both flanks
-    long); where the law exceeds ``target`` the truncated sides are lengthened once to meet it (if that
-    solve fails, the shorter one and its estimate stand). Where the law fails, the domain is lengthened 1.5x on that side (never past the physical flank,
-    ``limits``), and again while the change of J exceeds ``target`` (relative to J; at most
-    ``max_lengthenings`` times); the last change is the estimate and the longest solve is returned:
+    Normally the measured law 5 exp(-2 sqrt(sin a) l) per truncated side (measured with both flanks long);
+    where the law exceeds ``target`` the truncated sides are lengthened once to meet it (if that solve fails,
+    the shorter one and its estimate stand). Where the law fails, the domain is lengthened 1.5x on that side
+    (never past the physical flank, ``limits``), and again while the change of J exceeds ``target`` (relative
+    to J; at most ``max_lengthenings`` times); the last change is the estimate and the longest solve is
+    returned:
     * for a flank at a very small angle (sin a < _SLOW_DECAY_SIN);
     * beside a short physical flank (clamped within 5 decay lengths): a1 = 3.08, a2 = 2.0 rad with a
       0.19 f second flank, truncated at 40 f of a 49 f first flank, was 1e-3 off where the law said
@@ -617,11 +618,12 @@ def relax_ridge_thin(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=None,
     drops (:func:`gauss_bonnet_energy`); the parts are in ``extra``. The hoop bending kappa2^2 and the
     Poisson/stretch corrections of the full model are not in it (they are O(sqrt(t/R0)) relative).
 
-    Domain: 10 or more decay lengths f/sqrt(sin alpha) per side, more where the tolerance asks for
-    it (``_thin_domain``, and ``_truncation_estimate`` where the Gauss–Bonnet term cancels more of J
-    than S38 said); with ``flank_lengths_mm`` the domain is cut at the flank edges (then clamped there). ``valid`` is False when a flank is
-    shorter than 5 decay lengths or f is not small against R0 (f/R0 > 0.15). ``max_nodes`` caps
-    the solve_bvp mesh; a solver failure gives success False, the solver's message and NaN energy.
+    Domain: 10 or more decay lengths f/sqrt(sin alpha) per side, more where the tolerance asks for it
+    (``_thin_domain``, and ``_truncation_estimate`` where the Gauss–Bonnet term cancels more of J than S38
+    said); with ``flank_lengths_mm`` the domain is cut at the flank edges (then clamped there). ``valid`` is
+    False when a flank is shorter than 5 decay lengths or f is not small against R0 (f/R0 > 0.15).
+    ``max_nodes`` caps the solve_bvp mesh; a solver failure gives success False, the solver's message and NaN
+    energy.
     """
     start = time.perf_counter()
     if int(max_nodes) < 100:

@@ -6,14 +6,14 @@ lengths, the segments of different lines that cross (``crossing_owner_pairs``), 
 any of a set of segments (``segment_meets_any``), the 2-opt move test (``first_two_opt_gain``) and the
 nearest point within a bound on a cell list (``point_cells``, ``nearest_within``).
 
-Jobard-Lefer filling is sequential by nature (each new line must see every line accepted before it),
-so these loops cannot be vectorised across lines; in Python and numpy (thousands of calls on short
-arrays) they were a quarter of the slice of a 100 x 100 mm radial pattern (tracing 3.1 s, painting 2.0 s
-of 26 s). numba compiles them once (``cache=True``, about 13 s on a 2-core machine; see ``compiled``) from the same arithmetic,
-without fastmath, so results follow IEEE rounding as the numpy code did (polyline lengths even add in
-numpy's pairwise order). No kernel checks bounds: callers pass C-contiguous float arrays and grids of at
-least 2 x 2 nodes (``FieldGrid`` enforces it), and every cell index is clamped to its grid inside the
-kernel (a NaN coordinate to cell 0).
+Jobard-Lefer filling is sequential by nature (each new line must see every line accepted before it), so these
+loops cannot be vectorised across lines; in Python and numpy (thousands of calls on short arrays) they were a
+quarter of the slice of a 100 x 100 mm radial pattern (tracing 3.1 s, painting 2.0 s of 26 s). numba compiles
+them once (``cache=True``, about 13 s on a 2-core machine; see ``compiled``) from the same arithmetic, without
+fastmath, so results follow IEEE rounding as the numpy code did (polyline lengths even add in numpy's pairwise
+order). No kernel checks bounds: callers pass C-contiguous float arrays and grids of at least 2 x 2 nodes
+(``FieldGrid`` enforces it), and every cell index is clamped to its grid inside the kernel (a NaN coordinate
+to cell 0).
 
 Stop reasons returned by :func:`trace_streamline` are small integers; ``STOP_REASONS`` names them.
 """
