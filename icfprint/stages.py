@@ -230,22 +230,16 @@ def min_path_costs_coverage(field, settings, coverage: float) -> bool:
     ``MIN_PATH_GAIN`` more of the shape than ``coverage``: only then does the sparse-slice note send the
     user to min_path_mm (user audit: a 10 x 0.25 mm strip, one 10 mm line, 81.8 % printed, was blamed on
     it). Runs only for a slice under ``LOW_COVERAGE``."""
-    from threadpoolctl import threadpool_limits
-
-    from .slicer import ShapeTooSmall, slice_layer
-    from .slicer.quality import PIXELS_PER_LINE, paint, raster_metrics
+    from .slicer import ShapeTooSmall, layer_metrics, slice_field
 
     try:
-        with threadpool_limits(limits=1, user_api="blas"):  # as slice_field slices (see there)
-            layer = slice_layer(field, dataclasses.replace(settings, min_path_mm=settings.line_width_mm))
+        again = slice_field(field, dataclasses.replace(settings, min_path_mm=settings.line_width_mm, layers=1))
     except ShapeTooSmall:
         return False
-    if not layer.lines:
+    if again.n_paths == 0:
         return False
-    starts = np.concatenate([[0], np.cumsum([len(line) for line in layer.lines])])
-    raster = paint(np.vstack(layer.lines), np.concatenate(layer.widths), starts, field.shape, field.angle,
-                   pixel_mm=settings.line_width_mm / PIXELS_PER_LINE)
-    return raster_metrics(raster)["coverage"] >= coverage + MIN_PATH_GAIN
+    metrics = layer_metrics(again, field, layer=0, line_width_mm=settings.line_width_mm)
+    return metrics["coverage"] >= coverage + MIN_PATH_GAIN
 
 
 def low_coverage_note(coverage: float, s, min_path_matters=lambda: True) -> str | None:

@@ -415,6 +415,18 @@ def _sliced(field, settings: SliceSettings, progress):
     return toolpaths
 
 
+def layer_metrics(toolpaths, field, *, layer: int, line_width_mm: float) -> dict:
+    """coverage, overlap, spill and angle_error_deg of ``layer``'s paths (``quality.raster_metrics``), on
+    pixels of ``line_width_mm / 9``."""
+    sel = np.flatnonzero(toolpaths.layer == layer)
+    starts = toolpaths.starts
+    idx = np.concatenate([np.arange(starts[p], starts[p + 1]) for p in sel])
+    sub_starts = np.concatenate([[0], np.cumsum(np.diff(starts)[sel])])
+    raster = paint(toolpaths.points[idx], toolpaths.width_mm[idx], sub_starts, field.shape, field.angle,
+                   pixel_mm=line_width_mm / PIXELS_PER_LINE)
+    return raster_metrics(raster)
+
+
 def slice_quality(toolpaths, field, *, layer: int = 0, line_width_mm: float | None = None) -> dict:
     """The report's ``slice`` section: counts and lengths over all layers, raster metrics of ``layer``.
 
@@ -440,13 +452,7 @@ def slice_quality(toolpaths, field, *, layer: int = 0, line_width_mm: float | No
         if toolpaths.layer[p] == toolpaths.layer[p + 1]:
             travel += float(np.linalg.norm(toolpaths.points[toolpaths.starts[p + 1]]
                                            - toolpaths.points[toolpaths.starts[p + 1] - 1]))
-    sel = np.flatnonzero(toolpaths.layer == layer)
-    starts = toolpaths.starts
-    idx = np.concatenate([np.arange(starts[p], starts[p + 1]) for p in sel])
-    sub_starts = np.concatenate([[0], np.cumsum(np.diff(starts)[sel])])
-    raster = paint(toolpaths.points[idx], toolpaths.width_mm[idx], sub_starts, field.shape, field.angle,
-                   pixel_mm=width / PIXELS_PER_LINE)
-    metrics = raster_metrics(raster)
+    metrics = layer_metrics(toolpaths, field, layer=layer, line_width_mm=width)
     budget = toolpaths.bend_budget_deg[layer] if toolpaths.bend_budget_deg else None
     bent = {} if budget is None else {"bend_budget_deg": float(budget)}
     if toolpaths.layer_methods:
