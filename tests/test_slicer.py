@@ -1209,13 +1209,12 @@ def test_variable_width_arc_strip_ends_meet_its_top_edge():
     within half the narrowest band (0.06 mm: ``boundary_follow_clearance_mm``; at the termination
     distance, 0.11 mm, most were refused and left a wedge hole under the edge). The paths then follow
     the director there: the mean error was 2.42 deg with the contour, 1.43 deg now at 99.09 % coverage
-    (98.81 before), 3.45 % overlap (2.88); asserted at 1.6 deg and 98.9 %: the old code fails the first
-    by 0.82 deg and the second by 0.09 %, the new passes them by 0.17 deg and 0.19 %, over the 0.15 %
-    that the pixel grid's phase alone moves a figure (results file, twenty-first pass). Painted at the
-    widths the G-code's segments print, as the raster now does, it is 99.03 / 3.49 / 1.43, so the
-    coverage bound is 98.85 %, 0.18 % under it: only 0.04 % over the old code's taper-painted 98.81, so
-    the error bound is what tells the old code apart. Ends near the
-    short sides are left out: the corners have lines of their own."""
+    (98.81 before), 3.45 % overlap (2.88), painted then as a taper between vertices (results file,
+    twenty-first pass). Painted at the widths the G-code's segments print, as the raster now does, it
+    is 99.03 / 3.49 / 1.43. Asserted at 1.6 deg, which the old code fails by 0.82 deg, and 98.85 %
+    coverage, 0.18 % under the new figure, over the 0.15 % that the pixel grid's phase alone moves one
+    (only 0.04 % over the old code's 98.81: the error bound is what tells the old code apart). Ends
+    near the short sides are left out: the corners have lines of their own."""
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     settings = SliceSettings(variable_width=True)
     assert settings.boundary_follow_clearance_mm == pytest.approx(0.06)
