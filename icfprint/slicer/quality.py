@@ -8,7 +8,10 @@ Definitions (issue 6), for one layer:
   E per move meters one width, the mean of its two vertices', so variable width paints the steps the
   G-code lays, not a taper), plus at each interior vertex the round join's circular sector on the
   outer side of the turn, flat ends at the path's first and last vertex: for constant w exactly
-  shapely's ``buffer(w/2, cap_style="flat", join_style="round")``;
+  shapely's ``buffer(w/2, cap_style="flat", join_style="round")``. Flat ends are the issue's "band of
+  its line width". Vector Slicer's own fill matrix also stamps a half disc on each end (read in its
+  v0.7.2 source). Painted that way, icfprint's defaults score up to 1.6 % more coverage and 1.9 % more
+  overlap (results file, twenty-fourth pass);
 * *times painted*: for each pixel and path, the number of separate passes of that path over the pixel.
   A pass is a maximal run of consecutive segments of the path that all cover the pixel; a pixel covered
   by two consecutive segments at a joint is one pass, a path that comes back over the pixel later (a
