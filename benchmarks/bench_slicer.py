@@ -1,6 +1,6 @@
 """Slicer benchmark: quality and speed on the issue-6 patterns, the trade-off scan, and the speed targets.
 
-Run:  python benchmarks/bench_slicer.py [--quick] [--scan] [--speed]
+Run:  python benchmarks/bench_slicer.py [--quick] [--scan] [--speed] [--round-ends]
 Prints markdown tables (paths, printed length, coverage, overlap, spill, error, shortest path, slice
 and raster wall times). Times are compared with a baseline measured in the same run (slicing the 10 x 2 mm
 arc strip), because the machine is shared and absolute times are noisy. Peak memory is the process's
@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from icfprint import director as D  # noqa: E402
 from icfprint.folds import fold_template  # noqa: E402
 from icfprint.materials import PRESETS  # noqa: E402
-from icfprint.slicer import SliceSettings, slice_field, slice_quality  # noqa: E402
+from icfprint.slicer import SliceSettings, layer_metrics, slice_field, slice_quality  # noqa: E402
 
 VECTOR_SLICER = {
     "arc strip 10x2": "VS: cov 96.5 %, ovl 11.4 %, err 3.8 deg, 51 paths, shortest 0.4 mm, ~10 s",
@@ -97,6 +97,22 @@ def quality_tables(quick: bool, baseline: float):
     print("\nVector Slicer on the same patterns (issue 6):")
     for name, text in VECTOR_SLICER.items():
         print(f"- {name}: {text}")
+
+
+def end_caps_table(quick: bool):
+    """The same slices painted with flat path ends (the report's) and with round ones (Vector Slicer's fill
+    matrix stamps a half disc on each end), for comparing with Vector Slicer's figures."""
+    print("\n### path ends: flat (the report's) against round (Vector Slicer's fill matrix)\n")
+    print("| pattern | width | flat: coverage / overlap / error | round: coverage / overlap / error |\n|---|---|---|---|")
+    for label, settings in (("constant", SliceSettings()), ("variable", SliceSettings(variable_width=True))):
+        for name, make in patterns(quick).items():
+            field = make()
+            tp = slice_field(field, settings)
+            cells = []
+            for round_ends in (False, True):
+                m = layer_metrics(tp, field, layer=0, line_width_mm=settings.line_width_mm, round_ends=round_ends)
+                cells.append(f"{100 * m['coverage']:.2f} / {100 * m['overlap']:.2f} / {m['angle_error_deg']:.2f}")
+            print(f"| {name} | {label} | {cells[0]} | {cells[1]} |", flush=True)
 
 
 def scan_cases() -> dict:
@@ -267,6 +283,8 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="three patterns only")
     parser.add_argument("--scan", action="store_true", help="also the constant- and variable-width trade-off scans")
     parser.add_argument("--speed", action="store_true", help="also the 40 x 13 mm fold and 100 x 100 mm radial")
+    parser.add_argument("--round-ends", action="store_true",
+                        help="also the patterns painted with round path ends, as Vector Slicer paints them")
     args = parser.parse_args(argv)
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     # The first slice in a process loads the compiled kernels (slicer.kernels, about 0.2 s; about 13 s once
@@ -283,6 +301,8 @@ def main(argv=None) -> int:
         scan_termination_steps(baseline)
         scan_variable(baseline)
         scan_width_range(baseline)
+    if args.round_ends:
+        end_caps_table(args.quick)
     if args.speed:
         speed(baseline)
     return 0

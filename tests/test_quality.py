@@ -140,6 +140,31 @@ def test_coverage_and_overlap_agree_with_shapely_buffer_areas():
     assert m["spill"] == pytest.approx(union.difference(field.shape).area / union.area, abs=0.01)
 
 
+def test_round_ends_agree_with_shapely_round_caps():
+    """round_ends (Vector Slicer's fill matrix) against shapely buffers with round caps, on paths whose
+    ends are many: an arc strip sliced as separate lines, so caps are a sizable share of the paint."""
+    from icfprint.slicer import SliceSettings, slice_field
+    from icfprint.slicer.quality import paint, raster_metrics
+
+    field = D.arc_strip(length_mm=6.0, width_mm=2.0)
+    tp = slice_field(field, SliceSettings(layers=1))
+    lines = [tp.path(p) for p in range(tp.n_paths)]
+    points = np.vstack(lines)
+    starts = np.concatenate([[0], np.cumsum([len(l) for l in lines])])
+    got = {ends: raster_metrics(paint(points, np.full(len(points), W), starts, field.shape, field.angle,
+                                      pixel_mm=W / 9, round_ends=ends)) for ends in (False, True)}
+    bands = [LineString(l).buffer(0.5 * W, cap_style="round", join_style="round") for l in lines]
+    union = shapely.union_all(bands)
+    coverage = union.intersection(field.shape).area / field.shape.area
+    overlap = (sum(b.area for b in bands) - union.area) / union.area
+    # the same ~1 % pixel quantisation as the flat-cap test above; the caps move these figures by
+    # 1.7 % and 1.8 % here, so a raster that kept flat ends would fail both bounds
+    assert got[True]["coverage"] == pytest.approx(coverage, abs=0.01)
+    assert got[True]["overlap"] == pytest.approx(overlap, abs=0.01)
+    assert got[True]["coverage"] > got[False]["coverage"]
+    assert got[True]["overlap"] > got[False]["overlap"] + 0.01
+
+
 # --- the director-error floor (quality.director_error_floor) ---------------------------------------
 
 def _radial_floor_closed_form(radius, width):

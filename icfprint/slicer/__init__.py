@@ -415,15 +415,15 @@ def _sliced(field, settings: SliceSettings, progress):
     return toolpaths
 
 
-def layer_metrics(toolpaths, field, *, layer: int, line_width_mm: float) -> dict:
+def layer_metrics(toolpaths, field, *, layer: int, line_width_mm: float, round_ends: bool = False) -> dict:
     """coverage, overlap, spill and angle_error_deg of ``layer``'s paths (``quality.raster_metrics``), on
-    pixels of ``line_width_mm / 9``."""
+    pixels of ``line_width_mm / 9``; ``round_ends`` paints path ends as Vector Slicer does (``quality.paint``)."""
     sel = np.flatnonzero(toolpaths.layer == layer)
     starts = toolpaths.starts
     idx = np.concatenate([np.arange(starts[p], starts[p + 1]) for p in sel])
     sub_starts = np.concatenate([[0], np.cumsum(np.diff(starts)[sel])])
     raster = paint(toolpaths.points[idx], toolpaths.width_mm[idx], sub_starts, field.shape, field.angle,
-                   pixel_mm=line_width_mm / PIXELS_PER_LINE)
+                   pixel_mm=line_width_mm / PIXELS_PER_LINE, round_ends=round_ends)
     return raster_metrics(raster)
 
 

@@ -10,8 +10,8 @@ Definitions (issue 6), for one layer:
   outer side of the turn, flat ends at the path's first and last vertex: for constant w exactly
   shapely's ``buffer(w/2, cap_style="flat", join_style="round")``. Flat ends are the issue's "band of
   its line width". Vector Slicer's own fill matrix also stamps a half disc on each end (read in its
-  v0.7.2 source). Painted that way, icfprint's defaults score up to 1.6 % more coverage and 1.9 % more
-  overlap (results file, twenty-fourth pass);
+  v0.7.2 source). ``paint(round_ends=True)`` paints that way: icfprint's constant-width defaults then
+  score up to 1.6 % more coverage and 1.8 % more overlap (``bench_slicer.py --round-ends``);
 * *times painted*: for each pixel and path, the number of separate passes of that path over the pixel.
   A pass is a maximal run of consecutive segments of the path that all cover the pixel; a pixel covered
   by two consecutive segments at a joint is one pass, a path that comes back over the pixel later (a
@@ -141,10 +141,13 @@ def _neighbour_directions(q0, q1, first, last):
     return prev, nxt
 
 
-def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, margin_mm: float | None = None) -> PaintedRaster:
+def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, margin_mm: float | None = None,
+          round_ends: bool = False) -> PaintedRaster:
     """Paint paths (ragged: points (N, 2), widths (N,), starts (P + 1,)) on a raster over the shape.
 
-    ``angle_function(x, y)`` gives the target director angle (the field's ``angle``).
+    ``angle_function(x, y)`` gives the target director angle (the field's ``angle``). Path ends are flat
+    (the report's definition); ``round_ends`` adds a half disc of the end segment's width beyond each,
+    as Vector Slicer's own fill matrix does, to compare with its figures.
     """
     points = np.asarray(points, dtype=float)
     widths = np.asarray(widths, dtype=float)
@@ -216,14 +219,20 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
         hit = dx * dx + dy * dy <= half * half
         # Beyond a segment's ends only the round join's sector counts: the part of the end disk that the
         # neighbouring segment's rectangle does not reach (behind its start / past the previous end).
-        # Path ends are flat (first/last), collinear pieces add nothing.
+        # Path ends are flat (first/last) unless round_ends keeps their whole half disc; collinear pieces
+        # add nothing.
         beyond_end = t > 1.0
         before_start = t < 0.0
         dn, dp = d_next[c0:c1], d_prev[c0:c1]
         past_next = (px - b[:, 0:1]) * dn[:, 0:1] + (py - b[:, 1:2]) * dn[:, 1:2] > 0.0
         before_prev = (px - a[:, 0:1]) * dp[:, 0:1] + (py - a[:, 1:2]) * dp[:, 1:2] < 0.0
-        hit &= ~(beyond_end & (last[c0:c1, None] | past_next))
-        hit &= ~(before_start & (first[c0:c1, None] | before_prev))
+        at_last, at_first = last[c0:c1, None], first[c0:c1, None]
+        if round_ends:
+            hit &= ~(beyond_end & ~at_last & past_next)
+            hit &= ~(before_start & ~at_first & before_prev)
+        else:
+            hit &= ~(beyond_end & (at_last | past_next))
+            hit &= ~(before_start & (at_first | before_prev))
         hit &= (pi >= 0) & (pi < nx) & (pj >= 0) & (pj < ny)
         s_idx, k_idx = np.nonzero(hit)
         pix = (pi[s_idx, k_idx] * ny + pj[s_idx, k_idx]).astype(np.int64)
