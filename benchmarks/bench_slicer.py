@@ -110,7 +110,7 @@ def end_caps_table(quick: bool):
             tp = slice_field(field, settings)
             cells = []
             for round_ends in (False, True):
-                m = layer_metrics(tp, field, layer=0, line_width_mm=settings.line_width_mm, round_ends=round_ends)
+                m = layer_metrics(tp, field, layer=0, round_ends=round_ends)  # the report's pixel
                 cells.append(f"{100 * m['coverage']:.2f} / {100 * m['overlap']:.2f} / {m['angle_error_deg']:.2f}")
             print(f"| {name} | {label} | {cells[0]} | {cells[1]} |", flush=True)
 

@@ -415,9 +415,17 @@ def _sliced(field, settings: SliceSettings, progress):
     return toolpaths
 
 
-def layer_metrics(toolpaths, field, *, layer: int, line_width_mm: float, round_ends: bool = False) -> dict:
+def raster_line_width(toolpaths, line_width_mm: float | None = None) -> float:
+    """The width whose ninth is the quality raster's pixel: ``line_width_mm``, else the median path width."""
+    return float(np.median(toolpaths.width_mm)) if line_width_mm is None else float(line_width_mm)
+
+
+def layer_metrics(toolpaths, field, *, layer: int, line_width_mm: float | None = None,
+                  round_ends: bool = False) -> dict:
     """coverage, overlap, spill and angle_error_deg of ``layer``'s paths (``quality.raster_metrics``), on
-    pixels of ``line_width_mm / 9``; ``round_ends`` paints path ends as Vector Slicer does (``quality.paint``)."""
+    pixels of ``raster_line_width / 9``; ``round_ends`` paints path ends as Vector Slicer does
+    (``quality.paint``)."""
+    line_width_mm = raster_line_width(toolpaths, line_width_mm)
     sel = np.flatnonzero(toolpaths.layer == layer)
     starts = toolpaths.starts
     idx = np.concatenate([np.arange(starts[p], starts[p + 1]) for p in sel])
@@ -444,7 +452,7 @@ def slice_quality(toolpaths, field, *, layer: int = 0, line_width_mm: float | No
         raise ValueError("toolpaths has no path")
     if not (isinstance(layer, (int, np.integer)) and 0 <= layer < n_layers):
         raise ValueError(f"layer must be an int in [0, {n_layers - 1}], got {layer!r}")
-    width = float(np.median(toolpaths.width_mm)) if line_width_mm is None else float(line_width_mm)
+    width = raster_line_width(toolpaths, line_width_mm)
     lengths = toolpaths.path_lengths()
     paths_per_layer = np.bincount(toolpaths.layer, minlength=n_layers)
     travel = 0.0
