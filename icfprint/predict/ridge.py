@@ -204,6 +204,13 @@ def _cumulative_integral(y: np.ndarray, x: np.ndarray, x0_index: int) -> np.ndar
     return cum - cum[x0_index]
 
 
+def min_thin_flank_mm(f: float, a: float) -> float:
+    """The shortest flank (mm) at fold angle ``a`` on which a thin-sheet ridge profile has decayed: 5 decay
+    lengths f/sqrt(sin a). One comparison for ``thin_sheet_notes`` and ``choose_ridge_model``, so that auto
+    never picks a model that then reports itself invalid at exactly 5 decay lengths."""
+    return 5.0 * (f / math.sqrt(math.sin(a)))
+
+
 def thin_sheet_notes(model: str, r0: float, f: float, alphas, flanks) -> list[str]:
     """Why a thin-sheet ridge model (analytic S37 or thin S40: both take f small against R0, Rbar ~ R0 in
     S33, and flanks long enough for the profile to decay) does not hold here; [] where it does.
@@ -213,10 +220,7 @@ def thin_sheet_notes(model: str, r0: float, f: float, alphas, flanks) -> list[st
     the thin model, the more exact of the two, was not (user audit: the default S+ fold, f/R0 = 0.27)."""
     notes = []
     if flanks is not None:
-        # (the same comparison as choose_ridge_model's, so that auto never picks a model that then
-        # reports itself invalid at exactly 5 decay lengths: review)
-        short = [i + 1 for i, (length, a) in enumerate(zip(flanks, alphas))
-                 if length < 5.0 * (f / math.sqrt(math.sin(a)))]
+        short = [i + 1 for i, (length, a) in enumerate(zip(flanks, alphas)) if length < min_thin_flank_mm(f, a)]
         if short:
             notes.append(f"flank {' and '.join(map(str, short))} shorter than 5 decay lengths "
                          f"f/sqrt(sin alpha) (f = {f:.4g} mm): the {model} model's infinite-flank "
@@ -797,10 +801,10 @@ def choose_ridge_model(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=None,
         thin_blockers.append(f"a fold angle outside the measured range {lo:g} pi .. {hi:g} pi")
     if flanks is not None:
         for i, (length, a) in enumerate(zip(flanks, (a1, a2))):
-            decay = f / math.sqrt(math.sin(a))
-            if length < 5.0 * decay:  # (thin_sheet_notes compares the same way)
+            shortest = min_thin_flank_mm(f, a)
+            if length < shortest:
                 thin_blockers.append(f"flank {i + 1} ({length:.3g} mm) is shorter than 5 decay lengths "
-                                     f"f/sqrt(sin a{i + 1}) = {5 * decay:.3g} mm")
+                                     f"f/sqrt(sin a{i + 1}) = {shortest:.3g} mm")
     if not thin_blockers:
         if slope < ANALYTIC_SLOPE_MARGIN and errors["analytic"] <= model_tol:
             return "analytic", (f"ridge model 'analytic' (S37/S38): its model error bound "
