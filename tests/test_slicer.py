@@ -1154,17 +1154,19 @@ def test_grid_distance_is_exact_within_a_spacing_and_a_quarter_of_a_straight_edg
     assert np.abs(grid.distance(pts[near]) - exact[near]).max() < 1e-9
 
 
-@pytest.mark.parametrize("angle_deg, contours", [(5.0, True), (12.0, False), (15.0, False)])
-def test_contours_only_where_a_line_end_could_not_reach_the_edge(angle_deg, contours):
+@pytest.mark.parametrize("angle_deg, contours, variable_width", [(5.0, True, False), (12.0, False, False),
+                                                                (15.0, False, False), (5.0, True, True)])
+def test_contours_only_where_a_line_end_could_not_reach_the_edge(angle_deg, contours, variable_width):
     """Fuzz round 12: a uniform field at 10-15 deg to a rectangle's long edges got contour lines along
     them (within the 15 deg limit), which cost 2.3 deg of error and 6-9 % overlap on 10 x 3 mm for no
     coverage. Contours are now printed only where the director's angle to the edge, extrapolated onto
     it, is under 9.6 deg (a line end half a width in could not be followed onto the edge within 3
-    widths). Independent check:
+    widths). So also with variable width: its longer reach (6 widths) is only for edges the field turns
+    onto (the arc strip's top), and a uniform field does not. Independent check:
     length printed within 2 deg of the edges' direction and within a width of them, against the
     length printed in all."""
     field = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=np.radians(angle_deg))
-    tp = slice_field(field, SliceSettings())
+    tp = slice_field(field, SliceSettings(variable_width=variable_width))
     seg = np.diff(tp.points, axis=0)[tp.segment_mask()]
     mid = 0.5 * (tp.points[:-1] + tp.points[1:])[tp.segment_mask()]
     length = np.hypot(seg[:, 0], seg[:, 1])
@@ -1200,6 +1202,37 @@ def test_variable_width_contours_run_along_the_director_across_their_whole_band(
     assert len(top_contour(False)) == 1
     assert len(top_contour(True)) == (1 if band_edge_deg < 15.0 else 0), band_edge_deg
     assert SliceSettings(variable_width=True).contour_whole_band and not SliceSettings().contour_whole_band
+
+
+@pytest.mark.parametrize("length_mm, width_mm, max_error_deg, min_coverage", [(20.0, 4.0, 1.05, 0.994),
+                                                                             (12.0, 3.0, 1.45, 0.990)])
+def test_variable_width_wide_arc_strips_print_their_top_edge_with_their_own_lines(length_mm, width_mm,
+                                                                                  max_error_deg, min_coverage):
+    """The 3 and 4 mm arc strips' top contours pass the whole-band test (15.0 and 12.9 deg a width in),
+    and the linear extrapolation of ``fill._reach_the_edge`` reads 6.5 and 5.7 deg on the edge, under the
+    9.6 deg that a follow of 3 widths needs: they kept their contours, printed 10-15 deg off the director
+    (the 12 x 3 mm strip's top 0.2 mm: 0.65 of its 1.70 deg mean error). The field turns onto that edge
+    (S22: the director's angle to it falls from 18.4 deg a width and a half in to 10.5 at the contour,
+    w = 3 mm), so with variable width a line end may be followed up to 6 widths there
+    (``SliceSettings.contour_reach_ratio``), 4.8 deg, and the lines print the edge band themselves.
+    Checked independently of the fill: no printed length along the contour's line (within 3 deg of
+    horizontal and 0.02 mm of y = w - 0.1), line ends within 0.03 mm of the top edge, and the raster's
+    director error and coverage, which the contours gave as 1.26 deg / 99.35 % (4 mm) and 1.70 deg /
+    99.17 % (3 mm), now 0.88 / 99.54 and 1.20 / 99.15 (overlap 2.17 -> 2.38 % and 2.52 -> 2.81 %: the
+    price, results file's twenty-fifth pass)."""
+    field = D.arc_strip(length_mm=length_mm, width_mm=width_mm)
+    settings = SliceSettings(variable_width=True)
+    assert settings.contour_reach_ratio == 6.0 and SliceSettings().contour_reach_ratio == 3.0
+    tp, q = _quality(field, variable_width=True)
+    seg = np.diff(tp.points, axis=0)[tp.segment_mask()]
+    a = tp.points[:-1][tp.segment_mask()]
+    on_contour = ((np.abs(a[:, 1] - (width_mm - 0.1)) < 0.02)
+                  & (np.abs(seg[:, 1]) < np.tan(np.radians(3.0)) * np.abs(seg[:, 0])))
+    assert np.hypot(seg[on_contour, 0], seg[on_contour, 1]).sum() < 0.5
+    ends = np.array([tp.path(p)[k] for p in range(tp.n_paths) for k in (0, -1)])
+    top = ends[(ends[:, 1] > width_mm - 0.2) & (ends[:, 0] > 0.3) & (ends[:, 0] < length_mm - 0.3)]
+    assert len(top) >= 10 and np.mean(width_mm - top[:, 1] < 0.03) > 0.85
+    assert q["angle_error_deg"] < max_error_deg and q["coverage"] > min_coverage, q
 
 
 def test_variable_width_arc_strip_ends_meet_its_top_edge():
@@ -1255,26 +1288,29 @@ def test_left_out_contour_band_share_printed():
 
 
 def test_variable_width_puts_a_contour_back_where_its_lines_leave_its_band_unprinted():
-    """Fuzz of the twenty-first pass (seed 2539): on a 12.3 x 1.73 mm arc strip at 0.222 mm lines with
-    min_path 1.98 mm and edge_max_error_deg = 20 the top contour fails the whole-band test (21 deg a
-    width in), but the lines converging on the edge stop each other 0.3 mm short of it: without the
-    contour 96.1 / 6.6 %, with it 97.1 / 3.7 %. The layer is refilled with its contours where the lines
-    print under CONTOUR_BAND_MIN_PRINTED (0.9) of the left-out band (here 0.11). Checked by the printed
-    length along the contour's line y = w - w_line / 2 (within 3 deg of horizontal and 0.02 mm of it, the
-    recentring's move: 11.7 mm; none without the contour, where the director there is 14 deg off) and the
-    coverage, asserted 0.5 % under the measured 97.1 %."""
+    """Fuzz of the twenty-fifth pass (seed 11): on an 8.61 x 4.93 mm arc strip at 0.207 mm lines with
+    width_range (0.61, 1.21) and edge_max_error_deg = 10, the top contour fails the whole-band test, and
+    the field turns onto the edge, where a line end may be followed up to 6 widths
+    (``SliceSettings.contour_reach_ratio``), so the contour is left out; but the lines converging on the
+    edge print only 0.83 of its band. The layer is refilled with its contours where the lines print
+    under CONTOUR_BAND_MIN_PRINTED (0.9) of the left-out band: 99.47 / 2.71 % against 99.14 / 2.84 %
+    without. (The twenty-first pass's case, a 12.3 x 1.73 mm strip, prints 0.97 of its band since the
+    follow reaches 6 widths, and keeps no contour.) Checked by the printed length along the contour's
+    line y = w - w_line / 2 (within 3 deg of horizontal and 0.02 mm of it: 8.1 mm, 0.26 mm without the
+    contour) and the coverage, asserted 0.25 % under the measured 99.47 %, above the 99.14 % without."""
     from icfprint.slicer.fill import CONTOUR_BAND_MIN_PRINTED
 
     assert CONTOUR_BAND_MIN_PRINTED == 0.9
-    w, lw = 1.7294164181247051, 0.2221
-    field = D.arc_strip(length_mm=12.28285840529748, width_mm=w)
-    tp, q = _quality(field, line_width_mm=lw, spacing_mm=lw, min_path_mm=1.9831, serpentine=True,
-                     variable_width=True, width_range=(0.637, 1.204), edge_max_error_deg=20.0)
+    w, lw = 4.92614217000961, 0.20682496807008732
+    field = D.arc_strip(length_mm=8.609949353371299, width_mm=w)
+    tp, q = _quality(field, line_width_mm=lw, spacing_mm=lw, min_path_mm=1.0, serpentine=True,
+                     variable_width=True, width_range=(0.612664707101879, 1.206300067326995),
+                     edge_max_error_deg=10.0)
     seg = np.diff(tp.points, axis=0)[tp.segment_mask()]
     a = tp.points[:-1][tp.segment_mask()]
     on_contour = (np.abs(a[:, 1] - (w - lw / 2)) < 0.02) & (np.abs(seg[:, 1]) < np.tan(np.radians(3.0)) * np.abs(seg[:, 0]))
-    assert np.hypot(seg[on_contour, 0], seg[on_contour, 1]).sum() > 10.0
-    assert q["coverage"] > 0.966, q
+    assert np.hypot(seg[on_contour, 0], seg[on_contour, 1]).sum() > 6.0
+    assert q["coverage"] > 0.9922, q
 
 
 def _u_turn_segments(tp, field, max_turn_deg=45.0):

@@ -172,11 +172,13 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                 edge_max_error_deg=s.edge_max_error_deg, seams=region_seams(field), initial_seeds=initial_seeds,
                 seed_shift=seed_shift, gap_ratio=s.gap_extension, edge_stop=s.edge_stop_mm,
                 splayed_insert_ratio=s.splayed_insertion, follow_clearance=s.boundary_follow_clearance_mm)
-    lines = fill_streamlines(grid, field.shape, progress=progress, contour_whole_band=s.contour_whole_band, **fill)
+    lines = fill_streamlines(grid, field.shape, progress=progress, contour_whole_band=s.contour_whole_band,
+                             contour_reach_ratio=s.contour_reach_ratio, **fill)
     if s.contour_whole_band and initial_seeds is None:
         printed = dropped_contour_printed_share(grid, field.shape, lines, spacing=s.spacing_mm,
                                                 line_width=s.line_width_mm, edge_max_error_deg=s.edge_max_error_deg,
-                                                min_path=s.min_path_mm, seams=fill["seams"])
+                                                min_path=s.min_path_mm, seams=fill["seams"],
+                                                reach_ratio=s.contour_reach_ratio)
         # The lines do not always reach the edge a left-out contour ran along: where they converge on it
         # they stop each other short (fuzz, results file's twenty-first pass: 395 of 5021 random
         # variable-width slices lost over 1 % coverage, one 10.9 %, with 11-78 % of the left-out bands

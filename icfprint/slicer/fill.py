@@ -67,7 +67,12 @@ LENGTH_SLACK_RATIO = 0.1
 SPLAY_MIN_TURN = 0.003
 SPLAY_BLOCK_NODES = 1 << 18  # grid nodes per block in ``splayed_cells`` (memory, not speed)
 HOLE_ROUNDS = 3  # hole-filling passes (each recomputes the distance transform)
-BOUNDARY_FOLLOW_RATIO = 3.0  # x line width: longest streamline continuation of an end onto the boundary
+BOUNDARY_FOLLOW_RATIO = 6.0  # x line width: longest streamline continuation of an end onto the boundary
+# x line width: an edge gets no contour line where a line end half a width in could be followed onto it
+# within this (``_reach_the_edge``). Variable width asks BOUNDARY_FOLLOW_RATIO
+# (``SliceSettings.contour_reach_ratio``)
+CONTOUR_REACH_RATIO = 3.0
+EDGE_TURN_MIN_DEG = 1.0  # director turn over a line width inwards that makes an edge one the field turns onto
 # stop reasons that make a short line's end forced (``try_seed``): a defect, a lengthening that would
 # cross a line, or a streamline that runs out of the boundary inset within min_path
 FORCED_STOPS = frozenset({"defect", "crossing", "corner"})
@@ -373,19 +378,29 @@ def _boundary_seeds(grid: FieldGrid, shape, half_width: float, every: float) -> 
     return pts[along]
 
 
-def _reach_the_edge(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray, half_width: float) -> np.ndarray:
+def _reach_the_edge(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray, half_width: float,
+                    reach_ratio: float = CONTOUR_REACH_RATIO) -> np.ndarray:
     """Per point of an inset contour (half a width inside the boundary, ``tangents`` its direction),
     whether streamlines there cross the edge steeply enough to be continued onto it within
-    ``BOUNDARY_FOLLOW_RATIO`` widths (``extend_to_boundary``), so that no contour line is needed: the
-    director's angle to the contour, extrapolated to the edge from the contour and a point a width
-    further in, at least arcsin(1 / (2 x BOUNDARY_FOLLOW_RATIO)) = 9.6 deg.
+    ``reach_ratio`` widths (``extend_to_boundary``), so that no contour line is needed: the director's
+    angle to the contour, extrapolated to the edge from the contour and a point a width further in, at
+    least arcsin(1 / (2 x reach_ratio)) (9.6 deg at ``CONTOUR_REACH_RATIO``, 3).
 
     Extrapolated, not read on the edge: the grid holds the director at cell centres, and near an edge
     that the field turns onto with an infinite gradient (the arc strip's y = w, 12.8 deg off at the
     contour, 0 on the edge) the nearest centre inside read 9-11 deg. The angle alone does not tell either:
     a uniform field at 10-15 deg to a 10 x 3 mm rectangle's long edges is within the contours' 15 deg,
     and its contours printed 98.2-98.5 / 5.8-8.7 % / 2.3-2.4 deg against 98.5-98.7 / 0.8 / 0.3 without
-    (fuzz round 12), while the arc strip's top edge needs its contour."""
+    (fuzz round 12), while the arc strip's top edge needs its contour.
+
+    ``reach_ratio`` applies only where the field turns onto the edge (the angle at least
+    ``EDGE_TURN_MIN_DEG`` smaller at the contour than a width further in), ``CONTOUR_REACH_RATIO``
+    elsewhere. Where it turns onto the edge, a streamline half a width in curves onto it over about
+    2 sqrt(w h) (the arc strip of width w, h half a line width: 0.9-1.3 mm for w = 2-4 mm at 0.2 mm
+    lines, against 6 widths' 1.2 mm), while the linear extrapolation reads 5.7-7.9 deg. Where it does not
+    turn (a uniform field at a few degrees to an edge), the straight follow runs along the edge beside
+    the next line in (a 5.6 deg field on an 8.3 x 2.6 mm rectangle, variable width: 99.37 / 2.42 / 0.32
+    without its contours against 99.48 / 0.89 / 1.09 with them; results file, twenty-fifth pass)."""
     inward = grid.boundary_normal(points)
     inner = points + 2.0 * half_width * inward
 
@@ -394,7 +409,9 @@ def _reach_the_edge(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray, h
 
     at_contour, further_in = angle(points), angle(inner)
     at_edge = at_contour - 0.5 * (further_in - at_contour)  # linear in the distance from the edge
-    return at_edge >= np.arcsin(0.5 / BOUNDARY_FOLLOW_RATIO)
+    turning = further_in - at_contour >= np.radians(EDGE_TURN_MIN_DEG)
+    ratio = np.where(turning, reach_ratio, CONTOUR_REACH_RATIO)
+    return at_edge >= np.arcsin(0.5 / ratio)
 
 
 def _band_along_director(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray, half_width: float,
@@ -410,14 +427,15 @@ def _band_along_director(grid: FieldGrid, points: np.ndarray, tangents: np.ndarr
     error), the band 12-15 deg off over 8 % of the strip; without it 98.39 / 3.13 / 1.54, and with the
     ends followed past other lines' ends (``SliceSettings.boundary_follow_clearance_mm``) 99.09 / 3.45 /
     1.43 (results file, twenty-first pass, with the raster's former taper between vertices; 99.03 / 3.49 /
-    1.43 painted at the widths the segments print). The folds' contours (10.1 deg a width in) stay, and so do
-    wider arc strips' (3 mm: 15.0 deg)."""
+    1.43 painted at the widths the segments print). The folds' contours (10.1 deg a width in) stay; wider
+    arc strips' (3 mm: 15.0 deg) pass this test and are left out by ``_reach_the_edge`` instead."""
     inner = points + half_width * grid.boundary_normal(points)  # the contour is half a width in
     return np.abs(np.einsum("ij,ij->i", grid.director(inner), tangents)) >= cos_max
 
 
 def _along_director_runs(grid: FieldGrid, pts: np.ndarray, cos_max: float, min_length: float, closed: bool,
-                         edge_offset: float = 0.0, whole_band: bool = False):
+                         edge_offset: float = 0.0, whole_band: bool = False,
+                         reach_ratio: float = CONTOUR_REACH_RATIO):
     """Stretches of a sampled curve where the director runs within arccos(cos_max) of the curve and (an
     inset contour, ``edge_offset`` > 0 its distance from the boundary) the streamlines do not reach the
     edge by themselves (``_reach_the_edge``); with ``whole_band``, also at the band's inner edge
@@ -438,7 +456,7 @@ def _along_director_runs(grid: FieldGrid, pts: np.ndarray, cos_max: float, min_l
     mid = 0.5 * (pts[1:] + pts[:-1])
     along = np.abs(np.einsum("ij,ij->i", grid.director(mid), tangent)) >= cos_max
     if edge_offset > 0.0 and along.any():
-        along[along] = ~_reach_the_edge(grid, mid[along], tangent[along], edge_offset)
+        along[along] = ~_reach_the_edge(grid, mid[along], tangent[along], edge_offset, reach_ratio)
     if whole_band and edge_offset > 0.0 and along.any():
         along[along] = _band_along_director(grid, mid[along], tangent[along], edge_offset, cos_max)
     if closed and along.all():
@@ -461,7 +479,8 @@ def _sample(curve, step: float) -> np.ndarray:
 
 
 def edge_lines(grid: FieldGrid, shape, *, half_width: float, step: float, max_error_deg: float,
-               min_length: float, seams=(), whole_band: bool = False) -> list[np.ndarray]:
+               min_length: float, seams=(), whole_band: bool = False,
+               reach_ratio: float = CONTOUR_REACH_RATIO) -> list[np.ndarray]:
     """Lines half a line width inside the boundary, along the stretches where the director runs within
     ``max_error_deg`` of the boundary (with ``whole_band``, across the line's whole band).
 
@@ -481,7 +500,8 @@ def edge_lines(grid: FieldGrid, shape, *, half_width: float, step: float, max_er
     for poly in getattr(inner, "geoms", [inner]):
         for ring in [poly.exterior, *poly.interiors]:
             out.extend(_along_director_runs(grid, _sample(ring, step), cos_max, min_length, closed=True,
-                                            edge_offset=half_width, whole_band=whole_band))
+                                            edge_offset=half_width, whole_band=whole_band,
+                                            reach_ratio=reach_ratio))
     # Interior seams between regions (a fold's seam): the same grazing convergence happens there when the
     # director runs along the seam (S-, A-), so a line goes on the seam itself, clipped to the inset shape.
     for seam in seams:
@@ -500,10 +520,12 @@ def _step_and_half_width(spacing: float, line_width: float) -> tuple[float, floa
 
 def dropped_contour_printed_share(grid: FieldGrid, shape, lines: list[np.ndarray], *, spacing: float,
                                   line_width: float, edge_max_error_deg: float, min_path: float,
-                                  seams=()) -> float | None:
+                                  seams=(), whole_band: bool = True,
+                                  reach_ratio: float = CONTOUR_REACH_RATIO) -> float | None:
     """Of the bands of the edge contours that ``fill_streamlines`` (with the same arguments) leaves out
-    with ``contour_whole_band`` (``edge_lines`` with and without ``whole_band``), the share (by area) that
-    ``lines``, as bands of half a line width, print; None if the test leaves none out."""
+    with ``contour_whole_band`` and ``contour_reach_ratio`` = ``reach_ratio`` (``edge_lines`` with
+    ``whole_band`` and ``reach_ratio``, against without ``whole_band`` at ``CONTOUR_REACH_RATIO``), the
+    share (by area) that ``lines``, as bands of half a line width, print; None if they leave none out."""
     import shapely
 
     step, half_width = _step_and_half_width(spacing, line_width)
@@ -513,7 +535,8 @@ def dropped_contour_printed_share(grid: FieldGrid, shape, lines: list[np.ndarray
 
     shape = shapely.normalize(shape)  # as fill_streamlines samples it
     kw = dict(half_width=half_width, step=step, max_error_deg=edge_max_error_deg, min_length=min_path, seams=seams)
-    every, kept = edge_lines(grid, shape, **kw), edge_lines(grid, shape, whole_band=True, **kw)
+    every = edge_lines(grid, shape, reach_ratio=CONTOUR_REACH_RATIO, **kw)
+    kept = edge_lines(grid, shape, whole_band=whole_band, reach_ratio=reach_ratio, **kw)
     if len(every) == len(kept) and all(len(a) == len(b) for a, b in zip(every, kept)):
         return None
     left_out = shapely.intersection(shapely.difference(bands(every), bands(kept)), shape)
@@ -538,6 +561,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                      hole_min_ratio: float = HOLE_MIN_RATIO, gap_ratio: float | None = None,
                      edge_stop: float | None = None, seed_shift=None,
                      splayed_insert_ratio: float | None = None, contour_whole_band: bool = False,
+                     contour_reach_ratio: float = CONTOUR_REACH_RATIO,
                      follow_clearance: float | None = None) -> list[np.ndarray]:
     """Evenly spaced streamlines over ``shape``; returns polylines (each (n, 2), n >= 2), in acceptance order.
 
@@ -550,7 +574,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     any line). Where the field splays (``splayed_cells``) seeds keep ``splayed_insert_ratio`` x spacing
     from lines if that is more than the insertion ratio (None: the insertion ratio everywhere).
     ``contour_whole_band``: edge contours only where the director runs along them across their whole
-    band (``edge_lines``). Line ends followed onto the boundary keep ``follow_clearance`` mm from other
+    band (``edge_lines``). ``contour_reach_ratio``: no edge contour where a line end could be followed onto an
+    edge the field turns onto within that many widths (``_reach_the_edge``). Line ends followed onto the boundary keep ``follow_clearance`` mm from other
     lines (None: the termination distance).
     """
     import shapely
@@ -702,7 +727,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     if initial_seeds is None:
         for edge_run in edge_lines(grid, shape, half_width=half_width, step=step,
                                    max_error_deg=edge_max_error_deg, min_length=min_path, seams=seams,
-                                   whole_band=contour_whole_band):
+                                   whole_band=contour_whole_band, reach_ratio=contour_reach_ratio):
             # Under the same collision rules as traced lines: in a strip narrower than two line widths
             # the inset boundary's two long sides (or one thin loop's way out and back) lie closer than
             # the termination distance and were both printed (99 % overlap on a 0.21 mm strip).

@@ -157,6 +157,19 @@ class SliceSettings:
         return self.variable_width
 
     @property
+    def contour_reach_ratio(self) -> float:
+        """An edge gets no contour line where a line end half a width in could be followed along its
+        streamline onto it within this many line widths (``fill._reach_the_edge``). With variable width
+        the full follow, ``fill.BOUNDARY_FOLLOW_RATIO`` (6): the lines widen into the wedges that ends
+        converging on such an edge leave, and the layer gets its contours back where they leave the band
+        unprinted (``slice_layer``). At constant width they cannot, and ``fill.CONTOUR_REACH_RATIO`` (3)
+        keeps the arc strip's top contour (10 x 2 mm without it 96.00 / 9.27 / 2.50 against 96.71 / 8.67 /
+        3.49, under Vector Slicer's 96.5 % coverage)."""
+        from .fill import BOUNDARY_FOLLOW_RATIO, CONTOUR_REACH_RATIO  # the fill's constants; fill loads numba
+
+        return BOUNDARY_FOLLOW_RATIO if self.variable_width else CONTOUR_REACH_RATIO
+
+    @property
     def boundary_follow_clearance_mm(self) -> float:
         """How close a line end followed along its streamline onto the boundary may pass another line
         (mm): half the narrowest band printed, so that neither band covers the other's centre line
