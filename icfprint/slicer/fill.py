@@ -69,8 +69,8 @@ SPLAY_BLOCK_NODES = 1 << 18  # grid nodes per block in ``splayed_cells`` (memory
 HOLE_ROUNDS = 3  # hole-filling passes (each recomputes the distance transform)
 BOUNDARY_FOLLOW_RATIO = 6.0  # x line width: longest streamline continuation of an end onto the boundary
 # x line width: an edge gets no contour line where a line end half a width in could be followed onto it
-# within this (``_reach_the_edge``). Variable width asks BOUNDARY_FOLLOW_RATIO
-# (``SliceSettings.contour_reach_ratio``)
+# within this (``_reach_the_edge``); variable width allows BOUNDARY_FOLLOW_RATIO where the field turns
+# onto the edge (``SliceSettings.contour_reach_ratio``)
 CONTOUR_REACH_RATIO = 3.0
 EDGE_TURN_MIN_DEG = 1.0  # director turn over a line width inwards that makes an edge one the field turns onto
 # stop reasons that make a short line's end forced (``try_seed``): a defect, a lengthening that would
@@ -520,8 +520,7 @@ def _step_and_half_width(spacing: float, line_width: float) -> tuple[float, floa
 
 def dropped_contour_printed_share(grid: FieldGrid, shape, lines: list[np.ndarray], *, spacing: float,
                                   line_width: float, edge_max_error_deg: float, min_path: float,
-                                  seams=(), whole_band: bool = True,
-                                  reach_ratio: float = CONTOUR_REACH_RATIO) -> float | None:
+                                  seams=(), reach_ratio: float = CONTOUR_REACH_RATIO) -> float | None:
     """Of the bands of the edge contours that ``fill_streamlines`` (with the same arguments) leaves out
     with ``contour_whole_band`` and ``contour_reach_ratio`` = ``reach_ratio`` (``edge_lines`` with
     ``whole_band`` and ``reach_ratio``, against without ``whole_band`` at ``CONTOUR_REACH_RATIO``), the
@@ -536,7 +535,7 @@ def dropped_contour_printed_share(grid: FieldGrid, shape, lines: list[np.ndarray
     shape = shapely.normalize(shape)  # as fill_streamlines samples it
     kw = dict(half_width=half_width, step=step, max_error_deg=edge_max_error_deg, min_length=min_path, seams=seams)
     every = edge_lines(grid, shape, reach_ratio=CONTOUR_REACH_RATIO, **kw)
-    kept = edge_lines(grid, shape, whole_band=whole_band, reach_ratio=reach_ratio, **kw)
+    kept = edge_lines(grid, shape, whole_band=True, reach_ratio=reach_ratio, **kw)
     if len(every) == len(kept) and all(len(a) == len(b) for a, b in zip(every, kept)):
         return None
     left_out = shapely.intersection(shapely.difference(bands(every), bands(kept)), shape)
@@ -574,9 +573,9 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     any line). Where the field splays (``splayed_cells``) seeds keep ``splayed_insert_ratio`` x spacing
     from lines if that is more than the insertion ratio (None: the insertion ratio everywhere).
     ``contour_whole_band``: edge contours only where the director runs along them across their whole
-    band (``edge_lines``). ``contour_reach_ratio``: no edge contour where a line end could be followed onto an
-    edge the field turns onto within that many widths (``_reach_the_edge``). Line ends followed onto the boundary keep ``follow_clearance`` mm from other
-    lines (None: the termination distance).
+    band (``edge_lines``). ``contour_reach_ratio``: no edge contour where a line end could be followed
+    onto an edge the field turns onto within that many widths (``_reach_the_edge``). Line ends followed
+    onto the boundary keep ``follow_clearance`` mm from other lines (None: the termination distance).
     """
     import shapely
 
