@@ -1057,9 +1057,10 @@ def test_rings_stay_closed_and_are_not_continued_past_their_seam(variable_width)
 
 @pytest.mark.parametrize("spacing, edge_stop, expected", [(0.2, None, 0.14), (0.2, 0.1, 0.1), (0.3, 0.1, 0.135)])
 def test_lines_meeting_an_edge_contour_stop_at_the_edge_stop(spacing, edge_stop, expected):
-    """A uniform field at 9 deg in a 10 x 3 mm rectangle: the edge contour half a width under the top
-    side (the director within 15 deg of it there, and within 9.6 deg on the edge) is met by the oblique
-    lines at 9 deg (at 10 deg, before contours needed the edge's own angle too). Each stops where its
+    """A uniform field at 6 deg in a 20 x 3 mm rectangle: the edge contour half a width under the top
+    side (the director within 15 deg of it there, and within 6.4 deg on the edge) is met by the oblique
+    lines at 6 deg (at 10 deg, before contours needed the edge's own angle too; at 9 deg, before a line
+    end could be followed 4.5 widths onto an edge the field does not turn onto). Each stops where its
     centre comes within the edge stop of the contour (raster cells of spacing / 8, 25-38 um: the stop
     lands within a cell of it), by default the termination distance (0.7 x 0.2 mm), at constant width
     half a line width (SliceSettings.edge_stop_mm): its flat end then crosses the contour band's edge
@@ -1068,22 +1069,22 @@ def test_lines_meeting_an_edge_contour_stop_at_the_edge_stop(spacing, edge_stop,
     from icfprint.slicer.fill import fill_streamlines
     from icfprint.slicer.grid import sample_field
 
-    field = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=math.radians(9.0))
+    field = D.uniform(shape=D.rect(size_mm=(20.0, 3.0)), angle_rad=math.radians(6.0))
     grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
     lines = fill_streamlines(grid, field.shape, spacing=spacing, line_width=0.2, min_path=1.0, termination_ratio=0.7,
                              insert_ratio=0.76, edge_max_error_deg=15.0, edge_stop=edge_stop)
     top = [l for l in lines if np.all(np.abs(l[:, 1] - 2.9) < 1e-6)]
-    assert len(top) == 1 and np.ptp(top[0][:, 0]) > 9.0  # the contour along the whole top side
+    assert len(top) == 1 and np.ptp(top[0][:, 0]) > 19.0  # the contour along the whole top side
     contour = LineString(top[0])
     ends = [Point(l[k]) for l in lines if l is not top[0] for k in (0, -1)]
-    # ends of the lines that run into the contour (the next row stops on those lines, 0.27 mm down),
-    # away from the sides (where the side's own stop rules)
-    gaps = np.array([contour.distance(e) for e in ends if 0.5 < e.x < 9.5])
-    # (a line that would be shorter than min_path is lengthened up to the hard limit, 0.09 mm at 0.2 mm
-    # spacing: 3 of 9 by default here, so the median is the test; 15 um apart the three cases' windows
-    # do not overlap)
+    # ends of the lines that run into the contour (the next row stops on those lines), away from the
+    # sides (where the side's own stop rules)
+    gaps = np.array([contour.distance(e) for e in ends if 0.5 < e.x < 19.5])
+    # (a line that would be shorter than min_path is lengthened towards the hard limit, 0.09 mm at 0.2 mm
+    # spacing: by default 7 of 17 stop nearer here, 0.106-0.137 mm, so the median is the test; 15 um
+    # apart the three cases' windows do not overlap)
     first = gaps[gaps < expected + 0.06]
-    assert len(first) >= 4  # 9 at 0.2 mm spacing, 5 at 0.3
+    assert len(first) >= 6  # 16-17 at 0.2 mm spacing, 10 at 0.3
     assert np.median(first) == pytest.approx(expected, abs=0.015)
 
 
@@ -1154,15 +1155,17 @@ def test_grid_distance_is_exact_within_a_spacing_and_a_quarter_of_a_straight_edg
     assert np.abs(grid.distance(pts[near]) - exact[near]).max() < 1e-9
 
 
-@pytest.mark.parametrize("angle_deg, contours, variable_width", [(5.0, True, False), (12.0, False, False),
-                                                                (15.0, False, False), (5.0, True, True)])
+@pytest.mark.parametrize("angle_deg, contours, variable_width", [
+    (5.0, True, False), (8.0, False, False), (12.0, False, False), (15.0, False, False),
+    (5.0, True, True), (8.0, False, True)])
 def test_contours_only_where_a_line_end_could_not_reach_the_edge(angle_deg, contours, variable_width):
     """Fuzz round 12: a uniform field at 10-15 deg to a rectangle's long edges got contour lines along
     them (within the 15 deg limit), which cost 2.3 deg of error and 6-9 % overlap on 10 x 3 mm for no
-    coverage. Contours are now printed only where the director's angle to the edge, extrapolated onto
-    it, is under 9.6 deg (a line end half a width in could not be followed onto the edge within 3
-    widths). So also with variable width: its longer reach (6 widths) is only for edges the field turns
-    onto (the arc strip's top), and a uniform field does not. Independent check:
+    coverage. Contours are printed only where the director's angle to the edge, extrapolated onto it, is
+    under the angle from which a line end half a width in can be followed onto the edge: on an edge the
+    field does not turn onto, within 4.5 widths (6.4 deg; it was 3 widths, 9.6 deg, which kept the 8 deg
+    field's contours: 99.25 / 11.25 / 1.52 at 9 deg against 98.70 / 0.85 / 0.29 without, results file's
+    twenty-fifth pass), at both widths. Independent check:
     length printed within 2 deg of the edges' direction and within a width of them, against the
     length printed in all."""
     field = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=np.radians(angle_deg))

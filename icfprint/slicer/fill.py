@@ -69,8 +69,10 @@ SPLAY_BLOCK_NODES = 1 << 18  # grid nodes per block in ``splayed_cells`` (memory
 HOLE_ROUNDS = 3  # hole-filling passes (each recomputes the distance transform)
 BOUNDARY_FOLLOW_RATIO = 6.0  # x line width: longest streamline continuation of an end onto the boundary
 # x line width: an edge gets no contour line where a line end half a width in could be followed onto it
-# within this (``_reach_the_edge``); variable width allows BOUNDARY_FOLLOW_RATIO where the field turns
-# onto the edge (``SliceSettings.contour_reach_ratio``)
+# within this (``_reach_the_edge``): STRAIGHT_REACH_RATIO where the field does not turn onto the edge,
+# else CONTOUR_REACH_RATIO at constant width and BOUNDARY_FOLLOW_RATIO with variable width
+# (``SliceSettings.contour_reach_ratio``)
+STRAIGHT_REACH_RATIO = 4.5
 CONTOUR_REACH_RATIO = 3.0
 EDGE_TURN_MIN_DEG = 1.0  # director turn over a line width inwards that makes an edge one the field turns onto
 # stop reasons that make a short line's end forced (``try_seed``): a defect, a lengthening that would
@@ -381,10 +383,9 @@ def _boundary_seeds(grid: FieldGrid, shape, half_width: float, every: float) -> 
 def _reach_the_edge(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray, half_width: float,
                     reach_ratio: float = CONTOUR_REACH_RATIO) -> np.ndarray:
     """Per point of an inset contour (half a width inside the boundary, ``tangents`` its direction),
-    whether streamlines there cross the edge steeply enough to be continued onto it within
-    ``reach_ratio`` widths (``extend_to_boundary``), so that no contour line is needed: the director's
-    angle to the contour, extrapolated to the edge from the contour and a point a width further in, at
-    least arcsin(1 / (2 x reach_ratio)) (9.6 deg at ``CONTOUR_REACH_RATIO``, 3).
+    whether streamlines there cross the edge steeply enough to be continued onto it (``extend_to_boundary``)
+    within a reach, so that no contour line is needed: the director's angle to the contour, extrapolated
+    to the edge from the contour and a point a width further in, at least arcsin(1 / (2 x reach)).
 
     Extrapolated, not read on the edge: the grid holds the director at cell centres, and near an edge
     that the field turns onto with an infinite gradient (the arc strip's y = w, 12.8 deg off at the
@@ -393,14 +394,18 @@ def _reach_the_edge(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray, h
     and its contours printed 98.2-98.5 / 5.8-8.7 % / 2.3-2.4 deg against 98.5-98.7 / 0.8 / 0.3 without
     (fuzz round 12), while the arc strip's top edge needs its contour.
 
-    ``reach_ratio`` applies only where the field turns onto the edge (the angle at least
-    ``EDGE_TURN_MIN_DEG`` smaller at the contour than a width further in), ``CONTOUR_REACH_RATIO``
-    elsewhere. Where it turns onto the edge, a streamline half a width in curves onto it over about
+    The reach is ``reach_ratio`` widths where the field turns onto the edge (the angle at least
+    ``EDGE_TURN_MIN_DEG`` smaller at the contour than a width further in), ``STRAIGHT_REACH_RATIO`` (4.5:
+    6.4 deg) elsewhere. Where it turns onto the edge, a streamline half a width in curves onto it over about
     2 sqrt(w h) (the arc strip of width w, h half a line width: 0.9-1.3 mm for w = 2-4 mm at 0.2 mm
-    lines, against 6 widths' 1.2 mm), while the linear extrapolation reads 5.7-7.9 deg. Where it does not
-    turn (a uniform field at a few degrees to an edge), the straight follow runs along the edge beside
-    the next line in (a 5.6 deg field on an 8.3 x 2.6 mm rectangle, variable width: 99.37 / 2.42 / 0.32
-    without its contours against 99.48 / 0.89 / 1.09 with them; results file, twenty-fifth pass)."""
+    lines), while the linear extrapolation reads 5.7-7.9 deg: variable width reaches 6 widths there
+    (``BOUNDARY_FOLLOW_RATIO``, the whole follow), constant width 3, as its lines cannot widen into the
+    wedges the converging ends leave. Where the field does not turn, the reach was 3 widths (9.6 deg),
+    and a uniform field at 6-10 deg to a rectangle's edges printed contours across it: on 20 random
+    rectangles at 3-10 deg, 40 of the 60 constant-width targets met at 3 widths, 50 at 4.5, 52 at 6.
+    At 6 widths, followed ends ran a millimetre along an edge beside the next line in (a 5.6 deg field
+    on an 8.3 x 2.6 mm rectangle at variable width: 0.89 -> 2.42 % overlap; an off-centre azimuthal disk
+    99.30 / 1.60 / 0.71 -> 98.23 / 2.07 / 0.89); results file, twenty-fifth pass."""
     inward = grid.boundary_normal(points)
     inner = points + 2.0 * half_width * inward
 
@@ -410,7 +415,7 @@ def _reach_the_edge(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray, h
     at_contour, further_in = angle(points), angle(inner)
     at_edge = at_contour - 0.5 * (further_in - at_contour)  # linear in the distance from the edge
     turning = further_in - at_contour >= np.radians(EDGE_TURN_MIN_DEG)
-    ratio = np.where(turning, reach_ratio, CONTOUR_REACH_RATIO)
+    ratio = np.where(turning, reach_ratio, STRAIGHT_REACH_RATIO)
     return at_edge >= np.arcsin(0.5 / ratio)
 
 
@@ -523,8 +528,9 @@ def dropped_contour_printed_share(grid: FieldGrid, shape, lines: list[np.ndarray
                                   seams=(), reach_ratio: float = CONTOUR_REACH_RATIO) -> float | None:
     """Of the bands of the edge contours that ``fill_streamlines`` (with the same arguments) leaves out
     with ``contour_whole_band`` and ``contour_reach_ratio`` = ``reach_ratio`` (``edge_lines`` with
-    ``whole_band`` and ``reach_ratio``, against without ``whole_band`` at ``CONTOUR_REACH_RATIO``), the
-    share (by area) that ``lines``, as bands of half a line width, print; None if they leave none out."""
+    ``whole_band`` and ``reach_ratio``) against the constant-width rule (without ``whole_band``, at
+    ``CONTOUR_REACH_RATIO``), the share (by area) that ``lines``, as bands of half a line width, print;
+    None if they leave none out."""
     import shapely
 
     step, half_width = _step_and_half_width(spacing, line_width)

@@ -158,9 +158,10 @@ class SliceSettings:
 
     @property
     def contour_reach_ratio(self) -> float:
-        """An edge gets no contour line where a line end half a width in could be followed along its
-        streamline onto it within this many line widths (``fill._reach_the_edge``). With variable width
-        the full follow, ``fill.BOUNDARY_FOLLOW_RATIO`` (6): the lines widen into the wedges that ends
+        """On an edge the field turns onto (the arc strip's top), no contour line where a line end half a
+        width in could be followed along its streamline onto it within this many line widths
+        (``fill._reach_the_edge``; other edges: ``fill.STRAIGHT_REACH_RATIO``). With variable width the
+        whole follow, ``fill.BOUNDARY_FOLLOW_RATIO`` (6): the lines widen into the wedges that ends
         converging on such an edge leave, and the layer gets its contours back where they leave the band
         unprinted (``slice_layer``). At constant width they cannot, and ``fill.CONTOUR_REACH_RATIO`` (3)
         keeps the arc strip's top contour (10 x 2 mm without it 96.00 / 9.27 / 2.50 against 96.71 / 8.67 /
