@@ -1163,9 +1163,9 @@ def test_contours_only_where_a_line_end_could_not_reach_the_edge(angle_deg, cont
     them (within the 15 deg limit), which cost 2.3 deg of error and 6-9 % overlap on 10 x 3 mm for no
     coverage. Contours are printed only where the director's angle to the edge, extrapolated onto it, is
     under the angle from which a line end half a width in can be followed onto the edge: on an edge the
-    field does not turn onto, within 4.5 widths (6.4 deg; it was 3 widths, 9.6 deg, which kept the 8 deg
-    field's contours: 99.25 / 11.25 / 1.52 at 9 deg against 98.70 / 0.85 / 0.29 without, results file's
-    twenty-fifth pass), at both widths. Independent check:
+    field does not turn onto, within 4.5 widths (6.4 deg; it was 3 widths, 9.6 deg, which kept the 8 and
+    9 deg fields' contours: at 9 deg 99.25 / 11.25 / 1.52 against 98.70 / 0.85 / 0.29 without, results
+    file's twenty-fifth pass), at both widths. Independent check:
     length printed within 2 deg of the edges' direction and within a width of them, against the
     length printed in all."""
     field = D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=np.radians(angle_deg))
@@ -1186,7 +1186,9 @@ def test_variable_width_contours_run_along_the_director_across_their_whole_band(
     edge_max_error_deg (15) of it across its whole band, out to a line width (0.2 mm) from the boundary.
     Independent reference: the arc strip's closed form psi = arccos(2y / w - 1) / 2 (S22) a distance d
     under its top edge, arccos(1 - 2 d / w) / 2: 18.4 / 15.5 / 14.5 / 12.9 deg at d = 0.2 for
-    w = 2 / 2.8 / 3.2 / 4 mm, so the top contour stays only at 3.2 and 4 mm. Constant width keeps it on
+    w = 2 / 2.8 / 3.2 / 4 mm, so the top contour stays only at 3.2 and 4 mm (at ``edge_lines``' default reach
+    of 3 widths; a variable-width slice reaches 6 there and leaves both out, as the field turns onto the
+    edge: ``test_variable_width_wide_arc_strips_print_their_top_edge_with_their_own_lines``). Constant width keeps it on
     all four (its lines cannot widen into the wedges; the contour's centre line, 0.1 mm in, is under
     15 deg on each: 12.9 deg at w = 2). The grid's bilinear director is within 0.05 deg of the closed form
     there, far inside the 0.5 deg margin of the nearest case."""
@@ -1226,12 +1228,22 @@ def test_variable_width_wide_arc_strips_print_their_top_edge_with_their_own_line
     field = D.arc_strip(length_mm=length_mm, width_mm=width_mm)
     settings = SliceSettings(variable_width=True)
     assert settings.contour_reach_ratio == 6.0 and SliceSettings().contour_reach_ratio == 3.0
+
+    def contour_length(tp):
+        seg = np.diff(tp.points, axis=0)[tp.segment_mask()]
+        a = tp.points[:-1][tp.segment_mask()]
+        on = ((np.abs(a[:, 1] - (width_mm - 0.1)) < 0.02)
+              & (np.abs(seg[:, 1]) < np.tan(np.radians(3.0)) * np.abs(seg[:, 0])))
+        return np.hypot(seg[on, 0], seg[on, 1]).sum()
+
+    # (the 3 mm strip's band edge is 14.96 deg off, 0.04 deg inside the whole-band limit: the 4 mm
+    # strip, at 12.9 deg, is the case that cannot flip to the whole-band rule)
     tp, q = _quality(field, variable_width=True)
-    seg = np.diff(tp.points, axis=0)[tp.segment_mask()]
-    a = tp.points[:-1][tp.segment_mask()]
-    on_contour = ((np.abs(a[:, 1] - (width_mm - 0.1)) < 0.02)
-                  & (np.abs(seg[:, 1]) < np.tan(np.radians(3.0)) * np.abs(seg[:, 0])))
-    assert np.hypot(seg[on_contour, 0], seg[on_contour, 1]).sum() < 0.5
+    assert contour_length(tp) < 0.5
+    # at constant width the same edge keeps its contour (3 widths: its lines cannot widen into wedges),
+    # bent by up to a few hundredths of a mm off y = w - 0.1 along part of its length: 8.5 of 12 mm and
+    # 17.5 of 20 mm lie within this window
+    assert contour_length(slice_field(field, SliceSettings())) > 0.5 * length_mm
     ends = np.array([tp.path(p)[k] for p in range(tp.n_paths) for k in (0, -1)])
     top = ends[(ends[:, 1] > width_mm - 0.2) & (ends[:, 0] > 0.3) & (ends[:, 0] < length_mm - 0.3)]
     assert len(top) >= 10 and np.mean(width_mm - top[:, 1] < 0.03) > 0.85
@@ -1265,20 +1277,24 @@ def test_variable_width_arc_strip_ends_meet_its_top_edge():
 
 
 def test_left_out_contour_band_share_printed():
-    """``dropped_contour_printed_share``: None where the whole-band test leaves no contour out (a 4 mm
-    arc strip, 12.9 deg a width in); on the 10 x 2 mm strip (18.4 deg) the share of the left-out band
-    that given lines print as bands of their half width: none for no line, all of it for the contour
-    itself, and 3/4 for a line along it 0.05 mm nearer the edge (its band reaches 0.15 of the band's
-    0.2 mm inside the strip; shapely's areas, to 1e-3)."""
+    """``dropped_contour_printed_share``: None where, at the constant-width reach (3 widths), the
+    whole-band test leaves no contour out (a 4 mm arc strip, 12.9 deg a width in); with the variable-width
+    reach (6 widths) the same strip's top contour is left out by the reach instead, and no line prints its
+    band (0.0: the put-back must see contours dropped by the reach too); on the 10 x 2 mm strip (18.4 deg)
+    the share of the left-out band that given lines print as bands of their half width: none for no line,
+    all of it for the contour itself, and 3/4 for a line along it 0.05 mm nearer the edge (its band
+    reaches 0.15 of the band's 0.2 mm inside the strip; shapely's areas, to 1e-3)."""
     from icfprint.slicer.fill import dropped_contour_printed_share, edge_lines
     from icfprint.slicer.grid import sample_field
 
-    def share(field, lines):
+    def share(field, lines, **kw):
         grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
         return dropped_contour_printed_share(grid, field.shape, lines, spacing=0.2, line_width=0.2,
-                                             edge_max_error_deg=15.0, min_path=1.0)
+                                             edge_max_error_deg=15.0, min_path=1.0, **kw)
 
     assert share(D.arc_strip(length_mm=10.0, width_mm=4.0), []) is None
+    assert share(D.arc_strip(length_mm=10.0, width_mm=4.0), [],
+                 reach_ratio=SliceSettings(variable_width=True).contour_reach_ratio) == 0.0
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
     grid = sample_field(field, cell_mm=0.05, margin_mm=0.4)
     (contour,) = [r for r in edge_lines(grid, field.shape, half_width=0.1, step=0.1, max_error_deg=15.0,
@@ -1300,7 +1316,8 @@ def test_variable_width_puts_a_contour_back_where_its_lines_leave_its_band_unpri
     without. (The twenty-first pass's case, a 12.3 x 1.73 mm strip, prints 0.97 of its band since the
     follow reaches 6 widths, and keeps no contour.) Checked by the printed length along the contour's
     line y = w - w_line / 2 (within 3 deg of horizontal and 0.02 mm of it: 8.1 mm, 0.26 mm without the
-    contour) and the coverage, asserted 0.25 % under the measured 99.47 %, above the 99.14 % without."""
+    contour: the assertion that tells the two apart) and the coverage, asserted 0.25 % under the measured
+    99.47 %, only 0.08 % above the 99.14 % without (a bound on the refill's quality, not the witness)."""
     from icfprint.slicer.fill import CONTOUR_BAND_MIN_PRINTED
 
     assert CONTOUR_BAND_MIN_PRINTED == 0.9

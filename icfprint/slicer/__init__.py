@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fill import (AT_BOUNDARY_RATIO, CONTOUR_BAND_MIN_PRINTED, HARD_RATIO, LENGTH_SLACK_RATIO, MIN_PATH_MARGIN,
+from .fill import (AT_BOUNDARY_RATIO, CONTOUR_BAND_MIN_PRINTED, CONTOUR_REACH_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, MIN_PATH_MARGIN,
                    ON_EDGE_RATIO, clamp_into_shape, crossing_pairs, dropped_contour_printed_share,
                    exact_crossing_pairs, fill_streamlines, follow_the_edge,
                    kept_vertices, polyline_length, revert_new_crossings, segments_leaving,
@@ -183,9 +183,10 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
         # they stop each other short (fuzz, results file's twenty-first pass: 395 of 5021 random
         # variable-width slices lost over 1 % coverage, one 10.9 %, with 11-78 % of the left-out bands
         # printed; the 10 x 2 mm arc strip prints 95 % of its own). Below CONTOUR_BAND_MIN_PRINTED the
-        # contours are put back.
+        # contours are put back: the constant-width rule, which the share was measured against.
         if printed is not None and printed < CONTOUR_BAND_MIN_PRINTED:
-            lines = fill_streamlines(grid, field.shape, progress=None, contour_whole_band=False, **fill)
+            lines = fill_streamlines(grid, field.shape, progress=None, contour_whole_band=False,
+                                     contour_reach_ratio=CONTOUR_REACH_RATIO, **fill)
     if not lines:
         raise ShapeTooSmall(f"shape too small to slice: no path of line_width_mm = {s.line_width_mm} fits in "
                             f"its {field.shape.area:.3g} mm^2")

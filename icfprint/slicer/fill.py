@@ -398,7 +398,8 @@ def _reach_the_edge(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray, h
     ``EDGE_TURN_MIN_DEG`` smaller at the contour than a width further in), ``STRAIGHT_REACH_RATIO`` (4.5:
     6.4 deg) elsewhere. Where it turns onto the edge, a streamline half a width in curves onto it over about
     2 sqrt(w h) (the arc strip of width w, h half a line width: 0.9-1.3 mm for w = 2-4 mm at 0.2 mm
-    lines), while the linear extrapolation reads 5.7-7.9 deg: variable width reaches 6 widths there
+    lines; the traced ends stop nearer the edge than h, and at w = 4 mm 24 of 26 end within 0.03 mm of
+    it), while the linear extrapolation reads 5.7-7.9 deg: variable width reaches 6 widths there
     (``BOUNDARY_FOLLOW_RATIO``, the whole follow), constant width 3, as its lines cannot widen into the
     wedges the converging ends leave. Where the field does not turn, the reach was 3 widths (9.6 deg),
     and a uniform field at 6-10 deg to a rectangle's edges printed contours across it: on 20 random
@@ -412,6 +413,8 @@ def _reach_the_edge(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray, h
     def angle(at):
         return np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", grid.director(at), tangents)), 0.0, 1.0))
 
+    # unsigned angles: where the director swings through the edge's direction between the two points
+    # the extrapolation reads too low, which only keeps a contour that was not needed
     at_contour, further_in = angle(points), angle(inner)
     at_edge = at_contour - 0.5 * (further_in - at_contour)  # linear in the distance from the edge
     turning = further_in - at_contour >= np.radians(EDGE_TURN_MIN_DEG)

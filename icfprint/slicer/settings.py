@@ -70,7 +70,8 @@ class SliceSettings:
       holes, more overlap). None: the termination ratio with variable width; at constant width the
       larger of it and ``CONSTANT_WIDTH_GAP_RATIO`` (0.73).
     * ``edge_max_error_deg`` -- a contour line half a width inside the boundary (or on a fold seam) is
-      printed where the director runs within this angle of it (0 disables).
+      printed where the director runs within this angle of it (0 disables), and on the boundary only
+      where line ends could not be followed onto it instead (``contour_reach_ratio``).
     * ``link_max_error_deg`` -- two path ends are joined by a printed link only if the mean angle
       between the link and the director along it stays below this; ``link_max_mm`` -- the longest link.
     * ``serpentine`` -- also join neighbouring lines that end on the same edge by a U-turn link along it
