@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fill import (AT_BOUNDARY_RATIO, CONTOUR_BAND_MIN_PRINTED, CONTOUR_REACH_RATIO, HARD_RATIO, LENGTH_SLACK_RATIO, MIN_PATH_MARGIN,
-                   ON_EDGE_RATIO, clamp_into_shape, crossing_pairs, dropped_contour_printed_share,
-                   exact_crossing_pairs, fill_streamlines, follow_the_edge,
+from .fill import (AT_BOUNDARY_RATIO, CONTOUR_BAND_MIN_PRINTED, CONTOUR_REACH_RATIO, HARD_RATIO,
+                   LENGTH_SLACK_RATIO, MIN_PATH_MARGIN, ON_EDGE_RATIO, clamp_into_shape, crossing_pairs,
+                   dropped_contour_printed_share, exact_crossing_pairs, fill_streamlines, follow_the_edge,
                    kept_vertices, polyline_length, revert_new_crossings, segments_leaving,
                    stretched_clear_of_others, stretch_to_min_path, valid_runs)
 from .grid import sample_field
