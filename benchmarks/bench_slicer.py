@@ -1,6 +1,6 @@
 """Slicer benchmark: quality and speed on the issue-6 patterns, the trade-off scan, and the speed targets.
 
-Run:  python benchmarks/bench_slicer.py [--quick] [--scan] [--speed] [--round-ends]
+Run:  python benchmarks/bench_slicer.py [--quick] [--scan] [--speed] [--outside] [--round-ends]
 Prints markdown tables (paths, printed length, coverage, overlap, spill, error, shortest path, slice
 and raster wall times). Times are compared with a baseline measured in the same run (slicing the 10 x 2 mm
 arc strip), because the machine is shared and absolute times are noisy. Peak memory is the process's
@@ -113,6 +113,41 @@ def end_caps_table(quick: bool):
                 m = layer_metrics(tp, field, layer=0, round_ends=round_ends)  # the report's pixel
                 cells.append(f"{100 * m['coverage']:.2f} / {100 * m['overlap']:.2f} / {m['angle_error_deg']:.2f}")
             print(f"| {name} | {label} | {cells[0]} | {cells[1]} |", flush=True)
+
+
+def outside_patterns() -> dict:
+    """Patterns outside the bench's seven, of the kinds issue 6's check slices ("patterns outside the
+    examples"): other arc strips and fold sizes, uniform fields at small angles to an edge and on an
+    L-shape, radial and azimuthal fields off their shape's centre."""
+    l_shape = D.polygon(points_mm=[(0, 0), (8, 0), (8, 3), (3, 3), (3, 7), (0, 7)])
+    return {
+        "arc strip 12x3": lambda: D.arc_strip(length_mm=12.0, width_mm=3.0),
+        "arc strip 20x4": lambda: D.arc_strip(length_mm=20.0, width_mm=4.0),
+        "uniform 7 deg, rectangle 10x3": lambda: D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=np.radians(7.0)),
+        "uniform 9 deg, rectangle 10x3": lambda: D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=np.radians(9.0)),
+        "uniform 30 deg, L-shape 8x7": lambda: D.uniform(shape=l_shape, angle_rad=np.radians(30.0)),
+        "radial, square 10x10, centre (0.3, -0.2)": lambda: D.radial(
+            shape=D.rect(size_mm=(10.0, 10.0), corner_mm=(-5.0, -5.0)), centre_mm=(0.3, -0.2)),
+        "azimuthal, disk r3, centre (0.4, 0.1)": lambda: D.azimuthal(shape=D.disk(radius_mm=3.0), centre_mm=(0.4, 0.1)),
+        "fold S+ 5x12": lambda: fold("S+", length=12.0, width=5.0),
+        "fold S- 4x10": lambda: fold("S-", length=10.0, width=4.0),
+        "fold A- 5x12": lambda: fold("A-", length=12.0, width=5.0),
+    }
+
+
+def outside_table(baseline: float):
+    """The outside patterns at both widths, with which of issue 6's targets each meets
+    (coverage / overlap / error: 98 / 6 / 2 at constant width, 99.5 / 2 / 1 at variable width)."""
+    for label, settings, targets in (("constant width", SliceSettings(), (98.0, 6.0, 2.0)),
+                                     ("variable width", SliceSettings(variable_width=True), (99.5, 2.0, 1.0))):
+        header = HEADER.replace(" raster s |", " raster s | met |") + "---|"
+        print(f"\n### outside the bench, {label} (targets met: coverage, overlap, error)\n\n{header}")
+        for name, make in outside_patterns().items():
+            q, ts, tr = measure(make(), settings)
+            met = "".join("+" if ok else "-" for ok in (100 * q["coverage"] >= targets[0],
+                                                         100 * q["overlap"] <= targets[1],
+                                                         q["angle_error_deg"] <= targets[2]))
+            print(f"{row(name, q, ts, tr, baseline)} {met} |", flush=True)
 
 
 def scan_cases() -> dict:
@@ -283,6 +318,8 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="three patterns only")
     parser.add_argument("--scan", action="store_true", help="also the constant- and variable-width trade-off scans")
     parser.add_argument("--speed", action="store_true", help="also the 40 x 13 mm fold and 100 x 100 mm radial")
+    parser.add_argument("--outside", action="store_true",
+                        help="also patterns outside the bench's seven, with the targets each meets")
     parser.add_argument("--round-ends", action="store_true",
                         help="also the patterns painted with round path ends, as Vector Slicer paints them")
     args = parser.parse_args(argv)
@@ -301,6 +338,8 @@ def main(argv=None) -> int:
         scan_termination_steps(baseline)
         scan_variable(baseline)
         scan_width_range(baseline)
+    if args.outside:
+        outside_table(baseline)
     if args.round_ends:
         end_caps_table(args.quick)
     if args.speed:
