@@ -120,12 +120,16 @@ def outside_patterns() -> dict:
     examples"): other arc strips and fold sizes, uniform fields at small angles to an edge and on an
     L-shape, radial and azimuthal fields off their shape's centre."""
     l_shape = D.polygon(points_mm=[(0, 0), (8, 0), (8, 3), (3, 3), (3, 7), (0, 7)])
+
+    def uniform(shape, deg):
+        return lambda: D.uniform(shape=shape, angle_rad=np.radians(deg))
+
     return {
         "arc strip 12x3": lambda: D.arc_strip(length_mm=12.0, width_mm=3.0),
         "arc strip 20x4": lambda: D.arc_strip(length_mm=20.0, width_mm=4.0),
-        "uniform 7 deg, rectangle 10x3": lambda: D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=np.radians(7.0)),
-        "uniform 9 deg, rectangle 10x3": lambda: D.uniform(shape=D.rect(size_mm=(10.0, 3.0)), angle_rad=np.radians(9.0)),
-        "uniform 30 deg, L-shape 8x7": lambda: D.uniform(shape=l_shape, angle_rad=np.radians(30.0)),
+        "uniform 7 deg, rectangle 10x3": uniform(D.rect(size_mm=(10.0, 3.0)), 7.0),
+        "uniform 9 deg, rectangle 10x3": uniform(D.rect(size_mm=(10.0, 3.0)), 9.0),
+        "uniform 30 deg, L-shape 8x7": uniform(l_shape, 30.0),
         "radial, square 10x10, centre (0.3, -0.2)": lambda: D.radial(
             shape=D.rect(size_mm=(10.0, 10.0), corner_mm=(-5.0, -5.0)), centre_mm=(0.3, -0.2)),
         "azimuthal, disk r3, centre (0.4, 0.1)": lambda: D.azimuthal(shape=D.disk(radius_mm=3.0), centre_mm=(0.4, 0.1)),
@@ -135,19 +139,27 @@ def outside_patterns() -> dict:
     }
 
 
+# Issue 6's quality targets: coverage % at least, overlap % and mean director error (deg) at most
+CONSTANT_WIDTH_TARGETS = (98.0, 6.0, 2.0)
+VARIABLE_WIDTH_TARGETS = (99.5, 2.0, 1.0)
+
+
+def targets_met(q, targets) -> str:
+    """'+' or '-' for each of coverage, overlap and error of a ``slice_quality`` against ``targets``."""
+    coverage, overlap, error = targets
+    return "".join("+" if ok else "-" for ok in (100 * q["coverage"] >= coverage, 100 * q["overlap"] <= overlap,
+                                                  q["angle_error_deg"] <= error))
+
+
 def outside_table(baseline: float):
-    """The outside patterns at both widths, with which of issue 6's targets each meets
-    (coverage / overlap / error: 98 / 6 / 2 at constant width, 99.5 / 2 / 1 at variable width)."""
-    for label, settings, targets in (("constant width", SliceSettings(), (98.0, 6.0, 2.0)),
-                                     ("variable width", SliceSettings(variable_width=True), (99.5, 2.0, 1.0))):
+    """The outside patterns at both widths, with which of issue 6's targets each meets."""
+    for label, settings, targets in (("constant width", SliceSettings(), CONSTANT_WIDTH_TARGETS),
+                                     ("variable width", SliceSettings(variable_width=True), VARIABLE_WIDTH_TARGETS)):
         header = HEADER.replace(" raster s |", " raster s | met |") + "---|"
         print(f"\n### outside the bench, {label} (targets met: coverage, overlap, error)\n\n{header}")
         for name, make in outside_patterns().items():
             q, ts, tr = measure(make(), settings)
-            met = "".join("+" if ok else "-" for ok in (100 * q["coverage"] >= targets[0],
-                                                         100 * q["overlap"] <= targets[1],
-                                                         q["angle_error_deg"] <= targets[2]))
-            print(f"{row(name, q, ts, tr, baseline)} {met} |", flush=True)
+            print(f"{row(name, q, ts, tr, baseline)} {targets_met(q, targets)} |", flush=True)
 
 
 def scan_cases() -> dict:

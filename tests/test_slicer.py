@@ -1224,7 +1224,12 @@ def test_variable_width_wide_arc_strips_print_their_top_edge_with_their_own_line
     horizontal and 0.02 mm of y = w - 0.1), line ends within 0.03 mm of the top edge, and the raster's
     director error and coverage, which the contours gave as 1.26 deg / 99.35 % (4 mm) and 1.70 deg /
     99.17 % (3 mm), now 0.88 / 99.54 and 1.20 / 99.15 (overlap 2.17 -> 2.38 % and 2.52 -> 2.81 %: the
-    price, results file's twenty-fifth pass)."""
+    price, results file's twenty-fifth pass). Bounds: the error about midway between the two codes'
+    (1.05 and 1.45 deg), the coverage 0.14-0.15 % under the new figure (the raster's pixel phase is fixed,
+    so it moves only if the paths do; the 10 x 2 mm strip's test keeps 0.18 %): 99.4 % at 4 mm, which the
+    contours fail, and 99.0 % at 3 mm, a guard only (the contours' 99.17 % passes; the error tells them
+    apart). Top ends within 0.03 mm of the edge: 0.92 of
+    them at 4 mm, all at 3 mm (a 5-width follow gave 0.88), against the 0.85 asserted."""
     field = D.arc_strip(length_mm=length_mm, width_mm=width_mm)
     settings = SliceSettings(variable_width=True)
     assert settings.contour_reach_ratio == 6.0 and SliceSettings().contour_reach_ratio == 3.0

@@ -174,7 +174,9 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                 splayed_insert_ratio=s.splayed_insertion, follow_clearance=s.boundary_follow_clearance_mm)
     lines = fill_streamlines(grid, field.shape, progress=progress, contour_whole_band=s.contour_whole_band,
                              contour_reach_ratio=s.contour_reach_ratio, **fill)
-    if s.contour_whole_band and initial_seeds is None:
+    # (variable width only: a constant-width layer follows the constant-width rule, so leaves nothing out;
+    # an offset layer prints no contours)
+    if s.variable_width and initial_seeds is None:
         printed = dropped_contour_printed_share(grid, field.shape, lines, spacing=s.spacing_mm,
                                                 line_width=s.line_width_mm, edge_max_error_deg=s.edge_max_error_deg,
                                                 min_path=s.min_path_mm, seams=fill["seams"],
