@@ -282,19 +282,47 @@ def test_fan_paths_on_holes_and_concave_corners(name, shape, centre):
 
 @pytest.mark.parametrize("field, why", [
     (D.radial(shape=shapely.box(50.0, 0.0, 56.0, 4.0)), "centre outside the shape's hull"),
-    (D.radial(shape=shapely.box(0, 0, 6, 6).difference(shapely.box(3, 3, 6, 6)), centre_mm=(3.0, 3.0)),
-     "centre on the edge (an L's inner corner; its fit lands off the shape by round-off)"),
+    (D.radial(shape=shapely.Polygon([(0, 0), *[(5 * math.cos(a), 5 * math.sin(a))
+                                               for a in np.radians(np.linspace(-22.5, 22.5, 50))]])),
+     "centre at the apex of a 45 deg pie, which the fan's rays leave slivers beside"),
     (D.radial(shape=D.disk(radius_mm=5.0), centre_mm=(4.8, 0.0)), "centre within min_path of the edge"),
     (D.radial(shape=D.disk(radius_mm=0.3)), "centre within min_path of the edge"),
 ])
 def test_the_streamlines_slice_where_a_fan_would_print_worse(field, why):
     """Outside the hull the rays graze the sector's edges (fan 98.1 % coverage on the far box against the
-    streamlines' 99.8 %); a defect near the edge would start rays that end within min_path."""
+    streamlines' 99.8 %); a defect near the edge would start rays that end within min_path; in a wedge
+    narrower than FAN_MIN_EDGE_ANGLE_DEG about a centre on its edge the rays leave slivers along both
+    edges (the 45 deg pie's fan 97.79 / 5.26 / 1.07 against 99.22 / 2.49 / 1.74)."""
     settings = SliceSettings(variable_width=True)
     assert fan_centre(field, _grid(field), settings) is None, why
     a = slice_field(field, settings)
     b = slice_field(field, SliceSettings(variable_width=True, radial_fan=False))
     assert np.array_equal(a.points, b.points) and np.array_equal(a.width_mm, b.width_mm)
+
+
+L_SHAPE = shapely.box(0, 0, 6, 6).difference(shapely.box(3, 3, 6, 6))
+
+
+@pytest.mark.parametrize("field", [
+    D.radial(shape=D.rect(size_mm=(10.0, 10.0))),  # a square's corner
+    D.radial(shape=L_SHAPE, centre_mm=(3.0, 3.0)),  # an L's inner corner (its fit lands 4e-16 mm off it)
+    D.radial(shape=D.disk(radius_mm=5.0).intersection(shapely.box(-6, 0, 6, 6))),  # a half disk's flat edge
+    D.radial(shape=D.disk(radius_mm=5.0, centre_mm=(5.0, 0.0))),  # on a disk's rim (its fit lands outside)
+], ids=["square corner", "L inner corner", "half disk", "disk rim"])
+def test_a_centre_on_the_edge_prints_as_a_fan_better_than_the_streamlines(field):
+    """No ray starts towards a near edge from a centre on it. Measured, fan against streamlines: the
+    square 99.66 / 1.12 / 0.44 against 99.40 / 1.90 / 0.81, the L 98.68 / 1.85 / 1.47 against 98.58 / 3.59 /
+    1.92, the half disk 99.84 / 1.55 / 0.98 against 99.29 / 2.96 / 1.60, the disk 99.20 / 0.64 / 0.63
+    against 99.29 / 2.31 / 1.08. The bounds are half those gaps (overlap 0.78-1.74 %, error 0.37-0.62 deg);
+    coverage may be 0.2 % lower (the disk's rim: 0.09 %)."""
+    settings = SliceSettings(variable_width=True)
+    assert fan_centre(field, _grid(field), settings) is not None
+    q_fan = slice_quality(slice_field(field, settings), field)
+    q_lines = slice_quality(slice_field(field, SliceSettings(variable_width=True, radial_fan=False)), field)
+    assert q_fan["method"] == "radial fan" and q_lines["method"] == "streamlines"
+    assert q_fan["overlap"] <= q_lines["overlap"] - 0.0039
+    assert q_fan["angle_error_deg"] <= q_lines["angle_error_deg"] - 0.18
+    assert q_fan["coverage"] >= q_lines["coverage"] - 0.002
 
 
 def test_rays_that_miss_the_shape_are_skipped():

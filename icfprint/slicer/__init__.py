@@ -8,6 +8,8 @@ bent towards an even spacing), ``order`` (links, travel), ``layers`` (stacking),
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .fill import (AT_BOUNDARY_RATIO, CONTOUR_BAND_MIN_PRINTED, CONTOUR_REACH_RATIO, HARD_RATIO,
@@ -35,6 +37,13 @@ __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
 FAN_MIN_REACH_RATIO = 5.0
 FAN_MIN_WIDTH_RATIO = 1.8
 FAN_MAX_WEDGE_SHARE = 0.03
+# deg: the least angle a shape may span seen from a centre on its edge (``fan.angle_inside``, a line width
+# from it). The edges through the centre run along rays, and the fan's rays, spaced by its own angle,
+# leave a sliver beside each: from 90 deg up (a square's corner, a half disk, an L's inner corner) the fan
+# still prints better than the streamlines (10 mm square: 99.66 / 1.12 / 0.44 against 99.40 / 1.90 /
+# 0.81), in narrower wedges it does not (a 45 deg pie of radius 5 mm: 97.79 / 5.26 / 1.07 against 99.22 /
+# 2.49 / 1.74; a 60 deg triangle 98.49 / 2.25 / 0.49 against 99.24 / 1.74 / 0.90)
+FAN_MIN_EDGE_ANGLE_DEG = 75.0
 FOLLOW_EDGE_MAX_DETOUR_RATIO = 2.0  # x line width: the longest detour along the edge (fill.follow_the_edge)
 GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm lines)
 # An offset layer printing less than this x the even layer's length is not used: where the offset fits
@@ -100,10 +109,13 @@ def fan_centre(field, grid, settings: SliceSettings):
     if centre is None:
         return None
     point = shapely.Point(centre)
+    # A centre on the shape's edge (within ON_SHAPE_MM: a fitted corner lands 1e-14 mm off it, either
+    # side) starts every ray inwards, none towards a near edge
+    on_edge = field.shape.boundary.distance(point) < ON_SHAPE_MM
     # Outside the shape's hull the rays sweep a narrow sector whose bounding edges they cross at grazing
     # angles, where a flat bead end leaves a wedge unprinted (a 6 x 4 mm box 50 mm from the centre:
     # 98.1 % coverage against the streamlines' 99.8 %, whose contour lines run along such edges).
-    if not field.shape.convex_hull.intersects(point):
+    if not (on_edge or field.shape.convex_hull.intersects(point)):
         return None
     # Rays that cross the edges obliquely leave wedges at their flat ends, which the streamlines avoid
     # by running along such edges (a 23 x 0.7 mm strip: 94.1 % coverage against 98.6 %)
@@ -113,10 +125,16 @@ def fan_centre(field, grid, settings: SliceSettings):
     # 0.42 mm lines: 68 / 9.4 % coverage / overlap against the streamlines' 75 / 0.7 %)
     if fan.farthest(field.shape, centre) < FAN_MIN_REACH_RATIO * settings.line_width_mm:
         return None
-    # A centre inside the shape nearer than min_path to its edge starts rays there that end sooner;
-    # streamlines run through the defect instead (a 5 mm disk centred 0.2 mm from its rim). On the edge
-    # counts as inside: the fitted centre of an L's inner corner lies 4e-16 mm off it, either side.
-    if field.shape.distance(point) < ON_SHAPE_MM and field.shape.boundary.distance(point) < settings.min_path_mm:
+    # A centre inside the shape nearer than min_path to its edge starts rays towards it that end sooner;
+    # streamlines run through the defect instead (a 5 mm disk centred 0.2 mm from its rim: shortest path
+    # 0.44 mm as a fan). On the edge no ray starts towards it, and the fan prints better than the
+    # streamlines (a 10 mm square about its corner 99.66 / 1.12 / 0.44 against 99.40 / 1.90 / 0.81, a
+    # half disk about the middle of its flat edge 99.84 / 1.55 / 0.98 against 99.29 / 2.96 / 1.60).
+    if (not on_edge and field.shape.distance(point) < ON_SHAPE_MM
+            and field.shape.boundary.distance(point) < settings.min_path_mm):
+        return None
+    if on_edge and (fan.angle_inside(field.shape, centre, settings.line_width_mm)
+                    < math.radians(FAN_MIN_EDGE_ANGLE_DEG)):
         return None
     return centre
 

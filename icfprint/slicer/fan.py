@@ -232,6 +232,15 @@ def plan_fan(shape, centre, *, narrowest: float, widest: float, min_path: float,
     return best if prints else None
 
 
+def angle_inside(shape, centre, radius: float) -> float:
+    """The angle (rad, 0 to 2 pi) that ``shape`` spans seen from ``centre``, on the circle of ``radius``
+    about it: 2 pi inside, pi on a straight edge, pi / 2 at a square's corner."""
+    import shapely
+
+    circle = shapely.Point(centre).buffer(radius, quad_segs=256).exterior
+    return float(circle.intersection(shape).length / radius)
+
+
 def wedge_share(shape, centre, width: float, *, sample_mm: float) -> float:
     """The share of ``shape`` that the flat ends of beads ``width`` wide along rays from ``centre`` leave
     unprinted where the rays cross its edges obliquely: W |cos b| / 8 per unit of edge, b the angle
