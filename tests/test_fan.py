@@ -325,6 +325,27 @@ def test_a_centre_on_the_edge_prints_as_a_fan_better_than_the_streamlines(field)
     assert q_fan["coverage"] >= q_lines["coverage"] - 0.002
 
 
+def test_no_ray_runs_along_an_edge_through_the_centre():
+    """About a square's corner, layer 0's fan is turned to put both sides half way between rays, and the
+    offset layer's rays that would lie on them are left out: a ray along a side printed half its band
+    outside (spill 2.7 % of the painted area, now 1.44 % and 1.19 %, the rest at the far sides' flat
+    ends). The ray beside the open side, whose taper diverges, took a vertex every 2 um (10 503 over
+    46 mm on a 20 mm square): no ray has 50 vertices per mm (its step is 0.2 mm; a taper that follows
+    its neighbours to 2 um in width takes up to 20 per mm near the corner)."""
+    field = D.radial(shape=D.rect(size_mm=(10.0, 10.0)))
+    tp = slice_field(field, SliceSettings(variable_width=True, layers=2))
+    sides = shapely.MultiLineString([[(0, 0), (10, 0)], [(0, 0), (0, 10)]])
+    for p in range(tp.n_paths):
+        line = tp.path(p)
+        middles = shapely.points(0.5 * (line[1:] + line[:-1]))
+        assert shapely.distance(sides, middles).max() > 1e-6, p  # a ray, not a run along a side
+        length = float(np.hypot(*np.diff(line, axis=0).T).sum())
+        if length > 2.0:
+            assert len(line) < 50.0 * length, (p, len(line), length)
+    for layer in (0, 1):
+        assert slice_quality(tp, field, layer=layer)["spill"] < 0.016, layer
+
+
 def test_rays_that_miss_the_shape_are_skipped():
     """An L whose radial centre lies in its notch (inside the hull, outside the shape): the rays towards
     the notch miss the shape, and their empty intersections broke the radii's arrays (fuzz helper)."""

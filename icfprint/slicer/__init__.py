@@ -24,7 +24,7 @@ from .quality import PIXELS_PER_LINE, director_error_floor, paint, raster_metric
 from .settings import SliceSettings
 from .bend import bend_lines, lines_bend_budget_deg
 from . import fan
-from .fan import fan_lines, plan_fan, radial_centre
+from .fan import ON_SHAPE_MM, fan_lines, plan_fan, radial_centre
 from .spacing import variable_widths
 
 __all__ = ["SliceSettings", "slice_field", "slice_quality", "slice_layer"]
@@ -56,9 +56,6 @@ MIN_STEP_MM = 1e-3
 # How far a path's segment may leave the shape (mm): the 0.1 um the G-code rounds to (chords of a curved
 # edge between vertices on it sag 0.01-0.15 um outside)
 OUTSIDE_TOLERANCE_MM = 1e-4
-# How near the shape (mm) a radial centre counts as on it (``fan_centre``): far above a fitted centre's
-# round-off, far below anything printed
-ON_SHAPE_MM = 1e-9
 # x line width: a vertex the final clamp would move farther than this onto the edge is dropped instead
 # where the clamp makes paths cross (the bend pushed the ones that did 0.07-0.12 mm out, knob fuzz); a
 # U-turn's vertices a few um outside are still clamped
@@ -161,10 +158,11 @@ def _fan_layer(field, settings: SliceSettings, plan, phase: float):
     where even the widest cannot fill), narrower where it is less (overlap)."""
     s = settings
     narrowest, widest = (v * s.spacing_mm for v in s.width_range)
+    low, high = (v * s.line_width_mm for v in s.width_range)
     lines, pitches = fan_lines(plan, field.shape, phase=phase, narrowest=narrowest, widest=widest,
                                step=fan.FAN_VERTEX_SPACING_RATIO * s.spacing_mm, min_path=s.min_path_mm,
-                               shortest=s.line_width_mm, max_width_change=fan.FAN_WIDTH_CHANGE_RATIO * s.spacing_mm)
-    low, high = (v * s.line_width_mm for v in s.width_range)
+                               shortest=s.line_width_mm, max_width_change=fan.FAN_WIDTH_CHANGE_RATIO * s.spacing_mm,
+                               printed=(low, high))
     return lines, [np.clip(p, low, high) for p in pitches]
 
 

@@ -72,6 +72,9 @@ MAX_HALF_GAP = 0.5 * math.pi - 1e-9
 # Fraction of the shape's area: how much early-started ray (length x narrowest width) a fan may have
 # before a fan with fewer early starts is preferred over a lower error floor (``plan_fan``).
 FAN_MAX_EARLY_AREA = 0.01
+# How near the shape's edge (mm) a point counts as on it (a radial centre, a ray's stretch along an edge):
+# far above a fitted centre's round-off (1e-14 mm), far below anything printed
+ON_SHAPE_MM = 1e-9
 
 
 @dataclass(frozen=True)
@@ -81,6 +84,7 @@ class Fan:
     centre: tuple[float, float]
     level_counts: tuple[int, ...]
     start_radii: tuple[float, ...]
+    phase: float = 0.0  # ray j lies at angle 2 pi (j + phase) / N on layer 0 (``edge_phase``)
 
     @property
     def rays(self) -> int:
@@ -221,8 +225,9 @@ def plan_fan(shape, centre, *, narrowest: float, widest: float, min_path: float,
     scored = []
     for n in candidates:
         counts, radii = fan_levels(n, narrowest)
-        fan = Fan(centre=(float(centre[0]), float(centre[1])), level_counts=counts, start_radii=radii)
-        pieces = ray_pieces(shape, centre, 2.0 * np.pi * np.arange(n) / n, far + 1.0)
+        phase = edge_phase(shape, centre, n, shortest)
+        fan = Fan(centre=(float(centre[0]), float(centre[1])), level_counts=counts, start_radii=radii, phase=phase)
+        pieces = ray_pieces(shape, centre, 2.0 * np.pi * (np.arange(n) + phase) / n, far + 1.0)
         starts = ray_starts(fan, pieces, min_path=min_path, widest=widest, shortest=shortest)
         early = fan.level_starts() - starts
         early_area = float(np.sum(early[np.isfinite(early) & (early > 0.0)])) * narrowest / shape.area
@@ -239,6 +244,27 @@ def angle_inside(shape, centre, radius: float) -> float:
 
     circle = shapely.Point(centre).buffer(radius, quad_segs=256).exterior
     return float(circle.intersection(shape).length / radius)
+
+
+def edge_phase(shape, centre, rays: int, radius: float) -> float:
+    """The turn (a fraction of the angle between N = ``rays`` rays) that puts the first edge through
+    ``centre`` half way between two rays, where the centre lies on the shape's edge (else 0). A ray along
+    an edge through the centre would print half its band outside the shape (a 10 mm square about its
+    corner spilled 2.7 %); half way, the bands beside the edge tile up to it, and where the edges through
+    the centre meet at a multiple of the angle between rays (a square's corner, a straight edge: N a
+    multiple of 4) the other edge is too. The edges' directions are where the circle of ``radius`` about
+    the centre leaves the shape."""
+    import shapely
+
+    point = shapely.Point(centre)
+    if shape.boundary.distance(point) >= ON_SHAPE_MM:
+        return 0.0
+    arcs = point.buffer(radius, quad_segs=256).exterior.intersection(shape)
+    ends = shapely.get_coordinates(arcs)
+    if len(ends) == 0:
+        return 0.0
+    first = math.atan2(ends[0][1] - centre[1], ends[0][0] - centre[0])
+    return float(np.mod(first * rays / (2.0 * np.pi) + 0.5, 1.0))
 
 
 def wedge_share(shape, centre, width: float, *, sample_mm: float) -> float:
@@ -277,8 +303,12 @@ def ray_pieces(shape, centre, angles: np.ndarray, far: float) -> list[list[tuple
              for k in (0, -1)]
     entry, exit_ = np.minimum(*radii), np.maximum(*radii)
     out: list[list[tuple[float, float]]] = [[] for _ in angles]
-    for j, a, b in zip(ray.tolist(), entry.tolist(), exit_.tolist()):
-        if b > a:
+    # a stretch along an edge through the centre (an offset layer's ray on a square's side) would print
+    # half its band outside: left out, its neighbours reach the edge as beside any unstarted ray
+    middle = c + (0.5 * (entry + exit_))[:, None] * u[ray]
+    along_edge = shapely.distance(shape.boundary, shapely.points(middle)) < ON_SHAPE_MM
+    for j, a, b, edge in zip(ray.tolist(), entry.tolist(), exit_.tolist(), along_edge.tolist()):
+        if b > a and not edge:
             out[j].append((a, b))
     return [sorted(p) for p in out]
 
@@ -336,14 +366,17 @@ def _width_steps(reaches) -> np.ndarray:
 
 
 def fan_lines(fan: Fan, shape, *, phase: float, narrowest: float, widest: float, step: float, min_path: float,
-              shortest: float, max_width_change: float) -> tuple[list[np.ndarray], list[np.ndarray]]:
+              shortest: float, max_width_change: float, printed: tuple[float, float] | None = None
+              ) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """The fan's rays clipped to ``shape`` (one line per stretch inside it, from the centre outwards,
     starting at ``ray_starts``), vertices at most ``step`` apart and ``max_width_change`` in width
     (``_vertex_radii``), and their widths per vertex (``ray_widths``). Ray j lies at angle
-    2 pi (j + phase) / N. Stretches shorter than ``shortest`` (the line width; a ray grazing a corner)
+    2 pi (j + fan.phase + phase) / N. ``printed``: the range the widths will be clipped to for printing
+    (default [narrowest, widest]), within which the vertices follow them. Stretches shorter than ``shortest`` (the line width; a ray grazing a corner)
     are left out: a bead shorter than it is wide is a blob."""
     centre = np.asarray(fan.centre, dtype=float)
-    angles = 2.0 * np.pi * (np.arange(fan.rays) + phase) / fan.rays
+    low, high = (narrowest, widest) if printed is None else printed
+    angles = 2.0 * np.pi * (np.arange(fan.rays) + fan.phase + phase) / fan.rays
     pieces = ray_pieces(shape, centre, angles, farthest(shape, centre) + 1.0)
     starts = ray_starts(fan, pieces, min_path=min_path, widest=widest, shortest=shortest)
     lines, widths = [], []
@@ -360,19 +393,23 @@ def fan_lines(fan: Fan, shape, *, phase: float, narrowest: float, widest: float,
             def taper(r, reaches=reaches):  # the width before its clamp: linear in r between steps
                 return ray_widths(r, reaches, fan.rays, narrowest=0.0, widest=np.inf)
 
-            radii = _vertex_radii(a, exit_, step, _width_steps(reaches), taper, max_width_change)
+            radii = _vertex_radii(a, exit_, step, _width_steps(reaches), taper, max_width_change,
+                                  clamp=(max(narrowest, low), min(widest, high)))
             lines.append(centre + radii[:, None] * u)
             widths.append(np.clip(taper(radii), narrowest, widest))
     return lines, widths
 
 
-def _vertex_radii(a: float, b: float, step: float, steps_at, taper, max_change: float) -> np.ndarray:
+def _vertex_radii(a: float, b: float, step: float, steps_at, taper, max_change: float,
+                  clamp: tuple[float, float] = (-np.inf, np.inf)) -> np.ndarray:
     """Radii of a ray piece's vertices from ``a`` to ``b``: a pair about ``WIDTH_STEP_MM`` apart round
     each radius in ``steps_at`` inside the piece (where its width steps; steps nearer than two step
     lengths share one pair), and between the pairs evenly spaced vertices at most ``step`` apart and
     close enough that ``taper`` (radii -> unclamped widths, linear in r between steps) changes by at
     most ``max_change`` from one to the next (unless that needs segments under ``MIN_SEGMENT_MM``); the
-    clamped widths change by no more.
+    clamped widths change by no more. Where the taper lies beyond ``clamp`` all along a stretch, the
+    printed width is constant there and only ``step`` counts (a ray beside the open side of a centre on
+    the edge, whose taper diverges, took a vertex every 2 um along 20 mm).
     A printer meters one width per segment: the band between two vertices is as wide as their mean, not
     the taper the rays' widths follow (with 0.05 mm segments the radial disk's read-back coverage fell
     0.4 % under what a raster painting the taper gave; the quality raster now paints the mean too)."""
@@ -388,7 +425,10 @@ def _vertex_radii(a: float, b: float, step: float, steps_at, taper, max_change: 
     # divided; the segment from one stretch's end to the next one's start is a step
     out = []
     for lo, hi in zip(bounds[0::2], bounds[1::2]):
-        change = abs(float(np.diff(taper(np.array([lo, hi])))[0]))
+        ends = taper(np.array([lo, hi]))
+        change = abs(float(ends[1] - ends[0]))
+        if (ends <= clamp[0]).all() or (ends >= clamp[1]).all():
+            change = 0.0  # beyond the clamp all along (the taper is linear): one printed width
         n = max(1, math.ceil((hi - lo) / step), math.ceil(change / max_change))
         n = min(n, max(1, int((hi - lo) / MIN_SEGMENT_MM)))
         out.append(np.linspace(lo, hi, n + 1))
