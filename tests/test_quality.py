@@ -274,3 +274,30 @@ def test_chunked_metrics_equal_the_whole_raster_sums(monkeypatch):
     got = quality.raster_metrics(raster)
     for key, value in expected.items():
         assert got[key] == pytest.approx(float(value), rel=1e-12, abs=0.0), key
+
+
+@pytest.mark.parametrize("covers_per_chunk", [1, 997, 20_011])
+def test_paths_cut_between_chunks_paint_what_whole_paths_paint(monkeypatch, covers_per_chunk):
+    """paint cuts its chunks inside paths (one serpentine path of a 40 x 40 mm square painted whole took
+    3.4 GB). A pass running across a cut must stay one pass, a path's second pass over a pixel (the
+    hairpin's return, a spiral's next turn) a second one: with chunks of one segment up to a few
+    hundred, every count equals the paint of whole paths in one chunk, and the error sums to round-off."""
+    import icfprint.slicer.quality as quality
+
+    field = D.uniform(shape=D.rect(size_mm=(10.0, 4.0)), angle_rad=0.1)
+    y0 = 1.0 + 0.3 * PIXEL
+    hairpin = np.vstack([_line((1.0, y0), (9.0, y0), n=120), _line((9.0, y0 + 0.1), (1.0, y0 + 0.1), n=120)])
+    turns = np.linspace(0.0, 6.0 * np.pi, 400)
+    spiral = np.stack([5.0 + (0.4 + 0.02 * turns) * np.cos(turns), 2.8 + (0.4 + 0.02 * turns) * np.sin(turns)], axis=1)
+    pts, w, starts = _ragged([hairpin, spiral, _line((1.0, 0.5), (9.0, 0.7), n=7)])
+
+    def painted():
+        return paint(pts, w, starts, field.shape, field.angle, pixel_mm=PIXEL)
+
+    monkeypatch.setattr(quality, "_CHUNK_COVERS", 10 ** 12)  # every path in one chunk
+    whole = painted()
+    monkeypatch.setattr(quality, "_CHUNK_COVERS", covers_per_chunk)
+    cut = painted()
+    assert np.array_equal(cut.passes, whole.passes) and np.array_equal(cut.covers, whole.covers)
+    assert np.allclose(cut.error_sum, whole.error_sum, rtol=1e-12, atol=1e-15)
+    assert whole.passes.max() >= 2  # the hairpin and the spiral come back over themselves

@@ -23,7 +23,7 @@ Definitions (issue 6), for one layer:
   covers, of the angle in [0, 90] deg between the segment's direction and the target director at the
   pixel centre.
 
-Everything is vectorised per chunk of whole paths: candidate pixels are a square stencil around each
+Everything is vectorised per chunk of segments (cut inside paths too): candidate pixels are a square stencil around each
 (sub-)segment, tested against the capsule; passes are counted by sorting the covers of a chunk by
 (pixel, segment index) and counting starts of runs.
 """
@@ -190,18 +190,15 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
     seg = _split_long(*_segments(points, widths, starts), max_len)
     q0, q1, seg_width, pid, first, last, direction = seg
     d_prev, d_next = _neighbour_directions(q0, q1, first, last)
-    # Chunk boundaries at path boundaries, so that every pass of a path is counted within one chunk.
-    path_first_seg = np.searchsorted(pid, np.arange(len(starts)))
+    # Chunks of segments, cut inside paths too (a 40 x 40 mm serpentine is one path of 80 000 segments:
+    # whole, its chunk took 3.4 GB). A chunk that continues a path paints the path's previous segment as
+    # well, only to tell whether a pass continues across the cut; that segment's covers are counted in
+    # its own chunk.
     per_chunk = max(1, _CHUNK_COVERS // stencil)
-    bounds = [0]
-    while bounds[-1] < len(q0):
-        target = bounds[-1] + per_chunk
-        nxt = path_first_seg[np.searchsorted(path_first_seg, target, side="left")] if target < len(q0) else len(q0)
-        if nxt <= bounds[-1]:  # one path larger than a chunk: take it whole
-            nxt = path_first_seg[np.searchsorted(path_first_seg, bounds[-1], side="right")]
-        bounds.append(int(min(nxt, len(q0))))
-    for c0, c1 in zip(bounds[:-1], bounds[1:]):
-        a, b = q0[c0:c1], q1[c0:c1]
+    for c0 in range(0, len(q0), per_chunk):
+        c1 = min(c0 + per_chunk, len(q0))
+        lo = c0 - 1 if c0 > 0 and pid[c0 - 1] == pid[c0] else c0
+        a, b = q0[lo:c1], q1[lo:c1]
         mid = 0.5 * (a + b)
         ci = np.rint((mid[:, 0] - origin[0]) / pixel_mm).astype(np.int64)
         cj = np.rint((mid[:, 1] - origin[1]) / pixel_mm).astype(np.int64)
@@ -215,7 +212,7 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
         tc = np.clip(t, 0.0, 1.0)
         dx = px - (a[:, 0:1] + tc * ab[:, 0:1])
         dy = py - (a[:, 1:2] + tc * ab[:, 1:2])
-        half = 0.5 * seg_width[c0:c1, None]
+        half = 0.5 * seg_width[lo:c1, None]
         hit = dx * dx + dy * dy <= half * half
         # Beyond a segment's ends only the round join's sector counts: the part of the end disk that the
         # neighbouring segment's rectangle does not reach (behind its start / past the previous end).
@@ -223,10 +220,10 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
         # add nothing.
         beyond_end = t > 1.0
         before_start = t < 0.0
-        dn, dp = d_next[c0:c1], d_prev[c0:c1]
+        dn, dp = d_next[lo:c1], d_prev[lo:c1]
         past_next = (px - b[:, 0:1]) * dn[:, 0:1] + (py - b[:, 1:2]) * dn[:, 1:2] > 0.0
         before_prev = (px - a[:, 0:1]) * dp[:, 0:1] + (py - a[:, 1:2]) * dp[:, 1:2] < 0.0
-        at_last, at_first = last[c0:c1, None], first[c0:c1, None]
+        at_last, at_first = last[lo:c1, None], first[lo:c1, None]
         if round_ends:
             hit &= ~(beyond_end & ~at_last & past_next)
             hit &= ~(before_start & ~at_first & before_prev)
@@ -236,12 +233,15 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
         hit &= (pi >= 0) & (pi < nx) & (pj >= 0) & (pj < ny)
         s_idx, k_idx = np.nonzero(hit)
         pix = (pi[s_idx, k_idx] * ny + pj[s_idx, k_idx]).astype(np.int64)
-        sg = s_idx + c0
+        sg = s_idx + lo
         order = np.lexsort((sg, pix))
         pix, sg = pix[order], sg[order]
         new_pass = np.ones(len(pix), dtype=bool)
         new_pass[1:] = ~((pix[1:] == pix[:-1]) & (pid[sg[1:]] == pid[sg[:-1]]) & (sg[1:] == sg[:-1] + 1))
         # sub-segments of one segment are consecutive indices, so they never start a new pass among themselves
+        if lo < c0:  # the previous chunk's last segment: counted there
+            own = sg >= c0
+            pix, sg, new_pass = pix[own], sg[own], new_pass[own]
         if len(pix) == 0:
             continue
         # Counts per distinct pixel of the chunk (pix is sorted), added at those pixels only: a bincount
