@@ -311,10 +311,10 @@ L_SHAPE = shapely.box(0, 0, 6, 6).difference(shapely.box(3, 3, 6, 6))
 ], ids=["square corner", "L inner corner", "half disk", "disk rim"])
 def test_a_centre_on_the_edge_prints_as_a_fan_better_than_the_streamlines(field):
     """No ray starts towards a near edge from a centre on it. Measured, fan against streamlines: the
-    square 99.66 / 1.12 / 0.44 against 99.40 / 1.90 / 0.81, the L 98.68 / 1.85 / 1.47 against 98.58 / 3.59 /
-    1.92, the half disk 99.84 / 1.55 / 0.98 against 99.29 / 2.96 / 1.60, the disk 99.20 / 0.64 / 0.63
-    against 99.29 / 2.31 / 1.08. The bounds are half those gaps (overlap 0.78-1.74 %, error 0.37-0.62 deg);
-    coverage may be 0.2 % lower (the disk's rim: 0.09 %)."""
+    square 99.49 / 1.27 / 0.44 against 99.40 / 1.90 / 0.81, the L 99.00 / 1.78 / 1.45 against 98.58 / 3.59 /
+    1.92, the half disk 99.69 / 1.63 / 0.99 against 99.29 / 2.96 / 1.60, the disk 99.20 / 0.62 / 0.63
+    against 99.29 / 2.31 / 1.08. The bounds are under those gaps (overlap 0.63-1.81 %, error 0.37-0.61
+    deg); coverage may be 0.2 % lower (the disk's rim: 0.09 %)."""
     settings = SliceSettings(variable_width=True)
     assert fan_centre(field, _grid(field), settings) is not None
     q_fan = slice_quality(slice_field(field, settings), field)

@@ -40,9 +40,10 @@ FAN_MAX_WEDGE_SHARE = 0.03
 # deg: the least angle a shape may span seen from a centre on its edge (``fan.angle_inside``, a line width
 # from it). The edges through the centre run along rays, and the fan's rays, spaced by its own angle,
 # leave a sliver beside each: from 90 deg up (a square's corner, a half disk, an L's inner corner) the fan
-# still prints better than the streamlines (10 mm square: 99.66 / 1.12 / 0.44 against 99.40 / 1.90 /
-# 0.81), in narrower wedges it does not (a 45 deg pie of radius 5 mm: 97.79 / 5.26 / 1.07 against 99.22 /
-# 2.49 / 1.74; a 60 deg triangle 98.49 / 2.25 / 0.49 against 99.24 / 1.74 / 0.90)
+# still prints better than the streamlines (10 mm square: 99.49 / 1.27 / 0.44 against 99.40 / 1.90 /
+# 0.81), in narrower wedges it does not (measured before ``fan.edge_phase``: a 45 deg pie of radius 5 mm
+# 97.79 / 5.26 / 1.07 against 99.22 / 2.49 / 1.74; a 60 deg triangle 98.49 / 2.25 / 0.49 against 99.24 /
+# 1.74 / 0.90)
 FAN_MIN_EDGE_ANGLE_DEG = 75.0
 FOLLOW_EDGE_MAX_DETOUR_RATIO = 2.0  # x line width: the longest detour along the edge (fill.follow_the_edge)
 GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm lines)
@@ -125,8 +126,9 @@ def fan_centre(field, grid, settings: SliceSettings):
     # A centre inside the shape nearer than min_path to its edge starts rays towards it that end sooner;
     # streamlines run through the defect instead (a 5 mm disk centred 0.2 mm from its rim: shortest path
     # 0.44 mm as a fan). On the edge no ray starts towards it, and the fan prints better than the
-    # streamlines (a 10 mm square about its corner 99.66 / 1.12 / 0.44 against 99.40 / 1.90 / 0.81, a
-    # half disk about the middle of its flat edge 99.84 / 1.55 / 0.98 against 99.29 / 2.96 / 1.60).
+    # streamlines (a 10 mm square about its corner 99.49 / 1.27 / 0.44 against 99.40 / 1.90 / 0.81, a
+    # half disk about the middle of its flat edge 99.69 / 1.63 / 0.99 against 99.29 / 2.96 / 1.60; its
+    # spill is higher, 1.1-1.9 % against 0.2-0.6 %: the bands beside the edges print the widest width).
     if (not on_edge and field.shape.distance(point) < ON_SHAPE_MM
             and field.shape.boundary.distance(point) < settings.min_path_mm):
         return None

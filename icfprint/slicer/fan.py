@@ -372,8 +372,9 @@ def fan_lines(fan: Fan, shape, *, phase: float, narrowest: float, widest: float,
     starting at ``ray_starts``), vertices at most ``step`` apart and ``max_width_change`` in width
     (``_vertex_radii``), and their widths per vertex (``ray_widths``). Ray j lies at angle
     2 pi (j + fan.phase + phase) / N. ``printed``: the range the widths will be clipped to for printing
-    (default [narrowest, widest]), within which the vertices follow them. Stretches shorter than ``shortest`` (the line width; a ray grazing a corner)
-    are left out: a bead shorter than it is wide is a blob."""
+    (default [narrowest, widest]), within which the vertices follow them. Stretches shorter than
+    ``shortest`` (the line width; a ray grazing a corner) are left out: a bead shorter than it is wide is
+    a blob."""
     centre = np.asarray(fan.centre, dtype=float)
     low, high = (narrowest, widest) if printed is None else printed
     angles = 2.0 * np.pi * (np.arange(fan.rays) + fan.phase + phase) / fan.rays

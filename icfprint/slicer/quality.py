@@ -23,9 +23,9 @@ Definitions (issue 6), for one layer:
   covers, of the angle in [0, 90] deg between the segment's direction and the target director at the
   pixel centre.
 
-Everything is vectorised per chunk of segments (cut inside paths too): candidate pixels are a square stencil around each
-(sub-)segment, tested against the capsule; passes are counted by sorting the covers of a chunk by
-(pixel, segment index) and counting starts of runs.
+Everything is vectorised per chunk of segments (cut inside paths too): candidate pixels are a square
+stencil around each (sub-)segment, tested against the capsule; passes are counted by sorting the covers
+of a chunk by (pixel, segment index) and counting starts of runs.
 """
 from __future__ import annotations
 
