@@ -522,3 +522,29 @@ def test_sprung_hinge_against_dense_scan(kg1, kg2, w1, w2, log_t, gamma_deg, log
     else:
         for g, a in zip((kg1, kg2), eq.alpha):
             assert math.cos(a) == pytest.approx(g / ref, abs=1e-6)
+
+
+def test_closed_forms_say_where_the_thin_sheet_is_outside_their_validity():
+    """Audit: a 0.01 mm wide fold of 4 layers (t = 0.60 mm) reported a 0.0116 mm ridge radius without a
+    word. Where t >= 1/kappa, and (metric) where the blunting length sqrt(2 t / (3 kappa)) exceeds the
+    narrower flank, the report says so; the default 6.5 mm fold (t kappa = 0.11, f / w = 0.3) says
+    neither. The thresholds are checked against t, kappa and the widths computed here."""
+    from icfprint.folds import fold_template
+    from icfprint.materials import PRESETS
+    from icfprint.predict.equilibrium import validity_warnings
+
+    def check(width, hinge):
+        f = fold_template(fold_type="S+", width_mm=width, length_mm=16.0, material=PRESETS["thermal"],
+                          layers=4, layer_height_mm=0.1)
+        eq = eqm.solve_equilibrium(kappa_g=f.kappa_g, widths_mm=f.widths_mm, thickness_mm=f.thickness_mm,
+                                   hinge=hinge)
+        notes = validity_warnings(eq)
+        thick = f.thickness_mm * eq.kappa >= 1.0
+        wide = hinge == "metric" and math.sqrt(2 * f.thickness_mm / (3 * eq.kappa)) > min(f.widths_mm)
+        assert any("thick as the ridge radius" in n for n in notes) == thick
+        assert any("blunting length" in n for n in notes) == wide
+        return thick, wide
+
+    assert check(0.01, "metric") == (True, True)
+    assert check(0.01, "free") == (True, False)
+    assert check(6.5, "metric") == (False, False)

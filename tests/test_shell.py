@@ -494,3 +494,38 @@ def test_a_weak_fold_is_not_reported_as_a_converged_flat_flank():
                           layer_height_mm=0.1)
     r = relax_shell(kappa_g=thick.kappa_g, widths_mm=thick.widths_mm, thickness_mm=thick.thickness_mm)
     assert r.bound_active and r.success, r.message
+
+
+@pytest.mark.parametrize("fold_type, eps", [("S+", 1e-3), ("S-", 1e-4), ("S-", 1e-6)])
+def test_a_fold_whose_blunting_spans_the_flank_is_not_reported_as_converged(fold_type, eps):
+    """Audit: at lambda 1 / (1 + eps) the shell "converged" with cone angles its own profile contradicts
+    (S+ at 1e-3: alpha 2.2 deg, nearly closed, chords at 90 deg, a flat band; auto chose it). There the
+    blunting length sqrt(2 t Q / 3) is 6-24 flank widths (valid solves: 0.12-0.70), no cone forms, and
+    the solve fails; auto falls back to S13. Independent check of the flat band: the profile's own chord
+    from the seam to mid-flank, within 1 deg of 90. A fold 30 times stronger (eps 0.03, 0.47 widths)
+    still converges."""
+    import dataclasses
+
+    from icfprint.folds import fold_template
+    from icfprint.materials import Material
+    from icfprint.predict.hinge import predict_fold
+    from icfprint.scene import default_scene
+
+    def fold(e):
+        weak = Material(lambda_par=1.0, lambda_perp=1.0 + e, lambda_thick=1.0 / (1.0 + e))
+        return fold_template(fold_type=fold_type, width_mm=6.5, length_mm=16.0, material=weak, layers=4,
+                             layer_height_mm=0.1)
+
+    f = fold(eps)
+    r = relax_shell(kappa_g=f.kappa_g, widths_mm=f.widths_mm, thickness_mm=f.thickness_mm)
+    mid = 0.5 * f.widths_mm[0]
+    chord = math.degrees(math.atan2(np.interp(mid, r.s_mm, r.Z_mm) - np.interp(0.0, r.s_mm, r.Z_mm),
+                                    -(np.interp(mid, r.s_mm, r.R_mm) - np.interp(0.0, r.s_mm, r.R_mm))))
+    assert abs(chord - 90.0) < 1.0
+    assert math.sqrt(2.0 * f.thickness_mm / (3.0 * r.kappa)) > 5.0 * min(f.widths_mm)
+    assert not r.success and "no cone forms" in r.message
+    auto = predict_fold(f, dataclasses.replace(default_scene().predict, hinge="auto"))
+    assert auto.hinge == "metric" and any("shell model failed" in w for w in auto.warnings)
+    strong = fold(0.03)
+    r = relax_shell(kappa_g=strong.kappa_g, widths_mm=strong.widths_mm, thickness_mm=strong.thickness_mm)
+    assert r.success, r.message

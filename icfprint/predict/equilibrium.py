@@ -532,6 +532,30 @@ def solve_equilibrium(*, kappa_g, widths_mm, thickness_mm, hinge: str = "metric"
         niter=niter, wall_s=time.perf_counter() - start, **common)
 
 
+def validity_warnings(eq: Equilibrium) -> list[str]:
+    """Where the thin-sheet closed forms are outside their assumptions (audit: a 0.01 mm fold of 4 layers
+    reported a 0.0116 mm ridge radius under a 0.60 mm sheet without a word):
+    * the sheet is at least as thick as the ridge radius 1/kappa (every closed form takes t << 1/kappa);
+    * with the metric hinge, the blunting length sqrt(2 t / (3 kappa)) (S37's f) exceeds the narrower
+      flank: S13 takes the ridge's boundary layer much narrower than the flanks (a fold at lambda 1 /
+      1.001 on 6.5 mm strips: f = 1.2 flank widths)."""
+    if eq.flat or eq.kappa <= 0.0:
+        return []
+    out = []
+    t, radius = eq.thickness_mm, 1.0 / eq.kappa
+    if t >= radius:
+        out.append(f"the sheet (t = {t:.3g} mm) is at least as thick as the ridge radius 1/kappa = {radius:.3g} mm: "
+                   "the thin-sheet closed forms assume t much smaller, so this prediction is outside their "
+                   "validity (thinner layers or wider strips)")
+    if eq.hinge == "metric":
+        blunting = math.sqrt(2.0 * t * radius / 3.0)
+        if blunting > min(eq.widths_mm):
+            out.append(f"the ridge's blunting length sqrt(2 t / (3 kappa)) = {blunting:.3g} mm exceeds the narrower "
+                       f"flank ({min(eq.widths_mm):.3g} mm): S13 assumes it much shorter, so these fold angles are "
+                       "outside its validity (too weak a fold, or too thick a sheet, for this flank width)")
+    return out
+
+
 def prediction_report(eq: Equilibrium, seam_length_mm: float) -> dict:
     """Report pieces for one equilibrium (DESIGN.md "Report").
 
@@ -596,6 +620,7 @@ def prediction_report(eq: Equilibrium, seam_length_mm: float) -> dict:
                 f"vanishing ridge radius): the sprung hinge pulls the opening towards it as far as the "
                 f"flanks' bending allows (opening {math.degrees(eq.opening_angle):.1f} deg, "
                 f"kappa = {eq.kappa:.4g} /mm)")
+    warnings.extend(validity_warnings(eq))
     if not eq.success:
         warnings.append(f"equilibrium: {eq.message}")
     return {"prediction": prediction, "fold": {"turns": n_turns}, "warnings": warnings}

@@ -75,6 +75,14 @@ BOUND_CHORD_TOLERANCE_DEG = 45.0
 # from their cone angles too (S+ thermal 3 mm x 7 layers: 75 deg, with kappa 0.8 x the closed form's, a
 # valid solve, review), the weak folds' kappa is 0.004-0.1 x it
 BOUND_KAPPA_RATIO = 0.2
+# The ridge's blunting length sqrt(2 Q t / 3) (S37's f at the relaxed Q) may be at most this x the
+# narrower flank: beyond, the boundary layer spans the flank, no cone forms, and the cone angles of
+# kappa = 1/Q say nothing of the shape (audit: S+ at lambda 1 / 1.001 "converged" to alpha 2.2 deg,
+# nearly closed, with chords at 90 deg, a flat band; auto chose it). Measured on folds at lambda 1 /
+# (1 + eps) and the presets at 2-13 mm: valid solves 0.12-0.70 (chords within 5-30 deg of their cone
+# angles, thin), the contradictory ones 5.6-24 (eps <= 1e-3); thick folds between (0.8-0.95: a 3 mm A+
+# thermal fold, the 3 mm x 7-layer S+ above) are left to the rules above.
+MAX_BLUNTING_RATIO = 1.0
 
 
 def _flank_nodes(width, ell, n):
@@ -355,6 +363,13 @@ def relax_shell(*, kappa_g, widths_mm, thickness_mm: float, tolerance: float = 1
         messages.append(f"the relaxed profile is not the cone its kappa gives: a flank the bound |kappa_g| Q >= 1 "
                         f"lays flat runs {max(off):.0f} deg off that (kappa {1.0 / Q:.3g} /mm against the closed "
                         f"form's {kappa_cf:.3g}); the fold is too weak for this flank width and thickness")
+    blunting = math.sqrt(2.0 * Q * t / 3.0)
+    if success and blunting > MAX_BLUNTING_RATIO * min(widths):
+        success = False
+        messages.append(f"no cone forms: the ridge's blunting length sqrt(2 t / (3 kappa)) = {blunting:.3g} mm "
+                        f"(kappa {1.0 / Q:.3g} /mm) exceeds the narrower flank ({min(widths):.3g} mm), so the "
+                        "fold angles of kappa do not describe the relaxed shape; the fold is too weak for "
+                        "this flank width and thickness")
     if success:
         messages.append(f"converged: {len(s)} nodes, {2 * m:.1f} nodes per f at the seam, "
                         f"estimated relative error of kappa {estimate:.1e}")
