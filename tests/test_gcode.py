@@ -450,13 +450,18 @@ def test_coordinates_are_written_to_a_tenth_of_a_micrometre(dialect):
 
 # --- hard cases -------------------------------------------------------------------------------------
 
-def test_hop_is_capped_at_max_z_and_zero_hop_still_changes_layers():
+def test_a_part_with_no_room_to_hop_over_its_top_is_refused_and_zero_hop_still_changes_layers():
+    """Audit: with the hop cut to max_z_mm, 60 layers under max_z_mm = 6 travelled home at the top
+    layer's height, through the part. The top layer of 4 x 0.1 mm is at 0.4 mm: a 0.6 mm hop fits
+    under max_z_mm = 1 (every hop its full height, the highest at 1.0), a 0.61 mm one is refused."""
     tp = serpentine(n_lines=3, layers=4)
     for dialect in PROFILES:
-        _, _, text = make(dialect, tp, max_z_mm=1.0, z_hop_mm=5.0)
+        _, _, text = make(dialect, tp, max_z_mm=1.0, z_hop_mm=0.6)
         zs = [b[2] for _, _, b, _ in moves(text)]
-        assert max(zs) == pytest.approx(1.0)  # hop height min(z + 5, 1)
+        assert max(zs) == pytest.approx(1.0)
         assert check_gcode(text, printer=dialect).ok
+        with pytest.raises(ValueError, match=r"printer\.max_z_mm.*z_hop_mm = 0\.61.*through the part"):
+            make(dialect, tp, max_z_mm=1.0, z_hop_mm=0.61)
         _, _, text = make(dialect, tp, z_hop_mm=0.0)
         travel_z = {round(b[2], 6) for cmd, a, b, p in moves(text) if cmd == "G0" and math.dist(a[:2], b[:2]) > 0}
         assert travel_z <= {0.1, 0.2, 0.3, 0.4}  # travels at the layer heights, never below the layer

@@ -16,7 +16,8 @@ Move sequence for each path ``p`` (rows of the plan, in order)::
 and one final lift after the last path. A travel hops when it is at least
 ``profile.z_hop_min_travel_mm`` long, when the layer (height) changes, and always for the first path
 (the nozzle comes from the homing position). The travel height is
-``min(max(z_before, z_path) + z_hop_mm, max_z_mm)``.
+``min(max(z_before, z_path) + z_hop_mm, max_z_mm)``; a part whose top layer leaves less than
+``z_hop_mm`` under ``max_z_mm`` is refused (``_check_fits``), so no lift is cut short.
 
 Frames and heights: paths are translated by ``origin_mm`` (default: the pattern's bounding box centred
 on the bed) and never rotated. The nozzle height of a path is ``toolpaths.z_mm`` (layer k at
@@ -313,6 +314,13 @@ def _check_fits(xy: np.ndarray, z_path: np.ndarray, profile: PrinterProfile, ori
         problems.append(("printer.max_z_mm", f"the top layer is at z = {z_path.max():.3f} mm, above "
                          f"printer.max_z_mm = {profile.max_z_mm:g} by {z_path.max() - profile.max_z_mm:.3f} mm "
                          "(fewer layers, a lower layer height or first layer, or a higher max_z_mm)"))
+    elif z_path.max() + profile.z_hop_mm > profile.max_z_mm:
+        # Cut to max_z_mm, the lifts over the top layers shrank to nothing, and the final travel home ran
+        # at the top layer's height through the part (audit: 60 layers of 0.1 mm under max_z_mm = 6)
+        problems.append(("printer.max_z_mm", f"the top layer is at z = {z_path.max():.3f} mm and travel lifts "
+                         f"printer.z_hop_mm = {profile.z_hop_mm:g} above it, to {z_path.max() + profile.z_hop_mm:.3f} "
+                         f"mm, above printer.max_z_mm = {profile.max_z_mm:g}: the nozzle would travel through the "
+                         "part (fewer layers, a lower layer height, a smaller z_hop_mm, or a higher max_z_mm)"))
     if z_path.min() <= 0:
         problems.append(("printer.first_layer_height_mm",
                          f"the first layer is at z = {z_path.min():.3f} mm; nozzle heights must be > 0"))
