@@ -603,6 +603,14 @@ def load_vector_slicer(folder, *, line_width_mm) -> DirectorField:
         raise ValueError(f"{shape_path!r} has no pixel inside the pattern")
     if not np.all(np.isfinite(theta[mask])):
         raise ValueError(f"{sources[0]!r} has non-finite angles inside the shape")
+    if len(sources) == 2:
+        # arctan2(0, 0) is 0: a zero vector, which has no direction, printed as a director along x
+        # (audit: all-zero fields sliced without a word)
+        zero = mask & (xs == 0.0) & (ys == 0.0)
+        if zero.any():
+            i, j = (int(v) for v in np.argwhere(zero)[0])
+            raise ValueError(f"{xs_path!r} and {ys_path!r} are both 0 at {int(zero.sum())} pixels inside the shape "
+                             f"(the first at row {i}, column {j}): a zero vector has no director")
     pixel = width / (2.0 * print_radius)
     i_first = int(np.flatnonzero(mask.any(axis=1))[0])
     j_first = int(np.flatnonzero(mask.any(axis=0))[0])

@@ -362,6 +362,19 @@ def test_vector_slicer_xy_fields(tmp_path):
     assert f.angle(0.04, 0.04) == pytest.approx(-1.5, abs=1e-9)
 
 
+def test_vector_slicer_xy_fields_with_a_zero_vector_inside_the_shape_are_refused(tmp_path):
+    """A zero vector has no director (arctan2(0, 0) = 0 printed it along x: audit); outside the shape it
+    does not matter."""
+    folder = _write_folder(tmp_path / "xy", [[1, 1], [1, 0]], None)
+    (folder / "xField.csv").write_text("1,1\n0,0\n")
+    (folder / "yField.csv").write_text("0,1\n0,0\n")
+    with pytest.raises(ValueError, match=r"both 0 at 1 pixels inside the shape \(the first at row 1, column 0\)"):
+        director.load_vector_slicer(folder, line_width_mm=0.2)
+    (folder / "shape.csv").write_text("1,1\n0,0\n")
+    f = director.load_vector_slicer(folder, line_width_mm=0.2)
+    assert f.angle(0.0, 0.04) == pytest.approx(math.pi / 4, abs=1e-9)
+
+
 def test_grid_fast_containment_agrees_with_the_pixel_polygon():
     """The mask lookup used for grid regions must cover exactly the closed union of pixel squares."""
     rng = np.random.default_rng(3)
