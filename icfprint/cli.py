@@ -91,7 +91,7 @@ def _cmd_scene(args, want_override=None, drop=()) -> int:
     import dataclasses
 
     from . import report as report_mod
-    from .runner import explain, plan_for, run_scene, unproducible
+    from .runner import explain, explain_plan, plan_for, run_scene, unproducible
     from .scene import SceneError, dump_scene, OUTPUTS
 
     scene = _load(args.scene)
@@ -115,7 +115,8 @@ def _cmd_scene(args, want_override=None, drop=()) -> int:
         raise SceneError(f"{args.scene} describes a calibration print ([calibration] and no [fold], "
                          f"[pattern] or [ridge]): run it with `icfprint calibrate {args.scene}`")
     if getattr(args, "explain", False):
-        sys.stdout.write(explain(scene))
+        # --json: the plan as JSON, as a script passing --json reads every other answer (CLI audit)
+        sys.stdout.write(json.dumps(explain_plan(scene), indent=2) + "\n" if args.json else explain(scene))
         refused = unproducible(scene, plan_for(scene))
         if refused is not None:  # the same exit status as the run it explains (CLI fuzz: it was 0)
             raise SceneError(refused)

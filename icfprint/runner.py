@@ -24,21 +24,32 @@ def plan_for(scene: Scene) -> Plan:
     return plan_stages(STAGES, OUTPUTS_TABLE, scene.outputs.want, scene)
 
 
-def explain(scene: Scene) -> str:
-    """The stage plan in words: what will run, what is skipped and why (nothing is run)."""
+def explain_plan(scene: Scene) -> dict:
+    """The stage plan as data (``--explain --json``): want, run [{stage, label}], skipped [{stage, reason}],
+    refused (the bad-input message of the run, or None) and files (what the run would write)."""
     plan = plan_for(scene)
     labels = {s.name: s.label for s in STAGES}
-    lines = [f"scene {scene.name}: want = [{', '.join(plan.want)}]", "will run:"]
-    lines += [f"  {name:<12} {labels[name]}" for name in plan.run] or ["  (nothing)"]
-    lines.append("skipped:")
-    lines += [f"  {name:<12} {reason}" for name, reason in plan.skipped] or ["  (nothing)"]
     refused = unproducible(scene, plan)
-    if refused is not None:  # what run would say (exit 2), and that it writes nothing
-        lines.append(f"refused: {refused}")
+    files = [] if refused is not None else (
+        [f"{scene.name}.json"] + [f for o in plan.produced for f in report_mod.output_files(scene.name, o)])
+    return {"scene": scene.name, "want": list(plan.want),
+            "run": [{"stage": name, "label": labels[name]} for name in plan.run],
+            "skipped": [{"stage": name, "reason": reason} for name, reason in plan.skipped],
+            "refused": refused, "files": files}
+
+
+def explain(scene: Scene) -> str:
+    """The stage plan in words: what will run, what is skipped and why (nothing is run)."""
+    plan = explain_plan(scene)
+    lines = [f"scene {plan['scene']}: want = [{', '.join(plan['want'])}]", "will run:"]
+    lines += [f"  {r['stage']:<12} {r['label']}" for r in plan["run"]] or ["  (nothing)"]
+    lines.append("skipped:")
+    lines += [f"  {r['stage']:<12} {r['reason']}" for r in plan["skipped"]] or ["  (nothing)"]
+    if plan["refused"] is not None:  # what run would say (exit 2), and that it writes nothing
+        lines.append(f"refused: {plan['refused']}")
         lines.append("files: none (the run stops before any stage)")
     else:
-        files = [f"{scene.name}.json"] + [f for o in plan.produced for f in report_mod.output_files(scene.name, o)]
-        lines.append(f"files: {', '.join(files)}")
+        lines.append(f"files: {', '.join(plan['files'])}")
     return "\n".join(lines) + "\n"
 
 

@@ -42,6 +42,28 @@ def test_explain_lists_run_and_skipped_stages_without_running(capsys, tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+def test_explain_with_json_prints_the_plan_as_json(capsys, tmp_path):
+    """CLI audit: --explain --json printed the text plan, which a script passing --json cannot read. The
+    JSON holds what the text says; a refused run gives its refusal, no files, and exit 2 as without --json."""
+    scene = tmp_path / "s.toml"
+    scene.write_text('name = "s"\n[fold]\ntype = "A-"\n[predict]\nridge = "fe"\n[outputs]\nwant = ["prediction", "mesh"]\n')
+    code, out, _ = run_cli(["run", str(scene), "--explain", "--json", "--out", str(tmp_path / "o")], capsys)
+    plan = json.loads(out)
+    assert code == 0 and not (tmp_path / "o").exists()
+    assert [r["stage"] for r in plan["run"]] == ["geometry", "equilibrium", "shape", "mesh_export"]
+    assert {r["stage"] for r in plan["skipped"]} >= {"ridge", "slice"} and plan["refused"] is None
+    assert plan["files"] == ["s.json", "s.stl", "s.ply"]
+    _, text, _ = run_cli(["run", str(scene), "--explain"], capsys)
+    assert f"files: {', '.join(plan['files'])}" in text
+    assert all(f"  {r['stage']:<12} {r['reason']}" in text for r in plan["skipped"])
+    bare = tmp_path / "r.toml"
+    bare.write_text('name = "r"\n[ridge]\nradius_mm = 1.0\n[outputs]\nwant = ["gcode"]\n')
+    code, out, err = run_cli(["run", str(bare), "--explain", "--json"], capsys)
+    plan = json.loads(out)
+    assert code == 2 and plan["refused"].startswith("outputs.want") and plan["files"] == []
+    assert err.startswith("error: outputs.want")
+
+
 @pytest.mark.parametrize("argv, needle", [
     (["run", "--only", "gcode,stl"], "--only 'stl' is not an output; valid outputs: prediction, ridge, mesh"),
     (["frobnicate"], "invalid choice"),
