@@ -59,7 +59,13 @@ def _geometry_keys(scene: Scene) -> str:
 
 
 def _ridge_keys(scene: Scene) -> str:
-    return f"{physics_keys(scene)}, predict.ridge, predict.tolerance"
+    """A fold's ridge radius is the equilibrium's: its hinge keys count too (CLI audit: a sprung hinge's
+    0.06 mm radius under a 0.60 mm sheet was blamed on everything but predict.hinge_*)."""
+    hinge = ""
+    if scene.fold is not None:
+        hinge = ", predict.hinge" + (", predict.hinge_angle_deg, predict.hinge_stiffness"
+                                     if scene.predict.hinge == "sprung" else "")
+    return f"{physics_keys(scene)}{hinge}, predict.ridge, predict.tolerance"
 
 
 def _slice_keys(scene: Scene) -> str:
@@ -132,6 +138,13 @@ def run_ridge(scene: Scene, results: Mapping[str, Any]):
     fold, pred = results["geometry"], results["equilibrium"]
     if pred.kappa == 0.0:
         return None  # a flat sheet (lambda_par = lambda_perp) has no ridge to relax
+    if fold.thickness_mm >= 1.0 / pred.kappa:
+        # (the ridge models' own message named their arguments, thickness_mm and radius_mm, which a fold
+        # scene does not have: CLI audit)
+        raise ValueError(f"outputs.want: the fold's actuated sheet (t = {fold.thickness_mm:.4g} mm) is at least as "
+                         f"thick as its ridge radius 1/kappa = {1.0 / pred.kappa:.4g} mm, and every ridge model "
+                         f"needs t < 1/kappa: fewer or thinner layers, wider strips, another hinge, or no "
+                         f"\"ridge\" in outputs.want")
     result = relax_ridge(model=model, radius_mm=1.0 / pred.kappa, thickness_mm=fold.thickness_mm,
                          alpha=tuple(pred.alpha), flank_lengths_mm=tuple(fold.widths_mm),
                          tolerance=pc.tolerance, model_tolerance=pc.model_tolerance)

@@ -466,3 +466,22 @@ def test_a_failed_run_keeps_an_existing_folder_named_through_a_missing_one(capsy
     (tmp_path / "tiny.toml").write_text('name = "tiny"\n[fold]\nwidth_mm = 0.05\nlength_mm = 0.05\n')
     code, _, _ = run_cli(["run", "tiny.toml", "--out", "a/../b"], capsys)
     assert code == 2 and (tmp_path / "b").is_dir() and not (tmp_path / "a").exists()
+
+
+def test_a_fold_thicker_than_its_ridge_radius_names_the_fold_and_hinge_keys(capsys, tmp_path):
+    """CLI audit: a stiff sprung hinge's 0.06 mm ridge radius under a 0.60 mm sheet stopped the ridge stage
+    with the ridge models' own words (thickness_mm, radius_mm: keys a fold scene does not have), and the
+    keys checked left out the hinge's. Exit 2, no file; t and 1/kappa as the report gives them."""
+    scene = tmp_path / "s.toml"
+    body = ('name = "s"\n[fold]\ntype = "S-"\n[predict]\nhinge = "sprung"\nhinge_angle_deg = 30\n'
+            'hinge_stiffness = 1000\nridge = "thin"\n[outputs]\nwant = ["prediction"{more}]\n')
+    scene.write_text(body.format(more=""))
+    code, out, _ = run_cli(["run", str(scene), "--json", "--out", str(tmp_path / "a")], capsys)
+    report = json.loads(out)
+    assert code == 0 and report["prediction"]["ridge_radius_mm"] < report["fold"]["thickness_mm"]
+    assert any("at least as thick as the ridge radius" in w for w in report["warnings"])  # said, not only refused
+    scene.write_text(body.format(more=', "ridge"'))
+    code, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "b")], capsys)
+    assert code == 2 and "at least as thick as its ridge radius 1/kappa = 0.06" in err
+    assert "predict.hinge_stiffness" in err and "thickness_mm must be" not in err
+    assert not (tmp_path / "b").exists() or not any((tmp_path / "b").iterdir())
