@@ -334,8 +334,15 @@ def _material(table: dict) -> Material:
                          f"{' | '.join(repr(p) for p in PRESETS)} or both lambda_par and lambda_perp")
     ll = _check_number(table["lambda_par"], "material.lambda_par", {"gt": 0, "max": 100}, False)
     lp = _check_number(table["lambda_perp"], "material.lambda_perp", {"gt": 0, "max": 100}, False)
-    lt = table.get("lambda_thick", incompressible_thickness(ll, lp))
-    lt = _check_number(lt, "material.lambda_thick", {"gt": 0, "max": 100}, False)
+    if "lambda_thick" in table:
+        lt = _check_number(table["lambda_thick"], "material.lambda_thick", {"gt": 0, "max": 100}, False)
+    else:
+        # derived: a message naming lambda_thick alone pointed at a key the scene does not have (audit)
+        lt = incompressible_thickness(ll, lp)
+        if not lt <= 100:
+            raise SceneError(f"material.lambda_par and material.lambda_perp: the thickness stretch they imply, "
+                             f"lambda_thick = 1/(lambda_par*lambda_perp) = {lt:.4g}, must be <= 100 (larger "
+                             "stretches, or give material.lambda_thick)")
     return Material(lambda_par=ll, lambda_perp=lp, lambda_thick=lt, preset=None)
 
 

@@ -148,6 +148,17 @@ def test_custom_material_is_incompressible_by_default_and_equal_stretches_are_le
     assert math.isclose(s.material.lambda_thick, 1 / 0.64)
 
 
+def test_a_derived_thickness_stretch_out_of_range_names_the_keys_the_scene_has():
+    """Audit: lambda_par = 0.009, lambda_perp = 1 was refused as "material.lambda_thick must be <= 100",
+    a key the scene does not have; given, lambda_thick is still checked by its own name."""
+    with pytest.raises(SceneError, match=r"material\.lambda_par and material\.lambda_perp: .* = 111\.1, must be <= 100"):
+        scene_from_dict({"material": {"lambda_par": 0.009, "lambda_perp": 1.0}})
+    s = scene_from_dict({"material": {"lambda_par": 0.009, "lambda_perp": 1.0, "lambda_thick": 50.0}})
+    assert s.material.lambda_thick == 50.0
+    with pytest.raises(SceneError, match=r"material\.lambda_thick must be <= 100"):
+        scene_from_dict({"material": {"lambda_par": 0.5, "lambda_perp": 1.0, "lambda_thick": 101.0}})
+
+
 @pytest.mark.parametrize("scene", [
     default_scene(),
     scene_from_dict({"name": "a-", "fold": {"type": "A-", "straight_width_mm": 3}, "printer": {"profile": "marlin", "origin_mm": [50, 60]}}),
