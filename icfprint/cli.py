@@ -26,15 +26,16 @@ class _Parser(argparse.ArgumentParser):
         raise BadInput(f"{message} (see `{self.prog} --help`)")
 
 
-def _csv_list(kind: str, convert):
+def _csv_list(convert):
+    # (argparse names the option itself: "argument --only: ..."; naming it here too printed it twice)
     def parse(text: str):
         items = [t.strip() for t in text.split(",") if t.strip()]
         if not items:
-            raise argparse.ArgumentTypeError(f"{kind}: give a comma-separated list, got {text!r}")
+            raise argparse.ArgumentTypeError(f"give a comma-separated list, got {text!r}")
         try:
             return tuple(convert(t) for t in items)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{kind}: not a list of numbers: {text!r}") from None
+            raise argparse.ArgumentTypeError(f"not a list of numbers: {text!r}") from None
     return parse
 
 
@@ -55,7 +56,7 @@ def _parser() -> argparse.ArgumentParser:
         return c
 
     run = scene_cmd("run", "run every stage the scene's outputs need", optional_scene=True)
-    run.add_argument("--only", metavar="OUT[,OUT...]", type=_csv_list("--only", str),
+    run.add_argument("--only", metavar="OUT[,OUT...]", type=_csv_list(str),
                      help=f"replace the scene's [outputs] want; outputs: {', '.join(OUTPUTS)}")
     run.add_argument("--explain", action="store_true", help="print the stage plan without running it")
     run.add_argument("--print-config", action="store_true", help="print the fully resolved scene as TOML")
@@ -64,9 +65,9 @@ def _parser() -> argparse.ArgumentParser:
 
     cal = sub.add_parser("calibrate", help="calibration print: a grid of line samples (SI Fig S8)")
     cal.add_argument("scene", nargs="?", metavar="SCENE.toml")
-    cal.add_argument("--speeds", type=_csv_list("--speeds", float), metavar="MM_S,...")
-    cal.add_argument("--spacings", type=_csv_list("--spacings", float), metavar="MM,...")
-    cal.add_argument("--priming", type=_csv_list("--priming", float), metavar="S,...")
+    cal.add_argument("--speeds", type=_csv_list(float), metavar="MM_S,...")
+    cal.add_argument("--spacings", type=_csv_list(float), metavar="MM,...")
+    cal.add_argument("--priming", type=_csv_list(float), metavar="S,...")
     cal.add_argument("--printer", metavar="P", help="printer profile: its stock values, with the [printer] keys the scene sets")
     cal.add_argument("--out", metavar="DIR", default="gcode_out")
     cal.add_argument("--json", action="store_true", help="print the JSON report to stdout")

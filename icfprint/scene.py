@@ -427,7 +427,7 @@ def _check_shape(shape: ShapeConfig) -> None:
             hole = Polygon(ring)
             if not hole.is_valid or hole.area <= 0 or not outline.contains(hole):
                 raise SceneError(f"pattern.shape.holes_mm[{i}] must be a simple polygon of positive area "
-                                 "strictly inside points_mm")
+                                 "inside points_mm (touching its outline at most at points)")
 
 
 TOP_KEYS = ("name", "material", "fold", "pattern", "ridge", "predict", "slice", "printer",

@@ -69,7 +69,8 @@ def test_explain_with_json_prints_the_plan_as_json(capsys, tmp_path):
     (["frobnicate"], "invalid choice"),
     (["predict"], "the following arguments are required"),
     (["run", "nope.toml"], "cannot read scene nope.toml"),
-    (["calibrate", "--speeds", "2,x"], "--speeds: not a list of numbers"),
+    (["calibrate", "--speeds", "2,x"], "argument --speeds: not a list of numbers"),
+    (["run", "--only", ""], "argument --only: give a comma-separated list"),  # (named twice before: audit)
     (["calibrate", "--speeds", "-2"], "--speeds must be >= 0.01"),
     (["calibrate", "--printer", "prusa"], "--printer 'prusa' is not valid; choose one of: hyrel-30m, marlin"),
     (["check", "missing.gcode"], "cannot read G-code file missing.gcode"),
