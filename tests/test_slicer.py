@@ -233,6 +233,15 @@ def test_shape_smaller_than_a_line_width_gives_a_clear_error_or_one_path():
         assert tp.n_paths <= 1
 
 
+def test_a_long_shape_narrower_than_a_line_says_it_is_too_narrow():
+    """CLI audit: a 20 x 0.15 mm strip was refused as too small for 'its 3 mm^2', while its area is that
+    of fifteen 1 mm lines; what keeps every line out is its width under the 0.2 mm line's."""
+    from icfprint.slicer import ShapeTooSmall
+
+    with pytest.raises(ShapeTooSmall, match="nowhere as wide as a line"):
+        slice_field(D.uniform(shape=D.rect(size_mm=(20.0, 0.15)), angle_rad=0.0), SliceSettings())
+
+
 def test_nan_inside_a_pattern_is_a_clear_error():
     bad = D.DirectorRegion(polygon=D.rect(size_mm=(4.0, 2.0)),
                            angle=lambda x, y: np.where(x > 2.0, np.nan, 0.0), label="bad")

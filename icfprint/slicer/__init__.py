@@ -208,8 +208,10 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
             lines = fill_streamlines(grid, field.shape, progress=None, contour_whole_band=False,
                                      contour_reach_ratio=CONTOUR_REACH_RATIO, **fill)
     if not lines:
-        raise ShapeTooSmall(f"shape too small to slice: no path of line_width_mm = {s.line_width_mm} fits in "
-                            f"its {field.shape.area:.3g} mm^2")
+        # the area alone misled where the shape is long but narrower than a line (audit: a 20 x 0.15 mm strip)
+        where = (": the shape is nowhere as wide as a line (inset by half a line width, nothing is left)"
+                 if field.shape.buffer(-0.5 * s.line_width_mm).is_empty else f" in its {field.shape.area:.3g} mm^2")
+        raise ShapeTooSmall(f"shape too small to slice: no path of line_width_mm = {s.line_width_mm} fits{where}")
     # a join may come as close to other lines as a line lengthened to min_path (HARD_RATIO); at the
     # termination distance most joins between lines that stopped short of each other were refused
     lines = splice_facing_ends(lines, grid, field.shape, spacing=s.spacing_mm,
