@@ -66,6 +66,8 @@ class FoldConfig:
 class PatternConfig:
     kind: str = _f("arc_strip", choices=PATTERN_KINDS)
     angle_deg: float = _f(0.0, min=-360, max=360, doc="uniform only")
+    centre_mm: tuple[float, float] = _f((0.0, 0.0), min=-1000, max=1000,
+                                        doc="radial and azimuthal only: the defect's position")
     shape: ShapeConfig | None = _f(None)
     file: str | None = _f(None, doc="grid only: .npz file or Vector Slicer pattern folder")
     layers: int = _f(1, min=1, max=1000)
@@ -386,6 +388,8 @@ def _pattern(table: dict, base_dir: Path) -> PatternConfig:
         raise SceneError("pattern.shape is not used with kind = 'grid': the grid's mask is its shape")
     if pattern.kind != "uniform" and pattern.angle_deg != 0.0:
         raise SceneError(f"pattern.angle_deg is only used with kind = 'uniform', not {pattern.kind!r}")
+    if pattern.kind not in ("radial", "azimuthal") and tuple(pattern.centre_mm) != (0.0, 0.0):
+        raise SceneError(f"pattern.centre_mm is only used with kind = 'radial' or 'azimuthal', not {pattern.kind!r}")
     if pattern.kind in ("radial", "azimuthal", "uniform", "arc_strip") and pattern.shape is None:
         default = {"radial": ShapeConfig(kind="disk", radius_mm=5.0),
                    "azimuthal": ShapeConfig(kind="disk", radius_mm=5.0),

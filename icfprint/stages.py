@@ -115,8 +115,8 @@ def pattern_field(scene: Scene):
     if p.kind == "uniform":
         return d.uniform(shape=shape, angle_rad=math.radians(p.angle_deg))
     if p.kind == "radial":
-        return d.radial(shape=shape)
-    return d.azimuthal(shape=shape)
+        return d.radial(shape=shape, centre_mm=tuple(p.centre_mm))
+    return d.azimuthal(shape=shape, centre_mm=tuple(p.centre_mm))
 
 
 def run_equilibrium(scene: Scene, results: Mapping[str, Any]):

@@ -165,6 +165,7 @@ def test_a_derived_thickness_stretch_out_of_range_names_the_keys_the_scene_has()
     scene_from_dict({"pattern": {"kind": "uniform", "angle_deg": 30, "shape": {"kind": "polygon", "points_mm": [[0, 0], [4, 0], [0, 3]]}}}),
     scene_from_dict({"ridge": {"radius_mm": 2.0, "alpha_deg": [20.7, 20.7]}}),
     scene_from_dict({"material": {"lambda_par": 0.7, "lambda_perp": 1.2, "lambda_thick": 1.1}}),
+    scene_from_dict({"pattern": {"kind": "azimuthal", "centre_mm": [5, 2.5], "shape": {"kind": "rect", "size_mm": [10, 5]}}}),
 ])
 def test_print_config_round_trips(scene):
     text = dump_scene(scene)
@@ -327,3 +328,21 @@ def test_pattern_keys_the_kind_never_reads_are_refused():
     grid = Path(__file__).resolve().parents[1] / "patterns" / "vector_slicer_arc_strip"
     with pytest.raises(SceneError, match="pattern.shape is not used with kind = 'grid'"):
         scene_from_dict({"pattern": {"kind": "grid", "file": str(grid), "shape": {"kind": "disk", "radius_mm": 1}}})
+
+
+def test_a_radial_or_azimuthal_pattern_is_centred_where_centre_mm_says():
+    """A scene's rect has its corner at the origin, where the defect sat (a radial 10 mm square printed
+    a quarter fan from its corner): centre_mm moves it. The director is checked against atan2 about the
+    given centre; other kinds refuse the key, as they refuse angle_deg."""
+    from icfprint.stages import pattern_field
+
+    for kind, turn in (("radial", 0.0), ("azimuthal", 0.5 * math.pi)):
+        scene = scene_from_dict({"pattern": {"kind": kind, "centre_mm": [5.0, 4.0],
+                                             "shape": {"kind": "rect", "size_mm": [10.0, 8.0]}}})
+        field = pattern_field(scene)
+        x, y = np.array([6.0, 5.0, 2.0, 9.0]), np.array([4.0, 7.0, 1.0, 6.5])
+        expected = np.mod(np.arctan2(y - 4.0, x - 5.0) + turn + 0.5 * np.pi, np.pi) - 0.5 * np.pi
+        got = np.mod(np.asarray(field.angle(x, y)) + 0.5 * np.pi, np.pi) - 0.5 * np.pi
+        assert np.allclose(got, expected, atol=1e-12)
+    with pytest.raises(SceneError, match="pattern.centre_mm is only used with kind = 'radial' or 'azimuthal'"):
+        scene_from_dict({"pattern": {"kind": "uniform", "centre_mm": [1.0, 0.0]}})
