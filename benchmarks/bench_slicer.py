@@ -118,7 +118,7 @@ def end_caps_table(quick: bool):
 def outside_patterns() -> dict:
     """Patterns outside the bench's seven, of the kinds issue 6's check slices ("patterns outside the
     examples"): other arc strips and fold sizes, uniform fields at small angles to an edge and on an
-    L-shape, radial and azimuthal fields off their shape's centre."""
+    L-shape, radial and azimuthal fields off their shape's centre and on its corner."""
     l_shape = D.polygon(points_mm=[(0, 0), (8, 0), (8, 3), (3, 3), (3, 7), (0, 7)])
 
     def uniform(shape, deg):
@@ -133,6 +133,8 @@ def outside_patterns() -> dict:
         "radial, square 10x10, centre (0.3, -0.2)": lambda: D.radial(
             shape=D.rect(size_mm=(10.0, 10.0), corner_mm=(-5.0, -5.0)), centre_mm=(0.3, -0.2)),
         "azimuthal, disk r3, centre (0.4, 0.1)": lambda: D.azimuthal(shape=D.disk(radius_mm=3.0), centre_mm=(0.4, 0.1)),
+        # a scene's rect has its corner at the origin, where the defect sits unless centre_mm moves it
+        "radial, square 10x10 about its corner": lambda: D.radial(shape=D.rect(size_mm=(10.0, 10.0))),
         "fold S+ 5x12": lambda: fold("S+", length=12.0, width=5.0),
         "fold S- 4x10": lambda: fold("S-", length=10.0, width=4.0),
         "fold A- 5x12": lambda: fold("A-", length=12.0, width=5.0),
