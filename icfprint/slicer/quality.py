@@ -141,6 +141,50 @@ def _neighbour_directions(q0, q1, first, last):
     return prev, nxt
 
 
+def _covers(segments, idx, reach: int, origin, pixel_mm: float, size, round_ends: bool):
+    """(segment index, flat pixel index) of every pixel centre that segments ``idx`` cover, each tested in
+    the square of pixels ``reach`` either side of its middle (the band definitions: module docstring)."""
+    q0, q1, seg_width, d_prev, d_next, first, last = segments
+    nx, ny = size
+    d = np.arange(-reach, reach + 1)
+    di, dj = np.repeat(d, len(d)), np.tile(d, len(d))
+    a, b = q0[idx], q1[idx]
+    mid = 0.5 * (a + b)
+    ci = np.rint((mid[:, 0] - origin[0]) / pixel_mm).astype(np.int64)
+    cj = np.rint((mid[:, 1] - origin[1]) / pixel_mm).astype(np.int64)
+    pi = ci[:, None] + di[None, :]
+    pj = cj[:, None] + dj[None, :]
+    px = origin[0] + pi * pixel_mm
+    py = origin[1] + pj * pixel_mm
+    ab = b - a
+    ab2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    t = ((px - a[:, 0:1]) * ab[:, 0:1] + (py - a[:, 1:2]) * ab[:, 1:2]) / ab2[:, None]
+    tc = np.clip(t, 0.0, 1.0)
+    dx = px - (a[:, 0:1] + tc * ab[:, 0:1])
+    dy = py - (a[:, 1:2] + tc * ab[:, 1:2])
+    half = 0.5 * seg_width[idx, None]
+    hit = dx * dx + dy * dy <= half * half
+    # Beyond a segment's ends only the round join's sector counts: the part of the end disk that the
+    # neighbouring segment's rectangle does not reach (behind its start / past the previous end).
+    # Path ends are flat (first/last) unless round_ends keeps their whole half disc; collinear pieces
+    # add nothing.
+    beyond_end = t > 1.0
+    before_start = t < 0.0
+    dn, dp = d_next[idx], d_prev[idx]
+    past_next = (px - b[:, 0:1]) * dn[:, 0:1] + (py - b[:, 1:2]) * dn[:, 1:2] > 0.0
+    before_prev = (px - a[:, 0:1]) * dp[:, 0:1] + (py - a[:, 1:2]) * dp[:, 1:2] < 0.0
+    at_last, at_first = last[idx, None], first[idx, None]
+    if round_ends:
+        hit &= ~(beyond_end & ~at_last & past_next)
+        hit &= ~(before_start & ~at_first & before_prev)
+    else:
+        hit &= ~(beyond_end & (at_last | past_next))
+        hit &= ~(before_start & (at_first | before_prev))
+    hit &= (pi >= 0) & (pi < nx) & (pj >= 0) & (pj < ny)
+    s_idx, k_idx = np.nonzero(hit)
+    return idx[s_idx], (pi[s_idx, k_idx] * ny + pj[s_idx, k_idx]).astype(np.int64)
+
+
 def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, margin_mm: float | None = None,
           round_ends: bool = False) -> PaintedRaster:
     """Paint paths (ragged: points (N, 2), widths (N,), starts (P + 1,)) on a raster over the shape.
@@ -182,58 +226,33 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
         return PaintedRaster(origin=origin, pixel_mm=pixel_mm, inside=inside, passes=passes.reshape(nx, ny),
                              error_sum=error_sum.reshape(nx, ny), covers=covers.reshape(nx, ny))
     max_len = max(w_max, pixel_mm)
-    half_box = int(np.ceil((0.5 * max_len + 0.5 * w_max) / pixel_mm)) + 1
-    di, dj = np.meshgrid(np.arange(-half_box, half_box + 1), np.arange(-half_box, half_box + 1), indexing="ij")
-    di, dj = di.ravel(), dj.ravel()
-    stencil = len(di)
     inside_flat = inside.ravel()
     seg = _split_long(*_segments(points, widths, starts), max_len)
     q0, q1, seg_width, pid, first, last, direction = seg
     d_prev, d_next = _neighbour_directions(q0, q1, first, last)
-    # Chunks of segments, cut inside paths too (a 40 x 40 mm serpentine is one path of 80 000 segments:
-    # whole, its chunk took 3.4 GB). A chunk that continues a path paints the path's previous segment as
-    # well, only to tell whether a pass continues across the cut; that segment's covers are counted in
-    # its own chunk.
-    per_chunk = max(1, _CHUNK_COVERS // stencil)
-    for c0 in range(0, len(q0), per_chunk):
-        c1 = min(c0 + per_chunk, len(q0))
+    # Each segment's candidates: the square of pixels within half its length plus half its width of its
+    # middle (+ 1 for the rounding of the middle to a pixel), not the longest segment's and widest
+    # width's: variable-width streamlines have a vertex every quarter spacing and widths to 1.4 x, and
+    # one stencil for all made their raster 3-5 x slower than constant width's (a 100 mm disk's: 41 s).
+    reach = np.ceil((0.5 * np.linalg.norm(q1 - q0, axis=1) + 0.5 * seg_width) / pixel_mm).astype(np.int64) + 1
+    cost = np.cumsum((2 * reach + 1) ** 2)
+    # Chunks of about _CHUNK_COVERS candidates, cut inside paths too (a 40 x 40 mm serpentine is one path
+    # of 80 000 segments: whole, its chunk took 3.4 GB). A chunk that continues a path paints the path's
+    # previous segment as well, only to tell whether a pass continues across the cut; that segment's
+    # covers are counted in its own chunk.
+    bounds = [0]
+    while bounds[-1] < len(q0):
+        done = int(cost[bounds[-1] - 1]) if bounds[-1] > 0 else 0
+        bounds.append(max(bounds[-1] + 1, int(np.searchsorted(cost, done + _CHUNK_COVERS, side="right"))))
+    bounds[-1] = min(bounds[-1], len(q0))
+    segments = (q0, q1, seg_width, d_prev, d_next, first, last)
+    for c0, c1 in zip(bounds[:-1], bounds[1:]):
         lo = c0 - 1 if c0 > 0 and pid[c0 - 1] == pid[c0] else c0
-        a, b = q0[lo:c1], q1[lo:c1]
-        mid = 0.5 * (a + b)
-        ci = np.rint((mid[:, 0] - origin[0]) / pixel_mm).astype(np.int64)
-        cj = np.rint((mid[:, 1] - origin[1]) / pixel_mm).astype(np.int64)
-        pi = ci[:, None] + di[None, :]
-        pj = cj[:, None] + dj[None, :]
-        px = origin[0] + pi * pixel_mm
-        py = origin[1] + pj * pixel_mm
-        ab = b - a
-        ab2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-        t = ((px - a[:, 0:1]) * ab[:, 0:1] + (py - a[:, 1:2]) * ab[:, 1:2]) / ab2[:, None]
-        tc = np.clip(t, 0.0, 1.0)
-        dx = px - (a[:, 0:1] + tc * ab[:, 0:1])
-        dy = py - (a[:, 1:2] + tc * ab[:, 1:2])
-        half = 0.5 * seg_width[lo:c1, None]
-        hit = dx * dx + dy * dy <= half * half
-        # Beyond a segment's ends only the round join's sector counts: the part of the end disk that the
-        # neighbouring segment's rectangle does not reach (behind its start / past the previous end).
-        # Path ends are flat (first/last) unless round_ends keeps their whole half disc; collinear pieces
-        # add nothing.
-        beyond_end = t > 1.0
-        before_start = t < 0.0
-        dn, dp = d_next[lo:c1], d_prev[lo:c1]
-        past_next = (px - b[:, 0:1]) * dn[:, 0:1] + (py - b[:, 1:2]) * dn[:, 1:2] > 0.0
-        before_prev = (px - a[:, 0:1]) * dp[:, 0:1] + (py - a[:, 1:2]) * dp[:, 1:2] < 0.0
-        at_last, at_first = last[lo:c1, None], first[lo:c1, None]
-        if round_ends:
-            hit &= ~(beyond_end & ~at_last & past_next)
-            hit &= ~(before_start & ~at_first & before_prev)
-        else:
-            hit &= ~(beyond_end & (at_last | past_next))
-            hit &= ~(before_start & (at_first | before_prev))
-        hit &= (pi >= 0) & (pi < nx) & (pj >= 0) & (pj < ny)
-        s_idx, k_idx = np.nonzero(hit)
-        pix = (pi[s_idx, k_idx] * ny + pj[s_idx, k_idx]).astype(np.int64)
-        sg = s_idx + lo
+        chunk = np.arange(lo, c1)
+        parts = [_covers(segments, chunk[reach[chunk] == r], int(r), origin, pixel_mm, (nx, ny), round_ends)
+                 for r in np.unique(reach[chunk])]
+        sg = np.concatenate([part[0] for part in parts])
+        pix = np.concatenate([part[1] for part in parts])
         order = np.lexsort((sg, pix))
         pix, sg = pix[order], sg[order]
         new_pass = np.ones(len(pix), dtype=bool)
