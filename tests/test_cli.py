@@ -450,7 +450,8 @@ def test_a_run_that_fails_in_a_stage_leaves_no_folder_it_made(capsys, tmp_path):
 
 def test_the_progress_bar_moves_within_the_slice_stage(monkeypatch, tmp_path):
     """On a terminal the run's bar counted stages only, so a 15 s slice held it still; the slice stage
-    now reports its done fraction to the bar (STAGE_PROGRESS), rising, within 0-1."""
+    now reports its done fraction to the bar (STAGE_PROGRESS), rising, within 0-1: the slice to 0.5, the
+    quality raster after it (it stood still for the 12 s of a 100 mm shape's raster) to 1."""
     import icfprint.runner as runner
 
     seen = []
@@ -458,6 +459,7 @@ def test_the_progress_bar_moves_within_the_slice_stage(monkeypatch, tmp_path):
     scene = scene_from_dict({"name": "disk", "pattern": {"kind": "radial"}, "outputs": {"want": ["paths"]}})
     runner.run_scene(scene, out_dir=tmp_path, progress=True)
     assert len(seen) >= 3 and seen == sorted(seen) and 0.0 <= seen[0] and seen[-1] == 1.0
+    assert 0.5 in seen and any(0.5 < f < 1.0 for f in seen)  # the slice's end, the raster's chunks
 
 
 def test_a_failed_run_keeps_an_existing_folder_named_through_a_missing_one(capsys, tmp_path, monkeypatch):

@@ -446,21 +446,21 @@ def raster_line_width(toolpaths, line_width_mm: float | None = None) -> float:
 
 
 def layer_metrics(toolpaths, field, *, layer: int, line_width_mm: float | None = None,
-                  round_ends: bool = False) -> dict:
+                  round_ends: bool = False, progress=None) -> dict:
     """coverage, overlap, spill and angle_error_deg of ``layer``'s paths (``quality.raster_metrics``), on
-    pixels of ``raster_line_width / 9``; ``round_ends`` paints path ends as Vector Slicer does
-    (``quality.paint``)."""
+    pixels of ``raster_line_width / 9``; ``round_ends`` paints path ends as Vector Slicer does, and
+    ``progress(fraction)`` follows the painting (``quality.paint``)."""
     line_width_mm = raster_line_width(toolpaths, line_width_mm)
     sel = np.flatnonzero(toolpaths.layer == layer)
     starts = toolpaths.starts
     idx = np.concatenate([np.arange(starts[p], starts[p + 1]) for p in sel])
     sub_starts = np.concatenate([[0], np.cumsum(np.diff(starts)[sel])])
     raster = paint(toolpaths.points[idx], toolpaths.width_mm[idx], sub_starts, field.shape, field.angle,
-                   pixel_mm=line_width_mm / PIXELS_PER_LINE, round_ends=round_ends)
+                   pixel_mm=line_width_mm / PIXELS_PER_LINE, round_ends=round_ends, progress=progress)
     return raster_metrics(raster)
 
 
-def slice_quality(toolpaths, field, *, layer: int = 0, line_width_mm: float | None = None) -> dict:
+def slice_quality(toolpaths, field, *, layer: int = 0, line_width_mm: float | None = None, progress=None) -> dict:
     """The report's ``slice`` section: counts and lengths over all layers, raster metrics of ``layer``.
 
     Keys: layers, paths, paths_per_layer, printed_length_mm, travel_length_mm (within layers, between
@@ -469,7 +469,8 @@ def slice_quality(toolpaths, field, *, layer: int = 0, line_width_mm: float | No
     min_path_mm (shortest path printed); method (how ``layer``'s lines were laid out: "streamlines" or
     "radial fan", when sliced from a field); bend_budget_deg (the mean turn the constant-width bend was
     allowed on ``layer``, when it was bent: unset, ``bend_max_turn_deg`` follows the field).
-    The raster uses pixels of ``line_width_mm / 9`` (default: the median path width).
+    The raster uses pixels of ``line_width_mm / 9`` (default: the median path width); ``progress(fraction)``
+    follows its painting.
     """
     _check_field(field)
     n_layers = toolpaths.n_layers
@@ -485,7 +486,7 @@ def slice_quality(toolpaths, field, *, layer: int = 0, line_width_mm: float | No
         if toolpaths.layer[p] == toolpaths.layer[p + 1]:
             travel += float(np.linalg.norm(toolpaths.points[toolpaths.starts[p + 1]]
                                            - toolpaths.points[toolpaths.starts[p + 1] - 1]))
-    metrics = layer_metrics(toolpaths, field, layer=layer, line_width_mm=width)
+    metrics = layer_metrics(toolpaths, field, layer=layer, line_width_mm=width, progress=progress)
     budget = toolpaths.bend_budget_deg[layer] if toolpaths.bend_budget_deg else None
     bent = {} if budget is None else {"bend_budget_deg": float(budget)}
     if toolpaths.layer_methods:

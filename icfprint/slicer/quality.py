@@ -186,12 +186,13 @@ def _covers(segments, idx, reach: int, origin, pixel_mm: float, size, round_ends
 
 
 def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, margin_mm: float | None = None,
-          round_ends: bool = False) -> PaintedRaster:
+          round_ends: bool = False, progress=None) -> PaintedRaster:
     """Paint paths (ragged: points (N, 2), widths (N,), starts (P + 1,)) on a raster over the shape.
 
     ``angle_function(x, y)`` gives the target director angle (the field's ``angle``). Path ends are flat
     (the report's definition); ``round_ends`` adds a half disc of the end segment's width beyond each,
-    as Vector Slicer's own fill matrix does, to compare with its figures.
+    as Vector Slicer's own fill matrix does, to compare with its figures. ``progress(fraction)`` is
+    called after each chunk (a 100 mm shape's raster takes 12-15 s).
     """
     points = np.asarray(points, dtype=float)
     widths = np.asarray(widths, dtype=float)
@@ -281,6 +282,8 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
             err = np.abs(diff)
             err = np.where(np.isfinite(err), err, 0.0)
             error_sum[upix] += np.bincount(inv, weights=err, minlength=len(upix))
+        if progress is not None:
+            progress(c1 / len(q0))
     return PaintedRaster(origin=origin, pixel_mm=pixel_mm, inside=inside, passes=passes.reshape(nx, ny),
                          error_sum=error_sum.reshape(nx, ny), covers=covers.reshape(nx, ny))
 
