@@ -529,3 +529,34 @@ def test_a_fold_whose_blunting_spans_the_flank_is_not_reported_as_converged(fold
     strong = fold(0.03)
     r = relax_shell(kappa_g=strong.kappa_g, widths_mm=strong.widths_mm, thickness_mm=strong.thickness_mm)
     assert r.success, r.message
+
+
+def test_the_report_says_where_the_flanks_chords_are_far_from_the_cone_angles():
+    """Audit: a 2 mm S+ thermal fold's shell reported cone angles of 10.5 deg (opening 21, nearly closed)
+    while its relaxed flanks' chords stand at 71.8 deg (opening 144): blunting spans most of the flank.
+    The report now says so where a chord lies over CHORD_NOTE_DEG from its cone angle; the 6.5 mm fold
+    (15 deg apart) says nothing. The chords are measured here from the profile itself."""
+    import re
+
+    import dataclasses
+
+    from icfprint.folds import fold_template
+    from icfprint.materials import PRESETS
+    from icfprint.predict.hinge import CHORD_NOTE_DEG, predict_fold
+    from icfprint.scene import default_scene
+
+    config = dataclasses.replace(default_scene().predict, hinge="shell")
+    for width, noted in ((2.0, True), (6.5, False)):
+        fold = fold_template(fold_type="S+", width_mm=width, length_mm=16.0, material=PRESETS["thermal"], layers=4,
+                             layer_height_mm=0.1)
+        p = predict_fold(fold, config)
+        r = p.detail
+        mid = 0.5 * fold.widths_mm[0]
+        chord = math.degrees(math.atan2(np.interp(mid, r.s_mm, r.Z_mm) - np.interp(0.0, r.s_mm, r.Z_mm),
+                                        -(np.interp(mid, r.s_mm, r.R_mm) - np.interp(0.0, r.s_mm, r.R_mm))))
+        cone = math.degrees(r.alpha[0])
+        assert (abs(chord - cone) > CHORD_NOTE_DEG) == noted
+        notes = [w for w in p.warnings if "chords from the seam" in w]
+        assert len(notes) == int(noted)
+        if noted:
+            assert float(re.search(r"mid-flank \(([0-9.]+),", notes[0]).group(1)) == pytest.approx(chord, abs=0.05)

@@ -7,6 +7,7 @@ where its known error on the seam curvature is below ``model_tolerance``, the sh
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -120,11 +121,36 @@ def shell_prediction(fold, result) -> FoldPrediction:
         warnings.append(f"the fold closes on itself (turns = {turns:.2f}): self-contact is not modelled")
     if not result.success:
         warnings.append(f"shell relaxation failed: {result.message}")
-    elif result.bound_active:
-        warnings.append("a flank lies flat on the ridge plane in the shell solution (|kappa_g| Q >= 1)")
+    else:
+        if result.bound_active:
+            warnings.append("a flank lies flat on the ridge plane in the shell solution (|kappa_g| Q >= 1)")
+        chord_note = _chord_note(result)
+        if chord_note:
+            warnings.append(chord_note)
     profile = {"s_mm": np.asarray(result.s_mm), "R_mm": np.asarray(result.R_mm), "Z_mm": np.asarray(result.Z_mm)}
     return FoldPrediction(hinge="shell", kappa=kappa, alpha=tuple(section["alpha"]), section=section,
                           turns=float(turns), warnings=tuple(warnings), profile=profile, detail=result)
+
+
+# deg: how far a flank's chord (seam to mid-flank) may lie from its cone angle before the report says so.
+# Thin folds: 5-15 deg (blunting bends the flank near the seam); the bound's flat flanks 23-31 deg; a
+# 2 mm S+ thermal fold 61 deg (cone angles 10.5 deg, nearly closed; chords 71.8 deg), where blunting
+# spans most of the flank and the cone is never reached (audit)
+CHORD_NOTE_DEG = 45.0
+
+
+def _chord_note(result) -> str | None:
+    """A warning where the relaxed flanks' chords lie far from the cone angles of kappa = 1/Q, which the
+    report's alpha and opening angle are."""
+    off = [abs(math.degrees(math.remainder(c - a, 2.0 * math.pi))) for a, c in zip(result.alpha, result.alpha_chord)]
+    if max(off) <= CHORD_NOTE_DEG:
+        return None
+    chords = ", ".join(f"{math.degrees(c):.1f}" for c in result.alpha_chord)
+    cones = ", ".join(f"{math.degrees(a):.1f}" for a in result.alpha)
+    return (f"the relaxed flanks' chords from the seam to mid-flank ({chords} deg) lie up to {max(off):.0f} deg from "
+            f"the cone angles of kappa ({cones} deg), which alpha and the opening angle report: the ridge's "
+            "blunting spans much of the flank and the cone is not reached; a print shows the chords "
+            "(prediction.shell.alpha_chord_deg)")
 
 
 def fold_mesh(fold, prediction: FoldPrediction):
