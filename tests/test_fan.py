@@ -346,6 +346,25 @@ def test_no_ray_runs_along_an_edge_through_the_centre():
         assert slice_quality(tp, field, layer=layer)["spill"] < 0.016, layer
 
 
+@pytest.mark.parametrize("turn_deg", [0.0, 10.0, 30.0, 180.9375])
+@pytest.mark.parametrize("rays", [6, 14, 16, 448])
+def test_the_edge_turn_puts_both_edges_half_way_between_rays(turn_deg, rays):
+    """A square about the middle of its left edge, turned about that point: the edges through the centre
+    run at 90 + turn and 270 + turn deg, and every ray lies half a ray spacing from the nearer of them
+    (review: the first piece of the circle inside the shape starts at angle 0 where that points inside,
+    which was taken for an edge, and put rays on both edges)."""
+    from shapely import affinity
+
+    from icfprint.slicer.fan import edge_phase
+
+    square = affinity.rotate(shapely.box(0.0, 0.0, 10.0, 10.0), turn_deg, origin=(0.0, 5.0))
+    phase = edge_phase(square, (0.0, 5.0), rays, 0.2)
+    angles = 360.0 * (np.arange(rays) + phase) / rays
+    for edge in (90.0 + turn_deg, 270.0 + turn_deg):
+        gap = np.abs(np.mod(angles - edge + 180.0, 360.0) - 180.0).min()
+        assert gap == pytest.approx(180.0 / rays, abs=1e-9)
+
+
 def test_rays_that_miss_the_shape_are_skipped():
     """An L whose radial centre lies in its notch (inside the hull, outside the shape): the rays towards
     the notch miss the shape, and their empty intersections broke the radii's arrays (fuzz helper)."""

@@ -254,17 +254,25 @@ def edge_phase(shape, centre, rays: int, radius: float) -> float:
     the centre meet at a multiple of the angle between rays (a square's corner, a straight edge: N a
     multiple of 4) the other edge is too. The edges' directions are where the circle of ``radius`` about
     the centre leaves the shape."""
+    edges = edge_directions(shape, centre, radius)
+    if len(edges) == 0:
+        return 0.0
+    return float(np.mod(edges[0] * rays / (2.0 * np.pi) + 0.5, 1.0))
+
+
+def edge_directions(shape, centre, radius: float) -> np.ndarray:
+    """The directions (rad, from ``centre``) of the edges through it where it lies on the shape's edge
+    (else none): where the circle of ``radius`` about it crosses the edge of the part it lies on. (The
+    ends of the circle's pieces inside the shape are not all crossings: the circle's ring starts at
+    angle 0, so a piece through angle 0 came back cut there, review.)"""
     import shapely
 
     point = shapely.Point(centre)
-    if shape.boundary.distance(point) >= ON_SHAPE_MM:
-        return 0.0
-    arcs = point.buffer(radius, quad_segs=256).exterior.intersection(shape)
-    ends = shapely.get_coordinates(arcs)
-    if len(ends) == 0:
-        return 0.0
-    first = math.atan2(ends[0][1] - centre[1], ends[0][0] - centre[0])
-    return float(np.mod(first * rays / (2.0 * np.pi) + 0.5, 1.0))
+    parts = [g for g in getattr(shape, "geoms", [shape]) if g.boundary.distance(point) < ON_SHAPE_MM]
+    if not parts:
+        return np.zeros(0)
+    crossings = shapely.get_coordinates(point.buffer(radius, quad_segs=256).exterior.intersection(parts[0].boundary))
+    return np.arctan2(crossings[:, 1] - centre[1], crossings[:, 0] - centre[0])
 
 
 def wedge_share(shape, centre, width: float, *, sample_mm: float) -> float:
