@@ -466,6 +466,9 @@ def test_a_part_with_no_room_to_hop_over_its_top_is_refused_and_zero_hop_still_c
         travel_z = {round(b[2], 6) for cmd, a, b, p in moves(text) if cmd == "G0" and math.dist(a[:2], b[:2]) > 0}
         assert travel_z <= {0.1, 0.2, 0.3, 0.4}  # travels at the layer heights, never below the layer
         assert check_gcode(text, printer=dialect).ok
+    # an exact fit whose float sum lands a hair over (24 x 0.1 + 0.6 = 3.0000000000000004: review)
+    _, _, text = make("hyrel-30m", serpentine(n_lines=2, layers=24), max_z_mm=3.0, z_hop_mm=0.6)
+    assert max(b[2] for _, _, b, _ in moves(text)) == pytest.approx(3.0)
 
 
 def test_per_path_priming_reaches_each_path():

@@ -294,6 +294,11 @@ def plan_moves(toolpaths: Toolpaths, profile: PrinterProfile, *, line_width_mm: 
         width_range_mm=(float(width.min()), float(width.max())), start_mm=start)
 
 
+# mm: a layer stack and hop that reach max_z_mm exactly still fit: 24 layers of 0.1 mm and a 0.6 mm hop
+# sum to 3.0000000000000004 (review)
+Z_FIT_TOLERANCE_MM = 1e-9
+
+
 def _check_fits(xy: np.ndarray, z_path: np.ndarray, profile: PrinterProfile, origin) -> None:
     """The translated part lies on the bed and below max Z, or a ValueError says by how much it misses."""
     lo, hi = xy.min(axis=0), xy.max(axis=0)
@@ -314,7 +319,7 @@ def _check_fits(xy: np.ndarray, z_path: np.ndarray, profile: PrinterProfile, ori
         problems.append(("printer.max_z_mm", f"the top layer is at z = {z_path.max():.3f} mm, above "
                          f"printer.max_z_mm = {profile.max_z_mm:g} by {z_path.max() - profile.max_z_mm:.3f} mm "
                          "(fewer layers, a lower layer height or first layer, or a higher max_z_mm)"))
-    elif z_path.max() + profile.z_hop_mm > profile.max_z_mm:
+    elif z_path.max() + profile.z_hop_mm > profile.max_z_mm + Z_FIT_TOLERANCE_MM:
         # Cut to max_z_mm, the lifts over the top layers shrank to nothing, and the final travel home ran
         # at the top layer's height through the part (audit: 60 layers of 0.1 mm under max_z_mm = 6)
         problems.append(("printer.max_z_mm", f"the top layer is at z = {z_path.max():.3f} mm and travel lifts "
