@@ -601,8 +601,11 @@ def load_vector_slicer(folder, *, line_width_mm) -> DirectorField:
     mask = mask_values.astype(bool)
     if not mask.any():
         raise ValueError(f"{shape_path!r} has no pixel inside the pattern")
-    if not np.all(np.isfinite(theta[mask])):
-        raise ValueError(f"{sources[0]!r} has non-finite angles inside the shape")
+    # each file that holds a non-finite value inside the shape, named (arctan2 of an inf is finite, and a
+    # NaN in yField was blamed on xField: review)
+    for values, path in ([(theta, theta_path)] if len(sources) == 1 else [(xs, xs_path), (ys, ys_path)]):
+        if not np.all(np.isfinite(values[mask])):
+            raise ValueError(f"{path!r} has non-finite {'angles' if len(sources) == 1 else 'values'} inside the shape")
     if len(sources) == 2:
         # arctan2(0, 0) is 0: a zero vector, which has no direction, printed as a director along x
         # (audit: all-zero fields sliced without a word)

@@ -429,7 +429,10 @@ def _check_shape(shape: ShapeConfig) -> None:
                              f"({shapely.is_valid_reason(outline)}, area {outline.area:.3g} mm^2)")
         for i, ring in enumerate(shape.holes_mm):
             hole = Polygon(ring)
-            if not hole.is_valid or hole.area <= 0 or not outline.contains(hole):
+            # contains() also takes a hole along the outline's edge, which the geometry stage then refused
+            # as a self-intersecting polygon (review): the polygon with the hole must be valid too
+            if (not hole.is_valid or hole.area <= 0 or not outline.contains(hole)
+                    or not Polygon(shape.points_mm, [ring]).is_valid):
                 raise SceneError(f"pattern.shape.holes_mm[{i}] must be a simple polygon of positive area "
                                  "inside points_mm (touching its outline at most at points)")
 

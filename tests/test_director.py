@@ -375,6 +375,17 @@ def test_vector_slicer_xy_fields_with_a_zero_vector_inside_the_shape_are_refused
     assert f.angle(0.0, 0.04) == pytest.approx(math.pi / 4, abs=1e-9)
 
 
+@pytest.mark.parametrize("x, y, named", [("inf,1", "0,1", "xField.csv"), ("1,1", "0,nan", "yField.csv")])
+def test_vector_slicer_xy_fields_name_the_file_with_a_non_finite_value(tmp_path, x, y, named):
+    """Review: arctan2 of an inf is finite, so an inf in xField was accepted, and a NaN in yField was
+    blamed on xField."""
+    folder = _write_folder(tmp_path / "xy", [[1, 1], [1, 1]], None)
+    (folder / "xField.csv").write_text(f"{x}\n1,1\n")
+    (folder / "yField.csv").write_text(f"{y}\n0,0\n")
+    with pytest.raises(ValueError, match=rf"{named}' has non-finite values inside the shape"):
+        director.load_vector_slicer(folder, line_width_mm=0.2)
+
+
 def test_grid_fast_containment_agrees_with_the_pixel_polygon():
     """The mask lookup used for grid regions must cover exactly the closed union of pixel squares."""
     rng = np.random.default_rng(3)

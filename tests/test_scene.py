@@ -346,3 +346,15 @@ def test_a_radial_or_azimuthal_pattern_is_centred_where_centre_mm_says():
         assert np.allclose(got, expected, atol=1e-12)
     with pytest.raises(SceneError, match="pattern.centre_mm is only used with kind = 'radial' or 'azimuthal'"):
         scene_from_dict({"pattern": {"kind": "uniform", "centre_mm": [1.0, 0.0]}})
+
+
+def test_a_hole_along_the_outline_is_refused_when_the_scene_loads():
+    """Review: a hole sharing an edge with the outline passed the loader (contains() takes it) and the
+    geometry stage then refused a self-intersecting polygon; one touching the outline at a point is a
+    valid polygon and loads."""
+    square = [[0, 0], [10, 0], [10, 10], [0, 10]]
+    with pytest.raises(SceneError, match=r"pattern\.shape\.holes_mm\[0\] must be"):
+        scene_from_dict({"pattern": {"kind": "uniform", "shape": {"kind": "polygon", "points_mm": square,
+                                                                  "holes_mm": [[[0, 4], [2, 4], [2, 6], [0, 6]]]}}})
+    scene_from_dict({"pattern": {"kind": "uniform", "shape": {"kind": "polygon", "points_mm": square,
+                                                              "holes_mm": [[[0, 5], [2, 4], [2, 6]]]}}})
