@@ -183,7 +183,8 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
     def share(lo, hi):  # the stage's bar from lo to hi while one part runs
         return None if stage_progress is None else (lambda f: stage_progress(lo + (hi - lo) * float(f)))
 
-    # the quality rasters take about as long as the slice on large shapes (100 mm radial: 12 s each)
+    # the quality rasters take about as long as the slice on large shapes (100 mm radial: 12 s each);
+    # with alternate_offset the odd layers are measured too
     two = settings.layers > 1 and scene.slice.alternate_offset
     start = time.perf_counter()
     toolpaths = slice_field(field, settings, progress=share(0.0, 0.5))
@@ -191,7 +192,7 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
     quality = dict(slice_quality(toolpaths, field, line_width_mm=scene.slice.line_width_mm,
                                  progress=share(0.5, 0.75 if two else 1.0)))
     notes = []
-    if toolpaths.n_layers > 1 and scene.slice.alternate_offset:
+    if two:
         # the odd layers differ from layer 0 (offset by half a spacing) unless the shape had no room
         odd = slice_quality(toolpaths, field, layer=1, line_width_mm=scene.slice.line_width_mm,
                             progress=share(0.75, 1.0))
