@@ -159,6 +159,19 @@ CASES = {
                      "shape": {"kind": "disk", "radius_mm": 2.5}},
          "slice": {"variable_width": True}, "printer": {"profile": "marlin"}},
         Point(0.0, 0.0).buffer(2.5, quad_segs=64), lambda x, y: np.arctan2(y, x)),
+    # a radial rect about its corner (a scene's rect has its corner at the origin), variable width: a fan
+    # turned to keep its rays off the two sides, the offset layer's rays on them left out
+    "radial_corner_marlin_variable": (
+        {"pattern": {"kind": "radial", "layers": 2, "layer_height_mm": 0.1,
+                     "shape": {"kind": "rect", "size_mm": [4.0, 4.0]}},
+         "slice": {"variable_width": True}, "printer": {"profile": "marlin"}},
+        shapely.box(0.0, 0.0, 4.0, 4.0), lambda x, y: np.arctan2(y, x)),
+    # the same rect with the defect moved to its middle by [pattern] centre_mm, constant width, Hyrel
+    "radial_centred_hyrel": (
+        {"pattern": {"kind": "radial", "layers": 1, "layer_height_mm": 0.1, "centre_mm": [2.0, 2.0],
+                     "shape": {"kind": "rect", "size_mm": [4.0, 4.0]}},
+         "printer": {"profile": "hyrel-30m"}},
+        shapely.box(0.0, 0.0, 4.0, 4.0), lambda x, y: np.arctan2(y - 2.0, x - 2.0)),
     # an arc strip psi = arccos(2y/w - 1) / 2 (S22), Marlin, variable width (the width read back from E)
     "arc_marlin_variable": (
         {"pattern": {"kind": "arc_strip", "layers": 1, "layer_height_mm": 0.1,
@@ -176,7 +189,8 @@ def _write_scene(path, name, body) -> None:
 
 
 @pytest.mark.parametrize("name, layer", [(name, 0) for name in sorted(CASES)]
-                         + [("uniform_l_marlin", 1), ("radial_hyrel", 1), ("radial_marlin_variable", 1)])
+                         + [("uniform_l_marlin", 1), ("radial_hyrel", 1), ("radial_marlin_variable", 1),
+                            ("radial_corner_marlin_variable", 1)])
 def test_gcode_read_back_prints_what_the_report_says(tmp_path, name, layer):
     """Layer 0 against the report's slice section; layer 1 (re-sliced half a spacing over) against its
     ``offset_layer`` (on Marlin its widths read back with the layer height above layer 0)."""
