@@ -483,12 +483,18 @@ def run_preview(scene: Scene, results: Mapping[str, Any]) -> bytes:
     return figure_png(preview_figure(scene, results))
 
 
+PATHS_DPI = 200
+
+
 def run_paths_plot(scene: Scene, results: Mapping[str, Any]) -> bytes:
     from .plot import figure_png
     from .plot.paths import paths_figure
 
+    # at 200 dpi a 0.2 mm line of a 10 mm part is about 9 px wide: single lines can be followed (110 dpi:
+    # 5 px, visual review)
     return figure_png(paths_figure(results["slice"]["toolpaths"], director_field(results["geometry"]),
-                                   layer=scene.outputs.paths_layer, colour_by=scene.outputs.paths_colour))
+                                   layer=scene.outputs.paths_layer, colour_by=scene.outputs.paths_colour),
+                      dpi=PATHS_DPI)
 
 
 def run_mesh_export(scene: Scene, results: Mapping[str, Any]):

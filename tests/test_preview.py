@@ -57,7 +57,7 @@ def test_preview_builds_renders_and_is_annotated(s_plus):
     assert "x (mm)" in text and "y (mm)" in text and "z (mm)" in text
     # the colour bar is in degrees over one period of the line field
     bar = fig.axes[1]
-    assert "deg" in bar.get_title() and bar.get_ylim() == pytest.approx((-90, 90))
+    assert "deg" in bar.get_ylabel() and bar.get_ylim() == pytest.approx((-90, 90))
     assert fig.axes[0].get_aspect() == 1.0  # equal aspect of the flat pattern
 
 
@@ -189,3 +189,62 @@ def test_paths_png_draws_the_layer_and_colouring_the_scene_asks_for(monkeypatch,
     assert main(["run", str(scene), "--out", str(tmp_path)]) == 0
     assert seen == {"layer": 1, "colour_by": "angle", "n_layers": 2}
     assert (tmp_path / "two_paths.png").read_bytes().startswith(b"\x89PNG")
+
+
+def test_the_paths_picture_draws_each_bead_as_wide_as_it_prints():
+    """Visual review: every path was drawn at the median width, so a variable-width fan showed gaps
+    where the report measured 99.5 % coverage. Each segment's drawn width (points) over its printed width
+    (mm) is now one scale, the axes' points per mm (checked from the drawn axes, independently of the
+    plotter's own arithmetic); the title says the layer of how many and how it was laid out, travel is
+    drawn red and dashed over the beads, and a saturated error scale has an arrow."""
+    from icfprint.plot.paths import paths_figure
+    from icfprint.slicer import SliceSettings, slice_field
+    from icfprint.toolpaths import printed_segment_width
+
+    field = director.radial(shape=director.rect(size_mm=(6.0, 6.0)))
+    tp = slice_field(field, SliceSettings(variable_width=True, layers=2))
+    fig = paths_figure(tp, field, layer=0)
+    ax = fig.axes[0]
+    beads = next(c for c in ax.collections if isinstance(c, LineCollection) and c.get_array() is not None)
+    sel = [p for p in range(tp.n_paths) if tp.layer[p] == 0]
+    printed = np.concatenate([printed_segment_width(tp.width_mm[tp.starts[p]:tp.starts[p + 1] - 1],
+                                                    tp.width_mm[tp.starts[p] + 1:tp.starts[p + 1]]) for p in sel])
+    drawn = np.asarray(beads.get_linewidths())
+    fig.draw_without_rendering()
+    x0, x1 = ax.get_xlim()
+    scale = ax.get_window_extent().width / (x1 - x0) * 72.0 / fig.dpi
+    assert printed.max() / printed.min() > 1.5  # the widths do vary
+    assert np.allclose(drawn, np.maximum(0.3, printed * scale), rtol=1e-6)
+    title = ax.get_title()
+    assert "layer 0 of 2" in title and "radial fan" in title and "variable width" in title
+    travel = [c for c in ax.collections if isinstance(c, LineCollection) and c.get_array() is None
+              and c.get_linestyle()[0][1] is not None and c.get_zorder() > beads.get_zorder()]
+    assert travel and np.allclose(travel[0].get_colors()[0][:3], (0.839, 0.153, 0.157), atol=1e-3)
+
+
+def test_the_fold_preview_shows_the_runs_warnings_and_the_shells_chords(monkeypatch, tmp_path):
+    """Visual review: the S13 accuracy note, the shell's chord note and the closing-ring warning were in
+    the report only; the preview's title block now lists each (to its first colon), with the chords and
+    the scene's name and material."""
+    import icfprint.plot.preview as preview_module
+    from icfprint.runner import run_scene
+    from icfprint.scene import scene_from_dict
+
+    captured = {}
+    real = preview_module.preview_figure
+
+    def spy(*args, **kwargs):
+        fig = real(*args, **kwargs)
+        captured["text"] = captured.get("text", "") + all_text(fig)
+        return fig
+
+    monkeypatch.setattr(preview_module, "preview_figure", spy)
+    scene = scene_from_dict({"name": "s2", "fold": {"type": "S+", "width_mm": 2.0},
+                             "predict": {"hinge": "shell"}, "outputs": {"want": ["prediction", "preview"]}})
+    result = run_scene(scene, out_dir=tmp_path)
+    text = captured["text"]
+    chords = result.report["prediction"]["shell"]["alpha_chord_deg"]
+    assert "chords seam→mid-flank: " + ", ".join(f"{c:.1f}°" for c in chords) in text
+    assert "! the fold closes on itself (turns = " in text
+    assert "! the relaxed flanks' chords from the seam to mid-flank" in text
+    assert "s2: thermal" in text

@@ -9,15 +9,25 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
 from ..scene import PATHS_COLOURS
+from ..toolpaths import printed_segment_width
 from . import plan_view
+
+# Travel moves: drawn over the paths, thick and red enough to tell from them (visual review: 0.6 pt grey
+# dashes read as faint hairlines at the picture's size)
+TRAVEL_STYLE = dict(colors="#d62728", linewidths=1.0, linestyles=(0, (3.0, 2.0)), zorder=3)
+# Beads: flat ends as printed; not antialiased, since abutting antialiased segments left pale hairlines
+# across every joint, which read as lines across the print direction (visual review)
+BEAD_STYLE = dict(capstyle="butt", antialiased=False)
+CENTRE_LINE_STYLE = dict(colors="white", linewidths=0.3, alpha=0.6, zorder=2)
 
 
 def paths_figure(toolpaths, field, *, layer: int = 0, colour_by: str = "error", size_in: float = 7.0) -> Figure:
     """Figure of one layer of ``toolpaths`` over ``field``'s shape, in mm with equal aspect.
 
     ``colour_by="error"`` colours each segment by its angle to the target director (deg, 0..90);
-    ``"angle"`` by the printed direction (deg, -90..90, cyclic colour map). Travel moves between
-    consecutive paths of the layer are dashed grey.
+    ``"angle"`` by the printed direction (deg, -90..90, cyclic colour map). Each segment is drawn as wide
+    as it prints (``toolpaths.printed_segment_width``, to the figure's scale), each path's centre line
+    thin over it; travel moves between consecutive paths of the layer are dashed red.
     """
     if colour_by not in PATHS_COLOURS:
         raise ValueError(f"colour_by must be one of {PATHS_COLOURS}, got {colour_by!r}")
@@ -34,13 +44,15 @@ def paths_figure(toolpaths, field, *, layer: int = 0, colour_by: str = "error", 
             xy = np.asarray(ring.coords)
             ax.plot(xy[:, 0], xy[:, 1], color="black", lw=0.8)
     selected = np.flatnonzero(layers == layer)
-    segments, values, travel = [], [], []
+    segments, values, travel, widths = [], [], [], []
     seg_offsets = np.concatenate([[0], np.cumsum(np.diff(toolpaths.starts) - 1)])
     previous_end = None
     for p in selected:
         path = toolpaths.path(p)
         segs = np.stack([path[:-1], path[1:]], axis=1)
         segments.append(segs)
+        w = toolpaths.width_mm[toolpaths.starts[p]:toolpaths.starts[p + 1]]
+        widths.append(printed_segment_width(w[:-1], w[1:]))
         if colour_by == "error":
             values.append(np.degrees(toolpaths.director_error_rad[seg_offsets[p]:seg_offsets[p + 1]]))
         else:
@@ -50,31 +62,45 @@ def paths_figure(toolpaths, field, *, layer: int = 0, colour_by: str = "error", 
         if previous_end is not None:
             travel.append(np.stack([previous_end, path[0]]))
         previous_end = path[-1]
-    width_pt = _line_width_points(fig, ax, float(np.median(toolpaths.width_mm)) if toolpaths.n_paths else 0.2,
-                                  (xmin, xmax), size_in)
+    extend = "neither"
+    coll = None
     if segments:
         segs = np.concatenate(segments)
         vals = np.concatenate(values)
+        # each segment as wide as it prints (visual review: at variable width, one width for all drew the
+        # fan's rays with gaps between them where the report measured 99.5 % coverage)
         if colour_by == "error":
-            coll = LineCollection(segs, cmap="viridis", linewidths=width_pt, capstyle="butt")
-            coll.set_clim(0.0, max(10.0, float(np.percentile(vals, 99.5)) if vals.size else 10.0))
+            top = max(10.0, float(np.percentile(vals, 99.5)) if vals.size else 10.0)
+            coll = LineCollection(segs, cmap="viridis", **BEAD_STYLE)
+            coll.set_clim(0.0, top)
+            extend = "max" if vals.size and vals.max() > top else "neither"  # the scale saturates: say so
             label = "angle to director (deg)"
         else:
-            coll = LineCollection(segs, cmap="twilight", linewidths=width_pt, capstyle="butt")
+            coll = LineCollection(segs, cmap="twilight", **BEAD_STYLE)
             coll.set_clim(-90.0, 90.0)
             label = "printed direction (deg)"
         coll.set_array(vals)
         ax.add_collection(coll)
-        fig.colorbar(coll, ax=ax, label=label, shrink=0.8)
+        # each path's centre line, thin, over the beads: where they abut the paths still read apart
+        ax.add_collection(LineCollection([toolpaths.path(p) for p in selected], **CENTRE_LINE_STYLE))
+        fig.colorbar(coll, ax=ax, label=label, shrink=0.8, extend=extend)
     if travel:
-        ax.add_collection(LineCollection(np.asarray(travel), colors="0.45", linewidths=0.6, linestyles="--"))
-    plan_view(ax, (xmin, ymin, xmax, ymax), f"{getattr(field, 'name', 'pattern')}: layer {layer}, "
-                                            f"{len(selected)} paths")
+        ax.add_collection(LineCollection(np.asarray(travel), **TRAVEL_STYLE))
+    plan_view(ax, (xmin, ymin, xmax, ymax), _title(toolpaths, field, layer, len(selected)))
+    if coll is not None:
+        # the widths in points at the drawn scale, known once the layout (colour bar, equal aspect) is done
+        fig.draw_without_rendering()
+        x0, x1 = ax.get_xlim()
+        points_per_mm = ax.get_window_extent().width / (x1 - x0) * 72.0 / fig.dpi
+        coll.set_linewidths(np.maximum(0.3, np.concatenate(widths) * points_per_mm))
     return fig
 
 
-def _line_width_points(fig, ax, width_mm: float, xlim, size_in: float) -> float:
-    """Approximate plotted line width (points) that matches the printed width in mm at this scale."""
-    span = max(xlim[1] - xlim[0], 1e-9) * 1.1
-    axes_width_in = 0.7 * size_in
-    return max(0.3, width_mm / span * axes_width_in * 72.0 * 0.9)
+def _title(toolpaths, field, layer: int, paths: int) -> str:
+    """Name, layer k of N, paths, how the layer was laid out and whether the width varies."""
+    method = toolpaths.layer_methods[layer] if toolpaths.layer_methods else None
+    width = np.asarray(toolpaths.width_mm)
+    varies = width.size and float(width.max() - width.min()) > 1e-9 * float(width.max())
+    details = ", ".join(x for x in (method, "variable width" if varies else None, "travel dashed red") if x)
+    return f"{getattr(field, 'name', 'pattern')}: layer {layer} of {toolpaths.n_layers}, {paths} paths\n{details}"
+

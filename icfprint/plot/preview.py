@@ -93,10 +93,12 @@ def _draw_pattern(fig, ax, fold_or_field) -> None:
                     bbox=dict(boxstyle="round,pad=0.15", facecolor="white", edgecolor="none", alpha=0.8))
         title = f"flat pattern: {fold_or_field.fold_type} fold, director n ≡ −n"
     else:
-        title = f"flat pattern: {getattr(field, 'name', 'director field')}, director n ≡ −n"
+        # (visual review: the scene comments say these actuate into cones; say why no shape is drawn)
+        title = (f"flat pattern: {getattr(field, 'name', 'director field')}, director n ≡ −n\n"
+                 "no actuated shape: the predictor models the fold templates")
     plan_view(ax, field.bounds, title)
-    bar = fig.colorbar(lines, ax=ax, shrink=0.8, pad=0.02)
-    bar.ax.set_title("ψ (deg)", fontsize=9)
+    # the label beside the bar, not over it, where it ran into the plot's border (visual review)
+    bar = fig.colorbar(lines, ax=ax, shrink=0.8, pad=0.03, label="director angle ψ (deg)")
     bar.set_ticks([-90, -45, 0, 45, 90])
 
 
@@ -122,7 +124,7 @@ def _annotation(prediction: Mapping) -> str:
     kappa = float(prediction.get("kappa", 0.0))
     a1, a2 = (float(a) for a in prediction.get("alpha", (math.pi / 2, math.pi / 2)))
     opening = float(prediction.get("opening_angle", a1 + a2))
-    lines = []
+    lines = [prediction["material"]] if prediction.get("material") else []
     if kappa > 0:
         lines.append(f"κ = {kappa:.4g} /mm   (R = {1.0 / kappa:.3g} mm)")
     else:
@@ -139,7 +141,30 @@ def _annotation(prediction: Mapping) -> str:
         lines.append(f"hinge: {hinge}, flank: {prediction.get('flank', '?')}")
     if prediction.get("bound_active"):
         lines.append("bound κ = max|κg| active: a flank folds flat")
+    chords = (prediction.get("shell") or {}).get("alpha_chord_deg")
+    if chords is not None:  # what a print shows where blunting spans the flank (the shell's chord note)
+        lines.append("chords seam→mid-flank: " + ", ".join(f"{float(c):.1f}°" for c in chords))
+    for warning in prediction.get("warnings", ()):
+        lines.extend(_short_warning(warning))
     return "\n".join(lines)
+
+
+WARNING_WIDTH = 58  # characters per line of a warning in the title block (monospace, 9 pt, one panel)
+WARNING_LINES = 3
+
+
+def _short_warning(text: str) -> list[str]:
+    """A report warning for the title block: up to its first colon or semicolon (the rest is the report's
+    detail), wrapped to ``WARNING_WIDTH``, at most ``WARNING_LINES`` lines, marked "!" (visual review:
+    the S13 accuracy, chord and closing-ring warnings were in the report only)."""
+    import textwrap
+
+    head = text.split(":")[0].split(";")[0].strip()
+    wrapped = textwrap.wrap(head, WARNING_WIDTH - 2) or [""]
+    if len(wrapped) > WARNING_LINES:
+        wrapped = wrapped[:WARNING_LINES]
+        wrapped[-1] = wrapped[-1][:WARNING_WIDTH - 4] + " …"
+    return ["! " + wrapped[0]] + ["  " + line for line in wrapped[1:]]
 
 
 def _draw_fold(ax, mesh, prediction: Mapping) -> None:
@@ -295,6 +320,11 @@ def preview_from_results(scene, results: Mapping) -> Figure:
     if prediction is not None:
         if hasattr(prediction, "turns"):
             section["turns"] = float(prediction.turns)
+        section["warnings"] = tuple(getattr(prediction, "warnings", ()))
+        material = getattr(scene, "material", None)
+        if material is not None:  # which print this is: thermal and swelling previews differ only in numbers
+            section["material"] = (f"{scene.name}: {material.preset or 'custom'}, lambda_par {material.lambda_par:g}, "
+                                   f"lambda_perp {material.lambda_perp:g}")
     ridge_profile = None
     ridge = results.get("ridge")
     alpha = section.get("alpha") if section else None
