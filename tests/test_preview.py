@@ -248,3 +248,29 @@ def test_the_fold_preview_shows_the_runs_warnings_and_the_shells_chords(monkeypa
     assert "! the fold closes on itself (turns = " in text
     assert "! the relaxed flanks' chords from the seam to mid-flank" in text
     assert "s2: thermal" in text
+
+
+def test_the_two_flanks_are_drawn_in_two_colours():
+    """Visual review: an A+ fold's 16 deg cone, seen nearly edge-on, read as part of its 90 deg band. The
+    3D faces take their flank's colour from the sign of their vertices' distance from the seam (the
+    mesh's meridian coordinate): both colours are drawn, about half the faces each (the two 6.5 mm flanks
+    have as many grid cells)."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from icfprint.plot.preview import FLANK_COLOURS
+
+    fold = folds.fold_template(fold_type="A+", width_mm=6.5, length_mm=16.0, material=materials.PRESETS["thermal"],
+                               layers=4, layer_height_mm=0.1)
+    eq, pred = predicted(fold)
+    mesh = shape.fold_mesh(kappa=eq.kappa, kappa_g=fold.kappa_g, widths_mm=fold.widths_mm,
+                           seam_length_mm=fold.seam_length_mm)
+    fig = preview_figure(fold, pred, mesh)
+    faces = next(c for ax in fig.axes for c in ax.collections if isinstance(c, Poly3DCollection))
+    rgb = np.asarray(faces.get_facecolor())[:, :3]
+    # undo the shading: each face colour is a positive multiple of its flank's base colour
+    hue = rgb / np.linalg.norm(rgb, axis=1, keepdims=True)
+    bases = [c / np.linalg.norm(c) for c in FLANK_COLOURS]
+    which = np.argmax(np.stack([hue @ b for b in bases], axis=1), axis=1)
+    share_1 = float(np.mean(which == 0))
+    assert 0.3 < share_1 < 0.7 and set(np.unique(which)) == {0, 1}
+    assert "flank 1 orange, flank 2 blue" in all_text(fig)

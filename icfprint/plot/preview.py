@@ -103,12 +103,15 @@ def _draw_pattern(fig, ax, fold_or_field) -> None:
 
 
 def _mesh_arrays(mesh):
-    """Vertices and faces to draw. A structured FoldMesh above _MAX_FACES_3D is thinned by taking every
-    k-th grid line (dropping faces instead would punch holes in the surface); other meshes are drawn whole."""
+    """Vertices, faces and each vertex's signed distance from the seam (> 0 flank 1; None where the mesh
+    does not say) to draw. A structured FoldMesh above _MAX_FACES_3D is thinned by taking every k-th grid
+    line (dropping faces instead would punch holes in the surface); other meshes are drawn whole."""
     if mesh is None:
-        return None, None
+        return None, None, None
     vertices = np.asarray(getattr(mesh, "vertices"), dtype=float)
     faces = np.asarray(getattr(mesh, "faces"), dtype=np.int64)
+    meridian = getattr(mesh, "meridian_coordinate_mm", None)
+    meridian = None if meridian is None else np.asarray(meridian, dtype=float)
     grid_shape = getattr(mesh, "grid_shape", None)
     if grid_shape is not None and len(faces) > _MAX_FACES_3D:
         n_u, n_s = grid_shape
@@ -116,8 +119,15 @@ def _mesh_arrays(mesh):
         keep_u = np.unique(np.r_[np.arange(0, n_u, k), n_u - 1])
         keep_s = np.unique(np.r_[np.arange(0, n_s, k), n_s - 1, mesh.seam_vertices[:1] % n_s])
         vertices = vertices.reshape(n_u, n_s, 3)[np.ix_(keep_u, keep_s)].reshape(-1, 3)
+        if meridian is not None:
+            meridian = meridian.reshape(n_u, n_s)[np.ix_(keep_u, keep_s)].ravel()
         faces = grid_faces(len(keep_u), len(keep_s))
-    return vertices, faces
+    return vertices, faces, meridian
+
+
+# Flank colours of the 3D fold: flank 1 orange, flank 2 blue, so that a flank seen edge-on is still told
+# from the other (visual review: an A+ fold's 16 deg cone read as part of its 90 deg band)
+FLANK_COLOURS = (np.array([0.95, 0.55, 0.25]), np.array([0.30, 0.55, 0.90]))
 
 
 def _annotation(prediction: Mapping) -> str:
@@ -141,6 +151,8 @@ def _annotation(prediction: Mapping) -> str:
         lines.append(f"hinge: {hinge}, flank: {prediction.get('flank', '?')}")
     if prediction.get("bound_active"):
         lines.append("bound κ = max|κg| active: a flank folds flat")
+    if kappa > 0:
+        lines.append("flank 1 orange, flank 2 blue")
     chords = (prediction.get("shell") or {}).get("alpha_chord_deg")
     if chords is not None:  # what a print shows where blunting spans the flank (the shell's chord note)
         lines.append("chords seam→mid-flank: " + ", ".join(f"{float(c):.1f}°" for c in chords))
@@ -171,7 +183,7 @@ def _draw_fold(ax, mesh, prediction: Mapping) -> None:
     # The axis of revolution (y in shape.py's frame) points up: the fold stands like a crown. Must come
     # before set_box_aspect, which is interpreted in the vertical-axis order current at the call.
     ax.view_init(elev=22, azim=-55, vertical_axis="y")
-    vertices, faces = _mesh_arrays(mesh)
+    vertices, faces, meridian = _mesh_arrays(mesh)
     if vertices is None or len(faces) == 0:
         ax.text2D(0.5, 0.5, "no mesh", transform=ax.transAxes, ha="center")
     else:
@@ -182,7 +194,9 @@ def _draw_fold(ax, mesh, prediction: Mapping) -> None:
         # simple Lambert shading from a fixed light, two-sided (the sheet has no inside)
         light = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
         shade = 0.35 + 0.65 * np.abs(normals @ light)
-        base = np.array([0.95, 0.55, 0.25])
+        base = np.broadcast_to(FLANK_COLOURS[0], (len(faces), 3))
+        if meridian is not None:  # a face's flank: the sign of its vertices' mean distance from the seam
+            base = np.where((meridian[faces].mean(axis=1) < 0.0)[:, None], FLANK_COLOURS[1], FLANK_COLOURS[0])
         colours = np.clip(shade[:, None] * base, 0, 1)
         ax.add_collection3d(Poly3DCollection(tri, facecolors=colours, edgecolors="none", linewidths=0))
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
