@@ -274,3 +274,28 @@ def test_the_two_flanks_are_drawn_in_two_colours():
     share_1 = float(np.mean(which == 0))
     assert 0.3 < share_1 < 0.7 and set(np.unique(which)) == {0, 1}
     assert "flank 1 orange, flank 2 blue" in all_text(fig)
+
+
+def test_the_seam_is_solid_on_the_near_half_and_dashed_on_the_far_half():
+    """Visual review: the seam was drawn solid all round, over the near flank, so the back of an S+
+    fold's 227 deg seam closed the ring in the picture. Every seam point is drawn, the near half solid and
+    the far half dashed; nearness is read from the axes' own projection of the points (its depth grows
+    towards the viewer: checked by eye on the S+ preview, where the other sign drew the back half solid)."""
+    from mpl_toolkits.mplot3d import proj3d
+
+    s_plus = folds.fold_template(fold_type="S+", width_mm=6.5, length_mm=16.0, material=materials.PRESETS["thermal"],
+                                 layers=4, layer_height_mm=0.1)
+    eq, pred = predicted(s_plus)
+    mesh = shape.fold_mesh_from_equilibrium(eq, s_plus.seam_length_mm)
+    fig = preview_figure(s_plus, pred, mesh)
+    ax = next(a for a in fig.axes if hasattr(a, "get_zlim"))
+    seam = np.asarray(mesh.vertices)[mesh.seam_vertices]
+    solid, dashed = [], []
+    for line in ax.lines:
+        xyz = np.stack(line.get_data_3d(), axis=1)
+        (solid if line.get_linestyle() == "-" else dashed).append(xyz)
+    solid, dashed = np.concatenate(solid), np.concatenate(dashed)
+    drawn = np.concatenate([solid, dashed])
+    assert all(np.min(np.linalg.norm(drawn - p, axis=1)) < 1e-12 for p in seam)
+    depth = lambda xyz: proj3d.proj_transform(*xyz.T, ax.get_proj())[2]  # noqa: E731
+    assert np.median(depth(solid)) > np.median(depth(dashed))

@@ -215,7 +215,7 @@ def _draw_fold(ax, mesh, prediction: Mapping) -> None:
         seam = getattr(mesh, "seam_vertices", None)
         if seam is not None and len(seam) > 1:  # the ridge line, drawn over the surface
             r = np.asarray(mesh.vertices, dtype=float)[np.asarray(seam)]
-            ax.plot(r[:, 0], r[:, 1], r[:, 2], color="k", lw=1.5, zorder=10)
+            _draw_seam(ax, r)
         for axis, extent in zip((ax.xaxis, ax.yaxis, ax.zaxis), hi - lo):
             if extent > 1e-9 * float((hi - lo).max()):
                 axis.set_major_locator(MaxNLocator(nbins=5))
@@ -229,6 +229,22 @@ def _draw_fold(ax, mesh, prediction: Mapping) -> None:
     else:
         ax.set_title("predicted actuated fold")
 
+
+
+def _draw_seam(ax, points: np.ndarray) -> None:
+    """The seam over the surface: solid on the half of the ring nearer the viewer, thin and dashed on the
+    far half, which the flanks hide (visual review: drawn solid all round, over the near flank, the back of
+    an S+ fold's 227 deg seam closed the ring in the picture)."""
+    from mpl_toolkits.mplot3d import proj3d
+
+    depth = proj3d.proj_transform(points[:, 0], points[:, 1], points[:, 2], ax.get_proj())[2]
+    far = depth < np.median(depth)  # (matplotlib's projected depth grows towards the viewer)
+    for part, style in ((~far, dict(color="k", lw=1.5)), (far, dict(color="0.3", lw=0.8, ls=(0, (3, 2))))):
+        # runs of consecutive seam points on this half, each drawn as one line
+        edges = np.flatnonzero(np.diff(np.r_[0, part.astype(np.int8), 0]))
+        for a, b in zip(edges[0::2], edges[1::2]):
+            lo, hi = max(a - 1, 0), min(b + 1, len(points))  # overlap one point: no gap between the halves
+            ax.plot(points[lo:hi, 0], points[lo:hi, 1], points[lo:hi, 2], zorder=10, **style)
 
 
 def _draw_ridge(ax, ridge_profile: Mapping, prediction: Mapping | None) -> None:
