@@ -97,8 +97,12 @@ def _draw_pattern(fig, ax, fold_or_field) -> None:
         title = (f"flat pattern: {getattr(field, 'name', 'director field')}, director n ≡ −n\n"
                  "no actuated shape: the predictor models the fold templates")
     plan_view(ax, field.bounds, title)
-    # the label beside the bar, not over it, where it ran into the plot's border (visual review)
-    bar = fig.colorbar(lines, ax=ax, shrink=0.8, pad=0.03, label="director angle ψ (deg)")
+    # the label beside the bar, not over it, where it ran into the plot's border; the bar about as tall as
+    # the drawn pattern, which equal axes make short for a strip (a 10 x 2 mm grid's bar was 3 x its
+    # height: visual review)
+    xmin, ymin, xmax, ymax = field.bounds
+    shrink = min(0.8, max(0.3, (ymax - ymin) / max(xmax - xmin, 1e-9)))
+    bar = fig.colorbar(lines, ax=ax, shrink=shrink, pad=0.03, label="director angle ψ (deg)")
     bar.set_ticks([-90, -45, 0, 45, 90])
 
 
