@@ -355,10 +355,10 @@ def test_the_edge_turn_puts_both_edges_half_way_between_rays(turn_deg, rays):
     which was taken for an edge, and put rays on both edges)."""
     from shapely import affinity
 
-    from icfprint.slicer.fan import edge_phase
+    from icfprint.slicer.fan import edge_directions, edge_phase
 
     square = affinity.rotate(shapely.box(0.0, 0.0, 10.0, 10.0), turn_deg, origin=(0.0, 5.0))
-    phase = edge_phase(square, (0.0, 5.0), rays, 0.2)
+    phase = edge_phase(edge_directions(square, (0.0, 5.0), 0.2), rays)
     angles = 360.0 * (np.arange(rays) + phase) / rays
     for edge in (90.0 + turn_deg, 270.0 + turn_deg):
         gap = np.abs(np.mod(angles - edge + 180.0, 360.0) - 180.0).min()

@@ -44,11 +44,12 @@ def paths_figure(toolpaths, field, *, layer: int = 0, colour_by: str = "error", 
             xy = np.asarray(ring.coords)
             ax.plot(xy[:, 0], xy[:, 1], color="black", lw=0.8)
     selected = np.flatnonzero(layers == layer)
-    segments, values, travel, widths = [], [], [], []
+    segments, values, travel, widths, centre_lines = [], [], [], [], []
     seg_offsets = np.concatenate([[0], np.cumsum(np.diff(toolpaths.starts) - 1)])
     previous_end = None
     for p in selected:
         path = toolpaths.path(p)
+        centre_lines.append(path)
         segs = np.stack([path[:-1], path[1:]], axis=1)
         segments.append(segs)
         w = toolpaths.width_mm[toolpaths.starts[p]:toolpaths.starts[p + 1]]
@@ -82,7 +83,7 @@ def paths_figure(toolpaths, field, *, layer: int = 0, colour_by: str = "error", 
         coll.set_array(vals)
         ax.add_collection(coll)
         # each path's centre line, thin, over the beads: where they abut the paths still read apart
-        ax.add_collection(LineCollection([toolpaths.path(p) for p in selected], **CENTRE_LINE_STYLE))
+        ax.add_collection(LineCollection(centre_lines, **CENTRE_LINE_STYLE))
         fig.colorbar(coll, ax=ax, label=label, shrink=0.8, extend=extend)
     if travel:
         ax.add_collection(LineCollection(np.asarray(travel), **TRAVEL_STYLE))

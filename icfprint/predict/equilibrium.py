@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
+from .ridge import blunting_length
+
 HINGES = ("free", "sprung", "metric")
 FLANKS = ("wunderlich", "narrow")
 METHODS = ("auto", "closed_form", "numeric")
@@ -536,7 +538,7 @@ def validity_warnings(eq: Equilibrium) -> list[str]:
     """Where the thin-sheet closed forms are outside their assumptions (audit: a 0.01 mm fold of 4 layers
     reported a 0.0116 mm ridge radius under a 0.60 mm sheet without a word):
     * the sheet is at least as thick as the ridge radius 1/kappa (every closed form takes t << 1/kappa);
-    * with the metric hinge, the blunting length sqrt(2 t / (3 kappa)) (S37's f) exceeds the narrower
+    * with the metric hinge, the blunting length sqrt(2 t / (3 kappa)) (``ridge.blunting_length``) exceeds the narrower
       flank: S13 takes the ridge's boundary layer much narrower than the flanks (a fold at lambda 1 /
       1.001 on 6.5 mm strips: f = 1.2 flank widths)."""
     if eq.flat or eq.kappa <= 0.0:
@@ -548,7 +550,7 @@ def validity_warnings(eq: Equilibrium) -> list[str]:
                    "the thin-sheet closed forms assume t much smaller, so this prediction is outside their "
                    "validity (thinner layers or wider strips)")
     if eq.hinge == "metric":
-        blunting = math.sqrt(2.0 * t * radius / 3.0)
+        blunting = float(blunting_length(radius, t))
         if blunting > min(eq.widths_mm):
             out.append(f"the ridge's blunting length sqrt(2 t / (3 kappa)) = {blunting:.3g} mm exceeds the narrower "
                        f"flank ({min(eq.widths_mm):.3g} mm): S13 assumes it much shorter, so these fold angles are "

@@ -142,7 +142,9 @@ CHORD_NOTE_DEG = 45.0
 def _chord_note(result) -> str | None:
     """A warning where the relaxed flanks' chords lie far from the cone angles of kappa = 1/Q, which the
     report's alpha and opening angle are."""
-    off = [abs(math.degrees(math.remainder(c - a, 2.0 * math.pi))) for a, c in zip(result.alpha, result.alpha_chord)]
+    from .shell import chord_offsets_deg
+
+    off = chord_offsets_deg(result.alpha, result.alpha_chord)
     if max(off) <= CHORD_NOTE_DEG:
         return None
     chords = ", ".join(f"{math.degrees(c):.1f}" for c in result.alpha_chord)

@@ -35,6 +35,7 @@ import numpy as np
 
 from .equilibrium import metric_kappa_unconstrained, wunderlich_flank_factor
 from .plate import PlateMesh, band_delete, newton_minimize, plate_energy
+from .ridge import blunting_length
 from .ridge_fe import s37_start
 
 # Nodes per f at the seam (coarse level; the fine level has twice as many) for a 1e-4 relative error
@@ -83,6 +84,12 @@ BOUND_KAPPA_RATIO = 0.2
 # angles, thin), the contradictory ones 5.6-24 (eps <= 1e-3); thick folds between (0.8-0.95: a 3 mm A+
 # thermal fold, the 3 mm x 7-layer S+ above) are left to the rules above.
 MAX_BLUNTING_RATIO = 1.0
+
+
+def chord_offsets_deg(alpha, chords) -> list[float]:
+    """Per flank, how far (deg, 0-180) the relaxed profile's chord seam -> mid-flank lies from the cone
+    angle of kappa = 1/Q (both in the fold-angle convention, rad)."""
+    return [abs(math.degrees(math.remainder(c - a, 2.0 * math.pi))) for a, c in zip(alpha, chords)]
 
 
 def _flank_nodes(width, ell, n):
@@ -307,7 +314,7 @@ def relax_shell(*, kappa_g, widths_mm, thickness_mm: float, tolerance: float = 1
     t = float(thickness_mm)
     kappa_cf, _ = closed_form_kappa(kappa_g, widths, t)
     Q0 = 1.0 / kappa_cf
-    f = math.sqrt(2.0 * Q0 * t / 3.0)
+    f = float(blunting_length(Q0, t))
     flank_scale = sum(t ** 3 / 6.0 * abs(kappa_cf ** 2 - k * k) * w for k, w in zip(kappa_g, widths))
     ridge_scale = t ** 2.5 * (kappa_g[0] + kappa_g[1]) ** 2 / (4.0 * math.sqrt(6.0)) * kappa_cf ** -1.5
     energy_scale = flank_scale + ridge_scale + t ** 3 / 6.0 * kappa_cf ** 2 * min(widths)
@@ -356,14 +363,13 @@ def relax_shell(*, kappa_g, widths_mm, thickness_mm: float, tolerance: float = 1
     chord1 = math.atan2(mid1[1] - Z[seam], -(mid1[0] - R_seam))
     chord2 = math.atan2(-(mid2[1] - Z[seam]), -(mid2[0] - R_seam))
     bound_active = any(abs(k) * Q >= 1.0 for k in kappa_g)
-    off = [abs(math.degrees(math.remainder(c - a, 2.0 * math.pi)))
-           for k, a, c in zip(kappa_g, alpha, (chord1, chord2)) if abs(k) * Q >= 1.0]
+    off = [d for k, d in zip(kappa_g, chord_offsets_deg(alpha, (chord1, chord2))) if abs(k) * Q >= 1.0]
     if success and off and max(off) > BOUND_CHORD_TOLERANCE_DEG and 1.0 / Q < BOUND_KAPPA_RATIO * kappa_cf:
         success = False
         messages.append(f"the relaxed profile is not the cone its kappa gives: a flank the bound |kappa_g| Q >= 1 "
                         f"lays flat runs {max(off):.0f} deg off that (kappa {1.0 / Q:.3g} /mm against the closed "
                         f"form's {kappa_cf:.3g}); the fold is too weak for this flank width and thickness")
-    blunting = math.sqrt(2.0 * Q * t / 3.0)
+    blunting = float(blunting_length(Q, t))
     if success and blunting > MAX_BLUNTING_RATIO * min(widths):
         success = False
         messages.append(f"no cone forms: the ridge's blunting length sqrt(2 t / (3 kappa)) = {blunting:.3g} mm "

@@ -109,7 +109,8 @@ def fan_centre(field, grid, settings: SliceSettings):
     point = shapely.Point(centre)
     # A centre on the shape's edge (within ON_SHAPE_MM: a fitted corner lands 1e-14 mm off it, either
     # side) starts every ray inwards, none towards a near edge
-    on_edge = field.shape.boundary.distance(point) < ON_SHAPE_MM
+    to_edge = field.shape.boundary.distance(point)
+    on_edge = to_edge < ON_SHAPE_MM
     # Outside the shape's hull the rays sweep a narrow sector whose bounding edges they cross at grazing
     # angles, where a flat bead end leaves a wedge unprinted (a 6 x 4 mm box 50 mm from the centre:
     # 98.1 % coverage against the streamlines' 99.8 %, whose contour lines run along such edges).
@@ -129,8 +130,7 @@ def fan_centre(field, grid, settings: SliceSettings):
     # streamlines (a 10 mm square about its corner 99.49 / 1.27 / 0.44 against 99.40 / 1.90 / 0.81, a
     # half disk about the middle of its flat edge 99.69 / 1.63 / 0.99 against 99.29 / 2.96 / 1.60; its
     # spill is higher, 1.1-1.9 % against 0.2-0.6 %: the bands beside the edges print the widest width).
-    if (not on_edge and field.shape.distance(point) < ON_SHAPE_MM
-            and field.shape.boundary.distance(point) < settings.min_path_mm):
+    if not on_edge and field.shape.distance(point) < ON_SHAPE_MM and to_edge < settings.min_path_mm:
         return None
     if on_edge and (fan.angle_inside(field.shape, centre, settings.line_width_mm)
                     < math.radians(FAN_MIN_EDGE_ANGLE_DEG)):

@@ -223,9 +223,10 @@ def plan_fan(shape, centre, *, narrowest: float, widest: float, min_path: float,
     if not candidates:  # the next power of two above `low` always qualifies
         candidates = [2 ** math.ceil(math.log2(low))]
     scored = []
+    edges = edge_directions(shape, centre, shortest)  # (none unless the centre is on the edge)
     for n in candidates:
         counts, radii = fan_levels(n, narrowest)
-        phase = edge_phase(shape, centre, n, shortest)
+        phase = edge_phase(edges, n)
         fan = Fan(centre=(float(centre[0]), float(centre[1])), level_counts=counts, start_radii=radii, phase=phase)
         pieces = ray_pieces(shape, centre, 2.0 * np.pi * (np.arange(n) + phase) / n, far + 1.0)
         starts = ray_starts(fan, pieces, min_path=min_path, widest=widest, shortest=shortest)
@@ -246,15 +247,13 @@ def angle_inside(shape, centre, radius: float) -> float:
     return float(circle.intersection(shape).length / radius)
 
 
-def edge_phase(shape, centre, rays: int, radius: float) -> float:
-    """The turn (a fraction of the angle between N = ``rays`` rays) that puts the first edge through
-    ``centre`` half way between two rays, where the centre lies on the shape's edge (else 0). A ray along
-    an edge through the centre would print half its band outside the shape (a 10 mm square about its
-    corner spilled 2.7 %); half way, the bands beside the edge tile up to it, and where the edges through
-    the centre meet at a multiple of the angle between rays (a square's corner, a straight edge: N a
-    multiple of 4) the other edge is too. The edges' directions are where the circle of ``radius`` about
-    the centre leaves the shape."""
-    edges = edge_directions(shape, centre, radius)
+def edge_phase(edges: np.ndarray, rays: int) -> float:
+    """The turn (a fraction of the angle between N = ``rays`` rays) that puts the first of the directions
+    ``edges`` (rad: ``edge_directions``, the edges through a centre on the shape's edge) half way between two
+    rays; 0 where there are none. A ray along an edge through the centre would print half its band
+    outside the shape (a 10 mm square about its corner spilled 2.7 %); half way, the bands beside the edge
+    tile up to it, and where the edges through the centre meet at a multiple of the angle between rays (a
+    square's corner, a straight edge: N a multiple of 4) the other edge is too."""
     if len(edges) == 0:
         return 0.0
     return float(np.mod(edges[0] * rays / (2.0 * np.pi) + 0.5, 1.0))
