@@ -243,6 +243,18 @@ def test_fan_rays_follow_the_director_exactly():
     assert lengths[exact].sum() >= 0.98 * lengths.sum()
 
 
+def _assert_on_the_shape_but_ends(tp, shape):
+    """Every vertex on the shape (1 um) but path ends, which an oblique edge moves past it by at most
+    ``ends.farthest_overshoot_mm`` (the default ``end_overshoot``)."""
+    from icfprint.slicer.ends import farthest_overshoot_mm
+
+    outside = shapely.distance(shape, shapely.points(tp.points))
+    is_end = np.zeros(len(outside), dtype=bool)
+    is_end[tp.starts[:-1]] = is_end[tp.starts[1:] - 1] = True
+    assert outside[~is_end].max() < 1e-6
+    assert outside.max() <= farthest_overshoot_mm(SliceSettings().end_overshoot, tp.width_mm.max()) + 1e-9
+
+
 @pytest.mark.parametrize("name, shape, centre", [
     ("annulus", D.disk(radius_mm=5.0).difference(D.disk(radius_mm=1.5)), (0.0, 0.0)),
     ("disk with a hole", D.disk(radius_mm=5.0).difference(D.disk(radius_mm=1.0, centre_mm=(2.5, 0.0))), (0.0, 0.0)),
@@ -268,7 +280,7 @@ def test_fan_paths_on_holes_and_concave_corners(name, shape, centre):
 
     assert q["coverage"] > q_lines["coverage"] - max(0.005, wedge_share(shape, centre, 0.2, sample_mm=0.2))
     assert tp.width_mm.min() >= LO - 1e-12 and tp.width_mm.max() <= HI + 1e-12
-    assert shapely.distance(shape, shapely.points(tp.points)).max() < 1e-6
+    _assert_on_the_shape_but_ends(tp, shape)
     lines = [LineString(tp.path(p)) for p in range(tp.n_paths)]
     assert all(l.is_simple for l in lines)
     tree = shapely.STRtree(lines)
@@ -328,8 +340,8 @@ def test_a_centre_on_the_edge_prints_as_a_fan_better_than_the_streamlines(field)
 def test_no_ray_runs_along_an_edge_through_the_centre():
     """About a square's corner, layer 0's fan is turned to put both sides half way between rays, and the
     offset layer's rays that would lie on them are left out: a ray along a side printed half its band
-    outside (spill 2.7 % of the painted area, now 1.44 % and 1.19 %, the rest at the far sides' flat
-    ends). The ray beside the open side, whose taper diverges, took a vertex every 2 um (10 503 over
+    outside (spill 2.7 % of the painted area, now 1.50 % and 1.25 %, the rest at the far sides' flat
+    ends; 1.73 % and 1.49 % with those ends moved past the edge, ``end_overshoot``). The ray beside the open side, whose taper diverges, took a vertex every 2 um (10 503 over
     46 mm on a 20 mm square): no ray has 50 vertices per mm (its step is 0.2 mm; a taper that follows
     its neighbours to 2 um in width takes up to 20 per mm near the corner)."""
     field = D.radial(shape=D.rect(size_mm=(10.0, 10.0)))
@@ -343,7 +355,7 @@ def test_no_ray_runs_along_an_edge_through_the_centre():
         if length > 2.0:
             assert len(line) < 50.0 * length, (p, len(line), length)
     for layer in (0, 1):
-        assert slice_quality(tp, field, layer=layer)["spill"] < 0.016, layer
+        assert slice_quality(tp, field, layer=layer)["spill"] < 0.02, layer
 
 
 @pytest.mark.parametrize("turn_deg", [0.0, 10.0, 30.0, 180.9375])
@@ -509,7 +521,7 @@ def test_fan_invariants_over_disks_with_holes(radius, cx, cy, hole, line):
                                              radial_fan=False))
     q_lines = slice_quality(lines, field)
     assert tp.width_mm.min() >= 0.6 * line - 1e-12 and tp.width_mm.max() <= 1.4 * line + 1e-12
-    assert shapely.distance(shape, shapely.points(tp.points)).max() < 1e-6
+    _assert_on_the_shape_but_ends(tp, shape)
     assert q["coverage"] >= q_lines["coverage"] - 0.005, (q, q_lines)
     assert q["overlap"] <= q_lines["overlap"] + 0.005, (q, q_lines)
     assert q["angle_error_deg"] <= max(q_lines["angle_error_deg"], q["angle_error_floor_deg"]) + 0.1, (q, q_lines)

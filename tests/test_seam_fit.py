@@ -234,12 +234,13 @@ def test_variable_width_keeps_the_direction_of_lines_ending_on_an_edge():
     side. That end read 0.063 mm of free space for 0.1, recentring moved it by a third of the
     difference, and the lines' last 0.1 mm ran at 3.75 deg to the director (length-weighted), against
     1.4 deg as traced (the trace's own step there). An end on the boundary now takes the free space of
-    the vertex next to it (``half_extents``): 1.85 deg. Bound 2.5: between the two."""
+    the vertex next to it (``half_extents``): 1.85 deg. Bound 2.5: between the two. (The ends as
+    recentred, not moved past the edge: ``end_overshoot = 0``.)"""
     from icfprint.director import wrap_line_angle
     from icfprint.slicer import SliceSettings, slice_field
 
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
-    tp = slice_field(field, SliceSettings(variable_width=True))
+    tp = slice_field(field, SliceSettings(variable_width=True, end_overshoot=0.0))
     errors, lengths = [], []
     for p in range(tp.n_paths):
         xy = tp.path(p)[:, :2]

@@ -134,11 +134,13 @@ def test_arc_strip_quality_and_serpentine_free_fragments():
     tp, q = _quality(field)
     # Constant width on this strongly splayed strip cannot reach the issue's targets (see
     # benchmarks/results/slicer.md for the measured trade-off); the default beats Vector Slicer on all
-    # three (measured 0.9671 / 0.0867 / 3.49 deg; 0.9619 at the earlier gap ratio 0.8)
+    # three (measured 0.9682 / 0.0863 / 3.49 deg; 0.9671 / 0.0867 with every end on the edge,
+    # ``end_overshoot = 0``; 0.9619 at the earlier gap ratio 0.8). Spill 1.27 % (0.90 % with the ends on
+    # the edge: the oblique ends on its top edge print past it)
     assert q["coverage"] > VS_ARC["coverage"]
     assert q["overlap"] < VS_ARC["overlap"]
     assert q["angle_error_deg"] < VS_ARC["angle_error_deg"]
-    assert q["spill"] < 0.01
+    assert q["spill"] < 0.015
     # every short path is cut by the shape (it runs edge to edge in a corner)
     assert _short_paths_touch_boundary(tp, field, 1.0, tol=SHORT_PATH_END_TOL)
 
@@ -215,10 +217,15 @@ def test_shape_with_hole_and_concave_corner_keeps_paths_inside():
                       holes_mm=[[(1, 1), (2, 1), (2, 3), (1, 3)]])
     field = D.uniform(shape=shape, angle_rad=math.radians(30.0))
     tp, q = _quality(field)
-    # measured 0.97 / spill 0.024: path ends are continued until the centre line meets the edge, so
-    # every oblique end spills half its flat-end triangle (it was a hole of that area before)
-    assert q["coverage"] > 0.95 and q["spill"] < 0.035
-    grown = shape.buffer(0.02)
+    # measured 0.989 / spill 0.051: path ends are continued until the centre line meets the edge, and
+    # an oblique one on past it by half its flat end's triangle (``end_overshoot``), so each end leaves a
+    # quarter of that triangle unprinted and prints 2.25 of it outside (0.973 / 0.025 with the ends on the
+    # edge, half a triangle each way; it was a whole triangle's hole before they reached it)
+    assert q["coverage"] > 0.98 and q["spill"] < 0.06
+    from icfprint.slicer.ends import farthest_overshoot_mm
+
+    # 0.02 mm for the clamp's rounding, and the most an oblique end is moved past the edge
+    grown = shape.buffer(0.02 + farthest_overshoot_mm(SliceSettings().end_overshoot, 0.2))
     for p in range(tp.n_paths):
         assert grown.contains(LineString(tp.path(p))) or len(tp.path(p)) < 3
 
@@ -466,10 +473,15 @@ def test_uniform_rectangles_any_angle(angle, width, length):
     to_edge = min(abs(angle), 90.0 - abs(angle))
     edge = to_edge if to_edge <= SliceSettings().edge_max_error_deg else 0.0
     assert q["angle_error_deg"] < 0.5 + edge + BEND_MAX_MEAN_TURN_DEG * (edge > 0)  # no splay: the low budget
-    # spill: half of each oblique flat-end triangle, h^2 tan(beta) / 2 per end (see the concave-corner
-    # test); on a 1 x 2 mm rectangle ~20 ends at beta ~ 60 deg make ~5 % of the painted area
-    assert q["coverage"] > 0.8 and q["spill"] < 0.07
-    grown = field.shape.buffer(0.02)
+    # spill: of each oblique flat end, (1 + f)^2 / 2 of its triangle h^2 tan(beta) / 2 (f = end_overshoot,
+    # see the concave-corner test and test_ends); on a 1 x 2 mm rectangle ~20 ends at beta ~ 60 deg make
+    # ~5 % of the painted area at f = 0, ~11 % at 0.5. Measured over a grid of 405 of these rectangles (4 deg
+    # steps, widths 1 / 2 / 3, lengths 2 / 3.5 / 5 mm): at most 10.7 % (8.1 % at f = 0: a 1 x 3.5 mm strip
+    # at 4 deg, whose bent lines, one more than fits, spread their overlap past the long edges)
+    assert q["coverage"] > 0.8 and q["spill"] < 0.13
+    from icfprint.slicer.ends import farthest_overshoot_mm
+
+    grown = field.shape.buffer(0.02 + farthest_overshoot_mm(SliceSettings().end_overshoot, 0.2))
     assert all(grown.contains(LineString(tp.path(p))) for p in range(tp.n_paths))
 
 
@@ -524,7 +536,7 @@ def test_path_ends_meet_the_boundary():
     """Lines stopped by the boundary are continued until their centre line is on it (no ticks of holes
     along an edge the lines meet square on: the arc strip's y = 0)."""
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
-    tp = slice_field(field, SliceSettings())
+    tp = slice_field(field, SliceSettings(end_overshoot=0.0))  # the ends as continued, not moved past
     ends = np.array([tp.path(p)[k] for p in range(tp.n_paths) for k in (0, -1)])
     # not within 3 grid cells of the corners: there the grid's bilinear signed distance rounds the corner
     # off (a line followed into the corner (0, 0) stops 3 um above the edge)
@@ -574,7 +586,7 @@ def test_fold_ends_near_its_short_sides_are_on_them():
     in because their continuation would come within the termination distance of the next chevron."""
     field = fold_template(fold_type="S+", width_mm=6.5, length_mm=16.0, material=PRESETS["thermal"],
                           layers=1, layer_height_mm=0.1).field
-    tp = slice_field(field, SliceSettings())
+    tp = slice_field(field, SliceSettings(end_overshoot=0.0))  # the ends as laid, not moved past the edge
     xmin, ymin, xmax, ymax = field.shape.bounds
     ends = np.array([tp.path(p)[k] for p in range(tp.n_paths) for k in (0, -1)])
     # a band stopped by the side has its centre at most half a width (0.1 mm) from it; ends farther in
@@ -780,11 +792,12 @@ def test_centre_lines_stay_on_the_shape_at_corners_of_holes():
     """A uniform field past a triangular hole: a corner line lengthened along its streamline stopped on
     the grid's bilinear signed distance, which rounds the hole's corners off, and ran 0.015 mm into the
     hole. Every vertex must be on the shape (shapely, exact), also with variable width, whose
-    recentring moved ends up to 8 um outside."""
+    recentring moved ends up to 8 um outside. (Before oblique ends are moved past the edge on purpose,
+    ``end_overshoot``: ``test_ends`` bounds that move.)"""
     shape = D.polygon(points_mm=[(0, 0), (10, 0), (10, 6), (0, 6)], holes_mm=[[(7, 1), (9, 1), (8, 2.5)]])
     field = D.uniform(shape=shape, angle_rad=0.0)
     for variable_width in (False, True):
-        tp = slice_field(field, SliceSettings(variable_width=variable_width))
+        tp = slice_field(field, SliceSettings(variable_width=variable_width, end_overshoot=0.0))
         assert shapely.intersects_xy(shape, tp.points[:, 0], tp.points[:, 1]).all()
 
 
@@ -1276,9 +1289,10 @@ def test_variable_width_arc_strip_ends_meet_its_top_edge():
     is 99.03 / 3.49 / 1.43. Asserted at 1.6 deg, which the old code fails by 0.82 deg, and 98.85 %
     coverage, 0.18 % under the new figure, over the 0.15 % that the pixel grid's phase alone moves one
     (only 0.04 % over the old code's 98.81: the error bound is what tells the old code apart). Ends
-    near the short sides are left out: the corners have lines of their own."""
+    near the short sides are left out: the corners have lines of their own. (The ends as followed, not
+    moved past the edge: ``end_overshoot = 0``.)"""
     field = D.arc_strip(length_mm=10.0, width_mm=2.0)
-    settings = SliceSettings(variable_width=True)
+    settings = SliceSettings(variable_width=True, end_overshoot=0.0)
     assert settings.boundary_follow_clearance_mm == pytest.approx(0.06)
     assert SliceSettings().boundary_follow_clearance_mm == pytest.approx(0.1)
     tp = slice_field(field, settings)
@@ -1450,14 +1464,25 @@ def test_serpentine_pairs_a_radial_disks_lines_at_the_rim_and_never_through_the_
 
 
 def _paths_simple_and_inside(tp, shape):
-    """(paths that cross or touch themselves, segments not inside ``shape`` within 1 um): shapely."""
+    """(paths that cross or touch themselves, segments not inside ``shape`` within 1 um): shapely. A
+    path's first and last segments may run past the edge by the most an oblique end is moved past it
+    (``ends.farthest_overshoot_mm``, default ``end_overshoot``)."""
+    from icfprint.slicer.ends import farthest_overshoot_mm
+
     cover = shape.buffer(1e-6)
+    overshoot = farthest_overshoot_mm(SliceSettings().end_overshoot, float(tp.width_mm.max())) + 1e-9
     crossing, outside = [], []
     for p in range(tp.n_paths):
         xy = tp.path(p)[:, :2]
         if not LineString(xy).is_simple:
             crossing.append(p)
-        outside += [(p, k) for k in range(len(xy) - 1) if not cover.covers(LineString(xy[k:k + 2]))]
+        for k in range(len(xy) - 1):
+            segment = LineString(xy[k:k + 2])
+            if cover.covers(segment):
+                continue
+            at_end = k == 0 or k == len(xy) - 2
+            if not (at_end and segment.difference(cover).length <= overshoot):
+                outside.append((p, k))
     return crossing, outside
 
 
@@ -1697,7 +1722,9 @@ def test_a_line_into_a_concave_corner_keeps_min_path():
     l_shape = shapely.Polygon([(0, 0), (side, 0), (side, arm), (arm, arm), (arm, side), (0, side)])
     shape = affinity.translate(l_shape.difference(Point(corner, corner).buffer(hole, quad_segs=16)), -corner, -corner)
     field = D.radial(shape=shape)
-    tp = slice_field(field, SliceSettings(line_width_mm=0.1511, spacing_mm=0.1511, min_path_mm=0.9903))
+    # the clamp's lengths, before oblique ends are moved past the edge (which only lengthens paths)
+    tp = slice_field(field, SliceSettings(line_width_mm=0.1511, spacing_mm=0.1511, min_path_mm=0.9903,
+                                          end_overshoot=0.0))
     inner_corner = np.array([arm - corner, arm - corner])  # the L's concave corner, after the translation
     near_corner = [p for p in range(tp.n_paths)
                    if min(np.hypot(*(tp.path(p)[[0, -1]] - inner_corner).T)) < 0.02]  # the fuzz path's end: 0.0096

@@ -23,6 +23,7 @@ from .order import EDGE_RUN_RATIO, link_paths, order_paths, splice_facing_ends
 from .quality import PIXELS_PER_LINE, director_error_floor, paint, raster_metrics
 from .settings import SliceSettings
 from .bend import bend_lines, lines_bend_budget_deg
+from .ends import overshoot_oblique_ends
 from . import fan
 from .fan import ON_SHAPE_MM, fan_lines, plan_fan, radial_centre
 from .spacing import variable_widths
@@ -253,6 +254,7 @@ def _linked_layer(field, s: SliceSettings, grid, lines, widths, *, budget, metho
     chains, chain_widths = _on_the_shape(chains, chain_widths, field.shape, grid,
                                          max_detour_mm=FOLLOW_EDGE_MAX_DETOUR_RATIO * s.line_width_mm,
                                          line_width=s.line_width_mm)
+    chains = overshoot_oblique_ends(chains, chain_widths, field.shape, ratio=s.end_overshoot)
     xmin, ymin, _, _ = field.bounds
     order, flipped, _ = order_paths(chains, start=(xmin, ymin))
     out_lines = [chains[p][::-1] if f else chains[p] for p, f in zip(order, flipped)]

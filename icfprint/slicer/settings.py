@@ -43,6 +43,10 @@ CONSTANT_WIDTH_GAP_RATIO = 0.73
 # 2.43, S+ fold 97.1 / 9.2 -> 97.6 / 8.8 %; 0.4-0.6 within 0.3 %; results file, ninth pass). With
 # variable width the neighbours widen into the wedge instead (0.5 there: S+ 99.62 -> 99.43 % coverage).
 EDGE_STOP_WIDTH_RATIO = 0.5
+# A path end on an edge it meets at an angle is printed past it by this fraction of its flat end's
+# unprinted triangle (``ends.overshoot_oblique_ends``): 0.5 prints three quarters of the triangle, for
+# 2.25 x its area outside instead of 1 x
+END_OVERSHOOT = 0.5
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -83,6 +87,11 @@ class SliceSettings:
       of the segments' own turn less the director's turn across the move); 0 prints the streamlines
       unbent. Larger: denser, less faithful. None (default): 0.9 x the turn the field's splay asks of
       lines that keep their spacing (``bend.splay_turn``), within 0.8-2.7 deg (``bend.bend_budget``).
+    * ``end_overshoot`` -- a path end on an edge it meets at an angle theta is moved past the edge along
+      the path by this fraction of (w/2) cot(theta), the length of the triangle its flat end leaves
+      unprinted (``ends.overshoot_oblique_ends``; cot capped at 2). 0: every centre line ends on the edge
+      (holes of w^2 cot(theta) / 8 beside each end, as much printed outside); 1: no hole, four times that
+      outside. Default 0.5: the centre line ends at most w/4 past the edge.
     """
 
     line_width_mm: float = 0.2
@@ -103,6 +112,7 @@ class SliceSettings:
     serpentine: bool = False
     radial_fan: bool = True
     bend_max_turn_deg: float | None = None  # None: 0.9 x the splay's turn, within 0.8-2.7 deg
+    end_overshoot: float = END_OVERSHOOT
 
     @property
     def termination(self) -> float:
@@ -220,6 +230,9 @@ class SliceSettings:
         if not (isinstance(self.link_max_error_deg, (int, float)) and 0.0 <= self.link_max_error_deg <= 90.0):
             raise ValueError(f"SliceSettings.link_max_error_deg must be in [0, 90], got {self.link_max_error_deg!r}")
         _positive(self.link_max_mm, "SliceSettings.link_max_mm", upper=100.0)
+        if not (isinstance(self.end_overshoot, (int, float)) and not isinstance(self.end_overshoot, bool)
+                and 0.0 <= self.end_overshoot <= 1.0):
+            raise ValueError(f"SliceSettings.end_overshoot must be a number in [0, 1], got {self.end_overshoot!r}")
         if self.bend_max_turn_deg is not None and not (
                 isinstance(self.bend_max_turn_deg, (int, float)) and not isinstance(self.bend_max_turn_deg, bool)
                 and 0.0 <= self.bend_max_turn_deg <= 45.0):
