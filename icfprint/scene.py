@@ -125,6 +125,10 @@ class SliceConfig:
     edge_max_error_deg: float | None = _f(None, min=0, max=90,
                                           doc="a contour line runs along an edge or seam where the director is "
                                               "within this angle of it; default 15, 0 = no contours")
+    end_overshoot: float | None = _f(None, min=0, max=1,
+                                     doc="a path end meeting an edge at an angle is printed past it by this "
+                                         "fraction of the triangle its flat end leaves unprinted; default 0.5, "
+                                         "0 = ends on the edge, 1 = no hole")
 
 
 @dataclass(frozen=True, kw_only=True)

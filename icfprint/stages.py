@@ -437,7 +437,8 @@ def slice_settings(scene: Scene):
     from .slicer import SliceSettings
 
     s = scene.slice
-    unset_is_default = {} if s.edge_max_error_deg is None else {"edge_max_error_deg": s.edge_max_error_deg}
+    unset_is_default = {key: value for key, value in (("edge_max_error_deg", s.edge_max_error_deg),
+                                                      ("end_overshoot", s.end_overshoot)) if value is not None}
     return SliceSettings(line_width_mm=s.line_width_mm, spacing_mm=s.spacing_mm, min_path_mm=s.min_path_mm,
                          variable_width=prints_variable_width(scene), width_range=s.width_range,
                          alternate_offset=s.alternate_offset, serpentine=s.serpentine, radial_fan=s.radial_fan,

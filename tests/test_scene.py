@@ -30,6 +30,20 @@ def test_slice_bend_budget_reaches_the_slicer_with_its_default():
         scene_from_dict({"slice": {"bend_max_turn_deg": 90}})
 
 
+def test_slice_end_overshoot_reaches_the_slicer_with_its_default():
+    from icfprint.slicer import SliceSettings
+    from icfprint.stages import slice_settings
+
+    assert slice_settings(default_scene()).end_overshoot == SliceSettings().end_overshoot == 0.5
+    assert slice_settings(scene_from_dict({"slice": {"end_overshoot": 0}})).end_overshoot == 0.0
+    assert slice_settings(scene_from_dict({"slice": {"end_overshoot": 1}})).end_overshoot == 1.0
+    for bad, message in ((-0.1, "must be >= 0"), (1.5, "must be <= 1"), (True, "must be a number")):
+        with pytest.raises(SceneError, match=f"slice.end_overshoot {message}"):
+            scene_from_dict({"slice": {"end_overshoot": bad}})
+    quarter = scene_from_dict({"slice": {"end_overshoot": 0.25}})
+    assert scene_from_dict(tomllib.loads(dump_scene(quarter)), base_dir=quarter.base_dir) == quarter
+
+
 def test_slice_termination_and_insertion_ratios_reach_the_slicer():
     """Unset, the slicer's own defaults apply (0.7 / 0.76 at constant width, 0.55 with variable width);
     set, they are passed through, within the slicer's range [0.3, 1]."""
