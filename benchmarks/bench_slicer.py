@@ -1,6 +1,6 @@
 """Slicer benchmark: quality and speed on the issue-6 patterns, the trade-off scan, and the speed targets.
 
-Run:  python benchmarks/bench_slicer.py [--quick] [--scan] [--speed] [--outside] [--round-ends]
+Run:  python benchmarks/bench_slicer.py [--quick] [--scan] [--speed] [--outside] [--overshoot] [--round-ends]
 Prints markdown tables (paths, printed length, coverage, overlap, spill, error, shortest path, slice
 and raster wall times). Times are compared with a baseline measured in the same run (slicing the 10 x 2 mm
 arc strip), because the machine is shared and absolute times are noisy. Peak memory is the process's
@@ -327,6 +327,30 @@ def measure_slice(field, settings) -> float:
     return time.perf_counter() - t0
 
 
+OVERSHOOT_RATIOS = (0.0, 0.25, 0.5, 0.75, 1.0)
+
+
+def overshoot_scan() -> None:
+    """Coverage / overlap / spill as oblique path ends are moved further past the edge (``end_overshoot``,
+    0 = on the edge; ``slicer.ends``), at both widths, on patterns whose lines meet edges obliquely."""
+    outside = outside_patterns()
+    cases = {"uniform 30 deg, L-shape 8x7": outside["uniform 30 deg, L-shape 8x7"],
+             "radial, square 10x10, centre (0.3, -0.2)": outside["radial, square 10x10, centre (0.3, -0.2)"],
+             "fold S- 6.5x16": lambda: fold("S-"), "fold S+ 5x12": outside["fold S+ 5x12"],
+             "arc strip 10x2": lambda: D.arc_strip(length_mm=10.0, width_mm=2.0)}
+    head = " | ".join(f"f = {f:g}" for f in OVERSHOOT_RATIOS)
+    print(f"\n### oblique ends past the edge: end_overshoot f (coverage % / overlap % / spill %)\n\n"
+          f"| pattern | width | {head} |\n|---|---|" + "---|" * len(OVERSHOOT_RATIOS))
+    for name, make in cases.items():
+        field = make()
+        for variable in (False, True):
+            cells = []
+            for f in OVERSHOOT_RATIOS:
+                q = slice_quality(slice_field(field, SliceSettings(variable_width=variable, end_overshoot=f)), field)
+                cells.append(f"{100 * q['coverage']:.2f} / {100 * q['overlap']:.2f} / {100 * q['spill']:.2f}")
+            print(f"| {name} | {'variable' if variable else 'constant'} | " + " | ".join(cells) + " |")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="three patterns only")
@@ -334,6 +358,8 @@ def main(argv=None) -> int:
     parser.add_argument("--speed", action="store_true", help="also the 40 x 13 mm fold and 100 x 100 mm radial")
     parser.add_argument("--outside", action="store_true",
                         help="also patterns outside the bench's seven, with the targets each meets")
+    parser.add_argument("--overshoot", action="store_true",
+                        help="also the scan of end_overshoot (oblique path ends printed past the edge)")
     parser.add_argument("--round-ends", action="store_true",
                         help="also the patterns painted with round path ends, as Vector Slicer paints them")
     args = parser.parse_args(argv)
@@ -354,6 +380,8 @@ def main(argv=None) -> int:
         scan_width_range(baseline)
     if args.outside:
         outside_table(baseline)
+    if args.overshoot:
+        overshoot_scan()
     if args.round_ends:
         end_caps_table(args.quick)
     if args.speed:
