@@ -121,6 +121,34 @@ def test_an_overshoot_towards_another_band_is_not_printed_but_one_beside_it_is()
     assert overlap(*out) <= overlap(a, close) + 1e-12
 
 
+def test_an_overshoot_beside_a_band_that_covers_its_triangle_is_not_printed():
+    """A line at 15 deg onto the bottom edge with a neighbour 0.1 mm beside it (their bands overlapping by
+    half) that runs on past its end: the triangle beside the end is the neighbour's already, so the
+    overshoot would print only over the neighbour's band (the review's case)."""
+    theta = math.radians(15.0)
+    t = np.array([math.cos(theta), -math.sin(theta)])
+    n = np.array([math.sin(theta), math.cos(theta)])
+    end = np.array([5.0, 0.0])
+    a = np.stack([end - 3.0 * t, end - 1.5 * t, end])
+    b = a + 0.1 * n + 0.25 * t
+    assert SQUARE.contains(shapely.Point(b[-1]))
+    out = overshoot_oblique_ends([a, b], [np.full(3, W)] * 2, SQUARE, ratio=0.5)
+    np.testing.assert_array_equal(out[0], a)
+
+
+def test_an_end_in_a_corner_is_left_on_it():
+    """An end exactly on the square's corner meets two edges: which one its triangle lies against is a
+    rounding question (0.025 against 0.1 mm at 30 / 60 deg), so it stays. ``corners`` finds the square's
+    four and none of a disk's many small turns."""
+    from icfprint.slicer.ends import corners
+
+    t = np.array([math.cos(math.radians(30.0)), -math.sin(math.radians(30.0))])
+    line = np.stack([np.array([10.0, 0.0]) - 2.0 * t, np.array([10.0, 0.0]) - t, np.array([10.0, 0.0])])
+    (out,) = overshoot_oblique_ends([line], [np.full(3, W)], SQUARE, ratio=0.5)
+    np.testing.assert_array_equal(out, line)
+    assert len(corners(SQUARE)) == 4 and len(corners(D.disk(radius_mm=5.0))) == 0
+
+
 @pytest.mark.parametrize("variable_width", [False, True])
 def test_the_slice_differs_from_the_unmoved_one_only_at_ends_past_the_edge(variable_width):
     """A uniform 30 deg field in an L-shape, sliced with and without the overshoot: the same paths, the

@@ -171,9 +171,10 @@ def _fan_layer(field, settings: SliceSettings, plan, phase: float):
 
 def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None, seed_shift=None,
                 progress=None, fan_plan="auto", fan_phase: float = 0.0) -> LayerPaths:
-    """One layer: its polylines (each (n, 2)) and widths ((n,)) in print order, and the bend's budget.
-    A radial field at variable width is printed as the fan ``fan_plan`` ("auto": ``plan_layer_fan``;
-    None: streamlines), turned by ``fan_phase``."""
+    """One layer as laid out: its polylines (each (n, 2)) and widths ((n,)) in print order, and the bend's
+    budget; ``slice_field`` then moves oblique ends past the edge (``end_overshoot``). A radial field at
+    variable width is printed as the fan ``fan_plan`` ("auto": ``plan_layer_fan``; None: streamlines),
+    turned by ``fan_phase``."""
     _check_field(field)
     s = settings
     if grid is None:
@@ -254,12 +255,17 @@ def _linked_layer(field, s: SliceSettings, grid, lines, widths, *, budget, metho
     chains, chain_widths = _on_the_shape(chains, chain_widths, field.shape, grid,
                                          max_detour_mm=FOLLOW_EDGE_MAX_DETOUR_RATIO * s.line_width_mm,
                                          line_width=s.line_width_mm)
-    chains = overshoot_oblique_ends(chains, chain_widths, field.shape, ratio=s.end_overshoot)
     xmin, ymin, _, _ = field.bounds
     order, flipped, _ = order_paths(chains, start=(xmin, ymin))
     out_lines = [chains[p][::-1] if f else chains[p] for p, f in zip(order, flipped)]
     out_widths = [chain_widths[p][::-1] if f else chain_widths[p] for p, f in zip(order, flipped)]
     return LayerPaths(out_lines, out_widths, budget, method)
+
+
+def _with_ends_past_the_edge(layer: LayerPaths, shape, s: SliceSettings) -> LayerPaths:
+    """``layer`` with its paths' oblique ends on the edge moved past it (``ends.overshoot_oblique_ends``,
+    ``end_overshoot``); the print order stays (the ends move by at most a line width)."""
+    return layer._replace(lines=overshoot_oblique_ends(layer.lines, layer.widths, shape, ratio=s.end_overshoot))
 
 
 def _min_path_after_clamp(unclamped, clamped, shape, min_path: float, *, within: float, on_edge: float):
@@ -435,6 +441,10 @@ def _sliced(field, settings: SliceSettings, progress):
     odd = even
     if two:
         odd = offset_layer(field, s, grid, even, progress=sub(0.5), fan_plan=plan)
+    # oblique ends go past the edge once both layers are laid out: the odd layer's seeds keep to the
+    # even layer's lines as laid (moved ends would change the odd layer's whole slice, not its ends)
+    even = _with_ends_past_the_edge(even, field.shape, s)
+    odd = _with_ends_past_the_edge(odd, field.shape, s) if two else even
     layers = [even if k % 2 == 0 else odd for k in range(s.layers)]
     toolpaths = assemble(layers, layer_height_mm=s.layer_height_mm, angle_function=field.angle)
     if progress is not None:

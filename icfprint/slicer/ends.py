@@ -11,9 +11,10 @@ centre line at most f (w/2) cos(theta) past the edge.
 Measured at variable width (coverage / spill %; ``python benchmarks/bench_slicer.py --overshoot``):
 f = 0, 0.5, 1 on a uniform 30 deg field in an 8 x 7 mm L-shape 98.82 / 0.95, 99.38 / 1.93, 99.58 / 3.27;
 the S- 6.5 x 16 mm fold (its short sides) 99.54 / 0.18, 99.60 / 0.36, 99.61 / 0.58; a radial 10 mm square
-about an off-centre point 99.32 / 0.32, 99.60 / 0.74, 99.71 / 1.34. Overlap moves by under 0.1 %: an
-overshoot that would print over another band is not made (without that rule the arc strip's ends,
-converging on its top edge, overlapped each other past it: +0.2 %).
+about an off-centre point 99.32 / 0.32, 99.61 / 0.75, 99.71 / 1.34. Overlap moves by under 0.1 % there (by at
+most 0.18 % over 400 random slices, coverage never falls): an
+overshoot that would print over other bands more than half the area it fills is not made (without that
+rule the arc strip's ends, converging on its top edge, overlapped each other past it: +0.2 %).
 """
 from __future__ import annotations
 
@@ -26,45 +27,58 @@ ON_EDGE_MM = 1e-3
 # cot(theta) is capped here (theta >= 26.6 deg): a line that meets an edge more shallowly runs beside it,
 # and its triangle is a long sliver that a longer overshoot would print mostly outside
 MAX_COT = 2.0
+# An end within ON_EDGE_MM of a corner (a vertex where the boundary turns by more than this) meets two
+# edges at once, and which one its triangle lies against is a rounding question: it is left on the edge
+CORNER_TURN_DEG = 20.0
 # An overshoot that runs back into the shape (a slot or a hole narrower than it) is not printed: its
-# segment may lie inside the shape by no more than this (mm), the end's own distance from the edge
-INSIDE_SLACK_MM = 2e-3
-# Bands of neighbouring lines abut at their half widths' sum; an overshoot may come this fraction of it
-# near another path (parallel lines at the spacing are just that far apart, to rounding; variable-width
-# seams are fitted by least squares, to micrometres)
-BAND_CLEARANCE = 0.98
+# segment may lie inside the shape by no more than this (mm) beyond the end's own ON_EDGE_MM, which a
+# line at theta crosses over ON_EDGE_MM / sin(theta)
+INSIDE_SLACK_MM = 1e-3
+# An overshoot is printed only where the area it prints over other bands is at most this share of the
+# area it fills inside the shape (their micrometre seams overlap a little already, by design)
+OVERPRINT_PER_FILL = 0.5
 
 
-def farthest_overshoot_mm(ratio: float, width_mm: float, max_cot: float = MAX_COT) -> float:
-    """The most an end of a path of (at most) ``width_mm`` is moved: ``ratio`` x (w/2) x ``max_cot``."""
-    return ratio * 0.5 * width_mm * max_cot
+def farthest_overshoot_mm(ratio, width_mm, cot=MAX_COT):
+    """How far an end of a path ``width_mm`` wide that meets the edge at cot(theta) = ``cot`` is moved:
+    ``ratio`` x (w/2) x cot (arrays broadcast); at the default ``MAX_COT``, the most any end moves."""
+    return ratio * 0.5 * width_mm * cot
 
 
-def edge_tangents(shape, points: np.ndarray) -> np.ndarray:
-    """Unit tangent of the shape's boundary at its point nearest each of ``points`` (n, 2): the direction
-    of the nearest boundary segment (exact, shapely)."""
+def _boundary_segments(shape) -> np.ndarray:
+    """The (m, 2, 2) segments of every ring of the shape, without zero-length ones."""
     segments = []
     for polygon in getattr(shape, "geoms", [shape]):
         for ring in [polygon.exterior, *polygon.interiors]:
             xy = np.asarray(ring.coords)
             segments.append(np.stack([xy[:-1], xy[1:]], axis=1))
     segments = np.concatenate(segments)
-    segments = segments[np.hypot(*(segments[:, 1] - segments[:, 0]).T) > 0.0]
-    tree = shapely.STRtree(shapely.linestrings(segments))
-    nearest = tree.nearest(shapely.points(points))
+    return segments[np.hypot(*(segments[:, 1] - segments[:, 0]).T) > 0.0]
+
+
+def edge_tangents(shape, points: np.ndarray) -> np.ndarray:
+    """Unit tangent of the shape's boundary at its point nearest each of ``points`` (n, 2): the direction
+    of the nearest boundary segment (exact, shapely)."""
+    segments = _boundary_segments(shape)
+    nearest = shapely.STRtree(shapely.linestrings(segments)).nearest(shapely.points(points))
     direction = segments[nearest, 1] - segments[nearest, 0]
     return direction / np.hypot(direction[:, 0], direction[:, 1])[:, None]
 
 
-def _too_near(overshoots, starts, others, clearance) -> np.ndarray:
-    """Whether each overshoot comes nearer its ``other`` geometry than ``clearance`` (the two bands' half
-    widths) and, by more than that clearance's share BAND_CLEARANCE leaves, nearer than its start (the
-    end before the move) already is: lines that end side by side at their spacing (rounded a little
-    under it) keep their overshoots. Exact distances, shapely."""
-    along = shapely.distance(overshoots, others)
-    at_start = shapely.distance(starts, others)
-    slack = (1.0 - BAND_CLEARANCE) * clearance
-    return along < np.minimum(clearance - slack, at_start - slack)
+def corners(shape, *, min_turn_deg: float = CORNER_TURN_DEG) -> np.ndarray:
+    """The (k, 2) ring vertices where the boundary turns by more than ``min_turn_deg`` (a polygon's
+    corners; not the many small turns of a disk's outline)."""
+    out = []
+    for polygon in getattr(shape, "geoms", [shape]):
+        for ring in [polygon.exterior, *polygon.interiors]:
+            xy = np.asarray(ring.coords)[:-1]  # a ring repeats its first vertex last
+            xy = xy[np.any(xy != np.roll(xy, -1, axis=0), axis=1)]  # without repeated vertices
+            if len(xy) < 3:
+                continue
+            incoming, outgoing = xy - np.roll(xy, 1, axis=0), np.roll(xy, -1, axis=0) - xy
+            cos = np.einsum("ij,ij->i", incoming, outgoing) / (np.hypot(*incoming.T) * np.hypot(*outgoing.T))
+            out.append(xy[np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) > min_turn_deg])
+    return np.vstack(out) if out else np.zeros((0, 2))
 
 
 def _width_at(line: np.ndarray, width: np.ndarray, along: float) -> float:
@@ -73,24 +87,27 @@ def _width_at(line: np.ndarray, width: np.ndarray, along: float) -> float:
     return float(np.interp(along, arc, width))
 
 
-def _near_another_band(lines, widths, owner, overshoot, starts, stops, half) -> np.ndarray:
-    """Whether each overshoot (of path ``owner``, half width ``half``, from ``starts`` to ``stops``) comes
-    too near another path (``_too_near``; the other's half width where it passes nearest the overshoot's
-    far end)."""
+def _overprinted(bands, lines, widths) -> np.ndarray:
+    """Per overshoot band (flat-ended), the area that the paths' bands (its own path's too) also cover:
+    each path near it is cut to the band's box, grown by both half widths, and buffered by its own half
+    width where it passes nearest the band (variable width: one width over so short a stretch). Its own
+    path's band ends at the overshoot's start, so meets it along a line only."""
     drawn = np.array([k for k, line in enumerate(lines) if len(line) >= 2])
     paths = np.array([shapely.LineString(lines[k]) for k in drawn], dtype=object)
-    reach = float(half.max()) + 0.5 * max(float(np.max(widths[k])) for k in drawn)
-    mine, other = shapely.STRtree(paths).query(overshoot, predicate="dwithin", distance=reach)
-    foreign = owner[mine] != drawn[other]
-    mine, other = mine[foreign], other[foreign]
+    widest = max(float(np.max(widths[k])) for k in drawn)
+    # its own path too: a serpentine's other leg, or its own last turn
+    mine, other = shapely.STRtree(paths).query(bands, predicate="dwithin", distance=0.5 * widest)
+    area = np.zeros(len(bands))
     if not len(mine):
-        return np.zeros(len(overshoot), dtype=bool)
-    position = shapely.line_locate_point(paths[other], stops[mine])
+        return area
+    position = shapely.line_locate_point(paths[other], shapely.centroid(bands[mine]))
     other_half = np.array([0.5 * _width_at(lines[drawn[o]], widths[drawn[o]], s) for o, s in zip(other, position)])
-    too_near = _too_near(overshoot[mine], starts[mine], paths[other], half[mine] + other_half)
-    near = np.zeros(len(overshoot), dtype=bool)
-    near[mine[too_near]] = True
-    return near
+    x0, y0, x1, y1 = shapely.bounds(bands[mine]).T
+    grow = other_half + 0.5 * widest
+    piece = shapely.intersection(paths[other], shapely.box(x0 - grow, y0 - grow, x1 + grow, y1 + grow))
+    their_band = shapely.buffer(piece, other_half, cap_style="flat")
+    np.add.at(area, mine, shapely.area(shapely.intersection(bands[mine], their_band)))
+    return area
 
 
 def overshoot_oblique_ends(lines: list[np.ndarray], widths: list[np.ndarray], shape, *, ratio: float,
@@ -98,9 +115,9 @@ def overshoot_oblique_ends(lines: list[np.ndarray], widths: list[np.ndarray], sh
     """``lines`` with each end on the shape's edge moved along its last segment past the edge by ``ratio``
     x (w/2) cot(theta) (module docstring; w the end segment's printed width, cot capped at ``max_cot``).
 
-    An end is left where it is if its overshoot would run back into the shape, or come nearer another
-    path or another end's overshoot than their bands' half widths and nearer than the end already is
-    (``_too_near``). Only end vertices move; widths are unchanged."""
+    An end is left where it is if its overshoot would run back into the shape, or print over other
+    paths' bands and other overshoots more than ``OVERPRINT_PER_FILL`` of the area it fills inside the
+    shape. Only end vertices move; widths are unchanged."""
     if ratio <= 0.0 or not lines:
         return lines
     ends, tangents, where, half_widths = [], [], [], []
@@ -120,31 +137,41 @@ def overshoot_oblique_ends(lines: list[np.ndarray], widths: list[np.ndarray], sh
         return lines
     ends, tangents, half_widths = np.asarray(ends), np.asarray(tangents), np.asarray(half_widths)
     on_edge = shapely.distance(shape.boundary, shapely.points(ends)) <= ON_EDGE_MM
-    edge = edge_tangents(shape, ends)
-    sin = np.abs(tangents[:, 0] * edge[:, 1] - tangents[:, 1] * edge[:, 0])
-    cos = np.abs(np.einsum("ij,ij->i", tangents, edge))
+    corner = corners(shape)
+    if len(corner):
+        on_edge &= shapely.distance(shapely.multipoints(corner), shapely.points(ends)) > ON_EDGE_MM
+    sin = np.zeros(len(ends))
+    cos = np.ones(len(ends))
+    if on_edge.any():
+        edge = edge_tangents(shape, ends[on_edge])
+        t = tangents[on_edge]
+        sin[on_edge] = np.abs(t[:, 0] * edge[:, 1] - t[:, 1] * edge[:, 0])
+        cos[on_edge] = np.abs(np.einsum("ij,ij->i", t, edge))
     cot = np.minimum(cos / np.maximum(sin, 1e-12), max_cot)
-    reach = farthest_overshoot_mm(ratio, 2.0 * half_widths, cot)
+    reach = np.where(on_edge, farthest_overshoot_mm(ratio, 2.0 * half_widths, cot), 0.0)
     moved = ends + reach[:, None] * tangents
     overshoot = shapely.linestrings(np.stack([ends, moved], axis=1))
     # outward: the end's tangent leaves the shape (the overshoot's far end is outside) and the overshoot
     # does not come back in
     outside = ~shapely.contains_xy(shape, moved[:, 0], moved[:, 1])
     inside_length = shapely.length(shapely.intersection(overshoot, shape))
-    candidate = on_edge & outside & (inside_length <= INSIDE_SLACK_MM) & (reach > 0.0)
+    crossing_in = ON_EDGE_MM / np.maximum(sin, 1e-3)
+    candidate = on_edge & outside & (inside_length <= crossing_in + INSIDE_SLACK_MM) & (reach > 0.0)
     index = np.flatnonzero(candidate)
     if not len(index):
         return lines
-    # Another path (or overshoot) may not come nearer the overshoot than their two bands' half widths
-    # (to BAND_CLEARANCE), unless it is as near the end already: the overshoot is to print the end's own
-    # triangle, not over a neighbour's band (lines converging on an edge, ends side by side on it).
+    # An overshoot is printed where it fills more of the shape than it prints over other bands (other
+    # paths', other overshoots'): converging lines' ends on an edge, or a neighbour that overlaps the
+    # end already, would only be printed over again.
     owner = np.array([where[i][0] for i in index])
-    starts, overshoot, half = shapely.points(ends[index]), overshoot[index], half_widths[index]
-    keep = ~_near_another_band(lines, widths, owner, overshoot, starts, shapely.points(moved[index]), half)
-    first, second = shapely.STRtree(overshoot).query(overshoot, predicate="dwithin", distance=2.0 * float(half.max()))
+    half = half_widths[index]
+    bands = shapely.buffer(overshoot[index], half, cap_style="flat")
+    over = _overprinted(bands, lines, widths)
+    first, second = shapely.STRtree(bands).query(bands, predicate="intersects")
     pair = first != second
-    first, second = first[pair], second[pair]
-    keep[first[_too_near(overshoot[first], starts[first], overshoot[second], half[first] + half[second])]] = False
+    np.add.at(over, first[pair], shapely.area(shapely.intersection(bands[first[pair]], bands[second[pair]])))
+    filled = shapely.area(shapely.intersection(bands, shape))
+    keep = over <= OVERPRINT_PER_FILL * filled
     moving = set(owner[keep].tolist())
     out = [line.copy() if k in moving else line for k, line in enumerate(lines)]
     for i in index[keep]:
