@@ -83,8 +83,9 @@ def test_an_overshoot_that_would_run_back_into_the_shape_is_not_printed():
 
 def test_overshoots_that_cross_another_path_or_each_other_are_not_printed():
     """Two lines ending on the bottom edge towards each other 0.05 mm apart: their overshoots (0.1 mm at
-    45 deg) cross, so neither moves. A line ending 0.05 mm from a path that runs out past the edge: its
-    overshoot would cross that path, so it stays; the path's own ends are on no edge."""
+    45 deg) cross, their bands printing over each other, so neither moves. A line ending 0.05 mm from a
+    path that runs out past the edge: its overshoot would cross that path's band, so it stays; the path's
+    own ends are on no edge."""
     a = _line_onto_bottom(45.0, x_end=5.0)
     b = a.copy()
     b[:, 0] = 10.05 - b[:, 0]  # mirrored about x = 5.025: heading the other way along the edge
@@ -99,8 +100,8 @@ def test_overshoots_that_cross_another_path_or_each_other_are_not_printed():
 
 def test_an_overshoot_towards_another_band_is_not_printed_but_one_beside_it_is():
     """An end at 45 deg onto the bottom edge at x = 5 heads towards a line ending square on at x = 5.15:
-    its overshoot (0.1 mm) would come 0.08 mm from that line's centre, nearer than the bands' half widths
-    (0.2 mm) and nearer than the end is (0.15 mm), so it stays. Two parallel lines one width apart, both
+    its overshoot (0.1 mm) would come 0.08 mm from that line's centre, so its band would print over that
+    line's more than half of what it fills inside the shape, and it stays. Two parallel lines one width apart, both
     ending at 45 deg: their overshoots are a width apart too, so both move. 0.15 mm apart (their bands
     overlapping already), what moves adds no overlap between their bands (exact polygons)."""
     a = _line_onto_bottom(45.0, x_end=5.0)

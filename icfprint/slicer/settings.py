@@ -91,7 +91,8 @@ class SliceSettings:
       the path by this fraction of (w/2) cot(theta), the length of the triangle its flat end leaves
       unprinted (``ends.overshoot_oblique_ends``; cot capped at 2). 0: every centre line ends on the edge
       (holes of w^2 cot(theta) / 8 beside each end, as much printed outside); 1: no hole, four times that
-      outside. Default 0.5: the centre line ends at most w/4 past the edge.
+      outside. Default 0.5: the centre line ends at most w/4 past the edge it meets. Applied once every
+      layer is laid out, so an offset layer's seeds see layer 0's lines as laid.
     """
 
     line_width_mm: float = 0.2
