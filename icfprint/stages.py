@@ -222,7 +222,10 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
 # progress bar moves within a long stage (a 100 mm radial's slice is 15 s of one stage); None: no bar.
 STAGE_PROGRESS: contextvars.ContextVar = contextvars.ContextVar("stage_progress", default=None)
 
-LOW_COVERAGE = 0.85  # below every bench pattern at the defaults (constant width: 0.92 or more)
+# below every bench pattern at the defaults (constant width unbent: 0.95 or more; the example scenes
+# 0.967 or more); 0.85 let a radial 6 x 1.5 mm strip print 88 % without a word, where min_path_mm = 1
+# drops the lines between its defect and its long edges (min_path_mm = 0.3: 99.3 %)
+LOW_COVERAGE = 0.90
 OFFSET_SHARE = 0.9  # see stacked_share
 
 

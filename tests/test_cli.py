@@ -7,6 +7,7 @@ import pytest
 
 from icfprint.cli import main
 from icfprint.scene import default_scene, load_scene, scene_from_dict
+from icfprint.stages import LOW_COVERAGE
 
 
 def run_cli(argv, capsys):
@@ -251,7 +252,31 @@ def test_a_sparse_slice_says_which_key_makes_it_sparse(slice_table, warned, caps
     notes = [w for w in report["warnings"] if w.startswith("slice: only")]
     assert bool(notes) == warned
     if warned:
-        assert (report["slice"]["coverage"] < 0.85) and slice_table.split(" =")[0] in notes[0]
+        assert (report["slice"]["coverage"] < LOW_COVERAGE) and slice_table.split(" =")[0] in notes[0]
+
+
+def test_a_radial_strip_that_min_path_leaves_sparse_says_so(capsys, tmp_path):
+    """A radial field centred in a 6 x 1.5 mm strip, variable width: its lines from the defect to the long
+    edges are under min_path_mm = 1 mm and are dropped, 88 % printed (it was under the old 0.85 threshold
+    of the note, so nothing was said). The note names min_path_mm, and at min_path_mm = 0.3 the strip
+    prints over 99 % and the note is gone."""
+    for min_path, sparse in ((1.0, True), (0.3, False)):
+        scene = tmp_path / f"strip{min_path}.toml"
+        scene.write_text('name = "strip"\n[pattern]\nkind = "radial"\ncentre_mm = [3, 0.75]\n'
+                         'shape = {kind = "rect", size_mm = [6, 1.5]}\n'
+                         f'[slice]\nvariable_width = true\nmin_path_mm = {min_path}\n'
+                         '[printer]\nprofile = "marlin"\n[outputs]\nwant = ["gcode"]\n')
+        out = tmp_path / f"o{min_path}"
+        code, _, err = run_cli(["slice", str(scene), "--out", str(out)], capsys)
+        assert code == 0, err
+        report = json.loads((out / "strip.json").read_text())
+        notes = [w for w in report["warnings"] if w.startswith("slice: only")]
+        assert (report["slice"]["coverage"] < LOW_COVERAGE) == sparse
+        assert bool(notes) == sparse
+        if sparse:
+            assert "slice.min_path_mm = 1" in notes[0]
+        else:
+            assert report["slice"]["coverage"] > 0.99
 
 
 @pytest.mark.parametrize("width, warned", [(1.0, True), (6.0, False)])
