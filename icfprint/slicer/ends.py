@@ -37,6 +37,7 @@ INSIDE_SLACK_MM = 1e-3
 # An overshoot is printed only where the area it prints over other bands is at most this share of the
 # area it fills inside the shape (their micrometre seams overlap a little already, by design)
 OVERPRINT_PER_FILL = 0.5
+BAND_GAP_MM = 1e-6  # see overshoot_oblique_ends
 
 
 def farthest_overshoot_mm(ratio, width_mm, cot=MAX_COT):
@@ -165,7 +166,11 @@ def overshoot_oblique_ends(lines: list[np.ndarray], widths: list[np.ndarray], sh
     # end already, would only be printed over again.
     owner = np.array([where[i][0] for i in index])
     half = half_widths[index]
-    bands = shapely.buffer(overshoot[index], half, cap_style="flat")
+    # each band starts BAND_GAP_MM past its end: sharing the end's cap edge with its own path's band, the
+    # intersection is a GEOS rounding question (a review found one of 41 314 reported larger than the
+    # band, the true area 0, and the order of the arguments flipped 20 such cases either way)
+    start = ends[index] + BAND_GAP_MM * tangents[index]
+    bands = shapely.buffer(shapely.linestrings(np.stack([start, moved[index]], axis=1)), half, cap_style="flat")
     over = _overprinted(bands, lines, widths)
     first, second = shapely.STRtree(bands).query(bands, predicate="intersects")
     pair = first != second
