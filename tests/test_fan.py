@@ -341,8 +341,8 @@ def test_no_ray_runs_along_an_edge_through_the_centre():
     """About a square's corner, layer 0's fan is turned to put both sides half way between rays, and the
     offset layer's rays that would lie on them are left out: a ray along a side printed half its band
     outside (spill 2.7 % of the painted area, now 1.50 % and 1.25 %, the rest at the far sides' flat
-    ends; 1.73 % and 1.49 % with those ends moved past the edge, ``end_overshoot``). The ray beside the open side, whose taper diverges, took a vertex every 2 um (10 503 over
-    46 mm on a 20 mm square): no ray has 50 vertices per mm (its step is 0.2 mm; a taper that follows
+    ends; 1.73 % and 1.48 % with those ends moved past the edge, ``end_overshoot``). The ray beside the
+    open side, whose taper diverges, took a vertex every 2 um (10 503 over 46 mm on a 20 mm square): no ray has 50 vertices per mm (its step is 0.2 mm; a taper that follows
     its neighbours to 2 um in width takes up to 20 per mm near the corner)."""
     field = D.radial(shape=D.rect(size_mm=(10.0, 10.0)))
     tp = slice_field(field, SliceSettings(variable_width=True, layers=2))

@@ -134,8 +134,8 @@ def test_arc_strip_quality_and_serpentine_free_fragments():
     tp, q = _quality(field)
     # Constant width on this strongly splayed strip cannot reach the targets (see
     # benchmarks/results/slicer.md for the measured trade-off); the default beats Vector Slicer on all
-    # three (measured 0.9682 / 0.0863 / 3.49 deg; 0.9671 / 0.0867 with every end on the edge,
-    # ``end_overshoot = 0``; 0.9619 at the earlier gap ratio 0.8). Spill 1.27 % (0.90 % with the ends on
+    # three (measured 0.9687 / 0.0864 / 3.49 deg; 0.9671 / 0.0867 with every end on the edge,
+    # ``end_overshoot = 0``; 0.9619 at the earlier gap ratio 0.8). Spill 1.48 % (0.90 % with the ends on
     # the edge: the oblique ends on its top edge print past it)
     assert q["coverage"] > VS_ARC["coverage"]
     assert q["overlap"] < VS_ARC["overlap"]

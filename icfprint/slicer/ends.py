@@ -21,6 +21,9 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
+from ..toolpaths import printed_segment_width
+from .fill import arc_lengths
+
 # An end counts as on the edge within this distance (mm) of the exact boundary: ends are bisected onto
 # the grid's signed distance, exact within 3 grid cells of the edge to well under this
 ON_EDGE_MM = 1e-3
@@ -46,14 +49,16 @@ def farthest_overshoot_mm(ratio, width_mm, cot=MAX_COT):
     return ratio * 0.5 * width_mm * cot
 
 
-def _boundary_segments(shape) -> np.ndarray:
-    """The (m, 2, 2) segments of every ring of the shape, without zero-length ones."""
-    segments = []
+def _rings(shape):
+    """The coordinates (n + 1, 2, closed) of every ring of a (Multi)Polygon: exteriors and holes."""
     for polygon in getattr(shape, "geoms", [shape]):
         for ring in [polygon.exterior, *polygon.interiors]:
-            xy = np.asarray(ring.coords)
-            segments.append(np.stack([xy[:-1], xy[1:]], axis=1))
-    segments = np.concatenate(segments)
+            yield np.asarray(ring.coords)
+
+
+def _boundary_segments(shape) -> np.ndarray:
+    """The (m, 2, 2) segments of every ring of the shape, without zero-length ones."""
+    segments = np.concatenate([np.stack([xy[:-1], xy[1:]], axis=1) for xy in _rings(shape)])
     return segments[np.hypot(*(segments[:, 1] - segments[:, 0]).T) > 0.0]
 
 
@@ -70,22 +75,20 @@ def corners(shape, *, min_turn_deg: float = CORNER_TURN_DEG) -> np.ndarray:
     """The (k, 2) ring vertices where the boundary turns by more than ``min_turn_deg`` (a polygon's
     corners; not the many small turns of a disk's outline)."""
     out = []
-    for polygon in getattr(shape, "geoms", [shape]):
-        for ring in [polygon.exterior, *polygon.interiors]:
-            xy = np.asarray(ring.coords)[:-1]  # a ring repeats its first vertex last
-            xy = xy[np.any(xy != np.roll(xy, -1, axis=0), axis=1)]  # without repeated vertices
-            if len(xy) < 3:
-                continue
-            incoming, outgoing = xy - np.roll(xy, 1, axis=0), np.roll(xy, -1, axis=0) - xy
-            cos = np.einsum("ij,ij->i", incoming, outgoing) / (np.hypot(*incoming.T) * np.hypot(*outgoing.T))
-            out.append(xy[np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) > min_turn_deg])
+    for closed in _rings(shape):
+        xy = closed[:-1]  # a ring repeats its first vertex last
+        xy = xy[np.any(xy != np.roll(xy, -1, axis=0), axis=1)]  # without repeated vertices
+        if len(xy) < 3:
+            continue
+        incoming, outgoing = xy - np.roll(xy, 1, axis=0), np.roll(xy, -1, axis=0) - xy
+        cos = np.einsum("ij,ij->i", incoming, outgoing) / (np.hypot(*incoming.T) * np.hypot(*outgoing.T))
+        out.append(xy[np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) > min_turn_deg])
     return np.vstack(out) if out else np.zeros((0, 2))
 
 
 def _width_at(line: np.ndarray, width: np.ndarray, along: float) -> float:
     """The width of ``line`` (per vertex) at arc length ``along``, linear between vertices."""
-    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(line, axis=0).T))])
-    return float(np.interp(along, arc, width))
+    return float(np.interp(along, arc_lengths(line), width))
 
 
 def _overprinted(bands, lines, widths) -> np.ndarray:
@@ -121,7 +124,7 @@ def overshoot_oblique_ends(lines: list[np.ndarray], widths: list[np.ndarray], sh
     shape. Only end vertices move; widths are unchanged."""
     if ratio <= 0.0 or not lines:
         return lines
-    ends, tangents, where, half_widths = [], [], [], []
+    ends, tangents, where, end_widths = [], [], [], []
     for k, (line, width) in enumerate(zip(lines, widths)):
         if len(line) < 2 or np.array_equal(line[0], line[-1]):
             continue  # a ring has no end
@@ -133,39 +136,36 @@ def overshoot_oblique_ends(lines: list[np.ndarray], widths: list[np.ndarray], sh
             ends.append(line[end])
             tangents.append(t / length)
             where.append((k, end))
-            half_widths.append(0.25 * (width[end] + width[inner]))  # half the segment's printed width
+            end_widths.append(printed_segment_width(width[inner], width[end]))
     if not ends:
         return lines
-    ends, tangents, half_widths = np.asarray(ends), np.asarray(tangents), np.asarray(half_widths)
+    ends, tangents, end_widths = np.asarray(ends), np.asarray(tangents), np.asarray(end_widths)
     on_edge = shapely.distance(shape.boundary, shapely.points(ends)) <= ON_EDGE_MM
     corner = corners(shape)
     if len(corner):
         on_edge &= shapely.distance(shapely.multipoints(corner), shapely.points(ends)) > ON_EDGE_MM
-    sin = np.zeros(len(ends))
-    cos = np.ones(len(ends))
-    if on_edge.any():
-        edge = edge_tangents(shape, ends[on_edge])
-        t = tangents[on_edge]
-        sin[on_edge] = np.abs(t[:, 0] * edge[:, 1] - t[:, 1] * edge[:, 0])
-        cos[on_edge] = np.abs(np.einsum("ij,ij->i", t, edge))
-    cot = np.minimum(cos / np.maximum(sin, 1e-12), max_cot)
-    reach = np.where(on_edge, farthest_overshoot_mm(ratio, 2.0 * half_widths, cot), 0.0)
-    moved = ends + reach[:, None] * tangents
-    overshoot = shapely.linestrings(np.stack([ends, moved], axis=1))
+    index = np.flatnonzero(on_edge)
+    if not len(index):
+        return lines
+    edge, t = edge_tangents(shape, ends[index]), tangents[index]
+    sin = np.abs(t[:, 0] * edge[:, 1] - t[:, 1] * edge[:, 0])
+    cot = np.minimum(np.abs(np.einsum("ij,ij->i", t, edge)) / np.maximum(sin, 1e-12), max_cot)
+    moved = ends.copy()
+    moved[index] += farthest_overshoot_mm(ratio, end_widths[index], cot)[:, None] * t
     # outward: the end's tangent leaves the shape (the overshoot's far end is outside) and the overshoot
     # does not come back in
-    outside = ~shapely.contains_xy(shape, moved[:, 0], moved[:, 1])
+    overshoot = shapely.linestrings(np.stack([ends[index], moved[index]], axis=1))
+    outside = ~shapely.contains_xy(shape, moved[index, 0], moved[index, 1])
     inside_length = shapely.length(shapely.intersection(overshoot, shape))
     crossing_in = ON_EDGE_MM / np.maximum(sin, 1e-3)
-    candidate = on_edge & outside & (inside_length <= crossing_in + INSIDE_SLACK_MM) & (reach > 0.0)
-    index = np.flatnonzero(candidate)
+    index = index[outside & (inside_length <= crossing_in + INSIDE_SLACK_MM) & (cot > 0.0)]
     if not len(index):
         return lines
     # An overshoot is printed where it fills more of the shape than it prints over other bands (other
     # paths', other overshoots'): converging lines' ends on an edge, or a neighbour that overlaps the
     # end already, would only be printed over again.
     owner = np.array([where[i][0] for i in index])
-    half = half_widths[index]
+    half = 0.5 * end_widths[index]
     # each band starts BAND_GAP_MM past its end: sharing the end's cap edge with its own path's band, the
     # intersection is a GEOS rounding question (a review found one of 41 314 reported larger than the
     # band, the true area 0, and the order of the arguments flipped 20 such cases either way)
