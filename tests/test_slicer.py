@@ -485,6 +485,37 @@ def test_uniform_rectangles_any_angle(angle, width, length):
     assert all(grown.contains(LineString(tp.path(p))) for p in range(tp.n_paths))
 
 
+@pytest.mark.parametrize("length, width, angle", [(20.0, 5.0, 3.0), (10.0, 2.0, 2.0)])
+@pytest.mark.parametrize("variable", [False, True])
+def test_uniform_field_at_a_small_angle_to_the_long_edges_prints_long_lines(length, width, angle, variable):
+    """A uniform director a few degrees off a rectangle's long edges: both get edge contour lines (within
+    edge_max_error_deg), and the lines between are straight streamlines at the field's angle. The first
+    ones are seeded off a contour, which is not a streamline: seeded all along it, each ran only until it
+    closed in on the contour, and the lines seeded from them kept their ends, a staircase of line ends
+    through the whole strip (20 x 5 mm at 3 deg: 175 paths at constant width, 282 at variable width).
+
+    Independent count: parallel lines a spacing d apart cross a W x L rectangle at angle a in
+    (W cos a + L sin a) / d lines (the rectangle's extent across the director, over d), plus the two
+    contours; 20 % slack for lines a contour cuts in two near its ends. Every path ends on the edge or
+    where it meets a contour (half a width in, then at most a spacing on): none in the strip's middle."""
+    s = SliceSettings(variable_width=variable)
+    a = math.radians(angle)
+    field = D.uniform(shape=D.rect(size_mm=(length, width)), angle_rad=a)
+    tp = slice_field(field, s)
+    q = slice_quality(tp, field)
+    layer0 = np.flatnonzero(tp.layer == 0)
+    streamlines = (width * math.cos(a) + length * math.sin(a)) / s.spacing_mm
+    assert len(layer0) <= 1.2 * streamlines + 2
+    edge = field.shape.exterior
+    deepest_end = max(edge.distance(Point(tp.path(p)[k])) for p in layer0 for k in (0, -1))
+    assert deepest_end <= 0.5 * s.line_width_mm + s.spacing_mm + 0.02
+    # measured 98.9-99.7 / 2.0-3.9 % at constant width (the lines end in wedges along the contours, bent
+    # into them), 99.7-99.8 / 0.3-0.5 % at variable width (which widens into them); before: 95.2 % / 1.1 %
+    # on the 20 x 5 mm rectangle at variable width
+    assert q["coverage"] > (0.995 if variable else 0.985)
+    assert q["overlap"] < (0.015 if variable else 0.05)
+
+
 def test_arc_strip_ends_are_filled_by_hole_seeding():
     """The streamlines over the arc strip's left end enter through x = 0, which no front reaches; the
     hole-filling pass must cover that region."""

@@ -85,6 +85,10 @@ AT_BOUNDARY_RATIO = 0.5 + ON_EDGE_RATIO
 # x the at-boundary distance: how much deeper than its ends a short line that the shape cuts short must
 # reach (half of half a width), see _drop_unforced_short_lines
 CROSS_IN_RATIO = 0.5
+# x (1 - termination ratio) x spacing: the first seeds beside an edge contour lie within this share of
+# the way a streamline beside it may close in before it stops, of where it is nearest the contour
+# (``_neighbour_seeds``)
+CONTOUR_SEED_WINDOW_RATIO = 0.5
 
 
 def _disk_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
@@ -710,14 +714,28 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 rasters.paint(run)
 
     cache: dict = {}
+    # Edge contours that a uniform field crosses at a small angle (id -> ``contour_openings``; the lines
+    # stay alive in ``accepted``): seeded first only where the streamline beside them is nearest them
+    contour_window = CONTOUR_SEED_WINDOW_RATIO * (1.0 - termination_ratio) * spacing
+    tilted_contours: dict = {}
+    phase_set = [False]  # (a list: ``grow`` sets it)
     near_flat = memoryview(rasters.near.view(np.uint8).ravel())  # live view: one lookup per seed
 
     def grow(window: float) -> None:
         while queue:
             if len(queue[0]) >= 2 and id(queue[0]) not in cache:  # the frames of every queued line at once
                 line_frames([l for l in queue if len(l) >= 2 and id(l) not in cache], grid, cache)
-            seeds = _neighbour_seeds(queue.popleft(), grid, rasters, spacing, d_test, half_width,
-                                     insert_ratio, window, cache)
+            line = queue.popleft()
+            opening = tilted_contours.get(id(line)) if window != np.inf else None
+            if opening is not None:
+                # The first such contour sets the phase of the lines between; a second one seeding its
+                # own front met the first's in a row of line ends along the middle (10 x 2 mm at 2 deg).
+                # It only takes the ends of the lines that run into it or away from it.
+                if phase_set[0]:
+                    continue
+                phase_set[0] = True
+            seeds = _neighbour_seeds(line, grid, rasters, spacing, d_test, half_width, insert_ratio, window,
+                                     cache, opening, contour_window)
             if not len(seeds):
                 continue
             if seed_shift is not None:
@@ -749,6 +767,12 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                     continue
                 accepted.append(run)
                 queue.append(run)
+                if field_uniform_beside(grid, run, 2.0 * half_width):
+                    opening = contour_openings(run, grid)
+                    # (one along the director within the window keeps the spread's order: the
+                    # streamlines beside it lie a spacing from it all along, whichever seed comes first)
+                    if np.ptp(opening) > contour_window:
+                        tilted_contours[id(run)] = opening
                 rasters.paint(run, edge=True)
     narrow = float(np.log(1.0 / termination_ratio))
     # the fronts start from the contour lines: a first seed tried before them fixes the lines' phase
@@ -1574,9 +1598,59 @@ def line_frames(lines: list[np.ndarray], grid: FieldGrid, cache: dict) -> None:
         cache[id(line)] = (normal[a_:b_ + 1], spread, line)
 
 
+def _unit_frames(line: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit tangents and left normals (n, 2) of a polyline (the tangent of ``np.gradient`` along it)."""
+    tangent = stacked_tangents(line, np.array([len(line)]))
+    tangent = tangent / np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-300)
+    return tangent, np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+
+
+def contour_openings(line: np.ndarray, grid: FieldGrid) -> np.ndarray:
+    """Along an edge contour line (which follows the boundary, not the director), how far a streamline
+    beside it has moved off to its left since the first vertex, per vertex (mm, up to a constant).
+
+    A streamline at angle phi to the contour moves off it by tan(phi) per mm along it, so its gap to the
+    contour on the left side is its seed's offset + C(s) - C(s0), C the running integral of tan(phi)
+    (trapezoid rule); on the right side, minus that. The contours run within ``edge_max_error_deg`` of
+    the director, so phi is small; it is clipped at 45 deg for a vertex where it is not (a corner)."""
+    tangent, normal = _unit_frames(line)
+    d = grid.director(line)
+    along = np.einsum("ij,ij->i", d, tangent)
+    across = np.einsum("ij,ij->i", d, normal) * np.sign(along + 1e-300)
+    slope = np.clip(across / np.maximum(np.abs(along), 1e-12), -1.0, 1.0)
+    ds = np.linalg.norm(np.diff(line, axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(0.5 * (slope[1:] + slope[:-1]) * ds)])
+
+
+def field_uniform_beside(grid: FieldGrid, line: np.ndarray, reach: float) -> bool:
+    """Whether the director is uniform along and beside a contour line: it turns by under
+    ``EDGE_TURN_MIN_DEG`` along the line, and at most of its vertices its angle to the line differs by
+    under that between the line and ``reach`` mm to either side of it that is inside the shape. Then the
+    streamlines beside the line are translates of one another (a uniform field at a small angle to an
+    edge); not beside an edge the field turns onto (the arc strip's top edge, the S- seam) nor round an
+    azimuthal field's rim."""
+    d = grid.director(line)
+    doubled = np.unwrap(np.arctan2(2.0 * d[:, 0] * d[:, 1], d[:, 0] ** 2 - d[:, 1] ** 2))
+    if 0.5 * np.ptp(doubled) >= np.radians(EDGE_TURN_MIN_DEG):
+        return False
+    tangent, normal = _unit_frames(line)
+
+    def angle(at):
+        return np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", grid.director(at), tangent)), 0.0, 1.0))
+
+    at_line = angle(line)
+    turn = np.zeros(len(line))
+    for side in (1.0, -1.0):
+        beside = line + side * reach * normal
+        inside = grid.distance(beside) > 0.0
+        turn = np.maximum(turn, np.where(inside, np.abs(angle(beside) - at_line), 0.0))
+    return bool(np.mean(turn >= np.radians(EDGE_TURN_MIN_DEG)) <= 0.5)
+
+
 def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spacing: float, d_test: float,
                      half_width: float, insert_ratio: float, spread_window: float,
-                     cache: dict) -> np.ndarray:
+                     cache: dict, contour_opening: np.ndarray | None = None,
+                     contour_window: float = 0.0) -> np.ndarray:
     """Seeds (k, 2) beside every point of a line, free ones only, in order along the line (left side first).
 
     Jobard & Lefer put a seed at +-spacing. Where the next line on that side is closer than two
@@ -1584,13 +1658,27 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
     as soon as that middle is ``insert_ratio x spacing`` from both lines: so gaps are filled at
     2 x insert_ratio x spacing rather than at 2 x spacing. Seeds beyond the boundary inset are pulled
     back onto it when that keeps them clear of the line (no unprinted sliver beside an edge).
+
+    ``contour_opening`` (the line is an edge contour a uniform field crosses at a small angle, its
+    ``contour_openings``; the window of the spread is finite): on each side, only seeds within
+    ``contour_window`` mm of the point where the streamline beside the contour is nearest it, nearest
+    first: that streamline runs away from the contour both ways, so it is long, and the lines seeded
+    from it keep its phase. Seeded all along the contour, a
+    uniform field at 3 deg to a 20 x 5 mm rectangle's long edges printed a staircase: every line ended
+    where the next one seeded off the contour began, 282 paths for about 30 (line ends in every row).
     """
     if len(line) < 2:
         return np.zeros((0, 2))
     if id(line) not in cache:
         line_frames([line], grid, cache)
     normal, spread, _ = cache[id(line)]
-    if spread_window != np.inf:  # (all of the line when the window is infinite)
+    side_select = None
+    if spread_window != np.inf and contour_opening is not None:
+        # left: the gap is seed offset + C(s) - C(s0), least where C is least; right: the mirror image
+        c = contour_opening
+        rank = np.concatenate([-(c - c.min()), c - c.max()])
+        side_select = rank >= -contour_window
+    elif spread_window != np.inf:  # (all of the line when the window is infinite)
         select = spread >= spread.max() - spread_window
         if not select.any():
             return np.zeros((0, 2))
@@ -1615,11 +1703,14 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
     ok = kernels.accept_seeds(seeds, direction, offset, g, distance, d_test, insert_ratio * spacing - 1e-12, sd,
                               grid.origin[0], grid.origin[1], grid.cell_mm, nx, ny,
                               rasters.near, rasters.origin[0], rasters.origin[1], rasters.cell)
+    if side_select is not None:
+        ok &= side_select
     out = []
     for k, side in enumerate((1.0, -1.0)):
         part = slice(k * n, (k + 1) * n)
         ok_side = ok[part]
-        out.append((spread[ok_side], np.full(int(ok_side.sum()), side), seeds[part][ok_side]))
+        order_key = spread if side_select is None else rank[part]
+        out.append((order_key[ok_side], np.full(int(ok_side.sum()), side), seeds[part][ok_side]))
     # Most spread first: a neighbour seeded where the streamlines are farthest apart stays within one
     # spacing of this line everywhere else (it only converges), so it leaves no gap beside it.
     # Ties: left side first, then in order along the line (lexsort is stable).
