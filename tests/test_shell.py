@@ -531,6 +531,35 @@ def test_a_fold_whose_blunting_spans_the_flank_is_not_reported_as_converged(fold
     assert r.success, r.message
 
 
+def test_auto_says_when_s13_keeps_the_seam_curvature_but_not_the_cone():
+    """Review (researcher's use): a 3-layer swelling S- fold 4 mm wide. S13's kappa is within 0.3 % of the
+    shell's kappa_seam, so auto keeps S13 (issue 5's rule), but the shell's reference cone 1/Q is 14 %
+    stronger and its cone angles 10 deg smaller: the report must say that S13's fold angles are the seam
+    line's, and give the shell's cone angles. Checked against the shell solved here directly. A thin S+
+    fold, whose cone S13 also matches (at a 5 % model tolerance), gets no such note."""
+    import dataclasses
+
+    from icfprint.folds import fold_template
+    from icfprint.materials import PRESETS
+    from icfprint.predict.hinge import predict_fold
+    from icfprint.scene import default_scene
+
+    config = dataclasses.replace(default_scene().predict, hinge="auto")
+    fold = fold_template(fold_type="S-", width_mm=4.0, length_mm=12.0, material=PRESETS["swelling"], layers=3,
+                         layer_height_mm=0.1)
+    auto = predict_fold(fold, config)
+    shell = relax_shell(kappa_g=fold.kappa_g, widths_mm=fold.widths_mm, thickness_mm=fold.thickness_mm)
+    assert auto.hinge == "metric" and shell.closed_form_error(auto.kappa) <= config.model_tolerance
+    assert abs(auto.kappa - shell.kappa) / shell.kappa > config.model_tolerance
+    (note,) = [w for w in auto.warnings if "reference cone" in w]
+    assert f"{math.degrees(shell.alpha[0]):.1f}" in note and f"{math.degrees(auto.alpha[0]):.1f}" in note
+    # (S13's few-percent ridge-energy gap keeps even a thin fold over 2 %: 3.4 % on kappa_seam, 2.2 % on 1/Q)
+    thin = fold_template(fold_type="S+", width_mm=6.5, length_mm=16.0, material=PRESETS["thermal"], layers=1,
+                         layer_height_mm=0.01)
+    thin_auto = predict_fold(thin, dataclasses.replace(config, model_tolerance=0.05))
+    assert thin_auto.hinge == "metric" and not any("reference cone" in w for w in thin_auto.warnings)
+
+
 def test_the_report_says_where_the_flanks_chords_are_far_from_the_cone_angles():
     """Audit: a 2 mm S+ thermal fold's shell reported cone angles of 10.5 deg (opening 21, nearly closed)
     while its relaxed flanks' chords stand at 71.8 deg (opening 144): blunting spans most of the flank.

@@ -96,11 +96,29 @@ def auto_prediction(fold, config) -> FoldPrediction:
     if error <= config.model_tolerance:
         reason = (f"hinge auto: closed form S13 chosen, its error on kappa_seam is {error:.2%} "
                   f"<= model_tolerance {config.model_tolerance:.2%} (checked against the shell model)")
-        return dataclasses.replace(closed, warnings=(reason,) + closed.warnings)
+        notes = (reason,) + _cone_mismatch_note(closed, shell, config.model_tolerance)
+        return dataclasses.replace(closed, warnings=notes + closed.warnings)
     reason = (f"hinge auto: shell model chosen, the closed form S13 is off by {error:.2%} on kappa_seam "
               f"(> model_tolerance {config.model_tolerance:.2%})")
     result = shell_prediction(fold, shell)
     return dataclasses.replace(result, warnings=(reason,) + result.warnings)
+
+
+def _cone_mismatch_note(closed: FoldPrediction, shell, model_tolerance: float) -> tuple[str, ...]:
+    """Where S13 is kept on its seam curvature but its reference cone is not the shell's (a review found
+    a 3-layer swelling S- fold: kappa_seam within 0.27 %, 1/Q 16 % apart, cone fold angles 145.6 against
+    135.3 deg), the note that says so: S13's fold angles read as the shell's alpha_seam, not as its cone's."""
+    cone_error = abs(closed.kappa - shell.kappa) / shell.kappa
+    if cone_error <= model_tolerance:
+        return ()
+
+    def degrees(angles):
+        return " / ".join(f"{math.degrees(a):.1f}" for a in angles)
+
+    return (f"hinge auto: S13's reference cone is {cone_error:.1%} off the shell's (kappa {closed.kappa:.4g} "
+            f"against 1/Q = {shell.kappa:.4g} 1/mm): its fold angles {degrees(closed.alpha)} deg match the "
+            f"shell's at the seam line (alpha_seam {degrees(shell.alpha_seam)}), while the shell's cone angles "
+            f"are {degrees(shell.alpha)} deg; hinge = \"shell\" reports those",)
 
 
 def _relax_shell(fold, config):
