@@ -408,7 +408,8 @@ def first_layer_note(scene: Scene) -> str | None:
         return None
     return (f"printer.first_layer_height_mm = {first:g} is not fold.layer_height_mm = {height:g}: the G-code "
             f"prints {first + (layers - 1) * height:.4g} mm of layers, the prediction takes layers x "
-            f"layer_height = {layers * height:.4g} mm (before actuation)")
+            f"layer_height = {layers * height:.4g} mm (before actuation); set printer.first_layer_height_mm = "
+            f"{height:g} to print the sheet the prediction takes")
 
 
 def unused_printer_keys(scene: Scene) -> list[str]:

@@ -319,6 +319,7 @@ def test_lines_closer_than_wide_and_a_first_layer_off_the_layer_height_are_named
     assert bool(overlap) == bool(first) == warned
     if warned:
         assert "50%" in overlap[0] and "0.18 mm" in first[0] and "0.16 mm" in first[0]
+        assert "set printer.first_layer_height_mm = 0.08" in first[0]  # what to do about it (review)
 
 
 @pytest.mark.parametrize("tables, unused", [
