@@ -134,6 +134,24 @@ def test_smuggling_is_caught():
     assert check_gcode(MARLIN_OK.replace("\n", "\r\n"), printer="marlin").ok
 
 
+def test_the_summary_counts_repeated_findings_of_one_kind():
+    """A cold nozzle makes every extruding move a finding: the text lists the first SUMMARY_PER_CODE of
+    the kind and counts the rest with their line range (review: hundreds of identical lines); the
+    records keep all of them."""
+    from icfprint.gcode.check import SUMMARY_PER_CODE
+
+    moves = "".join(f"G1 X{20 + k} Y10 E0.01 F240\n" for k in range(1, 11))
+    cold = edit(MARLIN_OK, 3, "M109 S20").replace("G1 X20 Y10 E0.01 F240\n", "G1 X20 Y10 E0.01 F240\n" + moves)
+    result = check_gcode(cold, printer="marlin")
+    lines = [f.line for f in result.findings if f.code == "cold-extrusion"]
+    assert len(lines) > SUMMARY_PER_CODE + 1
+    text = result.summary("x.gcode")
+    assert text.count(": cold-extrusion: ") == SUMMARY_PER_CODE
+    assert (f"... {len(lines) - SUMMARY_PER_CODE} more cold-extrusion findings "
+            f"(lines {lines[SUMMARY_PER_CODE]}-{lines[-1]})") in text
+    assert len(result.to_dict()["findings"]) == len(result.findings)
+
+
 def test_result_records():
     result = check_gcode(edit(MARLIN_OK, 10, "G1 X250 Y10 E0.01 F240"), printer="marlin")
     d = result.to_dict()

@@ -72,6 +72,9 @@ class Finding:
     severity: str = "error"  # "error" | "warning"
 
 
+SUMMARY_PER_CODE = 3  # findings of one kind the text summary lists in full
+
+
 @dataclass(frozen=True, kw_only=True)
 class CheckResult:
     ok: bool
@@ -86,7 +89,16 @@ class CheckResult:
     def summary(self, name: str = "G-code") -> str:
         head = (f"{name}: {'OK' if self.ok else 'FAILED'} ({self.dialect}, {self.lines} lines, {self.moves} moves, "
                 f"{self.extruding_moves} extruding)")
-        rows = [f"  line {f.line}: {f.severity}: {f.code}: {f.message}" for f in self.findings]
+        # The first SUMMARY_PER_CODE findings of each kind in full, the rest counted (a review: a cold
+        # nozzle printed one line per extruding move, hundreds); to_dict keeps every finding.
+        rows, more = [], {}
+        for f in self.findings:
+            seen = more.setdefault(f.code, [])
+            seen.append(f.line)
+            if len(seen) <= SUMMARY_PER_CODE:
+                rows.append(f"  line {f.line}: {f.severity}: {f.code}: {f.message}")
+        rows += [f"  ... {len(lines) - SUMMARY_PER_CODE} more {code} findings (lines {lines[SUMMARY_PER_CODE]}-{lines[-1]})"
+                 for code, lines in more.items() if len(lines) > SUMMARY_PER_CODE]
         if self.truncated:
             rows.append("  ... more findings not shown")
         return "\n".join([head] + rows) + "\n"
