@@ -152,7 +152,9 @@ def prediction_section(results) -> dict | None:
         ridge = results["ridge"]
         section["ridge"] = ridge.to_report()
         bound = ridge.extra.get("model_error_bound")
-        if bound is not None and math.isfinite(bound):
+        # (a bound measured against full FE says nothing where the model's own assumptions fail: an fe
+        # solve on flanks too short for its domain reported valid false beside a bound of 0, a review)
+        if bound is not None and math.isfinite(bound) and ridge.valid:
             section["ridge"]["model_error_bound"] = float(bound)
         if "kappa" in section and section.get("hinge") != "shell" and section["kappa"] > 0:
             r0 = 1.0 / section["kappa"]

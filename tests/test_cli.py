@@ -514,3 +514,22 @@ def test_a_fold_thicker_than_its_ridge_radius_names_the_fold_and_hinge_keys(caps
     assert code == 2 and "at least as thick as its ridge radius 1/kappa = 0.06" in err
     assert "predict.hinge_stiffness" in err and "thickness_mm must be" not in err
     assert not (tmp_path / "b").exists() or not any((tmp_path / "b").iterdir())
+
+
+def test_an_invalid_ridge_reports_no_model_error_bound(tmp_path, capsys):
+    """Review: on a 5 x 12 mm S+ fold of 2 layers the auto ridge model (fe) reports itself invalid (its
+    flanks are shorter than the 6 decay lengths its clamped domain needs), and the report still gave
+    model_error_bound 0: a bound measured against full FE cannot hold where the model's assumptions
+    fail. A 1-layer fold of 0.05 mm, whose thin-sheet ridge is valid, keeps its bound."""
+    def ridge(body):
+        scene = tmp_path / "ridge.toml"
+        scene.write_text('name = "ridge"\n' + body + '[predict]\nridge = "auto"\n'
+                         '[outputs]\nwant = ["prediction", "ridge"]\n')
+        code, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "o")], capsys)
+        assert code == 0, err
+        return json.loads((tmp_path / "o" / "ridge.json").read_text())["prediction"]["ridge"]
+
+    short = ridge("[fold]\ntype = \"S+\"\nwidth_mm = 5.0\nlength_mm = 12.0\nlayers = 2\n")
+    assert short["valid"] is False and "model_error_bound" not in short
+    thin = ridge("[fold]\nlayers = 1\nlayer_height_mm = 0.05\n")
+    assert thin["valid"] is True and thin["model"] == "thin" and 0.0 < thin["model_error_bound"] < 0.05

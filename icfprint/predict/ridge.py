@@ -59,7 +59,7 @@ ANALYTIC_SLOPE_MARGIN = 0.9
 # where a validity note sends the reader for the model error (the note named a function, which the
 # report's reader cannot look up: user audit)
 MODEL_ERROR_NOTE = ("the report's model_error_bound (model_error_estimate; absent where the "
-                    "measured range does not cover the geometry)")
+                    "measured range does not cover the geometry, or where the result is not valid)")
 
 
 # ----------------------------------------------------------------------------------------------
