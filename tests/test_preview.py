@@ -158,6 +158,23 @@ def test_preview_from_pipeline_results(s_plus):
     png_bytes(fig)
 
 
+def test_ridge_profile_is_drawn_with_the_seam_at_z_zero(s_plus):
+    """Z is fixed only up to a rigid translation, which each ridge model pins its own way (fe at flank 1's
+    far end): a symmetric fold's profile, shifted by a constant, must draw symmetric about the wedge's
+    apex, not with one flank displaced (a review: fe's seam at Z = -0.15 mm drew flank 2 0.29 mm off)."""
+    eq, pred = predicted(s_plus)
+    a = 0.5 * (eq.alpha[0] + eq.alpha[1])
+    f = math.sqrt(2 / eq.kappa * s_plus.thickness_mm / 3)
+    s = np.linspace(-6 * f, 6 * f, 121)
+    lift = 0.1 * f * np.tanh(s / f)  # odd: the flanks lie beyond the wedge alike on both sides
+    ridge = {"s_mm": s, "dR_mm": -0.2 * f * np.exp(-np.abs(s) / f), "Z_mm": s * math.sin(a) + lift - 0.15,
+             "alpha": (a, a), "model": "fe"}
+    fig = preview_figure(None, pred, None, ridge_profile=ridge)
+    relaxed = [ln for ln in fig.axes[-1].lines if "relaxed" in ln.get_label()][0]
+    z = np.asarray(relaxed.get_ydata())
+    assert abs(z[60]) < 1e-12 and np.allclose(z, -z[::-1], atol=1e-12)
+
+
 def test_shell_profile_panel(s_plus):
     # A whole relaxed meridian (R_mm) is drawn against the wedge of radius 1/kappa: the wedge itself
     # must come out with zero offset.

@@ -271,6 +271,10 @@ def _draw_ridge(ax, ridge_profile: Mapping, prediction: Mapping | None) -> None:
         dR = np.asarray(ridge_profile["R_mm"], dtype=float) - r_ref_full
     if not (s.shape == dR.shape == Z.shape) or s.ndim != 1:
         raise ValueError("ridge_profile s_mm, dR_mm (or R_mm) and Z_mm must be 1D arrays of the same length")
+    # Z is fixed only up to a rigid translation, which each model pins its own way (fe at flank 1's far
+    # end, the thin models at the seam): drawn with the seam at Z = 0, as the sharp ridge's apex, so that
+    # a symmetric fold draws symmetric (a review: fe's seam at Z = -0.15 mm drew flank 2 0.29 mm off)
+    Z = Z - float(np.interp(0.0, s, Z))
     # Reference wedge of S24 relative to the sharp ridge (misprint corrected: Z̄ = s sin α2 for s < 0)
     r_ref = np.where(s >= 0, -s * math.cos(a1), s * math.cos(a2))
     z_ref = np.where(s >= 0, s * math.sin(a1), s * math.sin(a2))
