@@ -129,6 +129,7 @@ def outside_patterns() -> dict:
         "arc strip 20x4": lambda: D.arc_strip(length_mm=20.0, width_mm=4.0),
         "uniform 7 deg, rectangle 10x3": uniform(D.rect(size_mm=(10.0, 3.0)), 7.0),
         "uniform 9 deg, rectangle 10x3": uniform(D.rect(size_mm=(10.0, 3.0)), 9.0),
+        "uniform 3 deg, rectangle 20x5": uniform(D.rect(size_mm=(20.0, 5.0)), 3.0),
         "uniform 30 deg, L-shape 8x7": uniform(l_shape, 30.0),
         "radial, square 10x10, centre (0.3, -0.2)": lambda: D.radial(
             shape=D.rect(size_mm=(10.0, 10.0), corner_mm=(-5.0, -5.0)), centre_mm=(0.3, -0.2)),
