@@ -533,8 +533,8 @@ def test_a_fold_whose_blunting_spans_the_flank_is_not_reported_as_converged(fold
 
 def test_auto_says_when_s13_keeps_the_seam_curvature_but_not_the_cone():
     """Review (researcher's use): a 3-layer swelling S- fold 4 mm wide. S13's kappa is within 0.3 % of the
-    shell's kappa_seam, so auto keeps S13 (issue 5's rule), but the shell's reference cone 1/Q is 14 %
-    stronger and its cone angles 10 deg smaller: the report must say that S13's fold angles are the seam
+    shell's kappa_seam, so auto keeps S13 (issue 5's rule), but S13's kappa is 13.9 % off the shell's
+    reference cone 1/Q, whose cone angles are 10 deg smaller: the report must say that S13's fold angles are the seam
     line's, and give the shell's cone angles. Checked against the shell solved here directly. A thin S+
     fold, whose cone S13 also matches (at a 5 % model tolerance), gets no such note."""
     import dataclasses

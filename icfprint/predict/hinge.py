@@ -106,8 +106,9 @@ def auto_prediction(fold, config) -> FoldPrediction:
 
 def _cone_mismatch_note(closed: FoldPrediction, shell, model_tolerance: float) -> tuple[str, ...]:
     """Where S13 is kept on its seam curvature but its reference cone is not the shell's (a review found
-    a 3-layer swelling S- fold: kappa_seam within 0.27 %, 1/Q 16 % apart, cone fold angles 145.6 against
-    135.3 deg), the note that says so: S13's fold angles read as the shell's alpha_seam, not as its cone's."""
+    a 3-layer swelling S- fold: kappa_seam within 0.27 %, kappa 13.9 % off 1/Q, fold angles 145.6 against
+    the shell's cone angles 135.3 deg), the note that says so: S13's fold angles read as the shell's
+    alpha_seam, not as its cone's."""
     cone_error = abs(closed.kappa - shell.kappa) / shell.kappa
     if cone_error <= model_tolerance:
         return ()

@@ -1663,9 +1663,9 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
     ``contour_openings``; the window of the spread is finite): on each side, only seeds within
     ``contour_window`` mm of the point where the streamline beside the contour is nearest it, nearest
     first: that streamline runs away from the contour both ways, so it is long, and the lines seeded
-    from it keep its phase. Seeded all along the contour, a
-    uniform field at 3 deg to a 20 x 5 mm rectangle's long edges printed a staircase: every line ended
-    where the next one seeded off the contour began, 282 paths for about 30 (line ends in every row).
+    from it keep its phase. Seeded all along the contour, a uniform field at 3 deg to a 20 x 5 mm
+    rectangle's long edges printed a staircase: every line ended where the next one seeded off the
+    contour began, 282 paths for about 30 (line ends in every row).
     """
     if len(line) < 2:
         return np.zeros((0, 2))
