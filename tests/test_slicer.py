@@ -1426,6 +1426,21 @@ def test_serpentine_takes_turns_in_order_along_each_edge(angle_deg):
     assert len(counts) == 1 and counts.pop() <= 5
 
 
+@pytest.mark.parametrize("variable", [False, True])
+def test_serpentine_joins_lines_at_30_deg_to_the_edge_at_either_width(variable):
+    """Lines at 30 deg to an edge end spacing / sin 30 deg = 2 spacings apart along it, the U-turn's
+    design limit (U_TURN_MAX_RATIO: neighbours at under about 30 deg are not joined). At variable width
+    the ends scatter about that, and a 20 x 3 mm strip printed as 20 serpentines (1 at constant width,
+    a review helper); the limit has a tenth of slack, and both print as a few."""
+    from icfprint.slicer.order import U_TURN_MAX_RATIO
+
+    field = D.uniform(shape=D.rect(size_mm=(20.0, 3.0)), angle_rad=math.radians(30.0))
+    tp = slice_field(field, SliceSettings(serpentine=True, variable_width=variable))
+    assert 2.0 < U_TURN_MAX_RATIO <= 2.2  # sin(27 deg) = 1 / 2.2: the limit stays near 30 deg
+    assert tp.n_paths <= 3
+    assert _crossing_path_pairs(tp) == ([], [])
+
+
 @pytest.mark.parametrize("angle_deg", [90.0, 60.0])
 def test_serpentine_joins_a_uniform_strip_by_u_turns_along_its_edges(angle_deg):
     """[slice] serpentine: a 10 x 3 mm uniform strip with lines across it (90 deg: 50 separate lines by

@@ -50,10 +50,12 @@ EDGE_RUN_RATIO = 2.0
 # runs across the director (it cannot follow it), so it is an option (what it costs: the results file,
 # twelfth pass).
 U_TURN_PARALLEL_DEG = 30.0
-# x spacing: the longest U-turn is the longest run a link may have along an edge, so that a U-turn on a
-# hole's edge puts no more into the hole than any link may; neighbours that meet an edge at under 30 deg
-# are farther apart along it than that, and are not joined
-U_TURN_MAX_RATIO = EDGE_RUN_RATIO
+# x spacing: the longest U-turn, about the longest run a link may have along an edge, so that a U-turn on
+# a hole's edge puts little more into the hole than any link may. Neighbours that meet an edge at 30 deg
+# end 2 spacings apart along it; a tenth of slack for the scatter of variable-width ends (a 20 x 3 mm
+# strip at 30 deg printed as 20 serpentines with variable width, 1 at constant width: a review helper).
+# Neighbours at under 27 deg (1 / sin = 2.2) are not joined.
+U_TURN_MAX_RATIO = 1.1 * EDGE_RUN_RATIO
 U_TURN_MIN_RATIO = 0.5  # x spacing: ends closer than this are one line's, not two neighbours'
 # Each end must leave through the edge, its heading at least this far from running along it or into the
 # shape (a line that only passed 0.14 mm under an edge, heading into the shape, was joined to one on the
@@ -221,7 +223,8 @@ def _u_turn_candidates(lines: list[np.ndarray], grid: FieldGrid, shape, vertices
         line_a, line_b = polyline(a // 2), polyline(b // 2)
         if line_a.intersects(inner) or line_b.intersects(inner) or line_a.intersects(line_b):
             continue
-        if _link_is_clear(ends[a], ends[b], grid, vertices, (a, b), clearance_mm, edge_half_width, edge_run_max_mm):
+        if _link_is_clear(ends[a], ends[b], grid, vertices, (a, b), clearance_mm, edge_half_width,
+                          max(edge_run_max_mm, U_TURN_MAX_RATIO * spacing)):
             middle = shapely.Point(0.5 * (ends[a] + ends[b]))
             ring = int(np.argmin([r.distance(middle) for r in rings]))
             found.setdefault(ring, []).append((float(rings[ring].project(middle)), a, b))
