@@ -56,10 +56,17 @@ def _output_table() -> dict[str, list[str]]:
     return table
 
 
-def _readme_default_want() -> list[str]:
+def _readme_default_want(pattern: bool = False) -> list[str]:
+    """The [outputs] want row's default: its leading list, or for a [pattern] scene the list its
+    parenthesis gives ("(a `[pattern]` scene: gcode, paths, preview; ...)")."""
     row = re.search(r"^\| `\[outputs\] want` \| ([^|]*)\|", README, flags=re.M)
     assert row, "README scene-key table lacks the [outputs] want row"
-    return [w.strip() for w in row.group(1).split(",")]
+    cell = row.group(1)
+    if pattern:
+        found = re.search(r"a `\[pattern\]` scene: ([^;)]*)", cell)
+        assert found, "README's [outputs] want row no longer gives a [pattern] scene's default"
+        cell = found.group(1)
+    return [w.strip() for w in cell.split(" (")[0].split(",")]
 
 
 def _expected_files(argv: list[str]) -> list[str]:
@@ -73,7 +80,8 @@ def _expected_files(argv: list[str]) -> list[str]:
     if command == "calibrate":
         return [f"{name}.json"]  # "every command that takes a scene writes the report NAME.json"
     # README: a [ridge] scene's default want is ["ridge"]; otherwise the [outputs] want row's default
-    want = scene.get("outputs", {}).get("want", ["ridge"] if "ridge" in scene else _readme_default_want())
+    want = scene.get("outputs", {}).get("want", ["ridge"] if "ridge" in scene else
+                                        _readme_default_want(pattern="pattern" in scene))
     if command == "predict":
         want = [w for w in want if w not in ("gcode", "paths")]
     elif command == "slice":
