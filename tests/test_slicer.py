@@ -516,6 +516,30 @@ def test_uniform_field_at_a_small_angle_to_the_long_edges_prints_long_lines(leng
     assert q["overlap"] < (0.015 if variable else 0.05)
 
 
+@pytest.mark.parametrize("size, centre", [((19.89, 5.48), (12.75, -38.85)), ((20.0, 5.0), (-10.0, 2.5))])
+@pytest.mark.parametrize("variable", [False, True])
+def test_a_curved_field_nearly_along_an_edge_prints_long_lines(size, centre, variable):
+    """An azimuthal field about a far centre runs nearly along a straight edge and curves away from it
+    (a fuzz helper's cases): the streamlines beside its contour are arcs nearest the contour at one
+    point. Seeded most-spread-first, the first ones sat at the contour's ends, ran into it within a
+    millimetre, and columns of line ends cut the strip: 112 and 200 paths at variable width.
+
+    Independent count: the arcs about the centre that cross the rectangle, (farthest - nearest distance
+    of the rectangle from the centre) / spacing, plus the contours; 20 % slack. No path ends deeper in
+    the shape than a contour and a spacing."""
+    s = SliceSettings(variable_width=variable)
+    field = D.azimuthal(shape=D.rect(size_mm=size), centre_mm=centre)
+    tp = slice_field(field, s)
+    corners = np.array(field.shape.exterior.coords)
+    extent = np.hypot(*(corners - np.array(centre)).T).max() - field.shape.exterior.distance(Point(centre))
+    assert tp.n_paths <= 1.2 * extent / s.spacing_mm + 2
+    deepest_end = max(field.shape.exterior.distance(Point(tp.path(p)[k])) for p in range(tp.n_paths) for k in (0, -1))
+    assert deepest_end <= 0.5 * s.line_width_mm + s.spacing_mm + 0.02
+    q = slice_quality(tp, field)
+    # measured 99.4-99.9 % / 0.2-1.4 %
+    assert q["coverage"] > (0.995 if variable else 0.99) and q["overlap"] < (0.01 if variable else 0.03)
+
+
 def test_arc_strip_ends_are_filled_by_hole_seeding():
     """The streamlines over the arc strip's left end enter through x = 0, which no front reaches; the
     hole-filling pass must cover that region."""

@@ -89,6 +89,8 @@ CROSS_IN_RATIO = 0.5
 # the way a streamline beside it may close in before it stops, of where it is nearest the contour
 # (``_neighbour_seeds``)
 CONTOUR_SEED_WINDOW_RATIO = 0.5
+# ... and only beside a contour along which the director turns by less than this (``field_turns_little_across``)
+CONTOUR_SEED_MAX_TURN_DEG = 45.0
 
 
 def _disk_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
@@ -714,8 +716,10 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 rasters.paint(run)
 
     cache: dict = {}
-    # Edge contours that a uniform field crosses at a small angle (id -> ``contour_openings``; the lines
-    # stay alive in ``accepted``): seeded first only where the streamline beside them is nearest them
+    # Open edge contours that the field crosses at a small angle without turning across them (id ->
+    # ``contour_openings``; the lines stay alive in ``accepted``): seeded first only where the streamline
+    # beside them is nearest them. (Not a closed ring round an azimuthal disk's rim: the rings inside
+    # take their phase from wherever the first seed lies either way.)
     contour_window = CONTOUR_SEED_WINDOW_RATIO * (1.0 - termination_ratio) * spacing
     tilted_contours: dict = {}
     phase_set = [False]  # (a list: ``grow`` sets it)
@@ -767,7 +771,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                     continue
                 accepted.append(run)
                 queue.append(run)
-                if field_uniform_beside(grid, run, 2.0 * half_width):
+                if not is_ring(run) and field_turns_little_across(grid, run, 2.0 * half_width):
                     opening = contour_openings(run, grid)
                     # (one along the director within the window keeps the spread's order: the
                     # streamlines beside it lie a spacing from it all along, whichever seed comes first)
@@ -1622,16 +1626,20 @@ def contour_openings(line: np.ndarray, grid: FieldGrid) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(0.5 * (slope[1:] + slope[:-1]) * ds)])
 
 
-def field_uniform_beside(grid: FieldGrid, line: np.ndarray, reach: float) -> bool:
-    """Whether the director is uniform along and beside a contour line: it turns by under
-    ``EDGE_TURN_MIN_DEG`` along the line, and at most of its vertices its angle to the line differs by
-    under that between the line and ``reach`` mm to either side of it that is inside the shape. Then the
-    streamlines beside the line are translates of one another (a uniform field at a small angle to an
-    edge); not beside an edge the field turns onto (the arc strip's top edge, the S- seam) nor round an
-    azimuthal field's rim."""
+def field_turns_little_across(grid: FieldGrid, line: np.ndarray, reach: float) -> bool:
+    """Whether the director turns little across a contour line: at most of its vertices, its angle to the
+    line differs by under ``EDGE_TURN_MIN_DEG`` between the line and ``reach`` mm to either side of it
+    that is inside the shape. Then the streamlines beside the line run nearly parallel to one another
+    there, and the gap between the line and the nearest one is set by the angle along the line
+    (``contour_openings``): a uniform field at a small angle to an edge, or a curved one along a straight
+    edge (an azimuthal field about a far centre). Not beside an edge the field turns onto (the arc
+    strip's top edge, the S- seam: the director turns onto it with an infinite gradient), nor along a
+    contour that the director itself turns along by ``CONTOUR_SEED_MAX_TURN_DEG`` or more (the rim of a
+    small disk about an off-centre defect, whose lines take their phase from wherever the first seed
+    lies either way: a 3 mm azimuthal disk 0.4 mm off centre lost 0.2 % coverage by the new seeding)."""
     d = grid.director(line)
     doubled = np.unwrap(np.arctan2(2.0 * d[:, 0] * d[:, 1], d[:, 0] ** 2 - d[:, 1] ** 2))
-    if 0.5 * np.ptp(doubled) >= np.radians(EDGE_TURN_MIN_DEG):
+    if 0.5 * np.ptp(doubled) >= np.radians(CONTOUR_SEED_MAX_TURN_DEG):
         return False
     tangent, normal = _unit_frames(line)
 
@@ -1659,8 +1667,9 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
     2 x insert_ratio x spacing rather than at 2 x spacing. Seeds beyond the boundary inset are pulled
     back onto it when that keeps them clear of the line (no unprinted sliver beside an edge).
 
-    ``contour_opening`` (the line is an edge contour a uniform field crosses at a small angle, its
-    ``contour_openings``; the window of the spread is finite): on each side, only seeds within
+    ``contour_opening`` (the line is an edge contour that the field crosses at a small angle without
+    turning across it, ``field_turns_little_across``; its ``contour_openings``; the window of the spread
+    is finite): on each side, only seeds within
     ``contour_window`` mm of the point where the streamline beside the contour is nearest it, nearest
     first: that streamline runs away from the contour both ways, so it is long, and the lines seeded
     from it keep its phase. Seeded all along the contour, a uniform field at 3 deg to a 20 x 5 mm
