@@ -108,9 +108,12 @@ def build_report(scene: Scene, execution: Execution) -> tuple[dict, dict[str, by
         warnings.extend(unused_slice_keys(scene))
     if "plan" in results:
         from .gcode import gcode_summary
-        from .stages import first_layer_note, unused_printer_keys
+        from .stages import bead_shape_note, first_layer_note, unused_printer_keys
 
         warnings.extend(unused_printer_keys(scene))
+        if scene.pattern is not None or scene.fold is not None:
+            if (note := bead_shape_note(scene)) is not None:
+                warnings.append(note)
         if "equilibrium" in results and (note := first_layer_note(scene)) is not None:
             warnings.append(note)
 

@@ -397,6 +397,33 @@ def overlapping_lines_note(scene: Scene) -> str | None:
             f"neighbouring lines overlap by {1 - s.spacing_mm / s.line_width_mm:.0%} of their width")
 
 
+# ``bead_shape_note``: a hyrel layer taller than this x the line width, a marlin line thinner than this x
+# the nozzle bore
+BEAD_MAX_HEIGHT_RATIO = 1.0
+LINE_MIN_NOZZLE_RATIO = 0.5
+
+
+def bead_shape_note(scene: Scene) -> str | None:
+    """A warning when the printed bead has a shape a direct-ink-writing line cannot hold, accepted until
+    now without a word (review helper: 0.3 mm layers of 0.2 mm lines on hyrel-30m; 0.1 mm lines from
+    marlin's 0.26 mm nozzle). Hyrel meters width x height per mm, so a layer taller than the line is wide
+    is written as asked (marlin refuses it: its rounded-rectangle cross-section needs width >= height);
+    marlin's lines far thinner than its nozzle bore must be drawn out by the motion. Not refused: the
+    user may know their ink."""
+    s, printer = scene.slice, scene.printer
+    layer_key = "fold.layer_height_mm" if scene.fold is not None else "pattern.layer_height_mm"
+    heights = [(layer_key, scene.layer_height_mm), ("printer.first_layer_height_mm", printer.first_layer_height_mm)]
+    if printer.dialect == "hyrel-30m":
+        key, height = max(heights, key=lambda kh: kh[1])
+        if height > BEAD_MAX_HEIGHT_RATIO * s.line_width_mm + 1e-12:
+            return (f"{key} = {height:g} is over slice.line_width_mm = {s.line_width_mm:g}: a bead taller than "
+                    f"it is wide does not keep its shape; lower the layer height or widen the lines")
+    elif s.line_width_mm < LINE_MIN_NOZZLE_RATIO * printer.nozzle_diameter_mm - 1e-12:
+        return (f"slice.line_width_mm = {s.line_width_mm:g} is under half printer.nozzle_diameter_mm = "
+                f"{printer.nozzle_diameter_mm:g}: the line must be drawn out thinner than the nozzle's bore")
+    return None
+
+
 def first_layer_note(scene: Scene) -> str | None:
     """A warning when the G-code's first layer is not the fold's layer height: the printed sheet is then
     thicker or thinner than the layers x layer_height the prediction takes (user audit: 2 layers of

@@ -533,3 +533,21 @@ def test_an_invalid_ridge_reports_no_model_error_bound(tmp_path, capsys):
     assert short["valid"] is False and "model_error_bound" not in short
     thin = ridge("[fold]\nlayers = 1\nlayer_height_mm = 0.05\n")
     assert thin["valid"] is True and thin["model"] == "thin" and 0.0 < thin["model_error_bound"] < 0.05
+
+
+@pytest.mark.parametrize("tables, expected", [
+    ("[fold]\nlayers = 2\nlayer_height_mm = 0.3\n", "fold.layer_height_mm = 0.3 is over slice.line_width_mm = 0.2"),
+    ("[fold]\nlayers = 1\nlayer_height_mm = 0.05\n[slice]\nline_width_mm = 0.1\nspacing_mm = 0.1\n"
+     "[printer]\nprofile = \"marlin\"\nfirst_layer_height_mm = 0.05\n",
+     "slice.line_width_mm = 0.1 is under half printer.nozzle_diameter_mm = 0.26"),
+    ("", None)])
+def test_a_bead_taller_than_wide_or_thinner_than_half_the_nozzle_is_named(tables, expected, capsys, tmp_path):
+    """Review helper: 0.3 mm layers of 0.2 mm lines (hyrel-30m, which writes any W x Z) and 0.1 mm lines
+    from marlin's 0.26 mm nozzle were accepted without a word; the default scene says neither."""
+    scene = tmp_path / "bead.toml"
+    scene.write_text(f'name = "bead"\n{tables}[outputs]\nwant = ["gcode"]\n')
+    code, _, err = run_cli(["run", str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    warnings = json.loads((tmp_path / "o" / "bead.json").read_text())["warnings"]
+    named = [w for w in warnings if "a bead taller than" in w or "drawn out thinner" in w]
+    assert (named[0].startswith(expected) and len(named) == 1) if expected else named == []
