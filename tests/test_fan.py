@@ -14,7 +14,7 @@ from icfprint import director as D
 from icfprint.slicer import SliceSettings, fan_centre, sample_field, slice_field, slice_quality
 from icfprint.slicer.fan import (WIDTH_STEP_MM, Fan, band_width, fan_error_floor, fan_levels, nearest_started,
                                  plan_fan, radial_centre, ray_pieces, ray_starts, ray_widths)
-from test_slicer import SHORT_PATH_END_TOL, _short_paths_touch_boundary
+from test_slicer import SHORT_PATH_END_TOL, _crossing_path_pairs, _short_paths_touch_boundary
 
 LO, HI = 0.12, 0.28  # the default width range at 0.2 mm lines
 
@@ -253,6 +253,23 @@ def _assert_on_the_shape_but_ends(tp, shape):
     is_end[tp.starts[:-1]] = is_end[tp.starts[1:] - 1] = True
     assert outside[~is_end].max() < 1e-6
     assert outside.max() <= farthest_overshoot_mm(SliceSettings().end_overshoot, tp.width_mm.max()) + 1e-9
+
+
+@pytest.mark.parametrize("shape, centre", [(D.disk(radius_mm=8.0), (1.0, 2.0)), (D.disk(radius_mm=8.0), (0.0, 0.0)),
+                                           (D.rect(size_mm=(12.0, 8.0)), (3.3, 4.1))])
+def test_the_fans_core_rays_are_not_joined_through_the_centre(shape, centre):
+    """The core's rays (up to FAN_MAX_CORE_RAYS) all start at the centre. A fuzz helper found them joined
+    there in pairs by zero-length links, into paths that turned at the centre and crossed each other
+    there (three paths through it on the 8 mm disk about (1, 2)): where more than two ends meet, no link
+    joins them. Checked with shapely: no two paths cross, and no path runs through the centre."""
+    field = D.radial(shape=shape, centre_mm=centre)
+    for layers in (1, 2):
+        tp = slice_field(field, SliceSettings(variable_width=True, layers=layers))
+        assert tp.layer_methods[0] == "radial fan"
+        assert _crossing_path_pairs(tp) == ([], [])
+        for p in range(tp.n_paths):
+            inner = tp.path(p)[1:-1]
+            assert len(inner) == 0 or np.hypot(*(inner - np.array(centre)).T).min() > 1e-6
 
 
 @pytest.mark.parametrize("name, shape, centre", [

@@ -75,7 +75,9 @@ def read_extrusions(text: str, layer: int = 0) -> list[np.ndarray]:
                 if not current:
                     current = [[x - ox, y - oy, width]]
                 current.append([nx - ox, ny - oy, width])
-        elif length > 0.0 or nz != z:
+        elif length > 0.0 or nz != z or e < 0.0:
+            # a travel, a layer change or a retraction ends a path (two paths may meet at one point, as
+            # the radial fan's rays at its centre: then only the retraction between them tells)
             if len(current) > 1:
                 paths.append(np.array(current))
             current = []

@@ -159,7 +159,11 @@ def _facing_pairs(toolpaths, field, spacing):
 
 def test_the_radial_disk_has_almost_no_line_cut_in_two():
     # without the splice this criterion finds 34 pairs (0.8 of the disk's 1.2 % holes were within
-    # 0.15 mm of a line end), with it 0; one or two that the clearance or trim limit refuse may remain
+    # 0.15 mm of a line end), with it 0; one or two that the clearance or trim limit refuse may remain.
+    # At variable width the disk prints as the radial fan, whose three core rays start at the centre
+    # and each faces the opposite ray of the next level, 0.069 mm out: those three pairs stay (a link
+    # there would pass within the clearance of the other core rays' ends; the fan's rays meet at the
+    # centre by design), and nothing else faces
     field = D.radial(shape=D.disk(radius_mm=5.0))
     tp = slice_field(field, SliceSettings(variable_width=True))
-    assert _facing_pairs(tp, field, 0.2) <= 2
+    assert _facing_pairs(tp, field, 0.2) <= 3

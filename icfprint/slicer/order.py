@@ -370,6 +370,15 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
         # the link continues out of one end and into the other (no reversal)
         ok = (np.einsum("ij,ij->i", chord, h1) >= 0.0) & (np.einsum("ij,ij->i", -chord, h2) >= 0.0)
         ok |= length == 0.0
+        # Where more than two ends meet, a link shorter than the clearance only runs a path straight on:
+        # the radial fan's core rays all start at the centre, and joined there in pairs (um apart, so the
+        # chord says nothing) they made paths that turned at it and crossed each other (a fuzz helper's
+        # 8 mm disk about (1, 2): three paths through the centre). A diameter (two opposite rays) stays.
+        short = np.flatnonzero((length < clearance_mm)
+                               & (np.einsum("ij,ij->i", h1, -h2) < np.cos(np.radians(link_max_error_deg))))
+        if len(short):
+            met = cKDTree(ends).query_ball_point(0.5 * (a[short] + b[short]), clearance_mm, return_length=True)
+            ok[short[met > 2]] = False
         t = (np.arange(5) + 0.5) / 5
         probe = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
         d = grid.director(probe.reshape(-1, 2)).reshape(len(a), 5, 2)
