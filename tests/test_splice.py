@@ -167,3 +167,25 @@ def test_the_radial_disk_has_almost_no_line_cut_in_two():
     field = D.radial(shape=D.disk(radius_mm=5.0))
     tp = slice_field(field, SliceSettings(variable_width=True))
     assert _facing_pairs(tp, field, 0.2) <= 3
+
+
+def test_variable_width_joins_a_line_cut_in_two_where_its_neighbours_pinch_it():
+    """A fuzz helper's swelling S- fold, 3.33 x 22.91 mm at variable width: along the rows where lines end,
+    a line stopped where its two neighbours pinch it and a new one started past the pinch in its track,
+    66 pairs of facing ends (two ends and a pinhole each), because the join kept the constant-width
+    clearance. With variable width the bands narrow to the narrowest width there and may just touch: the
+    join's clearance is half of it, and the pairs are joined (this test's count: 63 -> 2; 293 -> 253
+    paths)."""
+    from icfprint.folds import fold_template
+    from icfprint.materials import PRESETS
+    from icfprint.slicer import slice_quality
+    from icfprint.slicer import splice_clearance_mm
+
+    field = fold_template(fold_type="S-", width_mm=3.33, length_mm=22.91, material=PRESETS["swelling"], layers=1,
+                          layer_height_mm=0.1).field
+    s = SliceSettings(variable_width=True)
+    assert splice_clearance_mm(s) == pytest.approx(0.5 * s.width_range[0] * s.line_width_mm)
+    tp = slice_field(field, s)
+    assert _facing_pairs(tp, field, 0.2) <= 6
+    q = slice_quality(tp, field)
+    assert q["coverage"] >= 0.995 and q["overlap"] <= 0.03  # measured 99.60 / 2.75 % (before: 99.39 / 2.92)

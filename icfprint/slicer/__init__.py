@@ -215,9 +215,14 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                  if field.shape.buffer(-0.5 * s.line_width_mm).is_empty else f" in its {field.shape.area:.3g} mm^2")
         raise ShapeTooSmall(f"shape too small to slice: no path of line_width_mm = {s.line_width_mm} fits{where}")
     # a join may come as close to other lines as a line lengthened to min_path (HARD_RATIO); at the
-    # termination distance most joins between lines that stopped short of each other were refused
+    # termination distance most joins between lines that stopped short of each other were refused. With
+    # variable width, as close as half the narrowest width: the bands narrow to it there and just touch
+    # (a line cut in two where its neighbours pinch it, and restarted past the pinch, is joined through
+    # it: a swelling S- fold 3.33 x 22.91 mm printed 293 paths, 66 pairs of facing ends; 253 now, at
+    # 99.60 / 2.75 % against 99.39 / 2.92 %; over 70 random variable-width slices 9 changed, 2.8 fewer
+    # paths on average, coverage and overlap within 0.01 %)
     lines = splice_facing_ends(lines, grid, field.shape, spacing=s.spacing_mm,
-                               clearance_mm=HARD_RATIO * s.spacing_mm,
+                               clearance_mm=splice_clearance_mm(s),
                                on_edge=AT_BOUNDARY_RATIO * s.line_width_mm)
     budget = None
     if s.variable_width:
@@ -234,6 +239,14 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                                to_edges=seed_shift is None)
         widths = [np.full(len(l), s.line_width_mm) for l in lines]
     return _linked_layer(field, s, grid, lines, widths, budget=budget)
+
+
+def splice_clearance_mm(s: SliceSettings) -> float:
+    """How close a join of two facing line ends may come to other lines (``slice_layer``)."""
+    clearance = HARD_RATIO * s.spacing_mm
+    if s.variable_width:
+        clearance = min(clearance, 0.5 * s.width_range[0] * s.line_width_mm)
+    return clearance
 
 
 def _linked_layer(field, s: SliceSettings, grid, lines, widths, *, budget, method: str = "streamlines"
