@@ -218,7 +218,7 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
     # termination distance most joins between lines that stopped short of each other were refused. With
     # variable width, as close as half the narrowest width: the bands narrow to it there and just touch
     # (a line cut in two where its neighbours pinch it, and restarted past the pinch, is joined through
-    # it: a swelling S- fold 3.33 x 22.91 mm printed 293 paths, 66 pairs of facing ends; 253 now, at
+    # it: a swelling S- fold 3.33 x 22.91 mm printed 293 paths, 63 pairs of facing ends; 253 now, at
     # 99.60 / 2.75 % against 99.39 / 2.92 %; over 70 random variable-width slices 9 changed, 2.8 fewer
     # paths on average, coverage and overlap within 0.01 %)
     lines = splice_facing_ends(lines, grid, field.shape, spacing=s.spacing_mm,
