@@ -111,9 +111,8 @@ def build_report(scene: Scene, execution: Execution) -> tuple[dict, dict[str, by
         from .stages import bead_shape_note, first_layer_note, unused_printer_keys
 
         warnings.extend(unused_printer_keys(scene))
-        if scene.pattern is not None or scene.fold is not None:
-            if (note := bead_shape_note(scene)) is not None:
-                warnings.append(note)
+        if (note := bead_shape_note(scene)) is not None:
+            warnings.append(note)
         if "equilibrium" in results and (note := first_layer_note(scene)) is not None:
             warnings.append(note)
 

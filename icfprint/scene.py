@@ -179,6 +179,11 @@ class Scene:
         source = self.fold or self.pattern
         return source.layer_height_mm if source else 0.1
 
+    @property
+    def layer_height_key(self) -> str:
+        """The scene key that sets ``layer_height_mm`` (for messages)."""
+        return "fold.layer_height_mm" if self.fold is not None else "pattern.layer_height_mm"
+
 
 # Printer fields: physical ranges of a desktop direct-ink-writing printer. Lower bounds keep feeds
 # printable at the writer's precision (F to 0.1 mm/min: 0.01 mm/s is F0.6); upper bounds keep every number

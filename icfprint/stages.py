@@ -411,8 +411,8 @@ def bead_shape_note(scene: Scene) -> str | None:
     marlin's lines far thinner than its nozzle bore must be drawn out by the motion. Not refused: the
     user may know their ink."""
     s, printer = scene.slice, scene.printer
-    layer_key = "fold.layer_height_mm" if scene.fold is not None else "pattern.layer_height_mm"
-    heights = [(layer_key, scene.layer_height_mm), ("printer.first_layer_height_mm", printer.first_layer_height_mm)]
+    heights = [(scene.layer_height_key, scene.layer_height_mm),
+               ("printer.first_layer_height_mm", printer.first_layer_height_mm)]
     if printer.dialect == "hyrel-30m":
         key, height = max(heights, key=lambda kh: kh[1])
         if height > BEAD_MAX_HEIGHT_RATIO * s.line_width_mm + 1e-12:

@@ -386,6 +386,11 @@ def _boundary_seeds(grid: FieldGrid, shape, half_width: float, every: float) -> 
     return pts[along]
 
 
+def _angle_to(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray) -> np.ndarray:
+    """The unsigned angle (rad, 0 to pi/2) between the director at ``points`` and unit ``tangents``."""
+    return np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", grid.director(points), tangents)), 0.0, 1.0))
+
+
 def _reach_the_edge(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray, half_width: float,
                     reach_ratio: float = CONTOUR_REACH_RATIO) -> np.ndarray:
     """Per point of an inset contour (half a width inside the boundary, ``tangents`` its direction),
@@ -415,13 +420,9 @@ def _reach_the_edge(grid: FieldGrid, points: np.ndarray, tangents: np.ndarray, h
     99.30 / 1.60 / 0.71 -> 98.23 / 2.07 / 0.89); results file, twenty-fifth pass."""
     inward = grid.boundary_normal(points)
     inner = points + 2.0 * half_width * inward
-
-    def angle(at):
-        return np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", grid.director(at), tangents)), 0.0, 1.0))
-
     # unsigned angles: where the director swings through the edge's direction between the two points
     # the extrapolation reads too low, which only keeps a contour that was not needed
-    at_contour, further_in = angle(points), angle(inner)
+    at_contour, further_in = _angle_to(grid, points, tangents), _angle_to(grid, inner, tangents)
     at_edge = at_contour - 0.5 * (further_in - at_contour)  # linear in the distance from the edge
     turning = further_in - at_contour >= np.radians(EDGE_TURN_MIN_DEG)
     ratio = np.where(turning, reach_ratio, STRAIGHT_REACH_RATIO)
@@ -722,10 +723,11 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     # take their phase from wherever the first seed lies either way.)
     contour_window = CONTOUR_SEED_WINDOW_RATIO * (1.0 - termination_ratio) * spacing
     tilted_contours: dict = {}
-    phase_set = [False]  # (a list: ``grow`` sets it)
+    phase_set = False  # a tilted contour has seeded in phase 1 (``grow``)
     near_flat = memoryview(rasters.near.view(np.uint8).ravel())  # live view: one lookup per seed
 
     def grow(window: float) -> None:
+        nonlocal phase_set
         while queue:
             if len(queue[0]) >= 2 and id(queue[0]) not in cache:  # the frames of every queued line at once
                 line_frames([l for l in queue if len(l) >= 2 and id(l) not in cache], grid, cache)
@@ -735,9 +737,9 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 # The first such contour sets the phase of the lines between; a second one seeding its
                 # own front met the first's in a row of line ends along the middle (10 x 2 mm at 2 deg).
                 # It only takes the ends of the lines that run into it or away from it.
-                if phase_set[0]:
+                if phase_set:
                     continue
-                phase_set[0] = True
+                phase_set = True
             seeds = _neighbour_seeds(line, grid, rasters, spacing, d_test, half_width, insert_ratio, window,
                                      cache, opening, contour_window)
             if not len(seeds):
@@ -771,12 +773,9 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                     continue
                 accepted.append(run)
                 queue.append(run)
-                if not is_ring(run) and field_turns_little_across(grid, run, 2.0 * half_width):
-                    opening = contour_openings(run, grid)
-                    # (one along the director within the window keeps the spread's order: the
-                    # streamlines beside it lie a spacing from it all along, whichever seed comes first)
-                    if np.ptp(opening) > contour_window:
-                        tilted_contours[id(run)] = opening
+                opening = tilted_contour_opening(grid, run, 2.0 * half_width, contour_window)
+                if opening is not None:
+                    tilted_contours[id(run)] = opening
                 rasters.paint(run, edge=True)
     narrow = float(np.log(1.0 / termination_ratio))
     # the fronts start from the contour lines: a first seed tried before them fixes the lines' phase
@@ -1609,50 +1608,63 @@ def _unit_frames(line: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return tangent, np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
 
 
-def contour_openings(line: np.ndarray, grid: FieldGrid) -> np.ndarray:
-    """Along an edge contour line (which follows the boundary, not the director), how far a streamline
-    beside it has moved off to its left since the first vertex, per vertex (mm, up to a constant).
+def contour_openings(line: np.ndarray, tangent: np.ndarray, normal: np.ndarray, director: np.ndarray
+                     ) -> np.ndarray:
+    """Along an edge contour line (which follows the boundary, not the director; its unit ``tangent`` and
+    left ``normal``, and the ``director`` at its vertices), how far a streamline beside it has moved off
+    to its left since the first vertex, per vertex (mm, up to a constant).
 
     A streamline at angle phi to the contour moves off it by tan(phi) per mm along it, so its gap to the
     contour on the left side is its seed's offset + C(s) - C(s0), C the running integral of tan(phi)
     (trapezoid rule); on the right side, minus that. The contours run within ``edge_max_error_deg`` of
     the director, so phi is small; it is clipped at 45 deg for a vertex where it is not (a corner)."""
-    tangent, normal = _unit_frames(line)
-    d = grid.director(line)
-    along = np.einsum("ij,ij->i", d, tangent)
-    across = np.einsum("ij,ij->i", d, normal) * np.sign(along + 1e-300)
+    along = np.einsum("ij,ij->i", director, tangent)
+    across = np.einsum("ij,ij->i", director, normal) * np.sign(along + 1e-300)
     slope = np.clip(across / np.maximum(np.abs(along), 1e-12), -1.0, 1.0)
     ds = np.linalg.norm(np.diff(line, axis=0), axis=1)
     return np.concatenate([[0.0], np.cumsum(0.5 * (slope[1:] + slope[:-1]) * ds)])
 
 
-def field_turns_little_across(grid: FieldGrid, line: np.ndarray, reach: float) -> bool:
-    """Whether the director turns little across a contour line: at most of its vertices, its angle to the
-    line differs by under ``EDGE_TURN_MIN_DEG`` between the line and ``reach`` mm to either side of it
-    that is inside the shape. Then the streamlines beside the line run nearly parallel to one another
-    there, and the gap between the line and the nearest one is set by the angle along the line
-    (``contour_openings``): a uniform field at a small angle to an edge, or a curved one along a straight
-    edge (an azimuthal field about a far centre). Not beside an edge the field turns onto (the arc
-    strip's top edge, the S- seam: the director turns onto it with an infinite gradient), nor along a
-    contour that the director itself turns along by ``CONTOUR_SEED_MAX_TURN_DEG`` or more (the rim of a
-    small disk about an off-centre defect, whose lines take their phase from wherever the first seed
-    lies either way: a 3 mm azimuthal disk 0.4 mm off centre lost 0.2 % coverage by the new seeding)."""
-    d = grid.director(line)
+def field_turns_little_across(grid: FieldGrid, line: np.ndarray, tangent: np.ndarray, normal: np.ndarray,
+                              director: np.ndarray, reach: float) -> bool:
+    """Whether the director turns little across a contour line (its unit ``tangent``, left ``normal`` and
+    the ``director`` at its vertices): at most of its vertices, its angle to the line differs by under
+    ``EDGE_TURN_MIN_DEG`` between the line and ``reach`` mm to either side of it that is inside the
+    shape. Then the streamlines beside the line run nearly parallel to one another there, and the gap
+    between the line and the nearest one is set by the angle along the line (``contour_openings``): a
+    uniform field at a small angle to an edge, or a curved one along a straight edge (an azimuthal field
+    about a far centre). Not beside an edge the field turns onto (the arc strip's top edge, the S- seam:
+    the director turns onto it with an infinite gradient), nor along a contour that the director itself
+    turns along by ``CONTOUR_SEED_MAX_TURN_DEG`` or more (the rim of a small disk about an off-centre
+    defect, whose lines take their phase from wherever the first seed lies either way: a 3 mm azimuthal
+    disk 0.4 mm off centre lost 0.2 % coverage by the new seeding)."""
+    d = director
     doubled = np.unwrap(np.arctan2(2.0 * d[:, 0] * d[:, 1], d[:, 0] ** 2 - d[:, 1] ** 2))
     if 0.5 * np.ptp(doubled) >= np.radians(CONTOUR_SEED_MAX_TURN_DEG):
         return False
-    tangent, normal = _unit_frames(line)
-
-    def angle(at):
-        return np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", grid.director(at), tangent)), 0.0, 1.0))
-
-    at_line = angle(line)
+    at_line = np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", d, tangent)), 0.0, 1.0))
     turn = np.zeros(len(line))
     for side in (1.0, -1.0):
         beside = line + side * reach * normal
         inside = grid.distance(beside) > 0.0
-        turn = np.maximum(turn, np.where(inside, np.abs(angle(beside) - at_line), 0.0))
+        turn = np.maximum(turn, np.where(inside, np.abs(_angle_to(grid, beside, tangent) - at_line), 0.0))
     return bool(np.mean(turn >= np.radians(EDGE_TURN_MIN_DEG)) <= 0.5)
+
+
+def tilted_contour_opening(grid: FieldGrid, line: np.ndarray, reach: float, window: float) -> np.ndarray | None:
+    """The ``contour_openings`` of an open contour line that the field crosses at a small angle without
+    turning across it (``field_turns_little_across``), where the streamline beside it closes in on it or
+    moves off by more than ``window`` mm along it; None otherwise (a closed ring round an azimuthal disk's
+    rim, an edge the field turns onto, or a contour along the director within the window, whose
+    streamlines lie one spacing from it all along whichever seed comes first)."""
+    if is_ring(line):
+        return None
+    tangent, normal = _unit_frames(line)
+    director = grid.director(line)
+    if not field_turns_little_across(grid, line, tangent, normal, director, reach):
+        return None
+    opening = contour_openings(line, tangent, normal, director)
+    return opening if np.ptp(opening) > window else None
 
 
 def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spacing: float, d_test: float,
@@ -1668,8 +1680,7 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
     back onto it when that keeps them clear of the line (no unprinted sliver beside an edge).
 
     ``contour_opening`` (the line is an edge contour that the field crosses at a small angle without
-    turning across it, ``field_turns_little_across``; its ``contour_openings``; the window of the spread
-    is finite): on each side, only seeds within
+    turning across it: its ``tilted_contour_opening``; the window of the spread is finite): on each side, only seeds within
     ``contour_window`` mm of the point where the streamline beside the contour is nearest it, nearest
     first: that streamline runs away from the contour both ways, so it is long, and the lines seeded
     from it keep its phase. Seeded all along the contour, a uniform field at 3 deg to a 20 x 5 mm

@@ -358,7 +358,8 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
     ends = np.array([[l[0], l[-1]] for l in lines]).reshape(-1, 2)  # end 2k = start of k, 2k+1 = end of k
     # each end's heading once (an end is in many candidate pairs: ~50 per end on the 100 mm radial)
     heading = _end_headings(lines)
-    pairs = cKDTree(ends).query_pairs(link_max_mm, output_type="ndarray")
+    tree = cKDTree(ends)
+    pairs = tree.query_pairs(link_max_mm, output_type="ndarray")
     pairs = pairs[(pairs[:, 0] // 2) != (pairs[:, 1] // 2)]
     candidates = []
     if len(pairs):
@@ -377,7 +378,7 @@ def link_paths(lines: list[np.ndarray], grid: FieldGrid, *, link_max_mm: float, 
         short = np.flatnonzero((length < clearance_mm)
                                & (np.einsum("ij,ij->i", h1, -h2) < np.cos(np.radians(link_max_error_deg))))
         if len(short):
-            met = cKDTree(ends).query_ball_point(0.5 * (a[short] + b[short]), clearance_mm, return_length=True)
+            met = tree.query_ball_point(0.5 * (a[short] + b[short]), clearance_mm, return_length=True)
             ok[short[met > 2]] = False
         t = (np.arange(5) + 0.5) / 5
         probe = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
