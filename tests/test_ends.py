@@ -215,3 +215,86 @@ def test_end_overshoot_is_validated():
     for bad in (-0.1, 1.5, float("nan"), True, "0.5"):
         with pytest.raises(ValueError, match="end_overshoot"):
             SliceSettings(end_overshoot=bad)
+
+
+# --- variable width: the band of an oblique end keeps its width up to the edge (spacing.oblique_end_zones)
+
+WIDE = (20.0, 10.0)
+
+
+def _parallel_lines_onto_bottom(theta_deg: float, size=WIDE, spacing: float = W, count: int = 9) -> list[np.ndarray]:
+    """Parallel straight lines ``spacing`` apart about the middle of a rectangle of ``size`` (mm, 10 mm
+    high), each from its top edge down to its bottom edge, which they meet at theta; densified as
+    variable width densifies them."""
+    from icfprint.slicer.fill import densify
+
+    t = np.array([math.cos(math.radians(theta_deg)), -math.sin(math.radians(theta_deg))])
+    normal = np.array([-t[1], t[0]])
+    lines = []
+    for k in range(count):
+        # a point on the line, then its crossings of y = 10 and y = 0
+        p = 0.5 * np.asarray(size) + (k - count // 2) * spacing * normal
+        top, bottom = p + ((10.0 - p[1]) / t[1]) * t, p + (-p[1] / t[1]) * t
+        lines.append(densify(np.stack([top, bottom]), 0.25 * spacing))
+    return lines
+
+
+@pytest.mark.parametrize("theta_deg", [30.0, 45.0, 60.0])
+def test_an_oblique_end_zone_runs_to_where_the_neighbour_beside_it_ends(theta_deg):
+    """Independent reference, plane geometry: of parallel lines d apart that end on a straight edge at
+    theta, the neighbour on the edge's side ends d cot(theta) before a line does (along it); nearer its
+    end than that, the line's free space on that side is cut by the edge. The zone's last vertex must
+    lie within one vertex step (d / 4) short of that, give or take the probe's resolution (cap / 256)."""
+    from icfprint.slicer.fill import arc_lengths
+    from icfprint.slicer.grid import sample_field
+    from icfprint.slicer.spacing import half_extents, oblique_end_zones
+
+    field = D.uniform(shape=D.rect(size_mm=WIDE), angle_rad=-math.radians(theta_deg))
+    grid = sample_field(field, cell_mm=0.01, margin_mm=0.4)
+    lines = _parallel_lines_onto_bottom(theta_deg)
+    cap, tol = 0.24, 0.05 * W
+    zones = oblique_end_zones(lines, half_extents(lines, grid, spacing=W, cap=cap, outside_tolerance=tol),
+                              grid, cap=cap, outside_tolerance=tol)
+    expected = W / math.tan(math.radians(theta_deg))
+    for line, zone in zip(lines[1:-1], zones[1:-1]):  # the outer lines have no neighbour on one side
+        arc = arc_lengths(line)
+        bottom_zone = zone & (arc > 0.5 * arc[-1])
+        assert bottom_zone.any()
+        reach = arc[-1] - arc[bottom_zone].min()
+        assert expected - 0.25 * W - cap / 256.0 <= reach <= expected + cap / 256.0, (reach, expected)
+
+
+def test_a_shallow_end_has_no_zone():
+    """At 15 deg (cot 3.7 > MAX_COT) a line runs beside the edge: its band narrows to fit, no zone."""
+    from icfprint.slicer.grid import sample_field
+    from icfprint.slicer.spacing import half_extents, oblique_end_zones
+
+    size = (40.0, 10.0)  # the lines run 37 mm across
+    field = D.uniform(shape=D.rect(size_mm=size), angle_rad=-math.radians(15.0))
+    grid = sample_field(field, cell_mm=0.01, margin_mm=0.4)
+    lines = _parallel_lines_onto_bottom(15.0, size)
+    cap, tol = 0.24, 0.05 * W
+    zones = oblique_end_zones(lines, half_extents(lines, grid, spacing=W, cap=cap, outside_tolerance=tol),
+                              grid, cap=cap, outside_tolerance=tol)
+    assert not any(zone.any() for zone in zones[1:-1])
+
+
+L_SHAPE = [(0, 0), (8, 0), (8, 3), (3, 3), (3, 7), (0, 7)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("deg", [30.0, 45.0, 60.0])
+@pytest.mark.parametrize("outline", ["rectangle", "L-shape"])
+def test_variable_width_prints_a_uniform_field_straight_up_to_oblique_edges(outline, deg):
+    """A uniform field's exact lines are straight; at variable width they keep their spacing's width up
+    to an edge they meet at 30-60 deg, where their ends are printed past it as at constant width. Checked
+    by the raster (independent of the slicer): the variable-width targets (coverage >= 99.5 %, overlap
+    <= 2 %) and a mean director error under 0.1 deg (the widths that fill the shape's remainder move
+    the lines a little). With the edge allowed to narrow the end bands and recentring to bend them, these
+    six slices covered 99.25-99.54 % at 0.19-0.41 deg."""
+    shape = D.rect(size_mm=(8.0, 5.0)) if outline == "rectangle" else D.polygon(points_mm=L_SHAPE)
+    field = D.uniform(shape=shape, angle_rad=math.radians(deg))
+    q = slice_quality(slice_field(field, SliceSettings(variable_width=True)), field)
+    assert q["coverage"] >= 0.995
+    assert q["overlap"] <= 0.02
+    assert q["angle_error_deg"] < 0.1

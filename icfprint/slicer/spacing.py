@@ -24,6 +24,7 @@ import scipy.sparse as sparse
 from scipy.ndimage import gaussian_filter1d
 from scipy.sparse.linalg import cg
 
+from .ends import MAX_COT
 from .fill import (ON_EDGE_RATIO, arc_lengths, densify, is_ring, line_owner, line_spans, revert_new_crossings,
                    stacked_tangents)
 from . import kernels
@@ -329,10 +330,80 @@ class SideSeams:
     beyond_end: np.ndarray
 
 
+def _ends_at_edge(grid: FieldGrid, verts: np.ndarray, direction: np.ndarray, extent: np.ndarray, *,
+                  cap: float, outside_tolerance: float) -> np.ndarray:
+    """Whether each vertex's free space (``extent`` along ``direction``, below the cap) ends at the
+    shape's edge rather than at a neighbour: just past its end the probe is outside the shape."""
+    # past the end of the free space (by half the tolerance plus the probe's bisection step, cap / 256,
+    # so that a zero tolerance still classifies) the probe is outside the shape: the free space ended
+    # at the edge, not at a neighbour. The bend's coarser probes (step cap / 24) classified the same
+    # vertices and edge distances as these (arc strip and radial disk, checked in the seventh pass)
+    past = extent + 0.5 * outside_tolerance + cap / 256.0
+    return grid.distance(verts + past[:, None] * direction) < -0.5 * outside_tolerance
+
+
+def oblique_end_zones(lines: list[np.ndarray], extents, grid: FieldGrid, *, cap: float, outside_tolerance: float,
+                      max_cot: float = MAX_COT) -> list[np.ndarray]:
+    """Per line, the vertices (bool mask) next to an end on the edge whose free space the edge cuts
+    because the line meets it at an angle: from the end up to the first vertex whose free space ends at
+    neighbours (or the cap) on both sides, if the zone is at most ``max_cot`` x that vertex's width
+    long. Of lines d apart meeting an edge at theta, the neighbour on the edge's side ends d cot(theta)
+    before the line does, and the zone runs to there: so zones are kept where theta >= arccot(max_cot).
+
+    There the edge crosses the band's side, not its middle: limited by it, the band narrowed to the
+    lower width bound at the end and recentring bent it off the edge, so its flat end left a triangle
+    unprinted (a uniform 30 deg field in an 8 x 7 mm L-shape: 99.38 % coverage, 0.30 deg of error, where
+    constant width covered 99.55 % with none). Held at that vertex's free space, the end is printed as
+    at constant width, and ``ends.overshoot_oblique_ends`` prints its triangle past the edge (the
+    L-shape: 99.61 % at 0.02 deg). A line that meets the edge more shallowly runs beside it: its band
+    narrows to fit, as elsewhere."""
+    zones = [np.zeros(len(line), dtype=bool) for line in lines]
+    open_lines = [k for k, line in enumerate(lines) if len(line) >= 3 and not is_ring(line)]
+    if not open_lines:
+        return zones
+    on_edge = np.abs(grid.distance(np.array([lines[k][[0, -1]] for k in open_lines]))) <= outside_tolerance
+    verts, normal = np.vstack(lines), stacked_normals(lines)
+    flat_left = np.concatenate([left for left, _ in extents])
+    flat_right = np.concatenate([right for _, right in extents])
+    found_edge = np.zeros(len(verts), dtype=bool)
+    for side, e in ((1.0, flat_left), (-1.0, flat_right)):
+        found_edge |= (e < 0.999 * cap) & _ends_at_edge(grid, verts, side * normal, e, cap=cap,
+                                                         outside_tolerance=outside_tolerance)
+    limited = np.split(found_edge, np.cumsum([len(l) for l in lines])[:-1])
+    for k, ends in zip(open_lines, on_edge.tolist()):
+        arc = arc_lengths(lines[k])
+        left, right = extents[k]
+        for on, order in zip(ends, (np.arange(len(arc)), np.arange(len(arc))[::-1])):
+            if not on:
+                continue
+            free = np.flatnonzero(~limited[k][order])
+            if not len(free) or free[0] == 0:
+                continue
+            inner = order[free[0]]
+            if abs(arc[order[free[0] - 1]] - arc[order[0]]) <= max_cot * (left[inner] + right[inner]):
+                zones[k][order[:free[0]]] = True
+    return zones
+
+
+def held_through_end_zones(extents, zones):
+    """``extents`` with each end zone's vertices given the free space of the vertex just inside it."""
+    out = []
+    for (left, right), zone in zip(extents, zones):
+        if zone.any():
+            left, right = left.copy(), right.copy()
+            held, inner = np.flatnonzero(zone), np.flatnonzero(~zone)
+            # a zone runs from an end to the vertex before its inner one: that is the nearest outside it
+            nearest = inner[np.argmin(np.abs(held[:, None] - inner[None, :]), axis=1)]
+            left[held], right[held] = left[nearest], right[nearest]
+        out.append((left, right))
+    return out
+
+
 def neighbour_seams(lines: list[np.ndarray], extents, grid: FieldGrid, *, spacing: float, cap: float,
-                    outside_tolerance: float) -> list[SideSeams]:
+                    outside_tolerance: float, free_of_edge: np.ndarray | None = None) -> list[SideSeams]:
     """The left and right :class:`SideSeams` of every vertex of ``lines`` (flat vertex indices), from
-    ``half_extents(..., cap=cap, outside_tolerance=outside_tolerance)``.
+    ``half_extents(..., cap=cap, outside_tolerance=outside_tolerance)``; the vertices flagged in
+    ``free_of_edge`` (flat, bool) get no edge equation (``oblique_end_zones``).
 
     The neighbour is the segment nearest the seam point (the end of the free space), found through the
     vertex nearest the probe at twice the free space; a line's own vertices count only if more than two
@@ -352,15 +423,13 @@ def neighbour_seams(lines: list[np.ndarray], extents, grid: FieldGrid, *, spacin
         e = np.concatenate([ext[k] for ext in extents])
         found = e < 0.999 * cap
         direction = sign * normal
-        # past the end of the free space (by half the tolerance plus the probe's bisection step, cap / 256,
-        # so that a zero tolerance still classifies) the probe is outside the shape: the free space ended
-        # at the edge, not at a neighbour. The bend's coarser probes (step cap / 24) classified the same
-        # vertices and edge distances as these (arc strip and radial disk, checked in the seventh pass)
-        past = e + 0.5 * outside_tolerance + cap / 256.0
-        at_edge = found & (grid.distance(verts + past[:, None] * direction) < -0.5 * outside_tolerance)
+        at_edge = found & _ends_at_edge(grid, verts, direction, e, cap=cap, outside_tolerance=outside_tolerance)
+        # an end zone's side towards the edge has no seam: it is printed past the edge
+        held = at_edge & free_of_edge if free_of_edge is not None else np.zeros(n, dtype=bool)
+        at_edge &= ~held
         edge = np.flatnonzero(at_edge)
         edge_reach = _edge_reach(grid, verts[edge], direction[edge], e[edge])
-        i = np.flatnonzero(found & ~at_edge & has_normal)
+        i = np.flatnonzero(found & ~at_edge & ~held & has_normal)
         probe = verts[i] + (2.0 * e[i])[:, None] * direction[i]
         # only a vertex nearer than half a spacing is kept, so the search is bounded there (same nearest
         # where one is that near; none found reads as index n, clamped, and is dropped by the distance)
@@ -394,7 +463,8 @@ def neighbour_seams(lines: list[np.ndarray], extents, grid: FieldGrid, *, spacin
 def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extents, grid: FieldGrid, *,
                        spacing: float, cap: float, outside_tolerance: float,
                        width_limits: tuple[float, float], prior_weight: float = SEAM_PRIOR,
-                       smooth_weight: float = SEAM_SMOOTH, seam_overlap: float = 0.0) -> list[np.ndarray]:
+                       smooth_weight: float = SEAM_SMOOTH, seam_overlap: float = 0.0,
+                       free_of_edge: np.ndarray | None = None) -> list[np.ndarray]:
     """Per-vertex widths that make neighbouring bands meet, by sparse least squares.
 
     Unknowns: the width w_i of every vertex. Equations (residuals in mm, weight 1 unless stated):
@@ -426,7 +496,8 @@ def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extent
     n = len(verts)
     w0 = np.concatenate(widths)
     system = LeastSquares()
-    for side in neighbour_seams(lines, extents, grid, spacing=spacing, cap=cap, outside_tolerance=outside_tolerance):
+    for side in neighbour_seams(lines, extents, grid, spacing=spacing, cap=cap, outside_tolerance=outside_tolerance,
+                                free_of_edge=free_of_edge):
         system.add([(side.edge, 0.5 * SEAM_EDGE)], SEAM_EDGE * side.edge_reach)
         cos = np.abs(np.einsum("ij,ij->i", side.normal, side.segment_normal))
         system.add([(side.vertex, 0.5 * cos), (side.a, 0.5 * (1.0 - side.t)), (side.b, 0.5 * side.t)],
@@ -444,6 +515,13 @@ def seam_fitted_widths(lines: list[np.ndarray], widths: list[np.ndarray], extent
     return np.split(fitted, np.cumsum([len(l) for l in lines])[:-1])
 
 
+def _held_extents(lines, grid: FieldGrid, *, spacing: float, cap: float, outside_tolerance: float):
+    """(``half_extents`` held through the oblique end zones, the zones' masks)."""
+    ext = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=outside_tolerance)
+    zones = oblique_end_zones(lines, ext, grid, cap=cap, outside_tolerance=outside_tolerance)
+    return held_through_end_zones(ext, zones), zones
+
+
 def variable_widths(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float, line_width: float,
                     width_range: tuple[float, float], max_shift_ratio: float = RECENTRE_MAX_SHIFT_RATIO
                     ) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -459,7 +537,7 @@ def variable_widths(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
     step = np.median([np.linalg.norm(np.diff(l, axis=0), axis=1).mean() for l in lines]) if lines else 1.0
     tol = EDGE_TOLERANCE * line_width
     cap = 0.5 * hi + 0.5 * spacing  # free space beyond the widest band's half plus half a spacing is moot
-    ext = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)
+    ext = _held_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)[0]
     # The move is capped (and smoothed over a spacing) because it turns the line away from the director.
     recentred = recentre(lines, ext, fraction=1.0, smooth_vertices=spacing / max(step, 1e-9),
                          max_shift=max_shift_ratio * spacing, end_shift=RECENTRE_END_SHIFT_RATIO * spacing,
@@ -470,8 +548,9 @@ def variable_widths(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float,
     # fuzz round 16: 3 of 293 random radial slices printed a path over another or over itself): such a line keeps
     # its traced centre line.
     lines = revert_new_crossings(lines, recentred)
-    ext = half_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)
+    ext, zones = _held_extents(lines, grid, spacing=spacing, cap=cap, outside_tolerance=tol)
     midpoint = [np.clip(el + er, lo, hi) for el, er in ext]
     widths = seam_fitted_widths(lines, midpoint, ext, grid, spacing=spacing, cap=cap, outside_tolerance=tol,
-                                width_limits=(lo, hi), seam_overlap=SEAM_OVERLAP_RATIO * line_width)
+                                width_limits=(lo, hi), seam_overlap=SEAM_OVERLAP_RATIO * line_width,
+                                free_of_edge=np.concatenate(zones))
     return lines, widths
