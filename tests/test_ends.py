@@ -282,7 +282,6 @@ def test_a_shallow_end_has_no_zone():
 L_SHAPE = [(0, 0), (8, 0), (8, 3), (3, 3), (3, 7), (0, 7)]
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("deg", [30.0, 45.0, 60.0])
 @pytest.mark.parametrize("outline", ["rectangle", "L-shape"])
 def test_variable_width_prints_a_uniform_field_straight_up_to_oblique_edges(outline, deg):

@@ -516,6 +516,28 @@ def test_uniform_field_at_a_small_angle_to_the_long_edges_prints_long_lines(leng
     assert q["overlap"] < (0.015 if variable else 0.05)
 
 
+@pytest.mark.parametrize("variable", [False, True])
+def test_a_strip_at_a_small_angle_to_its_director_slices_alike_at_every_rotation(variable):
+    """Turning the part turns its paths: a uniform director 7 deg off a 10 x 1.45 mm strip's long edges
+    is sliced at five rotations of strip and director together. Independent count: the strip's extent
+    across the director, (1.45 cos 7 + 10 sin 7) / 0.2 = 13.3 lines, each crossing it in one path (at 7
+    deg to the long edges no contour is printed at variable width; at constant width they are joined
+    to the lines). Every rotation must print the same number of paths, at most that count, with under
+    1 % overlap at variable width and 2.5 % at constant width (measured 0.72-0.81 % and 1.86-2.05 %: the
+    constant-width lines bent into the contours' wedges). Before the hole-filling seeds counted the wedges that the ends' continuation onto the
+    edge prints, variable width printed 15, 20, 23, 20 and 24 paths (overlap 1.5-4.3 %): hole lines in
+    those wedges, wherever the grid's rounding put a cell 0.7 spacing from every line."""
+    counts = []
+    for rotation in (0.0, 30.0, 60.0, 110.0, 150.0):
+        shape = affinity.rotate(D.rect(size_mm=(10.0, 1.45)), rotation, origin=(0, 0))
+        field = D.uniform(shape=shape, angle_rad=math.radians(rotation + 7.0))
+        q = slice_quality(slice_field(field, SliceSettings(variable_width=variable)), field)
+        counts.append(q["paths"])
+        assert q["overlap"] < (0.01 if variable else 0.025)
+    streamlines = (1.45 * math.cos(math.radians(7.0)) + 10.0 * math.sin(math.radians(7.0))) / 0.2
+    assert len(set(counts)) == 1 and counts[0] <= math.ceil(streamlines), counts
+
+
 @pytest.mark.parametrize("size, centre", [((19.89, 5.48), (12.75, -38.85)), ((20.0, 5.0), (-10.0, 2.5))])
 @pytest.mark.parametrize("variable", [False, True])
 def test_a_curved_field_nearly_along_an_edge_prints_long_lines(size, centre, variable):

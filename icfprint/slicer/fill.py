@@ -307,6 +307,14 @@ class _Rasters:
         if self.splayed is not None:  # both clearances in one pass
             kernels.stamp_disks_where(self.near, i, j, *self.splayed_disk, self.splayed)
 
+    def with_lines(self, raster: np.ndarray, polylines) -> np.ndarray:
+        """A copy of ``raster`` (one of this object's) with the cells within d_test of ``polylines`` marked."""
+        out = raster.copy()
+        for polyline in polylines:
+            i, j = self.cells(densify(polyline, 0.7 * self.cell))
+            kernels.stamp_disks(out, i, j, *self.blocked_disk)
+        return out
+
     def near_index(self, points: np.ndarray) -> np.ndarray:
         """Flat index into the 'near' raster of each point (n, 2), rounded as ``cells`` and ``is_near`` round
         (half to even); -1 outside."""
@@ -797,14 +805,30 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 grow(window)
             if progress is not None:
                 progress(min(0.99, (0.5 if window == np.inf else 0.0) + 0.5 * c0 / max(len(first_seeds), 1)))
+    def continued_to_boundary(lines):
+        return extend_to_boundary(lines, grid, reach=line_width, near=half_width + 2.0 * grid.cell_mm,
+                                  follow=BOUNDARY_FOLLOW_RATIO * line_width,
+                                  clearance=d_test if follow_clearance is None else follow_clearance)
+
     # Phase 3: hole filling. Seeds at the centres of the largest regions still farther than
     # hole_ratio x spacing from every line (a distance transform of the blocked raster): regions whose
     # streamlines enter through an edge the fronts never reach (the arc strip's ends). There a line
     # that one end of which is on the boundary may be shorter than min_path (down to
     # hole_min_ratio x min_path): the shape's corner is what makes it short.
+    # The ends that will be continued onto the edge (below) print the wedge beside them: not a hole (a
+    # uniform field at 7 deg to a strip's edges got a hole line in each such wedge, wherever the grid's
+    # rounding put a cell 0.7 spacing from every line: 15-24 paths for 13 as the strip turned). Only the
+    # hole seeds see the continuations; the lines are continued after the gaps are closed. Each round
+    # continues only the lines new to it (a call on all lines is 0.08 s of the 40 x 13 mm fold's 0.8 s).
+    continuations: list[np.ndarray] = []
+    continued_up_to = 0
     for _ in range(HOLE_ROUNDS):
         before = len(accepted)
-        holes = _hole_seeds(grid, rasters, d_test, hole_ratio * spacing, half_width)
+        fresh = accepted[continued_up_to:]
+        continuations += [new for old, new in zip(fresh, continued_to_boundary(fresh)) if not np.array_equal(new, old)]
+        continued_up_to = len(accepted)
+        separation = rasters.with_lines(rasters.separation, continuations)
+        holes = _hole_seeds(grid, rasters, d_test, hole_ratio * spacing, half_width, separation=separation)
         # min_gap < d_test makes every plateau cell a candidate (about 1e6 on a 100 x 100 mm pattern):
         # most are near a line already, and the near raster only grows, so those are dropped at once;
         # the rest meet the live lookup (as in ``grow``)
@@ -823,9 +847,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                                     target_gap=2.0 * (termination_ratio if gap_ratio is None else gap_ratio) * spacing,
                                     hard=HARD_RATIO * spacing,
                                     step=step)
-    accepted = extend_to_boundary(accepted, grid, reach=line_width, near=half_width + 2.0 * grid.cell_mm,
-                                  follow=BOUNDARY_FOLLOW_RATIO * line_width,
-                                  clearance=d_test if follow_clearance is None else follow_clearance)
+    accepted = continued_to_boundary(accepted)
     return _drop_unforced_short_lines(accepted, short_reasons, grid, min_path=min_path,
                                       on_edge=AT_BOUNDARY_RATIO * line_width)
 
@@ -1375,14 +1397,16 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
     return out
 
 
-def _hole_seeds(grid: FieldGrid, rasters: _Rasters, d_test: float, min_gap: float, half_width: float) -> np.ndarray:
+def _hole_seeds(grid: FieldGrid, rasters: _Rasters, d_test: float, min_gap: float, half_width: float, *,
+                separation: np.ndarray | None = None) -> np.ndarray:
     """Centres of the unfilled regions, largest first: local maxima of the distance to the nearest line
-    (distance transform of the free cells of the separation raster, plus d_test) that are at least
-    ``min_gap`` from every line and inside the boundary by half a line width."""
+    (distance transform of the free cells of the separation raster, or of ``separation``, plus d_test)
+    that are at least ``min_gap`` from every line and inside the boundary by half a line width."""
     from scipy import ndimage
 
     # The rasters share the grid's origin with half its cell: every second raster cell is a grid node.
-    blocked = rasters.separation[::2, ::2][:grid.shape[0], :grid.shape[1]]
+    separation = rasters.separation if separation is None else separation
+    blocked = separation[::2, ::2][:grid.shape[0], :grid.shape[1]]
     free = ~blocked
     if not free.any() or blocked.shape != grid.shape:
         return np.zeros((0, 2))
