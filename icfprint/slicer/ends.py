@@ -9,9 +9,10 @@ triangle to (1 + f)^2: f = 0.5 prints three quarters of the hole for 1.25 more t
 centre line at most f (w/2) cos(theta) past the edge.
 
 Measured at variable width (coverage / spill %; ``python benchmarks/bench_slicer.py --overshoot``):
-f = 0, 0.5, 1 on a uniform 30 deg field in an 8 x 7 mm L-shape 98.82 / 0.95, 99.38 / 1.93, 99.58 / 3.27;
-the S- 6.5 x 16 mm fold (its short sides) 99.54 / 0.18, 99.60 / 0.36, 99.61 / 0.58; a radial 10 mm square
-about an off-centre point 99.32 / 0.32, 99.61 / 0.75, 99.71 / 1.34. Overlap moves by under 0.1 % there,
+f = 0, 0.5, 1 on a uniform 30 deg field in an 8 x 7 mm L-shape 98.57 / 1.43, 99.61 / 3.15, 99.92 / 5.45;
+the S- 6.5 x 16 mm fold (its short sides) 99.49 / 0.16, 99.63 / 0.36, 99.69 / 0.63; a radial 10 mm square
+about an off-centre point 99.33 / 0.33, 99.61 / 0.76, 99.71 / 1.35 (since variable width holds an oblique
+end's width up to the edge, ``spacing.oblique_end_zones``; results file, twenty-ninth pass). Overlap moves by under 0.1 % there,
 and by at most 0.18 % over 400 random slices, where coverage never falls: an overshoot that would print
 over other bands more than half the area it fills is not made (without that rule the arc strip's ends,
 converging on its top edge, overlapped each other past it: +0.2 %).
