@@ -62,6 +62,15 @@ def _as_polygons(shape, *, what: str) -> tuple[Polygon, ...]:
     return parts
 
 
+def boundary_rings(shape):
+    """Every boundary ring (shapely LinearRing) of a Polygon or MultiPolygon: each part's exterior, then
+    its holes; empty parts have none."""
+    for part in getattr(shape, "geoms", [shape]):
+        if not part.is_empty:
+            yield part.exterior
+            yield from part.interiors
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
 class DirectorRegion:
     polygon: Polygon  # reference frame, mm (may have holes)

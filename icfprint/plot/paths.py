@@ -8,6 +8,7 @@ import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
+from ..director import boundary_rings
 from ..scene import PATHS_COLOURS
 from ..toolpaths import printed_segment_width
 from . import plan_view
@@ -39,10 +40,9 @@ def paths_figure(toolpaths, field, *, layer: int = 0, colour_by: str = "error", 
     fig = Figure(figsize=(size_in, max(2.5, min(size_in, size_in * aspect + 1.2))), dpi=150)
     ax = fig.add_subplot(1, 1, 1)
     shape = field.shape
-    for poly in getattr(shape, "geoms", [shape]):
-        for ring in [poly.exterior, *poly.interiors]:
-            xy = np.asarray(ring.coords)
-            ax.plot(xy[:, 0], xy[:, 1], color="black", lw=0.8)
+    for ring in boundary_rings(shape):
+        xy = np.asarray(ring.coords)
+        ax.plot(xy[:, 0], xy[:, 1], color="black", lw=0.8)
     selected = np.flatnonzero(layers == layer)
     segments, values, travel, widths, centre_lines = [], [], [], [], []
     seg_offsets = np.concatenate([[0], np.cumsum(np.diff(toolpaths.starts) - 1)])

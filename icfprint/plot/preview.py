@@ -22,6 +22,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from . import plan_view
 
+from ..director import boundary_rings
 from ..predict.shape import grid_faces
 
 # Cyclic, so the colour at −90° equals the colour at +90° (n ≡ −n), and saturated everywhere, so no
@@ -73,11 +74,9 @@ def _outline(ax, field) -> None:
     shape = getattr(field, "shape", None)
     if shape is None:
         return
-    geoms = getattr(shape, "geoms", [shape])
-    for g in geoms:
-        for ring in [g.exterior, *g.interiors]:
-            xy = np.asarray(ring.coords)
-            ax.plot(xy[:, 0], xy[:, 1], color="0.3", lw=0.8)
+    for ring in boundary_rings(shape):
+        xy = np.asarray(ring.coords)
+        ax.plot(xy[:, 0], xy[:, 1], color="0.3", lw=0.8)
 
 
 def _draw_pattern(fig, ax, fold_or_field) -> None:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
+from ..director import boundary_rings
 from ..toolpaths import printed_segment_width
 from .fill import arc_lengths
 
@@ -52,9 +53,8 @@ def farthest_overshoot_mm(ratio, width_mm, cot=MAX_COT):
 
 def _rings(shape):
     """The coordinates (n + 1, 2, closed) of every ring of a (Multi)Polygon: exteriors and holes."""
-    for polygon in getattr(shape, "geoms", [shape]):
-        for ring in [polygon.exterior, *polygon.interiors]:
-            yield np.asarray(ring.coords)
+    for ring in boundary_rings(shape):
+        yield np.asarray(ring.coords)
 
 
 def _boundary_segments(shape) -> np.ndarray:

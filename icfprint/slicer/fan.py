@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..director import wrap_line_angle
+from ..director import boundary_rings, wrap_line_angle
 from .grid import FieldGrid
 
 # The most rays that meet at the centre: the core's rays overlap each other within
@@ -284,7 +284,7 @@ def wedge_share(shape, centre, width: float, *, sample_mm: float) -> float:
 
     c = np.asarray(centre, dtype=float)
     total = 0.0
-    for ring in (r for part in getattr(shape, "geoms", [shape]) for r in (part.exterior, *part.interiors)):
+    for ring in boundary_rings(shape):
         points = shapely.get_coordinates(shapely.segmentize(ring, sample_mm))
         edge, away = np.diff(points, axis=0), 0.5 * (points[1:] + points[:-1]) - c
         length, reach = np.hypot(*edge.T), np.hypot(*away.T)

@@ -41,6 +41,7 @@ from collections import deque
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..director import boundary_rings
 from . import kernels
 from .grid import ROTATION_STEP_RATIO, FieldGrid, sideways_rotation
 from .trace import FIT_TOLERANCE_MM, Tracer, boundary_inset, unblocked_tracer
@@ -384,11 +385,9 @@ def _boundary_seeds(grid: FieldGrid, shape, half_width: float, every: float) -> 
     if inner.is_empty:
         return np.zeros((0, 2))
     seeds = []
-    for poly in getattr(inner, "geoms", [inner]):
-        for ring in [poly.exterior, *poly.interiors]:
-            n = max(int(ring.length / every), 1)
-            seeds.append(shapely.get_coordinates(
-                shapely.line_interpolate_point(ring, np.arange(n) * (ring.length / n))))
+    for ring in boundary_rings(inner):
+        n = max(int(ring.length / every), 1)
+        seeds.append(shapely.get_coordinates(shapely.line_interpolate_point(ring, np.arange(n) * (ring.length / n))))
     pts = np.vstack(seeds)
     along = boundary_inset(grid, pts, grid.director(pts), 1.0) > 0.9
     return pts[along]
@@ -520,11 +519,9 @@ def edge_lines(grid: FieldGrid, shape, *, half_width: float, step: float, max_er
         return []
     out = []
     cos_max = np.cos(np.radians(max_error_deg))
-    for poly in getattr(inner, "geoms", [inner]):
-        for ring in [poly.exterior, *poly.interiors]:
-            out.extend(_along_director_runs(grid, _sample(ring, step), cos_max, min_length, closed=True,
-                                            edge_offset=half_width, whole_band=whole_band,
-                                            reach_ratio=reach_ratio))
+    for ring in boundary_rings(inner):
+        out.extend(_along_director_runs(grid, _sample(ring, step), cos_max, min_length, closed=True,
+                                        edge_offset=half_width, whole_band=whole_band, reach_ratio=reach_ratio))
     # Interior seams between regions (a fold's seam): the same grazing convergence happens there when the
     # director runs along the seam (S-, A-), so a line goes on the seam itself, clipped to the inset shape.
     for seam in seams:

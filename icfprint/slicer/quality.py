@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from ..director import wrap_line_angle
+from ..director import boundary_rings, wrap_line_angle
 from ..toolpaths import printed_segment_width
 
 PIXELS_PER_LINE = 9  # Vector Slicer's raster: pixel = line width / 9
@@ -62,12 +62,7 @@ def rasterise_polygon(shape, origin: tuple[float, float], pixel: float, size: tu
     """
     nx, ny = size
     mask = np.zeros((nx, ny), dtype=bool)
-    rings = []
-    for poly in getattr(shape, "geoms", [shape]):
-        if poly.is_empty:
-            continue
-        rings.append(np.asarray(poly.exterior.coords))
-        rings.extend(np.asarray(r.coords) for r in poly.interiors)
+    rings = [np.asarray(ring.coords) for ring in boundary_rings(shape)]
     if not rings:
         return mask
     a = np.vstack([r[:-1] for r in rings])
