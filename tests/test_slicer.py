@@ -1075,6 +1075,32 @@ def test_azimuthal_rim_contour_is_a_closed_ring():
     assert tp.path_lengths()[longest] == pytest.approx(2 * math.pi * 4.9, rel=2e-3)
 
 
+@pytest.mark.parametrize("variable", [False, True])
+def test_an_off_centre_azimuthal_disk_prints_closed_rings_at_every_rotation(variable):
+    """An azimuthal field about (0.36, -0.05) on a 2.93 mm disk, turned with its disk. Independent count:
+    a ring about the defect at r prints whole if its band, and the termination distance to the rim's
+    contour half a width in, fit inside the rim's nearest point, d = 2.93 - |c| = 2.567 mm from the
+    defect: r <= d - w/2 - 0.7 s; rings start at the core ring (0.55 w) and step by s, so
+    floor((d - 0.1 - 0.14 - 0.11) / 0.2) + 1 = 12 rings. The crescent between the outermost ring and
+    the far rim, (2.93 + |c|) - (2.33 + 0.1) = 0.86 mm at its widest, takes arcs, about 5 across; at most
+    three times as many paths are allowed. Before seeds beside a contour were moved to where their loop
+    closes, a seed's ring cut by the contour left its ends beside it and every ring inside was cut in two
+    at some rotations: at variable width 31 paths at 0 and 270 deg (20 at 0.1 deg), at constant width
+    27-30 (16 at 325 deg)."""
+    centre = np.array([0.36, -0.05])
+    d = 2.93 - float(np.hypot(*centre))
+    rings_that_fit = math.floor((d - 0.1 - 0.14 - 0.11) / 0.2) + 1
+    crescent = math.ceil(((2.93 + float(np.hypot(*centre))) - (d - 0.24 + 0.1)) / 0.2)
+    for rotation in (0.0, 0.1, 90.0, 270.0):
+        t = math.radians(rotation)
+        c = (centre[0] * math.cos(t) - centre[1] * math.sin(t), centre[0] * math.sin(t) + centre[1] * math.cos(t))
+        field = D.azimuthal(shape=D.disk(radius_mm=2.93), centre_mm=c)
+        tp = slice_field(field, SliceSettings(variable_width=variable))
+        rings = sum(bool(np.allclose(tp.path(p)[0], tp.path(p)[-1])) for p in range(tp.n_paths))
+        assert rings >= rings_that_fit, (rotation, rings)
+        assert tp.n_paths <= rings_that_fit + 3 * crescent, (rotation, tp.n_paths)
+
+
 def test_unbent_paths_keep_no_step_the_g_code_would_round_away():
     """Unbent lines kept the traced partial steps, down to 5e-9 mm; written to 0.1 um, two consecutive
     vertices came out as the same point, a print move that does not move (review of the eighth pass: a

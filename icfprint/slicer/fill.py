@@ -90,6 +90,14 @@ CROSS_IN_RATIO = 0.5
 # the way a streamline beside it may close in before it stops, of where it is nearest the contour
 # (``_neighbour_seeds``)
 CONTOUR_SEED_WINDOW_RATIO = 0.5
+# A seed beside an edge contour whose streamline is a loop the contour cuts (a ring round an azimuthal
+# field's off-centre defect, which comes nearer the rim elsewhere) is moved away from the contour in
+# steps of this x spacing, up to RING_NUDGE_STEPS, to the first place where its loop closes: cut, the
+# first ring left its ends beside the contour, seeds there set the next rings off by part of a spacing,
+# and every ring inside was cut in two (a 2.93 mm disk about (0.36, -0.05) at variable width: 31 paths,
+# where 0.1 deg turned it printed 20, closed rings)
+RING_NUDGE_RATIO = 0.25
+RING_NUDGE_STEPS = 4
 # ... and only beside a contour along which the director turns by less than this (``field_turns_little_across``)
 CONTOUR_SEED_MAX_TURN_DEG = 45.0
 
@@ -637,7 +645,23 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     short_reasons: dict[int, tuple[str, str]] = {}  # accepted index -> stop reasons, lines under min_path
     accepted_boxes: list = []  # bounding boxes of the accepted lines, for _crosses_any
 
-    def try_seed(x: float, y: float, corner_ok: bool = False) -> None:
+    def closing_nudge(x: float, y: float, away: tuple[float, float]):
+        """(x, y, dx, dy, traced streamline) of the first seed moved ``away`` (a unit vector) by a
+        ``RING_NUDGE_RATIO`` step whose streamline closes, or None."""
+        for k in range(1, RING_NUDGE_STEPS + 1):
+            moved = k * RING_NUDGE_RATIO * spacing
+            sx, sy = x + moved * away[0], y + moved * away[1]
+            if rasters.is_near(sx, sy):
+                return None
+            dx, dy, order = tracer.director(sx, sy, 1.0, 0.0)
+            if order <= 0.0 or tracer.clearance(sx, sy, dx, dy) < -FIT_TOLERANCE_MM:
+                return None
+            traced = tracer.streamline(sx, sy, dx, dy)
+            if traced[1][0] == "closed":
+                return sx, sy, dx, dy, traced
+        return None
+
+    def try_seed(x: float, y: float, corner_ok: bool = False, away: tuple[float, float] | None = None) -> None:
         # (a loop, not a recursive call: a closure that calls itself is a reference cycle, which kept the
         # last slice's rasters alive until the garbage collector ran, 150 MB on the 100 mm radial)
         for core in (False, True):
@@ -647,6 +671,10 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
             if order <= 0.0 or tracer.clearance(x, y, dx, dy) < -FIT_TOLERANCE_MM:
                 return
             line, why, seed_index = tracer.streamline(x, y, dx, dy)
+            if away is not None and why == ("line", "line"):
+                nudged = closing_nudge(x, y, away)
+                if nudged is not None:
+                    x, y, dx, dy, (line, why, seed_index) = nudged
             closed = why[0] == "closed"
             if core or not closed or polyline_length(line) >= np.pi * line_width:
                 break
@@ -728,6 +756,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     # take their phase from wherever the first seed lies either way.)
     contour_window = CONTOUR_SEED_WINDOW_RATIO * (1.0 - termination_ratio) * spacing
     tilted_contours: dict = {}
+    contour_ids: set = set()  # the edge contour lines (ids; alive in ``accepted``)
     phase_set = False  # a tilted contour has seeded in phase 1 (``grow``)
     near_flat = memoryview(rasters.near.view(np.uint8).ravel())  # live view: one lookup per seed
 
@@ -753,10 +782,11 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 seeds = seed_shift(seeds)
             # Most of a line's seeds fall near a line accepted from an earlier seed of the same batch:
             # their raster cells are computed at once (as ``_Rasters.is_near`` rounds them) and read live.
-            for (x, y), k in zip(seeds.tolist(), rasters.near_index(seeds).tolist()):
+            aways = _away_from(line, seeds) if id(line) in contour_ids else [None] * len(seeds)
+            for (x, y), k, away in zip(seeds.tolist(), rasters.near_index(seeds).tolist(), aways):
                 if k < 0 or near_flat[k]:
                     continue
-                try_seed(x, y)
+                try_seed(x, y, away=away)
 
     # Phase 1: neighbours seeded only near the widest (most diverging) part of each line, where a
     # neighbour runs the whole length of the line. Phase 2: Jobard & Lefer's seeds all along every line,
@@ -778,6 +808,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                     continue
                 accepted.append(run)
                 queue.append(run)
+                contour_ids.add(id(run))
                 opening = tilted_contour_opening(grid, run, 2.0 * half_width, contour_window)
                 if opening is not None:
                     tilted_contours[id(run)] = opening
@@ -1686,6 +1717,16 @@ def tilted_contour_opening(grid: FieldGrid, line: np.ndarray, reach: float, wind
         return None
     opening = contour_openings(line, tangent, normal, director)
     return opening if np.ptp(opening) > window else None
+
+
+def _away_from(line: np.ndarray, points: np.ndarray) -> list[tuple[float, float] | None]:
+    """Per point, the unit vector from the nearest vertex of ``line`` to it (None on a vertex)."""
+    if not len(points):
+        return []
+    _, k = cKDTree(line).query(points)
+    d = points - line[k]
+    n = np.hypot(d[:, 0], d[:, 1])
+    return [None if m == 0.0 else (float(v[0] / m), float(v[1] / m)) for v, m in zip(d, n)]
 
 
 def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spacing: float, d_test: float,
