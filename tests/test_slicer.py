@@ -1101,6 +1101,32 @@ def test_an_off_centre_azimuthal_disk_prints_closed_rings_at_every_rotation(vari
         assert tp.n_paths <= rings_that_fit + 3 * crescent, (rotation, tp.n_paths)
 
 
+def test_one_contour_sets_the_phase_of_an_off_centre_azimuthal_crescent():
+    """An azimuthal field about (-1.3, 0.73) on a 4.14 mm disk: rings about the defect, and a crescent
+    on the far side where the circles about it are cut by the rim, each an arc from rim to rim. The rim
+    has two contour pieces the field crosses at a small angle: a short one by the defect and a long one
+    across the crescent. One of them seeds first, to set the phase; when that was the one found first,
+    the short one at some rotations, the long one seeded a second front and the two met along the
+    crescent's axis in a row of line ends (39 paths, 23 ends inside at 0 deg; 29, none to 3 at others).
+    Now the longest sets it: at every rotation (disk and field turned together) the same count, and at
+    most 4 ends farther than a line width from the rim (an arc's end may stop short of it where its
+    neighbours close in)."""
+    from shapely.geometry import Point
+
+    counts = []
+    for rotation in (0.0, 83.0, 160.0, 250.0):
+        t = math.radians(rotation)
+        c = (-1.3 * math.cos(t) - 0.73 * math.sin(t), -1.3 * math.sin(t) + 0.73 * math.cos(t))
+        field = D.azimuthal(shape=affinity.rotate(D.disk(radius_mm=4.14), rotation, origin=(0, 0)), centre_mm=c)
+        tp = slice_field(field, SliceSettings(variable_width=True))
+        counts.append(tp.n_paths)
+        rim = field.shape.exterior
+        inside = [k for p in range(tp.n_paths) for k in (0, -1)
+                  if not np.allclose(tp.path(p)[0], tp.path(p)[-1]) and rim.distance(Point(tp.path(p)[k])) > 0.2]
+        assert len(inside) <= 4, (rotation, len(inside))
+    assert len(set(counts)) == 1, counts
+
+
 def test_unbent_paths_keep_no_step_the_g_code_would_round_away():
     """Unbent lines kept the traced partial steps, down to 5e-9 mm; written to 0.1 um, two consecutive
     vertices came out as the same point, a print move that does not move (review of the eighth pass: a

@@ -90,6 +90,8 @@ CROSS_IN_RATIO = 0.5
 # the way a streamline beside it may close in before it stops, of where it is nearest the contour
 # (``_neighbour_seeds``)
 CONTOUR_SEED_WINDOW_RATIO = 0.5
+# ... and only beside a contour along which the director turns by less than this (``field_turns_little_across``)
+CONTOUR_SEED_MAX_TURN_DEG = 45.0
 # A seed beside an edge contour whose streamline is a loop the contour cuts (a ring round an azimuthal
 # field's off-centre defect, which comes nearer the rim elsewhere) is moved away from the contour in
 # steps of this x spacing, up to RING_NUDGE_STEPS, to the first place where its loop closes: cut, the
@@ -98,8 +100,10 @@ CONTOUR_SEED_WINDOW_RATIO = 0.5
 # where 0.1 deg turned it printed 20, closed rings)
 RING_NUDGE_RATIO = 0.25
 RING_NUDGE_STEPS = 4
-# ... and only beside a contour along which the director turns by less than this (``field_turns_little_across``)
-CONTOUR_SEED_MAX_TURN_DEG = 45.0
+# Of the contours that seed only near their window (tilted contours), only the longest seeds first
+# (``fill_streamlines``); those within this share of its length count as as long, and the first of them
+# found is taken
+TILTED_TIE_RATIO = 0.9
 
 
 def _disk_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
@@ -757,23 +761,21 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     contour_window = CONTOUR_SEED_WINDOW_RATIO * (1.0 - termination_ratio) * spacing
     tilted_contours: dict = {}
     contour_ids: set = set()  # the edge contour lines (ids; alive in ``accepted``)
-    phase_set = False  # a tilted contour has seeded in phase 1 (``grow``)
+    tilted_lengths: dict = {}  # id -> length of the tilted contours
+    phase_setter = None  # the id of the one tilted contour that seeds in phase 1 (``grow``)
     near_flat = memoryview(rasters.near.view(np.uint8).ravel())  # live view: one lookup per seed
 
     def grow(window: float) -> None:
-        nonlocal phase_set
         while queue:
             if len(queue[0]) >= 2 and id(queue[0]) not in cache:  # the frames of every queued line at once
                 line_frames([l for l in queue if len(l) >= 2 and id(l) not in cache], grid, cache)
             line = queue.popleft()
             opening = tilted_contours.get(id(line)) if window != np.inf else None
-            if opening is not None:
-                # The first such contour sets the phase of the lines between; a second one seeding its
-                # own front met the first's in a row of line ends along the middle (10 x 2 mm at 2 deg).
-                # It only takes the ends of the lines that run into it or away from it.
-                if phase_set:
-                    continue
-                phase_set = True
+            if opening is not None and id(line) != phase_setter:
+                # One such contour sets the phase of the lines between; a second one seeding its own
+                # front met the first's in a row of line ends along the middle (10 x 2 mm at 2 deg).
+                # The others only take the ends of the lines that run into them or away from them.
+                continue
             seeds = _neighbour_seeds(line, grid, rasters, spacing, d_test, half_width, insert_ratio, window,
                                      cache, opening, contour_window)
             if not len(seeds):
@@ -812,7 +814,15 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 opening = tilted_contour_opening(grid, run, 2.0 * half_width, contour_window)
                 if opening is not None:
                     tilted_contours[id(run)] = opening
+                    tilted_lengths[id(run)] = polyline_length(run)
                 rasters.paint(run, edge=True)
+        # The longest sets the phase, not the first found: where the first was a short piece of an
+        # off-centre azimuthal disk's rim by its defect, the long one across the crescent seeded a
+        # second front, and the arcs met in a row of ends (4.14 mm disk about (-1.3, 0.73): 39 paths,
+        # 29 at every other rotation tried). Of about equal ones (a strip's two long edges), the first.
+        if tilted_lengths:
+            longest = max(tilted_lengths.values())
+            phase_setter = next(k for k, v in tilted_lengths.items() if v >= TILTED_TIE_RATIO * longest)
     narrow = float(np.log(1.0 / termination_ratio))
     # the fronts start from the contour lines: a first seed tried before them fixes the lines' phase
     # wherever it happens to lie (a uniform field in a rectangle got a line 0.15 mm from a contour line)
