@@ -1310,6 +1310,49 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
     return revert_new_crossings(lines, out)
 
 
+def within_cells_of(points: np.ndarray, centres: np.ndarray, reach: float) -> np.ndarray:
+    """Whether each of ``points`` (n, 2) lies in a square cell of side ``reach`` that holds one of
+    ``centres`` or is next to one: every point within ``reach`` of a centre does (and some up to 2.9 x
+    farther)."""
+    if not len(centres):
+        return np.zeros(len(points), dtype=bool)
+    origin = centres.min(axis=0) - reach
+    centre_cells = np.floor((centres - origin) / reach).astype(np.int64)
+    marked = np.zeros(tuple(centre_cells.max(axis=0) + 3), dtype=bool)
+    for di in (0, 1, 2):  # the 3 x 3 cells about each centre's, shifted by one to start at 0
+        for dj in (0, 1, 2):
+            marked[centre_cells[:, 0] + di, centre_cells[:, 1] + dj] = True
+    cell = np.floor((points - origin) / reach).astype(np.int64) + 1
+    ok = (cell[:, 0] >= 0) & (cell[:, 0] < marked.shape[0]) & (cell[:, 1] >= 0) & (cell[:, 1] < marked.shape[1])
+    ok[ok] = marked[cell[ok, 0], cell[ok, 1]]
+    return ok
+
+
+def segments_near(points: np.ndarray, sizes: np.ndarray, centres: np.ndarray, reach: float) -> np.ndarray:
+    """The segments (k, k + 1) of the lines (stacked ``points``, ``sizes`` vertices each) with a vertex
+    in a cell next to one of ``centres`` (``within_cells_of``, the cells grown by the longest segment, so
+    that every segment within ``reach`` of a centre is one): their first vertices' indices k."""
+    first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    is_segment = np.ones(len(points), dtype=bool)
+    is_segment[first + sizes - 1] = False  # vertex k starts segment (k, k + 1) unless it ends its line
+    start = np.flatnonzero(is_segment)
+    length = np.hypot(*(points[start + 1] - points[start]).T)
+    near = within_cells_of(points, centres, reach + (float(length.max()) if len(length) else 0.0))
+    return start[near[start] | near[start + 1]]
+
+
+def densified_segments(points: np.ndarray, start: np.ndarray, max_step: float) -> np.ndarray:
+    """The segments (start, start + 1) of ``points``, each cut into equal parts no longer than
+    ``max_step``: (m, 2) points, both ends of every segment included, with the segment of each."""
+    length = np.hypot(*(points[start + 1] - points[start]).T)
+    parts = np.maximum(np.ceil(length / max_step).astype(np.int64), 1)
+    segment = np.repeat(np.arange(len(start)), parts)
+    t = (np.arange(len(segment)) - np.repeat(np.cumsum(parts) - parts, parts)) / np.repeat(parts, parts)
+    a, b = points[start[segment]], points[start[segment] + 1]
+    return (np.vstack([a + t[:, None] * (b - a), points[start + 1]]),
+            np.concatenate([segment, np.arange(len(start))]))
+
+
 def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float, near: float,
                        follow: float = 0.0, clearance: float = 0.0, step: float | None = None
                        ) -> list[np.ndarray]:
@@ -1337,6 +1380,7 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
     if sizes.min() < 1:
         raise ValueError("extend_to_boundary: a line without points")
     first, last = line_spans(sizes)
+    line_of_vertex = np.repeat(np.arange(len(lines)), sizes)
     inward = np.minimum(sizes - 1, 1)
     ends = np.stack([points[first], points[last]], axis=1).reshape(-1, 2)
     v = ends - np.stack([points[first + inward], points[last - inward]], axis=1).reshape(-1, 2)
@@ -1369,10 +1413,13 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
         tracer = unblocked_tracer(grid, step_mm=step, half_width_mm=0.0, max_length_mm=follow)
         # Other lines are checked on the traced points (the tracer's raster would include the line's
         # own band): a streamline neighbour cannot be crossed, but a short piece of line in a corner
-        # can lie on the continuation's way.
-        dense = [densify(l, 0.25 * max(clearance, step)) for l in lines]
-        owner = np.concatenate([np.full(len(points), m) for m, points in enumerate(dense)])
-        tree = cKDTree(np.vstack(dense))
+        # can lie on the continuation's way. Only the segments a continuation (at most ``follow`` long)
+        # can come near are densified into the k-d tree: all of them, 3.5 million points for 121
+        # followed ends, took 0.83 s of this function's 1.1 s on a 100 x 100 mm uniform field.
+        near = segments_near(points, sizes, ends[curving], follow + clearance)
+        dense_points, segment = densified_segments(points, near, 0.25 * max(clearance, step))
+        owner = line_of_vertex[near[segment]]
+        tree = cKDTree(dense_points)
         taken = np.zeros((0, 2))
         for e in np.flatnonzero(curving):
             path, why = tracer.trace(ends[e, 0], ends[e, 1], heads[e, 0], heads[e, 1], closure=False)
@@ -1411,9 +1458,13 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
         for i, j in shapely.STRtree(pieces).query(pieces, predicate="intersects").T:
             if i < j:
                 clash.update((keys[i], keys[j]))
-        whole = [shapely.LineString(l) for l in lines]
-        for i, j in shapely.STRtree(whole).query(pieces, predicate="intersects").T:
-            if keys[i] // 2 != j:
+        # against the other lines' segments near the pieces (whole lines' boxes span the shape: the
+        # query took 0.22 s on a 100 x 100 mm uniform field's 1356 pieces)
+        piece_step = max(float(np.hypot(*np.diff(added[e], axis=0).T).max()) for e in keys)
+        near = segments_near(points, sizes, np.vstack([added[e] for e in keys]), piece_step)
+        segments = shapely.linestrings(np.stack([points[near], points[near + 1]], axis=1))
+        for i, j in shapely.STRtree(segments).query(pieces, predicate="intersects").T:
+            if keys[i] // 2 != line_of_vertex[near[j]]:
                 clash.add(keys[i])
 
     out = []
@@ -1424,9 +1475,8 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
         # open line whose two ends stop a half width from the edge, heading towards each other: both
         # continued to the edge, they crossed (the path printed over itself). Then only one end is
         # continued, or neither.
-        # (a line only changes where an end was continued, so ``whole`` is built whenever this runs)
         if (not np.array_equal(new, line) and not shapely.LineString(new).is_simple
-                and whole[k_line].is_simple):
+                and shapely.LineString(line).is_simple):
             for one in ((a,), (b,), ()):
                 new = extended(line, a, b, tuple(e for e in one if e not in clash))
                 if shapely.LineString(new).is_simple:
