@@ -2386,3 +2386,34 @@ def test_a_shape_far_from_the_origin_slices_as_at_the_origin(variable_width):
         out.append((q["coverage"], q["overlap"], q["angle_error_deg"]))
     (c0, o0, e0), (c1, o1, e1) = out
     assert abs(c1 - c0) < 0.005 and abs(o1 - o0) < 0.005 and abs(e1 - e0) < 0.05
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_segments_near_keeps_every_segment_within_reach(seed):
+    """``fill.segments_near`` (cells next to the centres, grown by the longest segment) against brute
+    force: every segment whose exact distance to some centre is at most ``reach`` (shapely) is kept, and
+    ``densified_segments`` keeps both ends of each and no part longer than its step. Random polylines
+    with steps of 0.01-2 mm (a long segment may pass a centre with both its vertices far away)."""
+    from icfprint.slicer.fill import densified_segments, segments_near
+
+    rng = np.random.default_rng(seed)
+    lines = [np.cumsum(rng.uniform(-1.0, 1.0, (int(rng.integers(2, 30)), 2)) * rng.uniform(0.01, 2.0), axis=0)
+             + rng.uniform(0.0, 20.0, 2) for _ in range(40)]
+    points, sizes = np.vstack(lines), np.array([len(line) for line in lines])
+    centres = rng.uniform(0.0, 20.0, (15, 2))
+    reach = float(rng.uniform(0.05, 1.5))
+    kept = set(segments_near(points, sizes, centres, reach).tolist())
+    first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    centre_points = shapely.multipoints(centres)
+    for line_start, size in zip(first, sizes):
+        for k in range(line_start, line_start + size - 1):
+            near = shapely.distance(shapely.LineString(points[k:k + 2]), centre_points) <= reach
+            assert not near or k in kept, (k, reach)
+    start = np.array(sorted(kept), dtype=np.int64)
+    dense, segment = densified_segments(points, start, 0.1)
+    for j, k in enumerate(start):
+        own = dense[segment == j]
+        assert np.any(np.all(own == points[k], axis=1))
+        assert np.any(np.all(own == points[k + 1], axis=1))
+        along = np.sort(np.hypot(*(own - points[k]).T))
+        assert np.diff(along).max(initial=0.0) <= 0.1 + 1e-9
