@@ -857,7 +857,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     # uniform field at 7 deg to a strip's edges got a hole line in each such wedge, wherever the grid's
     # rounding put a cell 0.7 spacing from every line: 15-24 paths for 13 as the strip turned). Only the
     # hole seeds see the continuations; the lines are continued after the gaps are closed. Each round
-    # continues only the lines new to it (a call on all lines is 0.08 s of the 40 x 13 mm fold's 0.8 s).
+    # continues only the lines new to it (checked against each other, not the older lines: for the seeds
+    # only; a call on all lines is 0.08 s of the 40 x 13 mm fold's 0.8 s).
     continuations: list[np.ndarray] = []
     continued_up_to = 0
     for _ in range(HOLE_ROUNDS):

@@ -403,7 +403,8 @@ def neighbour_seams(lines: list[np.ndarray], extents, grid: FieldGrid, *, spacin
                     outside_tolerance: float, free_of_edge: np.ndarray | None = None) -> list[SideSeams]:
     """The left and right :class:`SideSeams` of every vertex of ``lines`` (flat vertex indices), from
     ``half_extents(..., cap=cap, outside_tolerance=outside_tolerance)``; the vertices flagged in
-    ``free_of_edge`` (flat, bool) get no edge equation (``oblique_end_zones``).
+    ``free_of_edge`` (flat, bool; ``oblique_end_zones``) get no equation on a side whose free space ends at
+    the edge (where their held free space ends inside the shape, they keep the neighbour's).
 
     The neighbour is the segment nearest the seam point (the end of the free space), found through the
     vertex nearest the probe at twice the free space; a line's own vertices count only if more than two
