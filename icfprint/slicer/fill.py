@@ -843,6 +843,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 grow(window)
             if progress is not None:
                 progress(min(0.99, (0.5 if window == np.inf else 0.0) + 0.5 * c0 / max(len(first_seeds), 1)))
+
     def continued_to_boundary(lines):
         return extend_to_boundary(lines, grid, reach=line_width, near=half_width + 2.0 * grid.cell_mm,
                                   follow=BOUNDARY_FOLLOW_RATIO * line_width,
@@ -1312,18 +1313,19 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
 
 
 def within_cells_of(points: np.ndarray, centres: np.ndarray, reach: float) -> np.ndarray:
-    """Whether each of ``points`` (n, 2) lies in a square cell of side ``reach`` that holds one of
-    ``centres`` or is next to one: every point within ``reach`` of a centre does (and some up to 2.9 x
-    farther)."""
+    """Whether each of ``points`` (n, 2) lies in a square cell of side at least ``reach`` that holds one
+    of ``centres`` or is next to one: every point within ``reach`` of a centre does (and some farther).
+    The cells are no smaller than 1/4096 of the centres' extent (a grid of at most 4098^2 flags)."""
     if not len(centres):
         return np.zeros(len(points), dtype=bool)
-    origin = centres.min(axis=0) - reach
-    centre_cells = np.floor((centres - origin) / reach).astype(np.int64)
+    cell_mm = max(reach, float(np.ptp(centres, axis=0).max()) / 4096.0, 1e-12)
+    origin = centres.min(axis=0) - cell_mm
+    centre_cells = np.floor((centres - origin) / cell_mm).astype(np.int64)
     marked = np.zeros(tuple(centre_cells.max(axis=0) + 3), dtype=bool)
     for di in (0, 1, 2):  # the 3 x 3 cells about each centre's, shifted by one to start at 0
         for dj in (0, 1, 2):
             marked[centre_cells[:, 0] + di, centre_cells[:, 1] + dj] = True
-    cell = np.floor((points - origin) / reach).astype(np.int64) + 1
+    cell = np.floor((points - origin) / cell_mm).astype(np.int64) + 1
     ok = (cell[:, 0] >= 0) & (cell[:, 0] < marked.shape[0]) & (cell[:, 1] >= 0) & (cell[:, 1] < marked.shape[1])
     ok[ok] = marked[cell[ok, 0], cell[ok, 1]]
     return ok
@@ -1342,7 +1344,7 @@ def segments_near(points: np.ndarray, sizes: np.ndarray, centres: np.ndarray, re
     return start[near[start] | near[start + 1]]
 
 
-def densified_segments(points: np.ndarray, start: np.ndarray, max_step: float) -> np.ndarray:
+def densified_segments(points: np.ndarray, start: np.ndarray, max_step: float) -> tuple[np.ndarray, np.ndarray]:
     """The segments (start, start + 1) of ``points``, each cut into equal parts no longer than
     ``max_step``: (m, 2) points, both ends of every segment included, with the segment of each."""
     length = np.hypot(*(points[start + 1] - points[start]).T)
@@ -1417,9 +1419,9 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
         # can lie on the continuation's way. Only the segments a continuation (at most ``follow`` long)
         # can come near are densified into the k-d tree: all of them, 3.5 million points for 121
         # followed ends, took 0.83 s of this function's 1.1 s on a 100 x 100 mm uniform field.
-        near = segments_near(points, sizes, ends[curving], follow + clearance)
-        dense_points, segment = densified_segments(points, near, 0.25 * max(clearance, step))
-        owner = line_of_vertex[near[segment]]
+        nearby = segments_near(points, sizes, ends[curving], follow + clearance)
+        dense_points, segment = densified_segments(points, nearby, 0.25 * max(clearance, step))
+        owner = line_of_vertex[nearby[segment]]
         tree = cKDTree(dense_points)
         taken = np.zeros((0, 2))
         for e in np.flatnonzero(curving):
@@ -1462,10 +1464,10 @@ def extend_to_boundary(lines: list[np.ndarray], grid: FieldGrid, *, reach: float
         # against the other lines' segments near the pieces (whole lines' boxes span the shape: the
         # query took 0.22 s on a 100 x 100 mm uniform field's 1356 pieces)
         piece_step = max(float(np.hypot(*np.diff(added[e], axis=0).T).max()) for e in keys)
-        near = segments_near(points, sizes, np.vstack([added[e] for e in keys]), piece_step)
-        segments = shapely.linestrings(np.stack([points[near], points[near + 1]], axis=1))
+        nearby = segments_near(points, sizes, np.vstack([added[e] for e in keys]), piece_step)
+        segments = shapely.linestrings(np.stack([points[nearby], points[nearby + 1]], axis=1))
         for i, j in shapely.STRtree(segments).query(pieces, predicate="intersects").T:
-            if keys[i] // 2 != line_of_vertex[near[j]]:
+            if keys[i] // 2 != line_of_vertex[nearby[j]]:
                 clash.add(keys[i])
 
     out = []
