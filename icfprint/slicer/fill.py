@@ -865,7 +865,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     for _ in range(HOLE_ROUNDS):
         before = len(accepted)
         fresh = accepted[continued_up_to:]
-        continuations += [new for old, new in zip(fresh, continued_to_boundary(fresh)) if not np.array_equal(new, old)]
+        continuations += [piece for old, new in zip(fresh, continued_to_boundary(fresh))
+                          for piece in continued_ends(old, new)]
         continued_up_to = len(accepted)
         separation = rasters.with_lines(rasters.separation, continuations)
         holes = _hole_seeds(grid, rasters, d_test, hole_ratio * spacing, half_width, separation=separation)
@@ -1310,6 +1311,30 @@ def extend_into_gaps(lines: list[np.ndarray], grid: FieldGrid, *, spacing: float
     # The gap and raster tests sample the extension point by point: two ends of one line continued
     # towards each other could still cross (an azimuthal ring clipped by a slot's edge, fuzz round 16)
     return revert_new_crossings(lines, out)
+
+
+def continued_ends(old: np.ndarray, new: np.ndarray) -> list[np.ndarray]:
+    """What ``extend_to_boundary`` made of a line's ends (``old`` -> ``new``): each end's stretch up to
+    the line's second (or second-last) vertex, where that end changed; ``[new]`` for a line of under
+    three vertices. Only these need stamping (whole lines held 64 MB on the 100 mm radial)."""
+    if np.array_equal(old, new):
+        return []
+    if len(old) < 3:
+        return [new]
+    # the continuation stacks pieces before and after the line and may move its end vertices: its
+    # inner vertices are the line's, from index 1 + the length of the piece before
+    for before in range(len(new) - len(old) + 1):
+        if np.array_equal(new[before + 1:before + len(old) - 1], old[1:-1]):
+            break
+    else:
+        return [new]
+    after = before + len(old) - 2  # index in ``new`` of the line's second-last vertex
+    pieces = []
+    if before > 0 or not np.array_equal(new[0], old[0]):
+        pieces.append(new[:before + 2])
+    if after < len(new) - 2 or not np.array_equal(new[-1], old[-1]):
+        pieces.append(new[after:])
+    return pieces
 
 
 def within_cells_of(points: np.ndarray, centres: np.ndarray, reach: float) -> np.ndarray:

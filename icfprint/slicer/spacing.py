@@ -425,12 +425,13 @@ def neighbour_seams(lines: list[np.ndarray], extents, grid: FieldGrid, *, spacin
         found = e < 0.999 * cap
         direction = sign * normal
         at_edge = found & _ends_at_edge(grid, verts, direction, e, cap=cap, outside_tolerance=outside_tolerance)
-        # an end zone's side towards the edge has no seam: it is printed past the edge
-        held = at_edge & free_of_edge if free_of_edge is not None else np.zeros(n, dtype=bool)
-        at_edge &= ~held
+        seamed = found & has_normal
+        if free_of_edge is not None:  # an end zone's side towards the edge has no seam: printed past it
+            seamed &= ~(at_edge & free_of_edge)
+            at_edge &= ~free_of_edge
         edge = np.flatnonzero(at_edge)
         edge_reach = _edge_reach(grid, verts[edge], direction[edge], e[edge])
-        i = np.flatnonzero(found & ~at_edge & ~held & has_normal)
+        i = np.flatnonzero(seamed & ~at_edge)
         probe = verts[i] + (2.0 * e[i])[:, None] * direction[i]
         # only a vertex nearer than half a spacing is kept, so the search is bounded there (same nearest
         # where one is that near; none found reads as index n, clamped, and is dropped by the distance)
