@@ -2417,3 +2417,23 @@ def test_segments_near_keeps_every_segment_within_reach(seed):
         assert np.any(np.all(own == points[k + 1], axis=1))
         along = np.sort(np.hypot(*(own - points[k]).T))
         assert np.diff(along).max(initial=0.0) <= 0.1 + 1e-9
+
+
+def test_continued_ends_are_the_pieces_extend_to_boundary_adds():
+    """``fill.continued_ends`` against lines built the way ``extend_to_boundary`` builds them: a piece
+    stacked before the line, its first vertex moved, nothing after; and the mirror case. The pieces
+    must reach to the line's second (second-last) vertex and hold every new vertex; an unchanged line
+    has none, and a two-vertex line is returned whole."""
+    from icfprint.slicer.fill import continued_ends
+
+    old = np.column_stack([np.linspace(0.0, 1.0, 6), np.zeros(6)])
+    before = np.array([[-0.3, 0.1], [-0.2, 0.05]])
+    new = np.vstack([before, [[-0.1, 0.0]], old[1:]])  # first vertex moved to (-0.1, 0)
+    (piece,) = continued_ends(old, new)
+    assert np.array_equal(piece, new[:4])  # up to and with old[1]
+    mirrored = np.vstack([old[:-1], [[1.1, 0.0]], before[::-1] * [-1, 1] + [1.0, 0.0]])
+    (piece,) = continued_ends(old, mirrored)
+    assert np.array_equal(piece, mirrored[4:])  # from old[-2] on
+    assert continued_ends(old, old.copy()) == []
+    short = old[:2]
+    assert len(continued_ends(short, np.vstack([before, short]))) == 1
