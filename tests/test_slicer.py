@@ -1083,7 +1083,9 @@ def test_an_off_centre_azimuthal_disk_prints_closed_rings_at_every_rotation(vari
     defect: r <= d - w/2 - 0.7 s; rings start at the core ring (0.55 w) and step by s, so
     floor((d - 0.1 - 0.14 - 0.11) / 0.2) + 1 = 12 rings. The crescent between the outermost ring and
     the far rim, (2.93 + |c|) - (2.33 + 0.1) = 0.86 mm at its widest, takes arcs, about 5 across; at most
-    three times as many paths are allowed. Before seeds beside a contour were moved to where their loop
+    three times as many paths are allowed (measured 6-10 arcs: where two fronts meet in the crescent an
+    arc is cut in two, so up to twice the count, and one more share for the short arcs at its tips; the
+    ring count is the sharp check). Before seeds beside a contour were moved to where their loop
     closes, a seed's ring cut by the contour left its ends beside it and every ring inside was cut in two
     at some rotations: at variable width 31 paths at 0 and 270 deg (20 at 0.1 deg), at constant width
     27-30 (16 at 325 deg)."""

@@ -649,36 +649,41 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     short_reasons: dict[int, tuple[str, str]] = {}  # accepted index -> stop reasons, lines under min_path
     accepted_boxes: list = []  # bounding boxes of the accepted lines, for _crosses_any
 
+    def traced_from(x: float, y: float):
+        """(dx, dy, (line, why, seed index)) of the streamline through a free seed (x, y), or None where
+        the seed is near a line, at a defect or where its band does not fit."""
+        if rasters.is_near(x, y):
+            return None
+        dx, dy, order = tracer.director(x, y, 1.0, 0.0)
+        if order <= 0.0 or tracer.clearance(x, y, dx, dy) < -FIT_TOLERANCE_MM:
+            return None
+        return dx, dy, tracer.streamline(x, y, dx, dy)
+
     def closing_nudge(x: float, y: float, away: tuple[float, float]):
-        """(x, y, dx, dy, traced streamline) of the first seed moved ``away`` (a unit vector) by a
+        """(x, y, ``traced_from`` there) of the first seed moved ``away`` (a unit vector) by a
         ``RING_NUDGE_RATIO`` step whose streamline closes, or None."""
         for k in range(1, RING_NUDGE_STEPS + 1):
             moved = k * RING_NUDGE_RATIO * spacing
             sx, sy = x + moved * away[0], y + moved * away[1]
-            if rasters.is_near(sx, sy):
+            traced = traced_from(sx, sy)
+            if traced is None:
                 return None
-            dx, dy, order = tracer.director(sx, sy, 1.0, 0.0)
-            if order <= 0.0 or tracer.clearance(sx, sy, dx, dy) < -FIT_TOLERANCE_MM:
-                return None
-            traced = tracer.streamline(sx, sy, dx, dy)
-            if traced[1][0] == "closed":
-                return sx, sy, dx, dy, traced
+            if traced[2][1][0] == "closed":
+                return sx, sy, traced
         return None
 
     def try_seed(x: float, y: float, corner_ok: bool = False, away: tuple[float, float] | None = None) -> None:
         # (a loop, not a recursive call: a closure that calls itself is a reference cycle, which kept the
         # last slice's rasters alive until the garbage collector ran, 150 MB on the 100 mm radial)
         for core in (False, True):
-            if rasters.is_near(x, y):
+            traced = traced_from(x, y)
+            if traced is None:
                 return
-            dx, dy, order = tracer.director(x, y, 1.0, 0.0)
-            if order <= 0.0 or tracer.clearance(x, y, dx, dy) < -FIT_TOLERANCE_MM:
-                return
-            line, why, seed_index = tracer.streamline(x, y, dx, dy)
+            dx, dy, (line, why, seed_index) = traced
             if away is not None and why == ("line", "line"):
                 nudged = closing_nudge(x, y, away)
                 if nudged is not None:
-                    x, y, dx, dy, (line, why, seed_index) = nudged
+                    x, y, (dx, dy, (line, why, seed_index)) = nudged
             closed = why[0] == "closed"
             if core or not closed or polyline_length(line) >= np.pi * line_width:
                 break
