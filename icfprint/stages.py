@@ -244,8 +244,8 @@ def offset_layer_note(coverage: float, offset_coverage: float) -> str | None:
         return None
     return (f"slice.alternate_offset: the odd layers print only {offset_coverage:.1%} of the shape "
             f"(layer 0 {coverage:.1%}): offset by half a spacing, fewer lines fit (half a spacing is left "
-            "along edges they run along), so those layers lay less ink; slice.alternate_offset = false "
-            "prints every layer as layer 0")
+            "along edges they run along where no edge contour prints it), so those layers lay less ink; "
+            "slice.alternate_offset = false prints every layer as layer 0")
 
 
 MIN_PATH_GAIN = 0.01  # of the shape: what min_path_mm must cost a sparse slice to be named as its cause

@@ -163,22 +163,26 @@ def test_part_at_the_bed_corner_whose_lines_end_on_its_edges_is_accepted(capsys,
     assert min(ys) >= 0.0 and max(ys) <= 1.0 and max(ys) - min(ys) == pytest.approx(1.0, abs=1e-4)
 
 
-@pytest.mark.parametrize("width, repeats, offset_coverage", [(0.25, True, 0.8), (1.0, False, 0.8)])
-def test_two_layer_strip_reports_its_offset_layer(width, repeats, offset_coverage, capsys, tmp_path):
+@pytest.mark.parametrize("width, repeats, offset_coverage, stacked_share", [(0.25, True, 0.8, 1.0),
+                                                                             (1.0, False, 1.0, 1 / 3)])
+def test_two_layer_strip_reports_its_offset_layer(width, repeats, offset_coverage, stacked_share, capsys,
+                                                  tmp_path):
     """A 10 mm strip along the director, 2 layers with alternate_offset. 1 mm wide: layer 0 has 5 lines,
-    the offset layer 4 lines half a spacing over, which cover 4 x 0.2 / 1 = 80 % (the report's
-    slice.offset_layer says so; layer 0's numbers alone hid it). 0.25 mm wide: one line fits and an
-    offset one does not (the offset slice used to fail, "shape too small", although one layer sliced):
-    the odd layer's line lies on layer 0's and a warning says the seams stack; 0.2 / 0.25 = 80 %."""
+    the offset layer 4 lines half a spacing over and layer 0's two edge contours printed again over the
+    0.1 mm slivers the offset leaves along the edges (``layers.sliver_contours``; 4 x 0.2 / 1 = 80 %
+    without them): the report's slice.offset_layer gives its coverage (layer 0's numbers alone hid
+    what the odd layer prints) and that 2 of its 6 lines, of about equal length and vertex step, lie on
+    layer 0's. 0.25 mm wide: one line fits and an offset one does not (the offset slice used to fail,
+    "shape too small", although one layer sliced): the odd layer's line lies on layer 0's and a warning
+    says the seams stack; 0.2 / 0.25 = 80 %."""
     out, report = run_strip(tmp_path, capsys, width)
-    # pixels of w/9 resolve 0.25 mm as 11 rows (9 painted: 81.8 %), 1 mm as 45 (36 painted: 80 %)
+    # pixels of w/9 resolve 0.25 mm as 11 rows (9 painted: 81.8 %), 1 mm as 45 (all painted)
     assert report["slice"]["offset_layer"]["coverage"] == pytest.approx(offset_coverage, abs=0.02)
     assert any("seams stack" in w for w in report["warnings"]) == repeats
-    # the odd layers print less than layer 0 where they do not repeat it (test_odd_layers_that_print_less)
-    assert any("the odd layers print only" in w for w in report["warnings"]) == (not repeats)
-    # the odd layer's vertices on layer 0's lines: all where it repeats layer 0, none half a spacing over
+    # neither odd layer prints less than layer 0 (test_odd_layers_that_print_less_say_so)
+    assert not any("the odd layers print only" in w for w in report["warnings"])
     stacked = report["slice"]["offset_layer"]["stacked_share"]
-    assert stacked == 1.0 if repeats else stacked < 0.05
+    assert stacked == pytest.approx(stacked_share, abs=0.02)
     assert any("no room" in w for w in report["warnings"]) == repeats
     offset_row = [line for line in out.splitlines() if line.strip().startswith("offset layer")]
     assert len(offset_row) == 1
@@ -279,17 +283,22 @@ def test_a_radial_strip_that_min_path_leaves_sparse_says_so(capsys, tmp_path):
             assert report["slice"]["coverage"] > 0.99
 
 
-@pytest.mark.parametrize("width, warned", [(1.0, True), (6.0, False)])
-def test_odd_layers_that_print_less_say_so(width, warned, capsys, tmp_path):
-    """Lines along a strip w wide: layer 0 fits w / s of them, the odd layers, offset by half a spacing,
-    one fewer, so they print 1 - s / w of the strip (80 % at 1 mm, 96.7 % at 6 mm, at s = 0.2 mm). The
-    report said nothing of it (user audit); it warns from 5 % under layer 0, and not with
-    alternate_offset = false, which prints every layer as layer 0."""
+@pytest.mark.parametrize("width, edge_max_error_deg, offset_coverage, warned",
+                         [(1.0, 0, 0.8, True), (6.0, 0, 1 - 0.2 / 6.0, False), (1.0, 15, 1.0, False)])
+def test_odd_layers_that_print_less_say_so(width, edge_max_error_deg, offset_coverage, warned, capsys,
+                                           tmp_path):
+    """Lines along a strip w wide: without edge contours (edge_max_error_deg = 0) layer 0 fits w / s of
+    them, the odd layers, offset by half a spacing, one fewer, so they print 1 - s / w of the strip (80 %
+    at 1 mm, 96.7 % at 6 mm, at s = 0.2 mm). The report said nothing of it (user audit); it warns from
+    5 % under layer 0, and not with alternate_offset = false, which prints every layer as layer 0. With
+    the contours (the default 15 deg) the odd layers print them too over the slivers the offset leaves
+    at the edges, and all of the strip."""
     for offset in ("true", "false"):
         scene = tmp_path / "strip.toml"
         scene.write_text(f'name = "strip"\n[pattern]\nkind = "uniform"\nlayers = 2\n'
                          f'shape = {{kind = "rect", size_mm = [10.0, {width}]}}\n'
-                         f'[slice]\nalternate_offset = {offset}\n[outputs]\nwant = ["gcode"]\n')
+                         f'[slice]\nalternate_offset = {offset}\nedge_max_error_deg = {edge_max_error_deg}\n'
+                         '[outputs]\nwant = ["gcode"]\n')
         code, _, err = run_cli(["slice", str(scene), "--out", str(tmp_path / "o"), "--json"], capsys)
         assert code == 0, err
         report = json.loads((tmp_path / "o" / "strip.json").read_text())
@@ -298,7 +307,7 @@ def test_odd_layers_that_print_less_say_so(width, warned, capsys, tmp_path):
             assert not notes and "offset_layer" not in report["slice"]
             continue
         # 0.5 % for the raster's pixel rows at the strip's two edges
-        assert report["slice"]["offset_layer"]["coverage"] == pytest.approx(1 - 0.2 / width, abs=0.005)
+        assert report["slice"]["offset_layer"]["coverage"] == pytest.approx(offset_coverage, abs=0.005)
         assert bool(notes) == warned
 
 

@@ -355,14 +355,16 @@ def test_odd_layer_at_a_spacing_wider_than_the_line_lies_between_layer_0s_lines(
     """Fuzz round 12: a uniform 4 x 2 mm strip at 0.3 mm spacing (0.2 mm lines) printed its odd layer on
     layer 0 (0.395, 0.695 .. 1.897 over 0.1, 0.4 .. 1.9): the bend pulled the odd layer's outer lines to
     the edges, and only the top pull counted (the edge distance, a distance transform 3.3 cells in, was
-    off by half a cell at the bottom). Independent check: every odd line's height lies half a spacing
-    (within 0.02 mm) from the nearest of layer 0's, and the stacked share (shapely) is zero."""
+    off by half a cell at the bottom). Independent check: every odd line's height but the two edge
+    contours' lies half a spacing (within 0.02 mm) from the nearest of layer 0's, and those two lie on
+    layer 0's edge contours (half a width in: ``layers.sliver_contours`` prints them again over the
+    sliver the offset leaves, 0.15 mm wide here)."""
     field = D.uniform(shape=D.rect(size_mm=(4.0, 2.0)), angle_rad=0.0)
     tp = slice_field(field, SliceSettings(line_width_mm=0.2, spacing_mm=spacing, layers=2))
-    y = [np.array([np.median(tp.path(p)[:, 1]) for p in np.flatnonzero(tp.layer == k)]) for k in (0, 1)]
+    y = [np.sort([np.median(tp.path(p)[:, 1]) for p in np.flatnonzero(tp.layer == k)]) for k in (0, 1)]
     nearest = np.abs(y[1][:, None] - y[0][None, :]).min(axis=1)
-    assert np.allclose(nearest, 0.5 * spacing, atol=0.02), (y, nearest)
-    assert _stacked_share(tp, spacing) == 0.0
+    assert np.allclose(y[1][[0, -1]], [0.1, 1.9], atol=1e-6), y
+    assert np.allclose(nearest[1:-1], 0.5 * spacing, atol=0.02), (y, nearest)
 
 
 def test_variable_width_stays_in_range_and_reduces_overlap():

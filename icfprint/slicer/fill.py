@@ -550,6 +550,20 @@ def _step_and_half_width(spacing: float, line_width: float) -> tuple[float, floa
     return 0.5 * spacing, 0.5 * line_width
 
 
+def layer_contours(grid: FieldGrid, shape, *, spacing: float, line_width: float, edge_max_error_deg: float,
+                   min_path: float, seams=(), whole_band: bool = False,
+                   reach_ratio: float = CONTOUR_REACH_RATIO) -> list[np.ndarray]:
+    """The edge contour lines (``edge_lines``) that ``fill_streamlines`` with these arguments lays first,
+    before they are clipped where they come too close to themselves."""
+    import shapely
+
+    step, half_width = _step_and_half_width(spacing, line_width)
+    # normalised as fill_streamlines samples it (a ring's contour starts at its first vertex)
+    return edge_lines(grid, shapely.normalize(shape), half_width=half_width, step=step,
+                      max_error_deg=edge_max_error_deg, min_length=min_path, seams=seams,
+                      whole_band=whole_band, reach_ratio=reach_ratio)
+
+
 def dropped_contour_printed_share(grid: FieldGrid, shape, lines: list[np.ndarray], *, spacing: float,
                                   line_width: float, edge_max_error_deg: float, min_path: float,
                                   seams=(), reach_ratio: float = CONTOUR_REACH_RATIO) -> float | None:
@@ -560,15 +574,15 @@ def dropped_contour_printed_share(grid: FieldGrid, shape, lines: list[np.ndarray
     None if they leave none out."""
     import shapely
 
-    step, half_width = _step_and_half_width(spacing, line_width)
+    _, half_width = _step_and_half_width(spacing, line_width)
 
     def bands(runs):
         return shapely.union_all([shapely.buffer(shapely.LineString(r), half_width, cap_style="flat") for r in runs])
 
-    shape = shapely.normalize(shape)  # as fill_streamlines samples it
-    kw = dict(half_width=half_width, step=step, max_error_deg=edge_max_error_deg, min_length=min_path, seams=seams)
-    every = edge_lines(grid, shape, reach_ratio=CONTOUR_REACH_RATIO, **kw)
-    kept = edge_lines(grid, shape, whole_band=True, reach_ratio=reach_ratio, **kw)
+    kw = dict(spacing=spacing, line_width=line_width, edge_max_error_deg=edge_max_error_deg, min_path=min_path,
+              seams=seams)
+    every = layer_contours(grid, shape, **kw)
+    kept = layer_contours(grid, shape, whole_band=True, reach_ratio=reach_ratio, **kw)
     if len(every) == len(kept) and all(len(a) == len(b) for a, b in zip(every, kept)):
         return None
     left_out = shapely.intersection(shapely.difference(bands(every), bands(kept)), shape)
@@ -799,9 +813,9 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     # neighbour runs the whole length of the line. Phase 2: Jobard & Lefer's seeds all along every line,
     # to fill what is left. Then the lattice seeds again, for regions no front reached.
     if initial_seeds is None:
-        for edge_run in edge_lines(grid, shape, half_width=half_width, step=step,
-                                   max_error_deg=edge_max_error_deg, min_length=min_path, seams=seams,
-                                   whole_band=contour_whole_band, reach_ratio=contour_reach_ratio):
+        for edge_run in layer_contours(grid, shape, spacing=spacing, line_width=line_width,
+                                       edge_max_error_deg=edge_max_error_deg, min_path=min_path, seams=seams,
+                                       whole_band=contour_whole_band, reach_ratio=contour_reach_ratio):
             # Under the same collision rules as traced lines: in a strip narrower than two line widths
             # the inset boundary's two long sides (or one thin loop's way out and back) lie closer than
             # the termination distance and were both printed (99 % overlap on a 0.21 mm strip).

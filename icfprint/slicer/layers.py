@@ -7,7 +7,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..toolpaths import Toolpaths
-from .fill import densify
+from .fill import densify, is_ring, polyline_length, valid_runs
 from .spacing import line_normals, stacked_normals
 
 
@@ -121,3 +121,85 @@ def offset_seeds(lines: list[np.ndarray], spacing: float, every: int = 4) -> np.
         idx = np.arange(len(line) // 2 % every, len(line), every)
         out.append(line[idx] + 0.5 * spacing * normal[idx])
     return np.vstack(out) if out else np.zeros((0, 2))
+
+
+# Constant width: an offset layer's lines lie half a spacing beside layer 0's, so along an edge the
+# director runs along they stop half a spacing short of where layer 0's edge contour line prints (the
+# odd layer of the 5 mm azimuthal disk covered 95.8 % of it, layer 0 99.9 %). There the contour is
+# printed on the offset layer too, over the sliver and half its neighbour's band, wherever at least
+# this share of its band is left unprinted. Printing a band a share h of which is unprinted turns h
+# from hole into print and 1 - h into overlap; the issue's targets allow a third as much hole as
+# overlap (coverage >= 98 %, overlap <= 6 %), so weighing a hole as three overlaps it pays where
+# 3 h >= 1 - h: h >= 1/4.
+SLIVER_MIN_HOLE_SHARE = 0.25
+# points across a contour's band per vertex, at the middles of its 32nds: the share they measure is
+# within 1/64 of the exact one (with 8, a contour whose neighbour lay 0.22 widths off, 3/16 < 0.22 < 1/4,
+# counted as a quarter unprinted: a 2.7 mm azimuthal annulus's odd layer gained 3.3 % coverage for 11.5 %
+# overlap, over three times as much)
+SLIVER_BAND_SAMPLES = 32
+SLIVER_VERTEX_RATIO = 0.25  # x line width: the contour's vertex spacing where its pieces are chosen
+# x line width: the lines' points for the distance queries (half a width from a line, the nearest point
+# is farther than the line by at most (0.05 w / 2)^2 / w = w / 1600)
+SLIVER_POINT_RATIO = 0.05
+
+
+def sliver_contours(lines: list[np.ndarray], contours: list[np.ndarray], grid, *, line_width: float,
+                    spacing: float, min_path: float) -> list[np.ndarray]:
+    """The pieces of ``contours`` (edge contour lines, ``fill.layer_contours``) an offset layer prints
+    beside its ``lines`` (constant width ``line_width``, ``spacing`` apart): where the lines leave at least
+    ``SLIVER_MIN_HOLE_SHARE`` of the contour's band (inside the shape) unprinted, judged at points a
+    quarter width apart; pieces at least ``min_path`` long (the contour's own vertices and the two ends),
+    a closed contour whole where all of it qualifies. Unprinted: farther from every line than half a
+    width, or than half the spacing where that is wider (lines spaced wider than they are wide leave
+    gaps by design; only the gap beyond those counts).
+
+    No piece crosses a line: at a point whose band is a quarter unprinted, its samples a quarter width
+    and more from the middle on one side are farther than half a width from a line, so the point is more
+    than (1/4 - 1/64) width from it; a line across the segment between two such points (a quarter width
+    long) would pass within an eighth of a width of one of them."""
+    lines = [densify(line, SLIVER_POINT_RATIO * line_width) for line in lines if len(line) >= 2]
+    if not lines or not contours:
+        return []
+    tree = cKDTree(np.vstack(lines))
+    reach = 0.5 * max(line_width, spacing)
+    across = ((np.arange(SLIVER_BAND_SAMPLES) + 0.5) / SLIVER_BAND_SAMPLES - 0.5) * line_width
+    out = []
+    for contour in contours:
+        if len(contour) < 2:
+            continue
+        points, own = _subdivided(contour, SLIVER_VERTEX_RATIO * line_width)
+        samples = (points[:, None, :] + across[None, :, None] * line_normals(points)[:, None, :]).reshape(-1, 2)
+        # (a query beyond its bound returns inf: unprinted)
+        unprinted = tree.query(samples, distance_upper_bound=reach)[0] > reach
+        inside = grid.distance(samples) > 0.0
+        hole = (unprinted & inside).reshape(len(points), -1).sum(axis=1)
+        keep = hole >= SLIVER_MIN_HOLE_SHARE * np.maximum(inside.reshape(len(points), -1).sum(axis=1), 1)
+        if is_ring(contour):
+            keep[-1] = keep[0]  # one point (its two normals may differ)
+            if keep.all():
+                out.append(contour)
+                continue
+            # a ring's runs are cut at a point that does not qualify, so none is split at its seam
+            start = int(np.flatnonzero(~keep[:-1])[0])
+            points, own, keep = (np.concatenate([a[start:-1], a[:start + 1]]) for a in (points, own, keep))
+        for a, b in valid_runs(keep):
+            ends = np.zeros(b - a, dtype=bool)
+            ends[[0, -1]] = True
+            piece = points[a:b][own[a:b] | ends]
+            if len(piece) >= 2 and polyline_length(piece) >= min_path:
+                out.append(piece)
+    return out
+
+
+def _subdivided(line: np.ndarray, max_step: float) -> tuple[np.ndarray, np.ndarray]:
+    """``line`` with each segment cut into equal parts no longer than ``max_step``, and which of the
+    points are the line's own vertices."""
+    segment = np.diff(line, axis=0)
+    parts = np.maximum(np.ceil(np.linalg.norm(segment, axis=1) / max_step), 1).astype(np.int64)
+    first = np.cumsum(parts) - parts  # index of each segment's first point
+    t = (np.arange(int(parts.sum())) - np.repeat(first, parts)) / np.repeat(parts, parts)
+    points = np.vstack([np.repeat(line[:-1], parts, axis=0) + t[:, None] * np.repeat(segment, parts, axis=0),
+                        line[-1:]])
+    own = np.zeros(len(points), dtype=bool)
+    own[np.append(first, len(points) - 1)] = True
+    return points, own
