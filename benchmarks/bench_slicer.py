@@ -1,6 +1,7 @@
 """Slicer benchmark: quality and speed on the issue-6 patterns, the trade-off scan, and the speed targets.
 
 Run:  python benchmarks/bench_slicer.py [--quick] [--scan] [--speed] [--outside] [--overshoot] [--round-ends]
+      [--layers]
 Prints markdown tables (paths, printed length, coverage, overlap, spill, error, shortest path, slice
 and raster wall times). Times are compared with a baseline measured in the same run (slicing the 10 x 2 mm
 arc strip), because the machine is shared and absolute times are noisy. Peak memory is the process's
@@ -352,6 +353,33 @@ def overshoot_scan() -> None:
             print(f"| {name} | {'variable' if variable else 'constant'} | " + " | ".join(cells) + " |")
 
 
+def layers_table(quick: bool) -> None:
+    """Layer 0 against the odd layer (``alternate_offset``: re-sliced half a spacing over) of 2-layer
+    slices, at both widths, on the bench and outside-bench patterns: the folds' example scenes print 4
+    layers, the disks' 2, so half of a print is odd layers."""
+    from icfprint.stages import stacked_share
+
+    print("\n### layer 0 against the odd layer (2 layers, alternate_offset): paths, coverage % / overlap % / "
+          "error deg, and the odd layer's vertices within a quarter spacing of layer 0's lines\n\n"
+          "| pattern | width | layer 0 | odd layer | stacked share |\n|---|---|---|---|---|")
+    cases = dict(patterns(quick))
+    if not quick:
+        cases.update(outside_patterns())
+    for name, make in cases.items():
+        field = make()
+        for variable in (False, True):
+            settings = SliceSettings(variable_width=variable, layers=2)
+            tp = slice_field(field, settings)
+            cells = []
+            for layer in (0, 1):
+                m = layer_metrics(tp, field, layer=layer)
+                cells.append(f"{int((tp.layer == layer).sum())}, {100 * m['coverage']:.2f} / "
+                             f"{100 * m['overlap']:.2f} / {m['angle_error_deg']:.2f}")
+            stacked = stacked_share(tp, 0, 1, spacing_mm=settings.spacing_mm)
+            print(f"| {name} | {'variable' if variable else 'constant'} | {cells[0]} | {cells[1]} | "
+                  f"{stacked:.2f} |", flush=True)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="three patterns only")
@@ -361,6 +389,8 @@ def main(argv=None) -> int:
                         help="also patterns outside the bench's seven, with the targets each meets")
     parser.add_argument("--overshoot", action="store_true",
                         help="also the scan of end_overshoot (oblique path ends printed past the edge)")
+    parser.add_argument("--layers", action="store_true",
+                        help="also layer 0 against the odd (offset) layer of 2-layer slices")
     parser.add_argument("--round-ends", action="store_true",
                         help="also the patterns painted with round path ends, as Vector Slicer paints them")
     args = parser.parse_args(argv)
@@ -385,6 +415,8 @@ def main(argv=None) -> int:
         overshoot_scan()
     if args.round_ends:
         end_caps_table(args.quick)
+    if args.layers:
+        layers_table(args.quick)
     if args.speed:
         speed(baseline)
     return 0
