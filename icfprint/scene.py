@@ -112,8 +112,8 @@ class SliceConfig:
                                          doc="x spacing: a line ends this close to another; default 0.7 "
                                              "(variable width: 0.05 under the width range's low end, 0.55-0.75)")
     insert_ratio: float | None = _f(None, min=0.3, max=1.0,
-                                    doc="x spacing: a new line starts in a gap this wide on both sides; default 0.76 "
-                                        "(the termination ratio if that is set, or with variable width)")
+                                    doc="x spacing: a new line starts in a gap this wide on both sides; default "
+                                        "the termination ratio")
     splay_insert_ratio: float | None = _f(None, min=0.3, max=1.0,
                                           doc="x spacing: where the field splays, a new line starts in a gap this "
                                               "wide on both sides instead, if wider; default 0.80 (variable "

@@ -45,12 +45,12 @@ def test_slice_end_overshoot_reaches_the_slicer_with_its_default():
 
 
 def test_slice_termination_and_insertion_ratios_reach_the_slicer():
-    """Unset, the slicer's own defaults apply (0.7 / 0.76 at constant width, 0.55 with variable width);
+    """Unset, the slicer's own defaults apply (0.7 / 0.7 at constant width, 0.55 with variable width);
     set, they are passed through, within the slicer's range [0.3, 1]."""
     from icfprint.stages import slice_settings
 
     default = slice_settings(default_scene())
-    assert (default.termination, default.insertion) == (0.7, 0.76)
+    assert (default.termination, default.insertion) == (0.7, 0.7)
     variable = slice_settings(scene_from_dict({"slice": {"variable_width": True}, "printer": {"profile": "marlin"}}))
     assert (variable.termination, variable.insertion) == (0.55, 0.55)
     tuned = slice_settings(scene_from_dict({"slice": {"termination_ratio": 0.65, "insert_ratio": 0.71}}))

@@ -540,6 +540,26 @@ def test_a_strip_at_a_small_angle_to_its_director_slices_alike_at_every_rotation
     assert len(set(counts)) == 1 and counts[0] <= math.ceil(streamlines), counts
 
 
+def _band_share(toolpaths, shape, width=0.2):
+    """Independent of the rasteriser: the shape's share under the union of the paths' flat-capped bands
+    (shapely)."""
+    bands = [shapely.buffer(LineString(toolpaths.path(p)[:, :2]), width / 2, cap_style="flat")
+             for p in range(toolpaths.n_paths)]
+    return shapely.intersection(shapely.union_all(bands), shape).area / shape.area
+
+
+@pytest.mark.parametrize("rotation", [0.0, 13.0, 28.0, 37.0, 45.0, 52.0, 66.0, 81.0])
+def test_a_strip_a_half_integer_number_of_spacings_wide_is_covered_at_every_rotation(rotation):
+    """A 5 x 1.5 mm strip along its director (7.5 spacings): lines half a width in from both long edges
+    meet in a gap 1.5 spacings wide, whose middle is 0.75 spacing from both. With the insertion ratio at
+    0.76 the 25 um rasters' rounding decided: 7 lines (93.3 %, a 0.1 mm slit along the strip) at 37 and
+    45 deg, 96.1 % at 52 deg, 8 lines elsewhere. At the termination ratio, 0.7, the gap takes a line at
+    every rotation (shapely coverage, measured 99.86-100 %)."""
+    shape = affinity.rotate(D.rect(size_mm=(5.0, 1.5)), rotation, origin=(0, 0))
+    field = D.uniform(shape=shape, angle_rad=math.radians(rotation))
+    assert _band_share(slice_field(field, SliceSettings()), shape) >= 0.995
+
+
 @pytest.mark.parametrize("size, centre", [((19.89, 5.48), (12.75, -38.85)), ((20.0, 5.0), (-10.0, 2.5))])
 @pytest.mark.parametrize("variable", [False, True])
 def test_a_curved_field_nearly_along_an_edge_prints_long_lines(size, centre, variable):
@@ -1040,7 +1060,8 @@ def test_lines_stopped_by_a_hole_straight_ahead_are_kept():
     odd = [tp.path(p) for p in np.flatnonzero(tp.layer == 1)]
     short = 0
     for x in (1.0, 3.0):
-        below = [path for path in odd if np.abs(path[:, 0] - x).max() < 0.1 and path[:, 1].max() <= 1.0 + 1e-9]
+        # (bands reaching the corner's x: centre lines within half a width of it)
+        below = [path for path in odd if np.abs(path[:, 0] - x).max() <= 0.1 + 1e-9 and path[:, 1].max() <= 1.0 + 1e-9]
         assert below, x
         for path in below:
             top = path[np.argmax(path[:, 1])]

@@ -15,7 +15,6 @@ def _positive(value, name: str, *, upper: float = math.inf) -> None:
 CONSTANT_WIDTH_TERMINATION = 0.7
 VARIABLE_WIDTH_TERMINATION = 0.55
 VARIABLE_WIDTH_TERMINATION_MAX = 0.75  # a range that cannot narrow ends lines as unbent constant width did
-CONSTANT_WIDTH_INSERTION = 0.76
 # Constant width: where the field splays (``fill.splayed_cells``) seeds keep this x spacing from lines,
 # not the insertion ratio. A seed close to a line in a splayed field starts a line the divergence soon
 # crowds (the radial disk at gap ratio 0.73: 0.76 -> 0.80 took its overlap from 11.6 to 10.7 %); in a
@@ -64,8 +63,7 @@ class SliceSettings:
       range's narrowest width, within 0.55-0.75 (0.55 for the default 0.6-1.4).
     * ``insert_ratio`` -- a new line starts in the middle of a gap between diverging lines once that
       middle is this fraction of the spacing from both (Jobard & Lefer wait for a full spacing).
-      None: 0.76 at constant width (equal to ``termination_ratio`` if that is given), the termination
-      ratio with variable width.
+      None: the termination ratio.
     * ``splay_insert_ratio`` -- where the field splays, seeds keep this fraction of the spacing from
       lines instead, if it is more than the insertion ratio. None: 0.80 at constant width, the insertion
       ratio (no change) with variable width.
@@ -104,7 +102,7 @@ class SliceSettings:
     layers: int = 1
     layer_height_mm: float = 0.1
     termination_ratio: float | None = None  # None: 0.7 at constant width, 0.55 with the default variable width
-    insert_ratio: float | None = None  # None: 0.76 at constant width, else the termination ratio
+    insert_ratio: float | None = None  # None: the termination ratio
     splay_insert_ratio: float | None = None  # None: 0.80 at constant width, else the insertion ratio
     gap_ratio: float | None = None  # None: the termination ratio with variable width, else at least 0.73
     edge_max_error_deg: float = 15.0
@@ -131,15 +129,16 @@ class SliceSettings:
 
     @property
     def insertion(self) -> float:
-        """The insertion ratio in use: ``insert_ratio``, else the termination ratio if that was given,
-        else 0.76 at constant width (a little later than the termination: fewer narrow gaps filled with
-        overlap; with bent lines the radial disk went from 97.9 / 11.3 % at 0.7 to 97.5 / 10.5 %) and the
-        termination ratio with variable width."""
+        """The insertion ratio in use: ``insert_ratio``, else the termination ratio. Where the field
+        splays, constant width seeds keep ``splayed_insertion`` instead, so this one only decides the
+        gaps of fields that do not: the gap between two fronts of lines that meet in a uniform field,
+        which a line fills there from 2 x 0.7 spacings on (it was 0.76 at constant width, which the bench
+        patterns do not tell from 0.7: a strip whose width is a half-integer number of spacings, 1.5 mm at
+        0.2 mm, has such a gap 1.5 spacings wide, and printed 8 lines at 100 % / 4.35 % or 7 at 93 % / 0 %
+        as the 25 um rasters' rounding fell, at 6 of 8 rotations 8; at 0.7, 8 at all 8)."""
         if self.insert_ratio is not None:
             return float(self.insert_ratio)
-        if self.termination_ratio is not None or self.variable_width:
-            return self.termination
-        return CONSTANT_WIDTH_INSERTION
+        return self.termination
 
     @property
     def splayed_insertion(self) -> float:
