@@ -548,6 +548,19 @@ def _band_share(toolpaths, shape, width=0.2):
     return shapely.intersection(shapely.union_all(bands), shape).area / shape.area
 
 
+@pytest.mark.parametrize("rotation", [0.0, 0.001, 0.002])
+def test_a_uniform_field_a_tenth_of_a_degree_off_the_long_edges_leaves_no_slit_beside_them(rotation):
+    """A uniform field 0.12 deg off an 11.54 x 3.91 mm rectangle's long edges (a rotation fuzz case): the
+    streamline beside each long edge's contour drifts off it by 11.54 tan(0.12 deg) = 24 um along it,
+    under the window that makes a contour tilted. Seeded from the contour's first vertex it drifted away
+    on one side or the other as the contour happened to start: shapely coverage 98.46 % at 0 and 0.002
+    deg, 100 % at 0.001 deg. Seeded where it is farthest from the contour, it only closes in on it:
+    no slit, at every rotation (measured 100.0 %)."""
+    shape = affinity.rotate(D.rect(size_mm=(11.54, 3.91)), rotation, origin=(0, 0))
+    field = D.uniform(shape=shape, angle_rad=math.radians(rotation - 0.12))
+    assert _band_share(slice_field(field, SliceSettings()), shape) >= 0.999
+
+
 @pytest.mark.parametrize("rotation", [0.0, 13.0, 28.0, 37.0, 45.0, 52.0, 66.0, 81.0])
 def test_a_strip_a_half_integer_number_of_spacings_wide_is_covered_at_every_rotation(rotation):
     """A 5 x 1.5 mm strip along its director (7.5 spacings): lines half a width in from both long edges

@@ -92,6 +92,13 @@ CROSS_IN_RATIO = 0.5
 CONTOUR_SEED_WINDOW_RATIO = 0.5
 # ... and only beside a contour along which the director turns by less than this (``field_turns_little_across``)
 CONTOUR_SEED_MAX_TURN_DEG = 45.0
+# A contour the streamlines beside it run within the window of is seeded first where the streamline
+# beside it is farthest from it only if the director's angle to it varies by less than this along it (a
+# uniform field along a straight edge, whose streamline drifts off it steadily); elsewhere the opening
+# gathers where the field turns (an A+ fold's straight half, its contour reaching into the arc half), and
+# the order stays (seeded there, the A+ fold's straight half overlapped along its whole length: 98.91 /
+# 4.84 -> 98.72 / 5.10 % at constant width)
+PARALLEL_SEED_MAX_TURN_DEG = 1.0
 # A seed beside an edge contour whose streamline is a loop the contour cuts (a ring round an azimuthal
 # field's off-centre defect, which comes nearer the rim elsewhere) is moved away from the contour in
 # steps of this x spacing, up to RING_NUDGE_STEPS, to the first place where its loop closes: cut, the
@@ -779,6 +786,14 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     # take their phase from wherever the first seed lies either way.)
     contour_window = CONTOUR_SEED_WINDOW_RATIO * (1.0 - termination_ratio) * spacing
     tilted_contours: dict = {}
+    # Contours the streamlines beside them drift off steadily within the window (id ->
+    # ``contour_openings``; ``contour_seed_opening``): seeded first where the streamline beside them is
+    # farthest from them, so that it only closes in on them elsewhere (as ``_neighbour_seeds`` orders a
+    # line's seeds, most spread first). Seeded in the order along the contour it moved off them by up to
+    # the window on one side or the other as the contour happened to start: a uniform field 0.12 deg off
+    # an 11.54 x 3.91 mm rectangle's long edges left a 12 um slit beside both, 98.19 % coverage at
+    # constant width unbent, 100.0 % with the shape turned 0.001 deg.
+    drifting_contours: dict = {}
     contour_ids: set = set()  # the edge contour lines (ids; alive in ``accepted``)
     tilted_lengths: dict = {}  # id -> length of the tilted contours
     phase_setter = None  # the id of the one tilted contour that seeds in phase 1 (``grow``)
@@ -795,8 +810,11 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 # front met the first's in a row of line ends along the middle (10 x 2 mm at 2 deg).
                 # The others only take the ends of the lines that run into them or away from them.
                 continue
+            farthest = opening is None and window != np.inf and id(line) in drifting_contours
+            if farthest:
+                opening = drifting_contours[id(line)]
             seeds = _neighbour_seeds(line, grid, rasters, spacing, d_test, half_width, insert_ratio, window,
-                                     cache, opening, contour_window)
+                                     cache, opening, contour_window, contour_farthest=farthest)
             if not len(seeds):
                 continue
             if seed_shift is not None:
@@ -830,10 +848,12 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                 accepted.append(run)
                 queue.append(run)
                 contour_ids.add(id(run))
-                opening = tilted_contour_opening(grid, run, 2.0 * half_width, contour_window)
-                if opening is not None:
-                    tilted_contours[id(run)] = opening
+                seeding = contour_seed_opening(grid, run, 2.0 * half_width, contour_window)
+                if seeding is not None and seeding[1] == "tilted":
+                    tilted_contours[id(run)] = seeding[0]
                     tilted_lengths[id(run)] = polyline_length(run)
+                elif seeding is not None:
+                    drifting_contours[id(run)] = seeding[0]
                 rasters.paint(run, edge=True)
         # The longest sets the phase, not the first found: where the first was a short piece of an
         # off-centre azimuthal disk's rim by its defect, the long one across the crescent seeded a
@@ -1810,12 +1830,14 @@ def field_turns_little_across(grid: FieldGrid, line: np.ndarray, tangent: np.nda
     return bool(np.mean(turn >= np.radians(EDGE_TURN_MIN_DEG)) <= 0.5)
 
 
-def tilted_contour_opening(grid: FieldGrid, line: np.ndarray, reach: float, window: float) -> np.ndarray | None:
-    """The ``contour_openings`` of an open contour line that the field crosses at a small angle without
-    turning across it (``field_turns_little_across``), where the streamline beside it closes in on it or
-    moves off by more than ``window`` mm along it; None otherwise (a closed ring round an azimuthal disk's
-    rim, an edge the field turns onto, or a contour along the director within the window, whose
-    streamlines lie one spacing from it all along whichever seed comes first)."""
+def contour_seed_opening(grid: FieldGrid, line: np.ndarray, reach: float, window: float
+                         ) -> tuple[np.ndarray, str] | None:
+    """(``contour_openings``, how) of an open contour line that the field crosses at a small angle
+    without turning across it (``field_turns_little_across``): "tilted" where the streamline beside it
+    closes in on it or moves off by more than ``window`` mm along it; "drifting" where it stays within
+    the window, at an angle to the contour that varies by under ``PARALLEL_SEED_MAX_TURN_DEG``; None
+    otherwise (a closed ring round an azimuthal disk's rim, an edge the field turns onto, a contour
+    along which the opening gathers where the field turns)."""
     if is_ring(line):
         return None
     tangent, normal = _unit_frames(line)
@@ -1823,7 +1845,10 @@ def tilted_contour_opening(grid: FieldGrid, line: np.ndarray, reach: float, wind
     if not field_turns_little_across(grid, line, tangent, normal, director, reach):
         return None
     opening = contour_openings(line, tangent, normal, director)
-    return opening if np.ptp(opening) > window else None
+    if np.ptp(opening) > window:
+        return opening, "tilted"
+    slope = np.arctan(np.diff(opening) / np.maximum(np.linalg.norm(np.diff(line, axis=0), axis=1), 1e-12))
+    return (opening, "drifting") if np.ptp(slope) < np.radians(PARALLEL_SEED_MAX_TURN_DEG) else None
 
 
 def _away_from(line: np.ndarray, points: np.ndarray) -> list[tuple[float, float] | None]:
@@ -1839,7 +1864,7 @@ def _away_from(line: np.ndarray, points: np.ndarray) -> list[tuple[float, float]
 def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spacing: float, d_test: float,
                      half_width: float, insert_ratio: float, spread_window: float,
                      cache: dict, contour_opening: np.ndarray | None = None,
-                     contour_window: float = 0.0) -> np.ndarray:
+                     contour_window: float = 0.0, contour_farthest: bool = False) -> np.ndarray:
     """Seeds (k, 2) beside every point of a line, free ones only, in order along the line (left side first).
 
     Jobard & Lefer put a seed at +-spacing. Where the next line on that side is closer than two
@@ -1849,12 +1874,13 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
     back onto it when that keeps them clear of the line (no unprinted sliver beside an edge).
 
     ``contour_opening`` (the line is an edge contour that the field crosses at a small angle without
-    turning across it: its ``tilted_contour_opening``; the window of the spread is finite): on each side, only seeds within
-    ``contour_window`` mm of the point where the streamline beside the contour is nearest it, nearest
-    first: that streamline runs away from the contour both ways, so it is long, and the lines seeded
-    from it keep its phase. Seeded all along the contour, a uniform field at 3 deg to a 20 x 5 mm
-    rectangle's long edges printed a staircase: every line ended where the next one seeded off the
-    contour began, 282 paths for about 30 (line ends in every row).
+    turning across it: its ``contour_seed_opening``; the window of the spread is finite): on each side,
+    only seeds within ``contour_window`` mm of the point where the streamline beside the contour is
+    nearest it, nearest first: that streamline runs away from the contour both ways, so it is long, and
+    the lines seeded from it keep its phase. Seeded all along the contour, a uniform field at 3 deg to a
+    20 x 5 mm rectangle's long edges printed a staircase: every line ended where the next one seeded off
+    the contour began, 282 paths for about 30 (line ends in every row). With ``contour_farthest`` (a
+    contour the streamlines drift off within the window), all seeds, farthest first.
     """
     if len(line) < 2:
         return np.zeros((0, 2))
@@ -1863,9 +1889,12 @@ def _neighbour_seeds(line: np.ndarray, grid: FieldGrid, rasters: _Rasters, spaci
     normal, spread, _ = cache[id(line)]
     side_select = None
     if spread_window != np.inf and contour_opening is not None:
-        # left: the gap is seed offset + C(s) - C(s0), least where C is least; right: the mirror image
+        # left: the gap is seed offset + C(s) - C(s0), least where C is least; right: the mirror image.
+        # ``contour_farthest``: where it is most, first (within the window everywhere: all are kept)
         c = contour_opening
         rank = np.concatenate([-(c - c.min()), c - c.max()])
+        if contour_farthest:
+            rank = np.concatenate([c - c.max(), -(c - c.min())])
         side_select = rank >= -contour_window
     elif spread_window != np.inf:  # (all of the line when the window is infinite)
         select = spread >= spread.max() - spread_window
