@@ -93,12 +93,15 @@ CONTOUR_SEED_WINDOW_RATIO = 0.5
 # ... and only beside a contour along which the director turns by less than this (``field_turns_little_across``)
 CONTOUR_SEED_MAX_TURN_DEG = 45.0
 # A contour the streamlines beside it run within the window of is seeded first where the streamline
-# beside it is farthest from it only if the director's angle to it varies by less than this along it (a
-# uniform field along a straight edge, whose streamline drifts off it steadily); elsewhere the opening
-# gathers where the field turns (an A+ fold's straight half, its contour reaching into the arc half), and
-# the order stays (seeded there, the A+ fold's straight half overlapped along its whole length: 98.91 /
-# 4.84 -> 98.72 / 5.10 % at constant width)
-PARALLEL_SEED_MAX_TURN_DEG = 1.0
+# beside it is farthest from it only if they drift apart by over DRIFT_MIN_MM along it (less is no slit
+# worth an order: a field exactly along the edge drifts by rounding only) and the director's angle to it
+# varies by less than DRIFT_MAX_TURN_DEG along it (a uniform field along a straight edge, whose
+# streamline drifts off it steadily); elsewhere the opening gathers where the field turns (an A+ fold's
+# straight half, its contour reaching into the arc half), and the order stays (seeded there, the A+
+# fold's straight half overlapped along its whole length: 98.91 / 4.84 -> 98.72 / 5.10 % at constant
+# width)
+DRIFT_MIN_MM = 1e-6
+DRIFT_MAX_TURN_DEG = 1.0
 # A seed beside an edge contour whose streamline is a loop the contour cuts (a ring round an azimuthal
 # field's off-centre defect, which comes nearer the rim elsewhere) is moved away from the contour in
 # steps of this x spacing, up to RING_NUDGE_STEPS, to the first place where its loop closes: cut, the
@@ -1835,9 +1838,10 @@ def contour_seed_opening(grid: FieldGrid, line: np.ndarray, reach: float, window
     """(``contour_openings``, how) of an open contour line that the field crosses at a small angle
     without turning across it (``field_turns_little_across``): "tilted" where the streamline beside it
     closes in on it or moves off by more than ``window`` mm along it; "drifting" where it stays within
-    the window, at an angle to the contour that varies by under ``PARALLEL_SEED_MAX_TURN_DEG``; None
-    otherwise (a closed ring round an azimuthal disk's rim, an edge the field turns onto, a contour
-    along which the opening gathers where the field turns)."""
+    the window, by over ``DRIFT_MIN_MM``, at an angle to the contour that varies by under
+    ``DRIFT_MAX_TURN_DEG``; None otherwise (a closed ring round an azimuthal disk's rim, an edge the
+    field turns onto, a contour along the director, one along which the opening gathers where the
+    field turns)."""
     if is_ring(line):
         return None
     tangent, normal = _unit_frames(line)
@@ -1845,10 +1849,12 @@ def contour_seed_opening(grid: FieldGrid, line: np.ndarray, reach: float, window
     if not field_turns_little_across(grid, line, tangent, normal, director, reach):
         return None
     opening = contour_openings(line, tangent, normal, director)
-    if np.ptp(opening) > window:
+    drift = np.ptp(opening)
+    if drift > window:
         return opening, "tilted"
     slope = np.arctan(np.diff(opening) / np.maximum(np.linalg.norm(np.diff(line, axis=0), axis=1), 1e-12))
-    return (opening, "drifting") if np.ptp(slope) < np.radians(PARALLEL_SEED_MAX_TURN_DEG) else None
+    steady = np.ptp(slope) < np.radians(DRIFT_MAX_TURN_DEG)
+    return (opening, "drifting") if drift > DRIFT_MIN_MM and steady else None
 
 
 def _away_from(line: np.ndarray, points: np.ndarray) -> list[tuple[float, float] | None]:
