@@ -153,15 +153,18 @@ def sliver_contours(lines: list[np.ndarray], contours: list[np.ndarray], grid, *
     width, or than half the spacing where that is wider (lines spaced wider than they are wide leave
     gaps by design; only the gap beyond those counts).
 
-    No piece crosses a line: at a point whose band is a quarter unprinted, its samples a quarter width
-    and more from the middle on one side are farther than half a width from a line, so the point is more
-    than (1/4 - 1/64) width from it; a line across the segment between two such points (a quarter width
-    long) would pass within an eighth of a width of one of them."""
+    No piece crosses a line: its points are more than an eighth of a width from every line (which a
+    band a quarter unprinted implies where all of its samples are inside the shape: its samples a
+    quarter width and more from the middle on one side are then more than half a width from the line,
+    so the point is more than (1/4 - 1/64) width from it; checked apart for points by a corner), and a
+    line across the segment between two such points, a quarter width long, would pass within an eighth
+    of a width of one of them."""
     lines = [densify(line, SLIVER_POINT_RATIO * line_width) for line in lines if len(line) >= 2]
     if not lines or not contours:
         return []
     tree = cKDTree(np.vstack(lines))
     reach = 0.5 * max(line_width, spacing)
+    clearance = 0.125 * line_width
     across = ((np.arange(SLIVER_BAND_SAMPLES) + 0.5) / SLIVER_BAND_SAMPLES - 0.5) * line_width
     out = []
     for contour in contours:
@@ -174,6 +177,7 @@ def sliver_contours(lines: list[np.ndarray], contours: list[np.ndarray], grid, *
         inside = grid.distance(samples) > 0.0
         hole = (unprinted & inside).reshape(len(points), -1).sum(axis=1)
         keep = hole >= SLIVER_MIN_HOLE_SHARE * np.maximum(inside.reshape(len(points), -1).sum(axis=1), 1)
+        keep &= tree.query(points, distance_upper_bound=clearance)[0] > clearance
         if is_ring(contour):
             keep[-1] = keep[0]  # one point (its two normals may differ)
             if keep.all():
