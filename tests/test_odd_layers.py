@@ -34,7 +34,7 @@ def _line(y, x0=0.0, x1=10.0):
     return np.column_stack([np.linspace(x0, x1, 101), np.full(101, y)])
 
 
-@pytest.mark.parametrize("offset_ratio", [0.2, 0.3, 0.5, 1.0])
+@pytest.mark.parametrize("offset_ratio", [0.2, 0.23, 0.27, 0.3, 0.5, 1.0])
 def test_a_contour_is_printed_where_a_quarter_of_its_band_is_unprinted(offset_ratio):
     """A line d from the contour (parallel) prints all of its band but a stripe d wide: the unprinted
     share is d / w exactly (d <= w). The contour is printed where that is at least 1/4 (the band is
@@ -46,6 +46,17 @@ def test_a_contour_is_printed_where_a_quarter_of_its_band_is_unprinted(offset_ra
     assert len(pieces) == int(expected)
     if expected:
         assert np.array_equal(pieces[0], BOTTOM)
+
+
+@pytest.mark.parametrize("offset_mm, printed", [(0.08, False), (0.12, True)])
+def test_lines_spaced_wider_than_wide_count_only_the_gap_beyond_theirs(offset_mm, printed):
+    """At spacing 0.3 mm (0.2 mm lines) the layout leaves 0.1 mm gaps by design: a band sample counts as
+    unprinted beyond half the spacing (0.15 mm) from every line. A line d off the contour then leaves
+    (d - 0.15 + 0.1) / 0.2 of its band unprinted: 0.15 at d = 0.08 mm (not printed; by half a width
+    alone it would be 0.4), 0.35 at 0.12 mm (printed)."""
+    pieces = sliver_contours([_line(0.1 + offset_mm)], [BOTTOM], STRIP_GRID, line_width=W, spacing=0.3,
+                             min_path=1.0)
+    assert len(pieces) == int(printed)
 
 
 @pytest.mark.parametrize("min_path, printed", [(1.0, False), (0.5, True)])
@@ -124,3 +135,31 @@ def test_the_odd_layer_of_an_azimuthal_disk_prints_its_rim():
     for k, r in enumerate(radius):
         if k != rim[0] and np.median(r) > 1.0:  # (the core's rings crowd the defect)
             assert min(abs(np.median(r) - e) for e in even) == pytest.approx(W / 2, abs=0.03)
+
+
+@pytest.mark.parametrize("width", [0.35, 0.375, 0.4])
+def test_a_strip_with_no_room_for_the_offset_prints_layer_0_again(width):
+    """A 10 mm strip along the director under two widths wide: the offset layer's own line prints under
+    half of layer 0's length, so the odd layer repeats layer 0 (``offset_layer``). The contours added over
+    its slivers counted in that length and kept an odd layer of both contours and a line between them
+    (99 % coverage at 50-68 % overlap; review). Independent check: the odd layer's paths are layer 0's."""
+    field = D.uniform(shape=D.rect(size_mm=(10.0, width)), angle_rad=0.0)
+    tp = slice_field(field, SliceSettings(layers=2))
+    even = [tp.path(p)[:, :2] for p in np.flatnonzero(tp.layer == 0)]
+    odd = [tp.path(p)[:, :2] for p in np.flatnonzero(tp.layer == 1)]
+    assert len(odd) == len(even) and all(np.array_equal(a, b) for a, b in zip(even, odd))
+
+
+def test_an_odd_layer_line_the_contours_print_over_is_left_out():
+    """An azimuthal annulus r = 0.96-1.33 mm (0.37 mm, under two widths): the odd layer's ring lies
+    between both rims' contours, whose bands print all of its own: printed too it overlapped 62 %. Left
+    out (``under_slivers``), the odd layer is the two rims: shapely overlap of the odd layer's bands
+    (sum of band areas over their union, less 1) under 10 %, its coverage at least 99 %."""
+    shape = D.disk(radius_mm=1.33).difference(D.disk(radius_mm=0.96))
+    field = D.azimuthal(shape=shape)
+    tp = slice_field(field, SliceSettings(layers=2))
+    bands = [shapely.buffer(shapely.LineString(tp.path(p)[:, :2]), W / 2, cap_style="flat")
+             for p in np.flatnonzero(tp.layer == 1)]
+    union = shapely.union_all(bands)
+    assert sum(b.area for b in bands) / union.area - 1.0 < 0.10
+    assert shapely.intersection(union, shape).area / shape.area >= 0.99

@@ -18,7 +18,7 @@ from .fill import (AT_BOUNDARY_RATIO, CONTOUR_BAND_MIN_PRINTED, CONTOUR_REACH_RA
                    kept_vertices, layer_contours, polyline_length, revert_new_crossings, segments_leaving,
                    stretched_clear_of_others, stretch_to_min_path, valid_runs)
 from .grid import sample_field
-from .layers import HalfSpacingLock, LayerPaths, assemble, offset_seeds, sliver_contours
+from .layers import HalfSpacingLock, LayerPaths, assemble, offset_seeds, sliver_contours, under_slivers
 from .order import EDGE_RUN_RATIO, link_paths, order_paths, splice_facing_ends
 from .quality import PIXELS_PER_LINE, director_error_floor, paint, raster_metrics
 from .settings import SliceSettings
@@ -170,12 +170,15 @@ def _fan_layer(field, settings: SliceSettings, plan, phase: float):
 
 
 def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None, seed_shift=None,
-                progress=None, fan_plan="auto", fan_phase: float = 0.0, edge_slivers: bool = False) -> LayerPaths:
+                progress=None, fan_plan="auto", fan_phase: float = 0.0,
+                sliver_min_length_mm: float | None = None) -> LayerPaths:
     """One layer as laid out: its polylines (each (n, 2)) and widths ((n,)) in print order, and the bend's
     budget; ``slice_field`` then moves oblique ends past the edge (``end_overshoot``). A radial field at
     variable width is printed as the fan ``fan_plan`` ("auto": ``plan_layer_fan``; None: streamlines),
-    turned by ``fan_phase``. ``edge_slivers`` (an offset layer at constant width): the edge contours
-    are printed where the lines leave their bands unprinted (``layers.sliver_contours``)."""
+    turned by ``fan_phase``. ``sliver_min_length_mm`` (an offset layer at constant width): where its
+    lines are at least that long in all (the offset fits the shape, ``offset_layer``), the edge
+    contours are printed where the lines leave their bands unprinted (``layers.sliver_contours``), and
+    a line whose band they print over is left out (``layers.under_slivers``)."""
     _check_field(field)
     s = settings
     if grid is None:
@@ -238,15 +241,20 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
             lines = bend_lines(lines, grid, spacing=s.spacing_mm, line_width=s.line_width_mm,
                                max_mean_turn_deg=budget, min_path=s.min_path_mm,
                                to_edges=seed_shift is None)
-        if edge_slivers:
-            # after the bend, which would move them off the edge with the lines beside them (with variable
-            # width those lines widen into the sliver instead: odd layers within 0.5 % of layer 0's coverage)
+        if sliver_min_length_mm is not None and sum(map(polyline_length, lines)) >= sliver_min_length_mm:
+            # after the bend, which would move them off the edge with the lines beside them. Not where the
+            # offset does not fit: counted in, the contours kept odd layers of 0.35-0.4 mm strips that
+            # repeated layer 0 (100 / 0 %) at 99 / 50-68 % (review). With variable width the lines beside
+            # the edge widen into the sliver instead (odd layers of the bench patterns within 0.5 % of
+            # layer 0's coverage; a 1 mm strip's 2.6 % under)
             contours = layer_contours(grid, field.shape, spacing=s.spacing_mm, line_width=s.line_width_mm,
                                       edge_max_error_deg=s.edge_max_error_deg, min_path=s.min_path_mm,
                                       seams=fill["seams"], whole_band=s.contour_whole_band,
                                       reach_ratio=s.contour_reach_ratio)
-            lines = lines + sliver_contours(lines, contours, grid, line_width=s.line_width_mm,
-                                            spacing=s.spacing_mm, min_path=s.min_path_mm)
+            pieces = sliver_contours(lines, contours, grid, line_width=s.line_width_mm, spacing=s.spacing_mm,
+                                     min_path=s.min_path_mm)
+            covered = under_slivers(lines, pieces, line_width=s.line_width_mm)
+            lines = [line for line, out in zip(lines, covered) if not out] + pieces
         widths = [np.full(len(l), s.line_width_mm) for l in lines]
     return _linked_layer(field, s, grid, lines, widths, budget=budget)
 
@@ -415,12 +423,12 @@ def offset_layer(field, settings: SliceSettings, grid, even, progress=None, fan_
         if fan_plan is not None:  # the fan turned by half its outer rays' angle
             return slice_layer(field, settings, grid=grid, progress=progress, fan_plan=fan_plan, fan_phase=0.5)
         lock = HalfSpacingLock(even.lines, settings.spacing_mm)
+        fits = OFFSET_MIN_LENGTH_RATIO * sum(polyline_length(line) for line in even.lines)
         odd = slice_layer(field, settings, grid=grid, initial_seeds=offset_seeds(even.lines, settings.spacing_mm),
-                          seed_shift=lock, progress=progress, edge_slivers=True)
+                          seed_shift=lock, progress=progress, sliver_min_length_mm=fits)
     except ShapeTooSmall:
         return even
-    length = sum(polyline_length(line) for line in odd.lines)
-    if length < OFFSET_MIN_LENGTH_RATIO * sum(polyline_length(line) for line in even.lines):
+    if sum(polyline_length(line) for line in odd.lines) < fits:
         return even
     return odd
 

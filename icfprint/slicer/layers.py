@@ -165,13 +165,12 @@ def sliver_contours(lines: list[np.ndarray], contours: list[np.ndarray], grid, *
     tree = cKDTree(np.vstack(lines))
     reach = 0.5 * max(line_width, spacing)
     clearance = 0.125 * line_width
-    across = ((np.arange(SLIVER_BAND_SAMPLES) + 0.5) / SLIVER_BAND_SAMPLES - 0.5) * line_width
     out = []
     for contour in contours:
         if len(contour) < 2:
             continue
         points, own = _subdivided(contour, SLIVER_VERTEX_RATIO * line_width)
-        samples = (points[:, None, :] + across[None, :, None] * line_normals(points)[:, None, :]).reshape(-1, 2)
+        samples = _band_samples(points, line_width)
         # (a query beyond its bound returns inf: unprinted)
         unprinted = tree.query(samples, distance_upper_bound=reach)[0] > reach
         inside = grid.distance(samples) > 0.0
@@ -193,6 +192,32 @@ def sliver_contours(lines: list[np.ndarray], contours: list[np.ndarray], grid, *
             if len(piece) >= 2 and polyline_length(piece) >= min_path:
                 out.append(piece)
     return out
+
+
+def under_slivers(lines: list[np.ndarray], pieces: list[np.ndarray], *, line_width: float) -> list[bool]:
+    """Per line of an offset layer, whether ``pieces`` (its ``sliver_contours``) print more than
+    1 - ``SLIVER_MIN_HOLE_SHARE`` of its band: by the same weighing the line then costs more overlap
+    than the holes it fills, and is better left out (a 0.37 mm azimuthal annulus: both rims' contours
+    and the ring between them, 100 / 62 %; without the ring 100 / 8 %, layer 0 100 / 1.4 %)."""
+    if not pieces:
+        return [False] * len(lines)
+    tree = cKDTree(np.vstack([densify(piece, SLIVER_POINT_RATIO * line_width) for piece in pieces]))
+    out = []
+    for line in lines:
+        if len(line) < 2:
+            out.append(False)
+            continue
+        points, _ = _subdivided(line, SLIVER_VERTEX_RATIO * line_width)
+        printed = tree.query(_band_samples(points, line_width), distance_upper_bound=0.5 * line_width)[0] <= 0.5 * line_width
+        out.append(bool(printed.mean() > 1.0 - SLIVER_MIN_HOLE_SHARE))
+    return out
+
+
+def _band_samples(points: np.ndarray, line_width: float) -> np.ndarray:
+    """``SLIVER_BAND_SAMPLES`` points across the band of a line (its vertices ``points``) at each vertex,
+    at the middles of equal parts of its width, (len(points) x samples, 2)."""
+    across = ((np.arange(SLIVER_BAND_SAMPLES) + 0.5) / SLIVER_BAND_SAMPLES - 0.5) * line_width
+    return (points[:, None, :] + across[None, :, None] * line_normals(points)[:, None, :]).reshape(-1, 2)
 
 
 def _subdivided(line: np.ndarray, max_step: float) -> tuple[np.ndarray, np.ndarray]:
