@@ -200,7 +200,7 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
                                                               "bend_budget_deg", "method") if key in odd}
         stacked = stacked_share(toolpaths, 0, 1, spacing_mm=scene.slice.spacing_mm)
         quality["offset_layer"]["stacked_share"] = stacked
-        thin = offset_layer_note(quality["coverage"], odd["coverage"])
+        thin = offset_layer_note(quality["coverage"], odd["coverage"], quality["overlap"], odd["overlap"])
         if thin:
             notes.append(thin)
         if stacked >= OFFSET_SHARE:
@@ -232,20 +232,32 @@ OFFSET_SHARE = 0.9  # see stacked_share
 # The odd layers' coverage may fall this far under layer 0's before the report says so: a strip N lines
 # wide fits N - 1 lines offset by half a spacing, and loses half a spacing along each edge the lines run
 # along (user audit: a 2 mm uniform strip's odd layers print 90 %, a 1 mm one's 80 %, without a word,
-# and the print is thinner than predicted). The example scenes' odd layers are within 4.1 % of layer 0
-# (the azimuthal disk; the folds 0.9-1.8 %).
+# and the print is thinner than predicted). At constant width the odd layers print the edge contours
+# over that half spacing (``slicer.layers.sliver_contours``), which overprints half a band along each
+# such edge instead: from OFFSET_LAYER_EXCESS more overlap than layer 0's the report says that (10 mm
+# strips along the director: 19.7 % at 1 mm, 3.3 % at 6 mm). The example scenes' odd layers are within
+# 1.3 % of layer 0's coverage (the A+ fold) and 3.7 % of its overlap (the azimuthal disk).
 OFFSET_LAYER_DEFICIT = 0.05
+OFFSET_LAYER_EXCESS = 0.05
 
 
-def offset_layer_note(coverage: float, offset_coverage: float) -> str | None:
+def offset_layer_note(coverage: float, offset_coverage: float, overlap: float = 0.0,
+                      offset_overlap: float = 0.0) -> str | None:
     """A warning when the odd layers print more than ``OFFSET_LAYER_DEFICIT`` of the shape less than
-    layer 0 (a shape that layer 0 prints sparsely too has ``low_coverage_note``)."""
-    if offset_coverage >= coverage - OFFSET_LAYER_DEFICIT:
-        return None
-    return (f"slice.alternate_offset: the odd layers print only {offset_coverage:.1%} of the shape "
-            f"(layer 0 {coverage:.1%}): offset by half a spacing, fewer lines fit (half a spacing is left "
-            "along edges they run along where no edge contour prints it), so those layers lay less ink; "
-            "slice.alternate_offset = false prints every layer as layer 0")
+    layer 0 (a shape that layer 0 prints sparsely too has ``low_coverage_note``), or overprint more than
+    ``OFFSET_LAYER_EXCESS`` more than it."""
+    advice = "slice.alternate_offset = false prints every layer as layer 0"
+    if offset_coverage < coverage - OFFSET_LAYER_DEFICIT:
+        return (f"slice.alternate_offset: the odd layers print only {offset_coverage:.1%} of the shape "
+                f"(layer 0 {coverage:.1%}): offset by half a spacing, fewer lines fit (half a spacing is left "
+                f"along edges they run along where no edge contour prints it), so those layers lay less ink; "
+                f"{advice}")
+    if offset_overlap > overlap + OFFSET_LAYER_EXCESS:
+        return (f"slice.alternate_offset: the odd layers overprint {offset_overlap:.1%} (layer 0 "
+                f"{overlap:.1%}): offset by half a spacing, they print the edge contours again over the half "
+                f"spacing the offset leaves along edges the lines run along, half a band over their "
+                f"neighbours', which a part a few lines across feels; {advice}")
+    return None
 
 
 MIN_PATH_GAIN = 0.01  # of the shape: what min_path_mm must cost a sparse slice to be named as its cause

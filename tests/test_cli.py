@@ -284,7 +284,8 @@ def test_a_radial_strip_that_min_path_leaves_sparse_says_so(capsys, tmp_path):
 
 
 @pytest.mark.parametrize("width, edge_max_error_deg, offset_coverage, warned",
-                         [(1.0, 0, 0.8, True), (6.0, 0, 1 - 0.2 / 6.0, False), (1.0, 15, 1.0, False)])
+                         [(1.0, 0, 0.8, "print only"), (6.0, 0, 1 - 0.2 / 6.0, None), (1.0, 15, 1.0, "overprint"),
+                          (6.0, 15, 1.0, None)])
 def test_odd_layers_that_print_less_say_so(width, edge_max_error_deg, offset_coverage, warned, capsys,
                                            tmp_path):
     """Lines along a strip w wide: without edge contours (edge_max_error_deg = 0) layer 0 fits w / s of
@@ -292,7 +293,8 @@ def test_odd_layers_that_print_less_say_so(width, edge_max_error_deg, offset_cov
     at 1 mm, 96.7 % at 6 mm, at s = 0.2 mm). The report said nothing of it (user audit); it warns from
     5 % under layer 0, and not with alternate_offset = false, which prints every layer as layer 0. With
     the contours (the default 15 deg) the odd layers print them too over the slivers the offset leaves
-    at the edges, and all of the strip."""
+    at the edges, and all of the strip, but overprint half a band along both edges: s / w of it (20 % at
+    1 mm, 3.3 % at 6 mm), which the report names from 5 % over layer 0's."""
     for offset in ("true", "false"):
         scene = tmp_path / "strip.toml"
         scene.write_text(f'name = "strip"\n[pattern]\nkind = "uniform"\nlayers = 2\n'
@@ -308,7 +310,9 @@ def test_odd_layers_that_print_less_say_so(width, edge_max_error_deg, offset_cov
             continue
         # 0.5 % for the raster's pixel rows at the strip's two edges
         assert report["slice"]["offset_layer"]["coverage"] == pytest.approx(offset_coverage, abs=0.005)
-        assert bool(notes) == warned
+        assert len(notes) == (warned is not None) and all(warned in note for note in notes), notes
+        if warned == "overprint":
+            assert report["slice"]["offset_layer"]["overlap"] == pytest.approx(0.2 / width, abs=0.01)
 
 
 @pytest.mark.parametrize("tables, warned", [("[fold]\nlayer_height_mm = 0.08\nlayers = 2\n"
