@@ -196,8 +196,8 @@ def sliver_contours(lines: list[np.ndarray], contours: list[np.ndarray], grid, *
 
 def under_slivers(lines: list[np.ndarray], pieces: list[np.ndarray], *, line_width: float) -> list[bool]:
     """Per line of an offset layer, whether ``pieces`` (its ``sliver_contours``) print more than
-    1 - ``SLIVER_MIN_HOLE_SHARE`` of its band: by the same weighing the line then costs more overlap
-    than the holes it fills, and is better left out (a 0.37 mm azimuthal annulus: both rims' contours
+    1 - ``SLIVER_MIN_HOLE_SHARE`` of its band at every point of it: by the same weighing the line then
+    costs more overlap than the holes it fills, and is better left out (a 0.37 mm azimuthal annulus: both rims' contours
     and the ring between them, 100 / 62 %; without the ring 100 / 8 %, layer 0 100 / 1.4 %)."""
     if not pieces:
         return [False] * len(lines)
@@ -209,7 +209,8 @@ def under_slivers(lines: list[np.ndarray], pieces: list[np.ndarray], *, line_wid
             continue
         points, _ = _subdivided(line, SLIVER_VERTEX_RATIO * line_width)
         printed = tree.query(_band_samples(points, line_width), distance_upper_bound=0.5 * line_width)[0] <= 0.5 * line_width
-        out.append(bool(printed.mean() > 1.0 - SLIVER_MIN_HOLE_SHARE))
+        # at every point of it: a line that runs on past the contours would leave a hole there
+        out.append(bool(printed.reshape(len(points), -1).mean(axis=1).min() > 1.0 - SLIVER_MIN_HOLE_SHARE))
     return out
 
 
