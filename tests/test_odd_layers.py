@@ -14,7 +14,7 @@ from icfprint import director as D
 from icfprint.slicer import SliceSettings, layer_metrics, slice_field
 from icfprint.slicer.fill import is_ring, polyline_length
 from icfprint.slicer.grid import sample_field
-from icfprint.slicer.layers import SLIVER_BAND_SAMPLES, SLIVER_MIN_HOLE_SHARE, sliver_contours
+from icfprint.slicer.layers import SLIVER_BAND_SAMPLES, SLIVER_MIN_HOLE_SHARE, sliver_contours, under_slivers
 
 W = 0.2  # line width = spacing (mm)
 
@@ -163,3 +163,14 @@ def test_an_odd_layer_line_the_contours_print_over_is_left_out():
     union = shapely.union_all(bands)
     assert sum(b.area for b in bands) / union.area - 1.0 < 0.10
     assert shapely.intersection(union, shape).area / shape.area >= 0.99
+
+
+def test_a_line_is_left_out_only_where_the_contours_print_over_all_of_it():
+    """A contour piece along x = 0.1-5 mm at y = 0.1: a line 0.02 mm off it over x = 1-4 mm lies under it
+    everywhere (its band 90 % printed at every point) and is left out. One 0.02 mm off from x = 1 to 5.5
+    runs on past the piece for its last 0.5 mm, where nothing else prints its band: it stays, though its
+    band is 80 % printed on the whole (a rule on that mean left it out). One half a width off stays too
+    (its band half printed)."""
+    piece = BOTTOM[BOTTOM[:, 0] <= 5.0 + 1e-9]
+    under, past, beside = _line(0.12, 1.0, 4.0), _line(0.12, 1.0, 5.5), _line(0.2, 1.0, 4.0)
+    assert under_slivers([under, past, beside], [piece], line_width=W) == [True, False, False]
