@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 import shapely
+from shapely import affinity
 from hypothesis import given, settings as hsettings, strategies as st
 
 from icfprint import director as D
@@ -137,13 +138,16 @@ def test_the_odd_layer_of_an_azimuthal_disk_prints_its_rim():
             assert min(abs(np.median(r) - e) for e in even) == pytest.approx(W / 2, abs=0.03)
 
 
-@pytest.mark.parametrize("width", [0.35, 0.375, 0.4])
-def test_a_strip_with_no_room_for_the_offset_prints_layer_0_again(width):
-    """A 10 mm strip along the director under two widths wide: the offset layer's own line prints under
-    half of layer 0's length, so the odd layer repeats layer 0 (``offset_layer``). The contours added over
-    its slivers counted in that length and kept an odd layer of both contours and a line between them
-    (99 % coverage at 50-68 % overlap; review). Independent check: the odd layer's paths are layer 0's."""
-    field = D.uniform(shape=D.rect(size_mm=(10.0, width)), angle_rad=0.0)
+@pytest.mark.parametrize("width, turn_rad", [(0.35, 0.0), (0.375, 0.0), (0.4, 0.0), (0.4, 0.2), (0.36, 1.0)])
+def test_a_strip_with_no_room_for_the_offset_prints_layer_0_again(width, turn_rad):
+    """A 10 mm strip along the director under two widths wide: the offset layer's one line prints half
+    of layer 0's two lines' length, under 0.6 of it, so the odd layer repeats layer 0 (``offset_layer``).
+    The contours added over its slivers counted in that length and kept an odd layer of both contours
+    and a line between them (99 % coverage at 50-68 % overlap; review); at a ratio of 0.5 the float
+    rounding of that tie decided (a 0.4 mm strip turned 0.2 rad: 99 / 49.5 %; review). Independent
+    check: the odd layer's paths are layer 0's."""
+    shape = affinity.rotate(D.rect(size_mm=(10.0, width)), turn_rad, origin=(0, 0), use_radians=True)
+    field = D.uniform(shape=shape, angle_rad=turn_rad)
     tp = slice_field(field, SliceSettings(layers=2))
     even = [tp.path(p)[:, :2] for p in np.flatnonzero(tp.layer == 0)]
     odd = [tp.path(p)[:, :2] for p in np.flatnonzero(tp.layer == 1)]

@@ -49,9 +49,11 @@ FAN_MIN_EDGE_ANGLE_DEG = 75.0
 FOLLOW_EDGE_MAX_DETOUR_RATIO = 2.0  # x line width: the longest detour along the edge (fill.follow_the_edge)
 GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm lines)
 # An offset layer printing less than this x the even layer's length is not used: where the offset fits
-# at all, it prints about as much as layer 0 (a 1 mm strip: 4 lines to 5, 0.8); where it does not, it
-# prints stubs (a 0.25 mm strip: two 0.15 mm pieces, 0.03). Half sits well between.
-OFFSET_MIN_LENGTH_RATIO = 0.5
+# at all, it prints about as much as layer 0 (a 1 mm strip: 4 lines to 5, 0.8; 0.6 mm: 2 to 3, 0.67);
+# where it does not, it prints stubs (a 0.25 mm strip: two 0.15 mm pieces, 0.03) or one line for two
+# (0.35-0.45 mm strips: 0.5 to within float rounding, which decided at 0.5; review: a 0.4 mm strip
+# turned 0.2 rad kept its odd layer, with the edge contours 99 / 49.5 % against layer 0's 100 / 0 %)
+OFFSET_MIN_LENGTH_RATIO = 0.6
 # The shortest step a path keeps (mm): ten times the 0.1 um the G-code writer rounds X and Y to, so every
 # written print move moves
 MIN_STEP_MM = 1e-3

@@ -208,8 +208,13 @@ def under_slivers(lines: list[np.ndarray], pieces: list[np.ndarray], *, line_wid
             out.append(False)
             continue
         points, _ = _subdivided(line, SLIVER_VERTEX_RATIO * line_width)
+        # at every point of it (a line that runs on past the contours would leave a hole there): first
+        # whether every point has a piece within a width, without which its band is not 3/4 printed (most
+        # lines are far from every piece: a 15 mm azimuthal disk's odd layer took 0.8 s without this)
+        if not np.isfinite(tree.query(points, distance_upper_bound=line_width)[0]).all():
+            out.append(False)
+            continue
         printed = tree.query(_band_samples(points, line_width), distance_upper_bound=0.5 * line_width)[0] <= 0.5 * line_width
-        # at every point of it: a line that runs on past the contours would leave a hole there
         out.append(bool(printed.reshape(len(points), -1).mean(axis=1).min() > 1.0 - SLIVER_MIN_HOLE_SHARE))
     return out
 
