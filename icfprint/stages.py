@@ -253,7 +253,7 @@ def offset_layer_note(coverage: float, offset_coverage: float, overlap: float = 
                 f"along edges they run along where no edge contour prints it), so those layers lay less ink; "
                 f"{advice}")
     if offset_overlap > overlap + OFFSET_LAYER_EXCESS:
-        return (f"slice.alternate_offset: the odd layers overprint {offset_overlap:.1%} (layer 0 "
+        return (f"slice.alternate_offset: the odd layers overprint, overlap {offset_overlap:.1%} (layer 0 "
                 f"{overlap:.1%}): offset by half a spacing, they print the edge contours again over the half "
                 f"spacing the offset leaves along edges the lines run along, half a band over their "
                 f"neighbours', which a part a few lines across feels; {advice}")
