@@ -256,7 +256,7 @@ def offset_layer_note(coverage: float, offset_coverage: float, overlap: float = 
         return (f"slice.alternate_offset: the odd layers overprint, overlap {offset_overlap:.1%} (layer 0 "
                 f"{overlap:.1%}): offset by half a spacing, they print the edge contours again over the half "
                 f"spacing the offset leaves along edges the lines run along, half a band over their "
-                f"neighbours', which a part a few lines across feels; {advice}")
+                f"neighbours' (the narrower the part, the more of it); {advice}")
     return None
 
 
