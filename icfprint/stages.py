@@ -241,8 +241,8 @@ OFFSET_LAYER_DEFICIT = 0.05
 OFFSET_LAYER_EXCESS = 0.05
 
 
-def offset_layer_note(coverage: float, offset_coverage: float, overlap: float = 0.0,
-                      offset_overlap: float = 0.0) -> str | None:
+def offset_layer_note(coverage: float, offset_coverage: float, overlap: float,
+                      offset_overlap: float) -> str | None:
     """A warning when the odd layers print more than ``OFFSET_LAYER_DEFICIT`` of the shape less than
     layer 0 (a shape that layer 0 prints sparsely too has ``low_coverage_note``), or overprint more than
     ``OFFSET_LAYER_EXCESS`` more than it."""

@@ -178,3 +178,14 @@ def test_a_line_is_left_out_only_where_the_contours_print_over_all_of_it():
     piece = BOTTOM[BOTTOM[:, 0] <= 5.0 + 1e-9]
     under, past, beside = _line(0.12, 1.0, 4.0), _line(0.12, 1.0, 5.5), _line(0.2, 1.0, 4.0)
     assert under_slivers([under, past, beside], [piece], line_width=W) == [True, False, False]
+
+
+def test_subdivided_gives_densify_points_and_flags_the_line_own_vertices():
+    """``layers._subdivided`` repeats ``fill.densify``'s cut rule to know which points are the line's own
+    vertices: the same points, and the flagged ones are exactly the input."""
+    from icfprint.slicer.fill import densify
+    from icfprint.slicer.layers import _subdivided
+
+    line = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.33], [0.5, 0.4], [0.5, 0.4], [1.7, -0.2]])
+    points, own = _subdivided(line, 0.05)
+    assert np.array_equal(points, densify(line, 0.05)) and np.array_equal(points[own], line)

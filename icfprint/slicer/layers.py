@@ -197,8 +197,9 @@ def sliver_contours(lines: list[np.ndarray], contours: list[np.ndarray], grid, *
 def under_slivers(lines: list[np.ndarray], pieces: list[np.ndarray], *, line_width: float) -> list[bool]:
     """Per line of an offset layer, whether ``pieces`` (its ``sliver_contours``) print more than
     1 - ``SLIVER_MIN_HOLE_SHARE`` of its band at every point of it: by the same weighing the line then
-    costs more overlap than the holes it fills, and is better left out (a 0.37 mm azimuthal annulus: both rims' contours
-    and the ring between them, 100 / 62 %; without the ring 100 / 8 %, layer 0 100 / 1.4 %)."""
+    costs more overlap than the holes it fills, and is better left out (a 0.37 mm azimuthal annulus:
+    both rims' contours and the ring between them, 100 / 62 %; without the ring 100 / 8 %, layer 0
+    100 / 1.4 %)."""
     if not pieces:
         return [False] * len(lines)
     tree = cKDTree(np.vstack([densify(piece, SLIVER_POINT_RATIO * line_width) for piece in pieces]))
@@ -207,14 +208,15 @@ def under_slivers(lines: list[np.ndarray], pieces: list[np.ndarray], *, line_wid
         if len(line) < 2:
             out.append(False)
             continue
-        points, _ = _subdivided(line, SLIVER_VERTEX_RATIO * line_width)
+        points = densify(line, SLIVER_VERTEX_RATIO * line_width)
         # at every point of it (a line that runs on past the contours would leave a hole there): first
         # whether every point has a piece within a width, without which its band is not 3/4 printed (most
         # lines are far from every piece: a 15 mm azimuthal disk's odd layer took 0.8 s without this)
         if not np.isfinite(tree.query(points, distance_upper_bound=line_width)[0]).all():
             out.append(False)
             continue
-        printed = tree.query(_band_samples(points, line_width), distance_upper_bound=0.5 * line_width)[0] <= 0.5 * line_width
+        half = 0.5 * line_width
+        printed = tree.query(_band_samples(points, line_width), distance_upper_bound=half)[0] <= half
         out.append(bool(printed.reshape(len(points), -1).mean(axis=1).min() > 1.0 - SLIVER_MIN_HOLE_SHARE))
     return out
 
@@ -227,8 +229,8 @@ def _band_samples(points: np.ndarray, line_width: float) -> np.ndarray:
 
 
 def _subdivided(line: np.ndarray, max_step: float) -> tuple[np.ndarray, np.ndarray]:
-    """``line`` with each segment cut into equal parts no longer than ``max_step``, and which of the
-    points are the line's own vertices."""
+    """``line`` with each segment cut into equal parts no longer than ``max_step`` (the points
+    ``fill.densify`` gives), and which of the points are the line's own vertices (which it does not)."""
     segment = np.diff(line, axis=0)
     parts = np.maximum(np.ceil(np.linalg.norm(segment, axis=1) / max_step), 1).astype(np.int64)
     first = np.cumsum(parts) - parts  # index of each segment's first point
