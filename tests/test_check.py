@@ -305,3 +305,28 @@ def test_hyrel_second_head_set_up_properly_passes_and_a_path_without_its_m722_wa
     bare = two.replace("M722 T1 S1000 E500 P500\n", "")
     result = check_gcode(bare, printer="hyrel-30m")
     assert result.ok and any(f.code == "no-prime" and f.severity == "warning" for f in result.findings)
+
+
+@pytest.mark.parametrize("profile", ["hyrel-30m", "marlin"])
+def test_a_file_cut_short_fails_against_its_header_totals(profile, tmp_path):
+    """Review: the first 90 kB of a radial disk's file (an interrupted copy to the printer) passed, with
+    only the heater warning, though it ended mid-number with most paths and a layer missing. The header
+    states the printed length, paths and layers; the checker sums them from the moves independently.
+    The whole file passes (its summed length within 1e-4 of the stated one on 315 written files); cut at
+    a third, two thirds or just before its last path's end it fails; cut only of its final line break it
+    passes with a warning."""
+    from icfprint.cli import main
+
+    scene = tmp_path / "c.toml"
+    scene.write_text('name = "c"\n[pattern]\nkind = "uniform"\nangle_deg = 0\nlayers = 2\n'
+                     f'shape = {{ kind = "rect", size_mm = [4, 2] }}\n[printer]\nprofile = "{profile}"\n'
+                     '[outputs]\nwant = ["gcode"]\n')
+    assert main(["slice", str(scene), "--out", str(tmp_path)]) == 0
+    text = (tmp_path / "c.gcode").read_text()
+    assert check_gcode(text).ok
+    last_print = text.rindex(" E")  # inside the last printing move
+    for cut in (len(text) // 3, 2 * len(text) // 3, text.rindex("\n", 0, last_print)):
+        result = check_gcode(text[:cut])
+        assert not result.ok and "cut-short" in {f.code for f in result.findings}, cut
+    no_break = check_gcode(text[:-1])
+    assert no_break.ok and "no-final-newline" in {f.code for f in no_break.findings}

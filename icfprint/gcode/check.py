@@ -14,7 +14,9 @@ moves outside the bed (0..bed_size in X/Y, 0..max_z in Z); extrusion before the 
 non-finite, malformed or negative numbers (feed rates, temperatures, dwell, pulses, widths); unknown
 commands or parameters for the dialect; control characters that could end a comment and smuggle a
 command (``\\r`` inside a line, NUL, vertical tab, form feed, NEL, U+2028/U+2029), and command lines
-inside the writer's header block (a user string with a newline that escaped sanitising).
+inside the writer's header block (a user string with a newline that escaped sanitising); a file cut
+short (``_cut_short``: it prints less line, fewer paths or fewer layers than its header's totals, or, written
+by this tool, does not end with its end sequence).
 
 ``marlin`` additionally, emulating Klipper's run-time checks: E words need an explicit ``M82``/``M83``
 first, and a file may not mix them; extrude-only moves at most ``max_extrude_only_mm`` of plunger
@@ -157,6 +159,7 @@ def detect_dialect(text: str) -> str | None:
 HEADER_LIMITS = ("bed_size_mm", "max_z_mm", "min_extrude_temp_c", "syringe_diameter_mm", "nozzle_diameter_mm",
                  "max_extrude_only_mm")
 _HEADER_LINES = 2000  # the parameter block is at the top: about 90 lines
+_HEADER_CHARS = 4000  # the totals are in the header's first lines, before the parameter block
 
 
 def _header_value(text: str, hint) -> object:
@@ -269,6 +272,7 @@ def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_f
     lines = text.split("\n")
     if lines and lines[-1] == "":
         lines.pop()
+    totals = _Printed()
     line_rule = _line_rule(text, stated) if dialect == "marlin" else None
     for n, raw in enumerate(lines, start=1):
         if progress is not None and n % PROGRESS_LINES == 0:
@@ -350,9 +354,11 @@ def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_f
                     report(n, "negative", f"{cmd} {letter} = {words[letter]:g} must not be negative")
         if cmd in ("G0", "G1"):
             moves += 1
+            was_printing, old = st.last_extruded, list(st.pos)
             _check_move(n, cmd, words, st, profile, dialect, limits, bore, max_area, report, line_rule)
             if st.last_extruded:
                 extruding += 1
+                totals.add(was_printing, old, st.pos)
                 for i in range(3):
                     if st.pos[i] is not None:
                         lo[i] = min(lo[i], st.pos[i])
@@ -409,10 +415,83 @@ def check_gcode(text: str, *, printer: str | PrinterProfile | None = None, max_f
         report(max(len(lines), 1), "no-moves", "the file has no move (G0/G1): nothing would be printed")
     if any(t > 0 for t in st.target.values()) and moves:
         report(len(lines), "heater-on", "the head heater is still on at the end of the file", "warning")
+    for code, message, severity in _cut_short(text, totals):
+        report(len(lines), code, message, severity)
     bounds = [lo, hi] if extruding else None
     ok = not any(f.severity == "error" for f in findings)
     return CheckResult(ok=ok, dialect=dialect, lines=len(lines), moves=moves, extruding_moves=extruding,
                        findings=tuple(findings), bounds_mm=bounds, truncated=truncated)
+
+
+@dataclass
+class _Printed:
+    """What the file prints, to hold against its header's totals: the length of the printing moves,
+    the paths (printing resumed after a move that did not print) and the heights printed at."""
+    length_mm: float = 0.0
+    paths: int = 0
+    heights: set = field(default_factory=set)
+
+    def add(self, was_printing: bool, old: list, new: list) -> None:
+        if not was_printing:
+            self.paths += 1
+        if None not in old and None not in new:
+            self.length_mm += math.dist(old, new)
+        if new[2] is not None:
+            self.heights.add(new[2])
+
+
+# The writer states its totals in the header ("; printed length: L mm", "; paths: N, layers: K"); a file
+# printing less than they say was cut short (an interrupted copy to the printer: 90 kB of a radial disk's
+# file passed the checker, ending mid-number, with no end sequence and most layers missing). The printed
+# length is summed from coordinates written to 4 decimals, so it may differ from the stated one (from
+# the unrounded plan) by a little rounding per move: this share of it, plus CUT_SHORT_SLACK_MM.
+CUT_SHORT_SHARE = 1e-3
+CUT_SHORT_SLACK_MM = 0.01
+_STATED_LENGTH = re.compile(r"^; printed length: ([-+0-9.eE]+) mm$", re.MULTILINE)
+_STATED_COUNTS = re.compile(r"^; paths: (\d+), layers: (\d+)$", re.MULTILINE)
+
+
+# the last command of the writer's end sequence (heater off, home, motors off), per dialect
+_FINAL_COMMAND = {"hyrel-30m": "M30", "marlin": "M84"}
+
+
+def _last_command(text: str) -> str | None:
+    """The command word (G or M and number) of the file's last line with one, None if none."""
+    for line in reversed(text[-2000:].split("\n")):
+        words = line.partition(";")[0].split()
+        if words:
+            return words[0].upper()
+    return None
+
+
+def _cut_short(text: str, printed: _Printed) -> list[tuple[str, str, str]]:
+    """(code, message, severity) findings where the file prints less than its header states or, written
+    by this tool, does not end with its end sequence's last command; and a warning where its last line
+    has no line break (a file cut off mid-line)."""
+    head = text[:_HEADER_CHARS]
+    out = []
+    length, counts = _STATED_LENGTH.search(head), _STATED_COUNTS.search(head)
+    if length is not None and _NUMBER.match(length.group(1)):
+        stated = float(length.group(1))
+        if printed.length_mm < stated * (1.0 - CUT_SHORT_SHARE) - CUT_SHORT_SLACK_MM:
+            out.append(("cut-short", f"the file prints {printed.length_mm:.3f} mm of line, its header states "
+                        f"{stated:g} mm: it is cut short (an interrupted copy?)", "error"))
+    if counts is not None:
+        paths, layers = int(counts.group(1)), int(counts.group(2))
+        if printed.paths < paths:
+            out.append(("cut-short", f"the file prints {printed.paths} paths, its header states {paths}", "error"))
+        if len(printed.heights) < layers:
+            out.append(("cut-short", f"the file prints at {len(printed.heights)} heights, its header states "
+                        f"{layers} layers", "error"))
+    last = _last_command(text)
+    final = _FINAL_COMMAND.get(detect_dialect(text) or "")
+    if head.startswith("; generated by icfprint") and final is not None and last != final:
+        out.append(("cut-short", f"the file ends with {last or 'no command'}, not the end of its end sequence "
+                    f"({final}): it is cut short", "error"))
+    if text and not text.endswith("\n"):
+        out.append(("no-final-newline", "the last line has no line break: the file may be cut off mid-line",
+                    "warning"))
+    return out
 
 
 def _check_move(n, cmd, words, st, profile, dialect, limits, bore, max_area, report, line_rule=None) -> None:
