@@ -23,15 +23,20 @@ class BadInput(ValueError):
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # argparse's own errors: same format and status as ours
+        if message.endswith("expected one argument"):
+            # argparse reads a value starting with '-' as an option (review: `--speeds -1,2`)
+            message += " (a value starting with '-' is written --option=VALUE)"
         raise BadInput(f"{message} (see `{self.prog} --help`)")
 
 
 def _csv_list(convert):
     # (argparse names the option itself: "argument --only: ..."; naming it here too printed it twice)
     def parse(text: str):
-        items = [t.strip() for t in text.split(",") if t.strip()]
-        if not items:
+        items = [t.strip() for t in text.split(",")]
+        if not any(items):
             raise argparse.ArgumentTypeError(f"give a comma-separated list, got {text!r}")
+        if not all(items):  # (review: "3,,5" was read as 3,5)
+            raise argparse.ArgumentTypeError(f"empty item in the comma-separated list {text!r}")
         try:
             return tuple(convert(t) for t in items)
         except ValueError:
@@ -44,7 +49,8 @@ def _parser() -> argparse.ArgumentParser:
 
     p = _Parser(prog="icfprint", description="LCE director patterns to G-code, with fold shape predictions.")
     p.add_argument("--version", action="version", version=f"icfprint {__version__}")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    # the metavar lists the commands, so that a missing one is refused with the valid choices
+    sub = p.add_subparsers(dest="command", metavar="{run,predict,slice,calibrate,check,bench}", parser_class=_Parser)
     sub.required = True
 
     def scene_cmd(name: str, help_: str, optional_scene: bool):
@@ -107,6 +113,10 @@ def _cmd_scene(args, want_override=None, drop=()) -> int:
         # pattern has no prediction, and asking for one is refused as an output it cannot give)
         want = tuple(w for w in want if w not in drop) or (("prediction",) if scene.fold is not None else ("preview",))
     scene = dataclasses.replace(scene, outputs=dataclasses.replace(scene.outputs, want=want))
+    if getattr(args, "print_config", False) and (args.explain or args.json):
+        # (review: --explain was ignored, and --json printed TOML)
+        raise BadInput(f"--print-config prints the scene as TOML; it cannot be combined with "
+                       f"{'--explain' if args.explain else '--json'}")
     if getattr(args, "print_config", False):
         sys.stdout.write(dump_scene(scene))
         return EXIT_OK

@@ -42,3 +42,15 @@ THICKNESS_NOTES: dict[str, str] = {
     "swelling": "lambda_thick defaults to lambda_perp (SI Fig S10: measured slightly less)",
     "custom": "lambda_thick defaults to 1/(lambda_par*lambda_perp) (incompressible)",
 }
+
+
+def thickness_note(material: Material) -> str:
+    """Where the material's lambda_thick comes from: the preset's (or the incompressible) rule, or the
+    scene, where it differs from that rule's value (review: an overridden lambda_thick was reported with
+    the rule's note)."""
+    key = material.preset or "custom"
+    default = (PRESETS[material.preset].lambda_thick if material.preset else
+               incompressible_thickness(material.lambda_par, material.lambda_perp))
+    if math.isclose(material.lambda_thick, default, rel_tol=1e-12):
+        return THICKNESS_NOTES[key]
+    return f"lambda_thick given in the scene (the default would be {default:.6g}: {THICKNESS_NOTES[key]})"

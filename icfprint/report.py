@@ -54,11 +54,11 @@ def with_degrees(section: dict, keys: tuple[str, ...]) -> dict:
 
 
 def material_section(scene: Scene) -> dict:
-    from .materials import THICKNESS_NOTES
+    from .materials import thickness_note
 
     m = scene.material
     return {"lambda_par": m.lambda_par, "lambda_perp": m.lambda_perp, "lambda_thick": m.lambda_thick,
-            "preset": m.preset or "custom", "lambda_thick_note": THICKNESS_NOTES[m.preset or "custom"]}
+            "preset": m.preset or "custom", "lambda_thick_note": thickness_note(m)}
 
 
 def build_report(scene: Scene, execution: Execution) -> tuple[dict, dict[str, bytes | str]]:

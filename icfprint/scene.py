@@ -327,6 +327,8 @@ def _material(table: dict) -> Material:
     if unknown:
         raise SceneError(f"unknown key material.{unknown[0]}; valid keys of [material]: {', '.join(valid)}")
     preset = table.get("preset")
+    if preset is None and "lambda_par" not in table and "lambda_perp" not in table:
+        preset = "thermal"  # the default preset, which lambda_thick may override (review: it was refused)
     if preset is not None:
         if not isinstance(preset, str) or preset not in PRESETS:
             raise SceneError(f"material.preset = {preset!r} is not valid; choose one of: "
@@ -543,7 +545,9 @@ def load_scene(path: str | Path) -> Scene:
     if raw is None:
         raise SceneError(f"scene {path} is larger than {MAX_SCENE_BYTES // 2**20} MiB: not a scene file")
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        # (a byte-order mark, as some Windows editors save UTF-8, is not part of the TOML: review, it
+        # was refused as "Invalid statement (at line 1, column 1)")
+        data = tomllib.loads(raw.decode("utf-8-sig"))
     except UnicodeDecodeError:
         raise SceneError(f"scene {path} is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:

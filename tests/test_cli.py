@@ -75,6 +75,13 @@ def test_explain_with_json_prints_the_plan_as_json(capsys, tmp_path):
     (["calibrate", "--speeds", "-2"], "--speeds must be >= 0.01"),
     (["calibrate", "--printer", "prusa"], "--printer 'prusa' is not valid; choose one of: hyrel-30m, marlin"),
     (["check", "missing.gcode"], "cannot read G-code file missing.gcode"),
+    # review: no command named none of them; a negative list read as an option; an empty item dropped;
+    # --print-config ignored --explain and printed TOML for --json
+    ([], "required: {run,predict,slice,calibrate,check,bench}"),
+    (["calibrate", "--speeds", "-1,2"], "a value starting with '-' is written --option=VALUE"),
+    (["calibrate", "--speeds", "3,,5"], "empty item in the comma-separated list '3,,5'"),
+    (["run", "--print-config", "--explain"], "cannot be combined with --explain"),
+    (["run", "--print-config", "--json"], "cannot be combined with --json"),
 ])
 def test_bad_arguments_exit_2_with_one_error_line(argv, needle, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

@@ -157,6 +157,29 @@ def test_swelling_thickness_defaults_to_lambda_perp_and_can_be_overridden():
     assert s.material.lambda_thick == 2.2
 
 
+def test_lambda_thick_alone_overrides_the_default_preset_and_the_report_says_it_was_given():
+    """Review: [material] lambda_thick = 0.5 alone was refused ("lambda_par is missing"), though preset
+    defaults to "thermal"; and an overridden lambda_thick was reported with the preset's rule as its note."""
+    from icfprint.materials import thickness_note
+
+    s = scene_from_dict({"material": {"lambda_thick": 0.5}})
+    assert (s.material.preset, s.material.lambda_par, s.material.lambda_thick) == ("thermal", 0.5, 0.5)
+    assert thickness_note(s.material).startswith("lambda_thick given in the scene (the default would be 1.50376")
+    assert thickness_note(scene_from_dict({"material": {"preset": "swelling"}}).material).startswith(
+        "lambda_thick defaults to lambda_perp")
+    custom = scene_from_dict({"material": {"lambda_par": 0.8, "lambda_perp": 1.0}}).material
+    assert thickness_note(custom).startswith("lambda_thick defaults to 1/(lambda_par*lambda_perp)")
+    with pytest.raises(SceneError, match="material.lambda_perp is missing"):
+        scene_from_dict({"material": {"lambda_par": 0.8, "lambda_thick": 1.0}})
+
+
+def test_a_scene_saved_with_a_byte_order_mark_loads(tmp_path):
+    """Review: a UTF-8 file with a BOM (as some Windows editors save it) was refused as invalid TOML."""
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbfname = \"bom\"\n")
+    assert load_scene(path).name == "bom"
+
+
 def test_custom_material_is_incompressible_by_default_and_equal_stretches_are_legal():
     s = scene_from_dict({"material": {"lambda_par": 0.8, "lambda_perp": 0.8}})
     assert math.isclose(s.material.lambda_thick, 1 / 0.64)
