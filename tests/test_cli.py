@@ -571,3 +571,19 @@ def test_a_bead_taller_than_wide_or_thinner_than_half_the_nozzle_is_named(tables
     warnings = json.loads((tmp_path / "o" / "bead.json").read_text())["warnings"]
     named = [w for w in warnings if "a bead taller than" in w or "drawn out thinner" in w]
     assert (named[0].startswith(expected) and len(named) == 1) if expected else named == []
+
+
+def test_a_part_larger_than_the_bed_is_refused_before_it_is_sliced(capsys, tmp_path, monkeypatch):
+    """Review: a 400 mm fold on the 200 mm bed was refused (exit 2, printer.bed_size_mm) only after its
+    31 s slice, without a progress bar when piped. The shape alone shows it cannot fit."""
+    import icfprint.slicer
+
+    def no_slice(*args, **kwargs):
+        raise AssertionError("the slice ran")
+
+    monkeypatch.setattr(icfprint.slicer, "slice_field", no_slice)
+    scene = tmp_path / "long.toml"
+    scene.write_text('name = "long"\n[fold]\nwidth_mm = 3\nlength_mm = 400\n[outputs]\nwant = ["gcode"]\n')
+    code, out, err = run_cli(["run", str(scene), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and err.startswith("error: printer.bed_size_mm: the part does not fit"), err
+    assert not (tmp_path / "o").exists()

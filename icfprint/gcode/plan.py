@@ -121,6 +121,25 @@ def _per_path(value, n_paths: int, default: float, name: str, *, positive: bool)
     return arr
 
 
+def check_fits_before_slicing(shape, profile: PrinterProfile, *, line_width_mm: float, spacing_mm: float,
+                              layers: int, layer_height_mm: float) -> None:
+    """Refuse, before the slice, a part that cannot fit on the bed (the ValueError of ``plan_moves``):
+    the layer stack's heights exactly, and in the plane the box of the shape less what its paths may
+    leave unprinted, the parts narrower than a line (a star's thin points) and a spacing more. Review:
+    a 400 mm fold was refused only after its 31 s slice. A part this passes may still be refused by
+    ``plan_moves``, on its paths' own box."""
+    z_path = (np.arange(int(layers)) + 1.0) * layer_height_mm + (profile.first_layer_height_mm - layer_height_mm)
+    printable = shape.buffer(-0.5 * line_width_mm)
+    if printable.is_empty:
+        return
+    xmin, ymin, xmax, ymax = printable.bounds
+    lo = np.array([xmin, ymin]) + spacing_mm
+    hi = np.array([xmax, ymax]) - spacing_mm
+    corners = np.stack([lo, np.maximum(hi, lo)])
+    origin = profile.origin_mm if profile.origin_mm is not None else default_origin(corners, profile.bed_size_mm)
+    _check_fits(corners + np.asarray(origin, dtype=float), z_path, profile, origin)
+
+
 def default_origin(points: np.ndarray, bed_size_mm: tuple[float, float]) -> tuple[float, float]:
     """Translation that centres the bounding box of ``points`` on the bed."""
     lo, hi = points.min(axis=0), points.max(axis=0)
