@@ -561,6 +561,50 @@ def test_a_uniform_field_a_tenth_of_a_degree_off_the_long_edges_leaves_no_slit_b
     assert _band_share(slice_field(field, SliceSettings()), shape) >= 0.999
 
 
+def _band_share_and_overlap(toolpaths, shape, width=0.2):
+    """Independent of the rasteriser (shapely, flat-capped bands): the shape's share under the union of
+    the paths' bands, and the bands' summed area over the union's, less one (overlap)."""
+    bands = [shapely.buffer(LineString(toolpaths.path(p)[:, :2]), width / 2, cap_style="flat")
+             for p in range(toolpaths.n_paths)]
+    union = shapely.union_all(bands)
+    return shapely.intersection(union, shape).area / shape.area, sum(b.area for b in bands) / union.area - 1.0
+
+
+PLATE = [(0, 0), (8, 0), (8, 5), (0, 5)]  # 25 spacings tall: its long edges' contours fix the lines' phase
+ON_PHASE_HOLE = [(2, 2), (3, 2), (3, 3), (2, 3)]  # edges a whole number of spacings from the plate's
+OFF_PHASE_HOLE = [(5, 1.5), (6.5, 1.5), (6.5, 3.5), (5, 3.5)]  # edges half a spacing off them
+
+
+@pytest.mark.parametrize("rotation", [0.0, 30.0, 90.0])
+@pytest.mark.parametrize("holes, min_share, max_overlap", [
+    ([ON_PHASE_HOLE], 0.999, 0.001), ([ON_PHASE_HOLE, OFF_PHASE_HOLE], 0.994, 0.012)], ids=["on", "on+off"])
+def test_a_plate_with_holes_prints_in_the_phase_of_its_outer_edges(holes, min_share, max_overlap, rotation):
+    """A uniform field along an 8 x 5 mm plate (a designed part: round numbers). The holes' edge contours
+    used to start their fronts together with the plate's: lines seeded beside a hole's contour ran the
+    whole width of the plate off the outer edges' phase, and met their lines in rows of overlap. Axis-
+    aligned, the hole on the phase printed 99.83 / 2.49 % (rasteriser coverage / overlap), with the
+    second hole half a spacing off it 99.97 / 7.94 % (every line bent), at 45 deg 98.83 / 3.84 %. The
+    holes' fronts now start after the outer edges' have filled what they reach: measured (shapely)
+    99.997 / 0.003 % and 99.52-99.68 / 0.76-0.92 % at these rotations. The off-phase hole costs a
+    sliver beside it: 3 x 1.5 mm of half-width, 0.6 % of the plate, split between hole and overlap."""
+    shape = affinity.rotate(D.polygon(points_mm=PLATE, holes_mm=holes), rotation, origin=(0, 0))
+    field = D.uniform(shape=shape, angle_rad=math.radians(rotation))
+    share, overlap = _band_share_and_overlap(slice_field(field, SliceSettings()), shape)
+    assert share >= min_share and overlap <= max_overlap, (share, overlap)
+
+
+def test_a_contour_is_on_a_hole_edge_where_it_runs_nearer_a_hole_than_the_outer_edges():
+    from icfprint.slicer.fill import _on_hole_edge
+
+    plate = D.polygon(points_mm=PLATE, holes_mm=[ON_PHASE_HOLE])
+    assert _on_hole_edge(np.array([[2.0, 3.1], [3.0, 3.1]]), plate)  # along the hole's top edge
+    assert not _on_hole_edge(np.array([[0.0, 4.9], [8.0, 4.9]]), plate)  # along the plate's
+    assert not _on_hole_edge(np.array([[2.0, 3.1], [3.0, 3.1]]), D.polygon(points_mm=PLATE))  # no hole
+    two = shapely.MultiPolygon([plate, D.rect(size_mm=(2, 2), corner_mm=(10, 0))])
+    assert _on_hole_edge(np.array([[2.1, 2.1], [2.9, 2.1]]), two)  # inside the hole, nearer its ring
+    assert not _on_hole_edge(np.array([[10.1, 0.1], [11.9, 0.1]]), two)  # the second part's outer edge
+
+
 @pytest.mark.parametrize("rotation", [0.0, 13.0, 28.0, 37.0, 45.0, 52.0, 66.0, 81.0])
 def test_a_strip_a_half_integer_number_of_spacings_wide_is_covered_at_every_rotation(rotation):
     """A 5 x 1.5 mm strip along its director (7.5 spacings): lines half a width in from both long edges

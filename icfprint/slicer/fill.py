@@ -602,6 +602,21 @@ def dropped_contour_printed_share(grid: FieldGrid, shape, lines: list[np.ndarray
     return float(shapely.intersection(left_out, printed).area / left_out.area)
 
 
+def _on_hole_edge(line: np.ndarray, shape) -> bool:
+    """Whether an edge contour line runs along one of the shape's holes (its vertices nearer, in the
+    median, to a hole's ring than to any part's outer ring)."""
+    import shapely
+
+    parts = getattr(shape, "geoms", [shape])
+    holes = [ring for part in parts for ring in part.interiors]
+    if not holes:
+        return False
+    points = shapely.points(line)
+    to_outer = np.min([shapely.distance(points, part.exterior) for part in parts], axis=0)
+    to_hole = np.min([shapely.distance(points, ring) for ring in holes], axis=0)
+    return bool(np.median(to_hole) < np.median(to_outer))
+
+
 def _lattice_seeds(grid: FieldGrid, spacing: float) -> np.ndarray:
     nx, ny = grid.shape
     stride = max(int(round(spacing / grid.cell_mm)), 1)
@@ -868,7 +883,28 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     narrow = float(np.log(1.0 / termination_ratio))
     # the fronts start from the contour lines: a first seed tried before them fixes the lines' phase
     # wherever it happens to lie (a uniform field in a rectangle got a line 0.15 mm from a contour line)
+    # A hole's edge contours start their fronts only once the outer edges' fronts have filled what they
+    # reach: the lines take the outer edges' phase, and a hole whose edges lie off it by part of a
+    # spacing costs a sliver beside the hole, not rows of overlap the whole width of the part. Started
+    # together, lines seeded beside a hole's contour ran across the part off the outer edges' phase: a
+    # uniform field along an 8 x 5 mm plate (25 spacings) with a 1 mm square hole on the phase printed
+    # 99.83 / 2.49 % coverage / overlap, with a 1.5 x 2 mm hole half a spacing off it too 99.97 / 7.94 %,
+    # every line bent; now 100.0 / 0.0 and 99.69 / 0.91 % (tests/test_slicer.py). Not a closed ring
+    # round a hole (an azimuthal annulus's inner rim): the lines follow it all round, as they follow the
+    # outer rim, and its front and the outer one meet half-way; started after it, a 3 mm annulus about a
+    # 1.37 mm hole printed 12 paths for 9 at variable width, at twice the director error.
+    on_hole = [not is_ring(line) and _on_hole_edge(line, shape) for line in queue]
+    holes_later = [line for line, later in zip(queue, on_hole) if later]
+    if holes_later and len(holes_later) < len(queue):
+        outer = [line for line, later in zip(queue, on_hole) if not later]
+        queue.clear()
+        queue.extend(outer)
+    else:
+        holes_later = []
     grow(narrow)
+    if holes_later:
+        queue.extend(holes_later)
+        grow(narrow)
     for window in (narrow, np.inf):
         if window == np.inf:
             queue.extend(accepted)
