@@ -31,6 +31,15 @@ class StageInputError(ValueError):
     """A stage found its input unusable (bad input, exit 2); the message names the scene keys to check."""
 
 
+class LaterStageInput(ValueError):
+    """Raised by a stage that checks, ahead of time, the input of a later stage (``stage``): blamed on
+    that stage's keys (the slice checks the part's fit on the bed before its slice, for the plan)."""
+
+    def __init__(self, stage: str, message: str):
+        super().__init__(message)
+        self.stage = stage
+
+
 @dataclass(frozen=True, kw_only=True)
 class Output:
     name: str
@@ -121,6 +130,10 @@ def execute(plan: Plan, stages: Sequence[Stage], scene, *, on_stage: Callable[[s
         try:
             results[name] = stage.run(scene, results)
         except ValueError as exc:  # the physics and slicing modules reject bad values with ValueError
+            if isinstance(exc, LaterStageInput):
+                owner = by_name[exc.stage]
+                raise StageInputError(f"{exc} (stage {owner.name}, checked before stage {name}: "
+                                      f"check {owner.blame(scene)})") from exc
             if stage.blame is None:
                 raise
             raise StageInputError(f"{exc} (stage {name}: check {stage.blame(scene)})") from exc

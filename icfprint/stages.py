@@ -178,12 +178,16 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
 
     field = director_field(results["geometry"])
     settings = slice_settings(scene)
-    if "gcode" in scene.outputs.want:
+    if "gcode" in scene.outputs.want:  # (review: a 400 mm fold was refused after its 31 s slice)
         from .gcode.plan import check_fits_before_slicing
+        from .pipeline import LaterStageInput
 
-        check_fits_before_slicing(field.shape, scene.printer, line_width_mm=settings.line_width_mm,
-                                  spacing_mm=settings.spacing_mm, layers=settings.layers,
-                                  layer_height_mm=settings.layer_height_mm)
+        try:
+            check_fits_before_slicing(field.shape, scene.printer, line_width_mm=settings.line_width_mm,
+                                      spacing_mm=settings.spacing_mm, layers=settings.layers,
+                                      layer_height_mm=settings.layer_height_mm)
+        except ValueError as exc:
+            raise LaterStageInput("plan", str(exc)) from exc
     stage_progress = STAGE_PROGRESS.get()
 
     def share(lo, hi):  # the stage's bar from lo to hi while one part runs

@@ -859,9 +859,9 @@ def test_endless_input_file_is_bad_input(command, tmp_path):
     assert_bad_input(code, err, ["/dev/zero"])
 
 
-@pytest.mark.parametrize("content", [b"\x00\x01\x02\xff", "name = 'é'".encode("latin-1"), b"[fold\n",
-                                     "\ufeffname = 'x'\n".encode("utf-8")],
-                         ids=["binary", "latin-1", "unclosed-table", "utf8-bom"])
+# (a UTF-8 byte-order mark is read past: tests/test_scene.py)
+@pytest.mark.parametrize("content", [b"\x00\x01\x02\xff", "name = 'é'".encode("latin-1"), b"[fold\n"],
+                         ids=["binary", "latin-1", "unclosed-table"])
 def test_unreadable_scene_file(content, tmp_path):
     scene = tmp_path / "s.toml"
     scene.write_bytes(content)
@@ -967,8 +967,8 @@ def test_keeping_an_earlier_file_that_fails_part_way_leaves_nothing(tmp_path, mo
     (["calibrate", "--priming", "1,,x"], ["--priming"]),
     (["calibrate", "--printer", "hyrel-30m\n"], ["--printer"]),
     (["calibrate", "--speeds", ",".join(["1"] * 400)], ["speeds"]),
-    ([], ["COMMAND"]),
-    (["--frob"], ["--frob", "COMMAND"]),
+    ([], ["{run,predict,slice,calibrate,check,bench}"]),
+    (["--frob"], ["--frob", "{run,predict,slice,calibrate,check,bench}"]),
 ])
 def test_bad_arguments(argv, needles, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
