@@ -665,3 +665,27 @@ def test_auto_never_picks_a_thin_sheet_model_that_calls_itself_invalid_at_the_fl
             result = relax_ridge(model=model, radius_mm=r0, thickness_mm=t, alpha=(a, a),
                                  flank_lengths_mm=(flank, flank))
             assert result.valid, (model, flank / limit, result.validity_note)
+
+
+@pytest.mark.parametrize("alpha_deg, thin_valid", [(1.0, False), (8.0, False), (10.0, True), (20.0, True),
+                                                   (170.0, True)])
+def test_a_thin_sheet_ridge_must_decay_before_its_flank_reaches_the_cone_axis(alpha_deg, thin_valid):
+    """Review: at fold angles of 1 deg on a 1 mm cone (t = 0.01 mm, f = sqrt(2 R0 t / 3) = 0.0816 mm) the
+    thin model called itself valid, its profile decaying over 9 mm, while 'auto' chose fe (outside the
+    thin model's measured range), whose domain stops 0.9 R0 / cos alpha short of the axis, and called
+    itself invalid: two answers 4.5 % apart. A flank running inwards reaches the axis after R0 / cos
+    alpha; the thin and analytic models now need the 5 decay lengths f / sqrt(sin alpha) within it, as
+    within a finite flank. Independently: 5 f / sqrt(sin a) < 1 / cos a holds from a = 9.34 deg (the
+    bisection below) and for every a > 90 deg (the flank runs outwards)."""
+    f = math.sqrt(2.0 * 1.0 * 0.01 / 3.0)
+    lo, hi = math.radians(1.0), math.radians(45.0)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if 5.0 * f / math.sqrt(math.sin(mid)) > 1.0 / math.cos(mid) else (lo, mid)
+    assert math.degrees(hi) == pytest.approx(9.34, abs=0.01)
+    a = math.radians(alpha_deg)
+    thin = ridge.relax_ridge(model="thin", radius_mm=1.0, thickness_mm=0.01, alpha=(a, a))
+    assert thin.valid is thin_valid and ("reaches the cone's axis" in thin.validity_note) is (not thin_valid)
+    if not thin_valid:
+        model, reason = ridge.choose_ridge_model(radius_mm=1.0, thickness_mm=0.01, alpha=(a, a))
+        assert model == "fe" and "reaches the cone's axis" in reason

@@ -211,6 +211,15 @@ def min_thin_flank_mm(f: float, a: float) -> float:
     return 5.0 * (f / math.sqrt(math.sin(a)))
 
 
+def flank_to_axis_mm(r0: float, a: float) -> float:
+    """The length (mm) of a flank at fold angle ``a`` from the ridge (radius r0) to the cone's axis, which
+    it reaches where it runs inwards (cos a > 0); inf where it runs outwards. A thin-sheet profile must
+    decay within it as within a finite flank (review: at a = 1 deg the thin model called itself valid,
+    decaying over 9 mm on a 1 mm cone, where the FE model's domain stops short of the axis)."""
+    c = math.cos(a)
+    return r0 / c if c > 0.0 else math.inf
+
+
 def thin_sheet_notes(model: str, r0: float, f: float, alphas, flanks) -> list[str]:
     """Why a thin-sheet ridge model (analytic S37 or thin S40: both take f small against R0, Rbar ~ R0 in
     S33, and flanks long enough for the profile to decay) does not hold here; [] where it does.
@@ -225,6 +234,11 @@ def thin_sheet_notes(model: str, r0: float, f: float, alphas, flanks) -> list[st
             notes.append(f"flank {' and '.join(map(str, short))} shorter than 5 decay lengths "
                          f"f/sqrt(sin alpha) (f = {f:.4g} mm): the {model} model's infinite-flank "
                          "assumption fails; use fe")
+    to_axis = [i + 1 for i, a in enumerate(alphas) if flank_to_axis_mm(r0, a) < min_thin_flank_mm(f, a)]
+    if to_axis:
+        notes.append(f"flank {' and '.join(map(str, to_axis))} reaches the cone's axis (R0/cos alpha) within 5 "
+                     f"decay lengths f/sqrt(sin alpha) (f = {f:.4g} mm): the {model} model's profile does not "
+                     "decay on the cone")
     if f / r0 > _THIN_F_OVER_R_MAX:
         notes.append(f"f/R0 = {f / r0:.3f} > {_THIN_F_OVER_R_MAX:g}: the ridge is not small against its "
                      "radius (Rbar ~ R0 in S33 fails); use fe")
@@ -799,12 +813,14 @@ def choose_ridge_model(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=None,
     lo, hi = _K_ALPHA_OVER_PI[0], _K_ALPHA_OVER_PI[-1]
     if not all(lo <= a / math.pi <= hi for a in (a1, a2)):
         thin_blockers.append(f"a fold angle outside the measured range {lo:g} pi .. {hi:g} pi")
-    if flanks is not None:
-        for i, (length, a) in enumerate(zip(flanks, (a1, a2))):
-            shortest = min_thin_flank_mm(f, a)
-            if length < shortest:
-                thin_blockers.append(f"flank {i + 1} ({length:.3g} mm) is shorter than 5 decay lengths "
-                                     f"f/sqrt(sin a{i + 1}) = {shortest:.3g} mm")
+    for i, a in enumerate((a1, a2)):
+        shortest = min_thin_flank_mm(f, a)
+        if flanks is not None and flanks[i] < shortest:
+            thin_blockers.append(f"flank {i + 1} ({flanks[i]:.3g} mm) is shorter than 5 decay lengths "
+                                 f"f/sqrt(sin a{i + 1}) = {shortest:.3g} mm")
+        if flank_to_axis_mm(r0, a) < shortest:
+            thin_blockers.append(f"flank {i + 1} reaches the cone's axis ({flank_to_axis_mm(r0, a):.3g} mm) "
+                                 f"within 5 decay lengths f/sqrt(sin a{i + 1}) = {shortest:.3g} mm")
     if not thin_blockers:
         if slope < ANALYTIC_SLOPE_MARGIN and errors["analytic"] <= model_tol:
             return "analytic", (f"ridge model 'analytic' (S37/S38): its model error bound "
