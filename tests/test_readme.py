@@ -180,3 +180,15 @@ def test_quick_start_default_run_writes_the_files_the_readme_lists(tmp_path, cap
                                               for w in _readme_default_want() for f in table[w]}
     assert from_table == set(names)
 
+
+
+def test_the_readme_example_scene_table_is_the_gallery_table():
+    """Review: the README's table of the example scenes had fallen behind benchmarks/results/gallery.md
+    (432 paths for 428, 98.8 / 4.7 % for 98.9 / 4.8 %). Its rows must be gallery.md's, without the run-time
+    column (``python benchmarks/make_gallery.py`` rewrites gallery.md; copy its rows here)."""
+    gallery = (ROOT / "benchmarks" / "results" / "gallery.md").read_text(encoding="utf-8")
+    want = {line.split("|")[1].strip(): "|".join(line.split("|")[:-2] + [""])
+            for line in gallery.splitlines() if line.startswith("| ") and ".toml |" in line}
+    have = {line.split("|")[1].strip(): line for line in README.splitlines()
+            if line.startswith("| ") and ".toml |" in line and line.split("|")[1].strip() in want}
+    assert len(want) >= 12 and have == want
