@@ -237,13 +237,22 @@ def summary(report: dict, files) -> str:
     return "\n".join(lines) + "\n"
 
 
-def calibration_report(scene: Scene, cal, profile, job, name: str = "calibration"
+def calibration_report(scene: Scene, cal, profile, job, name: str = "calibration", *, given: bool = True
                        ) -> tuple[dict, dict[str, bytes | str]]:
     """NAME.gcode and NAME.json (NAME = the scene's name, or "calibration"), calibration.csv and
-    calibration_map.png (the names issue 7 gives them)."""
+    calibration_map.png (the names issue 7 gives them). ``given``: the scene is the user's (not the
+    default scene a bare `icfprint calibrate` takes its printer and ink from)."""
     from .plot import figure_png
 
-    report = {"name": name, "version": __version__, "warnings": [],
+    warnings = []
+    printed = [key for key in ("fold", "pattern", "ridge") if getattr(scene, key) is not None]
+    if given and printed and not scene.calibration_only:
+        # (review: a fold's scene given to calibrate wrote the grid as NAME.gcode, over the fold's G-code
+        # in the same --out, without a word)
+        warnings.append(f"calibrate prints the calibration grid only: the scene's [{printed[0]}] is not printed, "
+                        f"and {name}.gcode is the grid (give the calibration its own --out, or a scene with "
+                        "only [calibration], [material], [slice] and [printer])")
+    report = {"name": name, "version": __version__, "warnings": warnings,
               "calibration": {"speeds_mm_s": list(cal.speeds_mm_s), "spacings_mm": list(cal.spacings_mm),
                               "priming_s": list(cal.priming_s), "sample_mm": list(cal.sample_mm),
                               "gap_mm": cal.gap_mm, "samples": len(job.samples), "printer": profile.name},
@@ -259,4 +268,5 @@ def calibration_summary(report: dict, files) -> str:
     return (f"icfprint {report['version']}: calibration grid of {_count(c['samples'], 'sample')} "
             f"(speeds {_fmt(c['speeds_mm_s'])} mm/s, spacings {_fmt(c['spacings_mm'])} mm, "
             f"priming {_fmt(c['priming_s'])} s) on {c['printer']}\n"
-            f"  print time {g['print_time_s'] / 60:.1f} min\n  files {', '.join(str(f) for f in files)}\n")
+            f"  print time {g['print_time_s'] / 60:.1f} min\n  files {', '.join(str(f) for f in files)}\n"
+            + "".join(f"  warning: {w}\n" for w in report["warnings"]))

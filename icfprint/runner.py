@@ -140,7 +140,7 @@ def run_calibration(scene: Scene | None, *, speeds: Sequence[float] | None, spac
                               sample_mm=cal.sample_mm, gap_mm=cal.gap_mm, profile=profile,
                               line_width_mm=base.slice.line_width_mm, layer_height_mm=base.layer_height_mm,
                               title=name)
-        report, files = report_mod.calibration_report(base, cal, profile, job, name=name)
+        report, files = report_mod.calibration_report(base, cal, profile, job, name=name, given=scene is not None)
         written = write_files(out, files)
     return RunResult(report=report, files=tuple(written))
 
