@@ -550,3 +550,67 @@ def test_fan_invariants_over_disks_with_holes(radius, cx, cy, hole, line):
     assert q["overlap"] <= q_lines["overlap"] + 0.015, (q, q_lines)
     assert q["angle_error_deg"] <= max(q_lines["angle_error_deg"], q["angle_error_floor_deg"]) + 0.1, (q, q_lines)
     assert _short_paths_touch_boundary(tp, field, 1.0, tol=SHORT_PATH_END_TOL, line_width=line)
+
+
+def _segment_bands(tp):
+    """Independent of the rasteriser: each printed segment as a rectangle of its mean width (shapely)."""
+    polys = []
+    for p in range(tp.n_paths):
+        pts, width = tp.path(p)[:, :2], tp.width_mm[tp.starts[p]:tp.starts[p + 1]]
+        for k in range(len(pts) - 1):
+            d = pts[k + 1] - pts[k]
+            length = float(np.hypot(*d))
+            if length > 0.0:
+                n = np.array([-d[1], d[0]]) / length * 0.25 * (width[k] + width[k + 1])
+                polys.append(shapely.Polygon([pts[k] + n, pts[k + 1] + n, pts[k + 1] - n, pts[k] - n]))
+    return polys
+
+
+@pytest.mark.parametrize("shape, centre, min_share, max_overlap", [
+    (D.rect(size_mm=(10, 6)), (3, 2), 0.9952, 0.0053),
+    (D.disk(radius_mm=3), (1.5, 0.4), 0.9935, 0.0145),
+    (D.rect(size_mm=(10, 10), corner_mm=(-5, -5)), (0.3, -0.2), 0.9966, 0.0037)], ids=["rect", "disk", "square"])
+def test_a_ray_beside_a_missing_neighbour_prints_in_the_middle_of_its_band(shape, centre, min_share, max_overlap):
+    """Near the edge a ray of a level may start early or be left out (``ray_starts``); a ray beside it then
+    has a nearer neighbour on one side than on the other, and printed on itself its band overlapped the
+    near one's and left a slit beside the far one (a radial field about (3, 2) in a 10 x 6 mm rectangle:
+    four stripe pairs). Shifted into the middle of its band (``band_centre_shifts``), measured with
+    shapely rectangles per segment: coverage / overlap 99.47 / 0.58 -> 99.54 / 0.49 % (rect), 99.19 /
+    1.63 -> 99.40 / 1.37 % (off-centre disk), 99.62 / 0.41 -> 99.69 / 0.33 % (square). The segments
+    leave the director (radial) by 0.02-0.06 deg on average, at most the ramp's 5 deg and the turn the
+    shift already has about the centre (measured 5.19-5.40 deg: 6 allowed); a centred disk is
+    unchanged (no neighbour is missing)."""
+    field = D.radial(shape=shape, centre_mm=centre)
+    tp = slice_field(field, SliceSettings(variable_width=True))
+    bands = _segment_bands(tp)
+    union = shapely.union_all(bands)
+    share = shapely.intersection(union, shape).area / shape.area
+    overlap = sum(b.area for b in bands) / union.area - 1.0
+    assert share >= min_share and overlap <= max_overlap, (share, overlap)
+    turned = length = 0.0
+    for p in range(tp.n_paths):
+        pts = tp.path(p)[:, :2]
+        seg, mid = np.diff(pts, axis=0), 0.5 * (pts[1:] + pts[:-1]) - np.asarray(centre)
+        seg_length = np.hypot(*seg.T)
+        sine = np.abs(seg[:, 0] * mid[:, 1] - seg[:, 1] * mid[:, 0]) / (seg_length * np.hypot(*mid.T) + 1e-300)
+        angle = np.degrees(np.arcsin(np.minimum(sine, 1.0)))
+        assert np.all(angle[seg_length > 1e-6] <= 6.0), p
+        turned, length = turned + float(angle @ seg_length), length + float(seg_length.sum())
+    assert turned / length <= 0.08
+
+
+def test_band_centre_shifts_fill_the_band_keep_to_the_near_side_and_ramp():
+    """The shift puts the printed band in the middle of the ray's own band; where the line is narrower
+    than the band, against its nearer side; changes ramp at no more than BAND_SHIFT_SLOPE."""
+    from icfprint.slicer.fan import BAND_SHIFT_SLOPE, band_centre_shifts
+
+    r = np.linspace(1.0, 3.0, 201)
+    minus, plus = np.full_like(r, 0.05), np.full_like(r, 0.10)
+    assert np.allclose(band_centre_shifts(r, minus, plus, np.full_like(r, 0.15)), 0.025)  # fills [-0.05, 0.1]
+    assert np.allclose(band_centre_shifts(r, minus, plus, np.full_like(r, 0.12)), 0.01)  # touches -0.05
+    assert np.allclose(band_centre_shifts(r, minus, minus, np.full_like(r, 0.12)), 0.0)
+    step = np.where(r < 2.0, 0.05, 0.11)  # a neighbour on the plus side left out beyond r = 2
+    shift = band_centre_shifts(r, minus, step, np.full_like(r, 0.16))
+    assert shift[0] == pytest.approx(0.0) and shift[-1] == pytest.approx(0.03)
+    assert np.all(np.abs(np.diff(shift)) <= BAND_SHIFT_SLOPE * np.diff(r) + 1e-12)
+    assert shift[np.searchsorted(r, 2.0)] == pytest.approx(0.015, abs=0.002)  # the ramp is centred on the step

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..director import boundary_rings, wrap_line_angle
+from .fill import polyline_length
 from .grid import FieldGrid
 
 # The most rays that meet at the centre: the core's rays overlap each other within
@@ -367,6 +368,115 @@ def ray_widths(radii: np.ndarray, reaches, rays: int, *, narrowest: float, wides
     return np.clip(total, narrowest, widest)
 
 
+EDGE_SEARCH_MM = 1.0  # how far past a shifted ray's end its edge is looked for (shifts are a fraction of that)
+# The most a ray's shift towards the middle of its band may change per mm of radius (tan 5 deg): where a
+# neighbour starts, the shift moves over a ramp instead of a kink
+BAND_SHIFT_SLOPE = math.tan(math.radians(5.0))
+
+
+def band_sides(radii, reaches, rays: int) -> tuple[np.ndarray, np.ndarray]:
+    """A ray's own band at ``radii``: how far it reaches on either side (towards the previous ray, towards
+    the next), to the bisector with the nearest started ray there (``half_band`` of ``nearest_started``'s
+    ``reaches``); ``ray_widths`` is their sum, clamped."""
+    radii = np.asarray(radii, dtype=float)
+    return tuple(half_band(radii, np.pi * (np.searchsorted(-reach, -radii, side="left") + 1) / rays)
+                 for reach in reaches)
+
+
+def band_centre_shifts(radii, near_minus, near_plus, width) -> np.ndarray:
+    """Sideways shifts (mm, towards the next ray) that put a ray's printed band of ``width`` in the middle
+    of its own band, which reaches ``near_minus`` and ``near_plus`` to either side (``band_sides``, each
+    at most as far as the shape's edge). The two differ where a neighbour on one side is left out or
+    started early near the edge (``ray_starts``): printed on the ray, the band overlapped the near
+    neighbour's and left a slit beside the far one (a radial field about (3, 2) in a 10 x 6 mm rectangle,
+    variable width: four such stripe pairs). Within a stretch of fixed neighbours the shift grows with
+    the radius, a turn of the ray about the centre: it stays on the director. Where the band is wider
+    than the line, the line keeps to the nearer side's bisector (the hole goes to the far side). Changes
+    are spread over ramps of at most ``BAND_SHIFT_SLOPE``."""
+    radii = np.asarray(radii, dtype=float)
+    shift = 0.5 * (near_plus - near_minus)
+    room = np.maximum(0.5 * np.asarray(width) - np.minimum(near_minus, near_plus), 0.0)
+    shift = np.clip(shift, -room, room)
+    # slope-limited forwards and backwards; their mean ramps across each change, centred on it
+    dr = np.diff(radii)
+    forward, backward = shift.copy(), shift.copy()
+    for i in range(1, len(shift)):
+        limit = BAND_SHIFT_SLOPE * dr[i - 1]
+        forward[i] = np.clip(shift[i], forward[i - 1] - limit, forward[i - 1] + limit)
+    for i in range(len(shift) - 2, -1, -1):
+        limit = BAND_SHIFT_SLOPE * dr[i]
+        backward[i] = np.clip(shift[i], backward[i + 1] - limit, backward[i + 1] + limit)
+    return 0.5 * (forward + backward)
+
+
+def _lasting(mask: np.ndarray, radii: np.ndarray, length: float) -> np.ndarray:
+    """``mask`` without its runs of vertices spanning less than ``length`` of radius: a ray whose
+    neighbour enters the shape a micrometre later than it (a hole's polygon between its vertices) is
+    uneven at its first vertex only, which is no reason to shift it (an annulus's rays, shifted there and
+    ramped back, left stripe pairs round the hole: 99.81 -> 98.93 % coverage)."""
+    out = mask.copy()
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    for start, stop in zip(edges[0::2], edges[1::2]):
+        if radii[stop - 1] - radii[start] < length:
+            out[start:stop] = False
+    return out
+
+
+def _to_the_edge(points: np.ndarray, normal: np.ndarray, near_minus, near_plus, shape):
+    """``near_minus`` and ``near_plus`` each cut to the shape's edge where the band on that side would
+    cross it (the distance along the normal to the first crossing; a ray beside an edge through the centre
+    has no neighbour on the edge's side, only the edge)."""
+    import shapely
+
+    at = shapely.points(points)
+    out = []
+    for near, sign in ((near_minus, -1.0), (near_plus, 1.0)):
+        far = points + sign * np.minimum(near, 1e3)[:, None] * normal
+        crossings = shapely.intersection(shapely.linestrings(np.stack([points, far], axis=1)), shape.boundary)
+        to_edge = np.where(shapely.is_empty(crossings), np.inf, shapely.distance(at, crossings))
+        out.append(np.minimum(near, to_edge))
+    return tuple(out)
+
+
+def _ends_on_the_edge(points: np.ndarray, widths: np.ndarray, shape, *, first: bool
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """``points`` and their ``widths`` with the last end (and the first, if ``first``: the stretch enters
+    from the edge) on the shape's edge: a shifted ray meets the edge a little before or after the
+    unshifted one did, so vertices past the edge are cut off at it, and an end short of it is moved on
+    along its segment to it."""
+    import shapely
+
+    def last_on_edge(pts, wid):
+        inside = shapely.contains_xy(shape, pts[:, 0], pts[:, 1]) | (
+            shapely.distance(shape.boundary, shapely.points(pts)) <= ON_SHAPE_MM)
+        if inside.all():  # short of the edge: on along the last segment
+            p, q = pts[-2], pts[-1]
+            ahead = q + EDGE_SEARCH_MM * (q - p) / max(float(np.hypot(*(q - p))), 1e-12)
+            hit = shapely.intersection(shapely.linestrings([p, ahead]), shape.boundary)
+            if not hit.is_empty:
+                found = shapely.get_coordinates(hit)
+                pts = pts.copy()
+                pts[-1] = found[np.argmin(np.hypot(*(found - q).T))]
+            return pts, wid
+        k = int(np.flatnonzero(inside)[-1]) if inside.any() else -1
+        if k < 0 or k == len(pts) - 1:
+            return pts, wid
+        hit = shapely.intersection(shapely.linestrings([pts[k], pts[k + 1]]), shape.boundary)
+        if hit.is_empty:
+            return pts, wid
+        found = shapely.get_coordinates(hit)
+        crossing = found[np.argmin(np.hypot(*(found - pts[k]).T))]
+        return np.vstack([pts[:k + 1], crossing]), np.append(wid[:k + 1], wid[k + 1])
+
+    if len(points) < 2:
+        return points, widths
+    points, widths = last_on_edge(points, widths)
+    if first and len(points) >= 2:
+        back, wback = last_on_edge(points[::-1], widths[::-1])
+        points, widths = back[::-1], wback[::-1]
+    return points, widths
+
+
 def _width_steps(reaches) -> np.ndarray:
     """The radii at which a ray's nearest started neighbour on either side changes (``nearest_started``)."""
     return np.unique(np.concatenate([np.unique(reach) for reach in reaches]))
@@ -403,8 +513,23 @@ def fan_lines(fan: Fan, shape, *, phase: float, narrowest: float, widest: float,
 
             radii = _vertex_radii(a, exit_, step, _width_steps(reaches), taper, max_width_change,
                                   clamp=(max(narrowest, low), min(widest, high)))
-            lines.append(centre + radii[:, None] * u)
-            widths.append(np.clip(taper(radii), narrowest, widest))
+            width = np.clip(taper(radii), narrowest, widest)
+            points = centre + radii[:, None] * u
+            near_minus, near_plus = band_sides(radii, reaches, fan.rays)
+            uneven = _lasting(near_minus != near_plus, radii, shortest)
+            if uneven.any():
+                normal = np.array([-u[1], u[0]])  # towards the next ray (angle increasing)
+                near_minus, near_plus = near_minus.copy(), near_plus.copy()
+                near_minus[uneven], near_plus[uneven] = _to_the_edge(points[uneven], normal, near_minus[uneven],
+                                                                     near_plus[uneven], shape)
+                shift = band_centre_shifts(radii, near_minus, near_plus, width)
+                moved, moved_width = _ends_on_the_edge(points + shift[:, None] * normal, width, shape,
+                                                       first=a <= entry)
+                # (not where that cuts a ray min_path long, started so near the edge, under min_path)
+                if polyline_length(moved) >= min(min_path, exit_ - a) - 1e-9:
+                    points, width = moved, moved_width
+            lines.append(points)
+            widths.append(width)
     return lines, widths
 
 
