@@ -593,6 +593,16 @@ def test_a_plate_with_holes_prints_in_the_phase_of_its_outer_edges(holes, min_sh
     assert share >= min_share and overlap <= max_overlap, (share, overlap)
 
 
+def test_at_variable_width_a_plate_with_an_off_phase_hole_keeps_its_hole_fronts_with_the_outer_ones():
+    """Review: deferring the holes' fronts cost variable width, whose widths take up the phase mismatch
+    (the plate with both holes 99.91 / 0.04 -> 99.67 / 0.63 %, 42 -> 45 paths); it applies at constant
+    width only. Measured: 42 paths, 99.91 / 0.04 %."""
+    shape = D.polygon(points_mm=PLATE, holes_mm=[ON_PHASE_HOLE, OFF_PHASE_HOLE])
+    field = D.uniform(shape=shape, angle_rad=0.0)
+    tp = slice_field(field, SliceSettings(variable_width=True))
+    assert tp.n_paths <= 43 and slice_quality(tp, field)["overlap"] <= 0.002
+
+
 def test_a_contour_is_on_a_hole_edge_where_it_runs_nearer_a_hole_than_the_outer_edges():
     from icfprint.slicer.fill import _on_hole_edge
 

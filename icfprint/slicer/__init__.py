@@ -197,7 +197,8 @@ def slice_layer(field, settings: SliceSettings, *, grid=None, initial_seeds=None
                 termination_ratio=s.termination, insert_ratio=s.insertion,
                 edge_max_error_deg=s.edge_max_error_deg, seams=region_seams(field), initial_seeds=initial_seeds,
                 seed_shift=seed_shift, gap_ratio=s.gap_extension, edge_stop=s.edge_stop_mm,
-                splayed_insert_ratio=s.splayed_insertion, follow_clearance=s.boundary_follow_clearance_mm)
+                splayed_insert_ratio=s.splayed_insertion, follow_clearance=s.boundary_follow_clearance_mm,
+                holes_after_outer=not s.variable_width)
     lines = fill_streamlines(grid, field.shape, progress=progress, contour_whole_band=s.contour_whole_band,
                              contour_reach_ratio=s.contour_reach_ratio, **fill)
     # (variable width only: a constant-width layer follows the constant-width rule, so leaves nothing out;

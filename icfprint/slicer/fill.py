@@ -633,7 +633,7 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
                      edge_stop: float | None = None, seed_shift=None,
                      splayed_insert_ratio: float | None = None, contour_whole_band: bool = False,
                      contour_reach_ratio: float = CONTOUR_REACH_RATIO,
-                     follow_clearance: float | None = None) -> list[np.ndarray]:
+                     follow_clearance: float | None = None, holes_after_outer: bool = False) -> list[np.ndarray]:
     """Evenly spaced streamlines over ``shape``; returns polylines (each (n, 2), n >= 2), in acceptance order.
 
     ``initial_seeds`` (k, 2) replaces the default first seeds (boundary-parallel points, then a lattice);
@@ -648,6 +648,8 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     band (``edge_lines``). ``contour_reach_ratio``: no edge contour where a line end could be followed
     onto an edge the field turns onto within that many widths (``_reach_the_edge``). Line ends followed
     onto the boundary keep ``follow_clearance`` mm from other lines (None: the termination distance).
+    ``holes_after_outer``: the fronts of the contours along a hole's edge start after the outer edges'
+    fronts (constant width; see below).
     """
     import shapely
 
@@ -892,8 +894,10 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     # every line bent; now 100.0 / 0.0 and 99.69 / 0.91 % (tests/test_slicer.py). Not a closed ring
     # round a hole (an azimuthal annulus's inner rim): the lines follow it all round, as they follow the
     # outer rim, and its front and the outer one meet half-way; started after it, a 3 mm annulus about a
-    # 1.37 mm hole printed 12 paths for 9 at variable width, at twice the director error.
-    on_hole = [not is_ring(line) and _on_hole_edge(line, shape) for line in queue]
+    # 1.37 mm hole printed 12 paths for 9 at variable width, at twice the director error. Not at
+    # variable width at all, whose widths take up a phase mismatch: there the plate with both holes
+    # went 99.91 / 0.04 -> 99.67 / 0.63 % (review).
+    on_hole = [holes_after_outer and not is_ring(line) and _on_hole_edge(line, shape) for line in queue]
     holes_later = [line for line, later in zip(queue, on_hole) if later]
     if holes_later and len(holes_later) < len(queue):
         outer = [line for line, later in zip(queue, on_hole) if not later]
