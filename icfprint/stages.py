@@ -184,7 +184,8 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
 
         try:
             check_fits_before_slicing(field.shape, scene.printer, line_width_mm=settings.line_width_mm,
-                                      spacing_mm=settings.spacing_mm, layers=settings.layers,
+                                      spacing_mm=settings.spacing_mm, min_path_mm=settings.min_path_mm,
+                                      layers=settings.layers,
                                       layer_height_mm=settings.layer_height_mm)
         except ValueError as exc:
             raise LaterStageInput("plan", str(exc)) from exc

@@ -533,14 +533,17 @@ def test_the_checker_reports_its_progress_on_long_files():
     assert with_progress.to_dict() == check_gcode(text).to_dict()
 
 
-@pytest.mark.parametrize("shape_name", ["star", "disk", "rect", "fold"])
+@pytest.mark.parametrize("shape_name", ["star", "spike", "disk", "rect", "fold"])
 def test_the_fit_check_before_slicing_passes_every_part_whose_paths_fit(shape_name):
     """``check_fits_before_slicing`` refuses a part before its slice (review: a 400 mm fold was refused
     after a 31 s slice) from its shape alone, so it must never refuse one whose paths fit: each part is
     placed with its paths' box exactly in the bed's corner (origin = -their minimum; the tightest
     placement ``plan_moves`` accepts) and on a bed exactly as large as that box, with the layer stack
-    exactly at max Z. A five-pointed star's points are thinner than a line for about a millimetre; the
-    box the check uses leaves them out. A bed half as long, or a third layer, is refused."""
+    exactly at max Z. A five-pointed star's points are thinner than a line for about a millimetre; a
+    10 mm spike crossed at 45 deg (second review) is printed only where its lines across are at least
+    min_path long, 5 mm of it: the box the check uses leaves out what is narrower than a line and two
+    min_path. A third layer is refused, and a bed half as long where that box is not empty (the star
+    and the 6 x 2 mm strip are left to ``plan_moves``)."""
     from icfprint import director as D
     from icfprint.folds import fold_template
     from icfprint.gcode.plan import check_fits_before_slicing
@@ -549,7 +552,9 @@ def test_the_fit_check_before_slicing_passes_every_part_whose_paths_fit(shape_na
 
     star = [(math.cos(math.pi / 2 + k * math.pi / 5) * (5.0 if k % 2 == 0 else 1.2),
              math.sin(math.pi / 2 + k * math.pi / 5) * (5.0 if k % 2 == 0 else 1.2)) for k in range(10)]
+    spike = [(0, 0), (10, 0), (10, 10), (0, 10), (0, 5.3), (-10, 5), (0, 4.7)]
     field = {"star": lambda: D.uniform(shape=D.polygon(points_mm=star), angle_rad=0.3),
+             "spike": lambda: D.uniform(shape=D.polygon(points_mm=spike), angle_rad=math.radians(45)),
              "disk": lambda: D.radial(shape=D.disk(radius_mm=3.0)),
              "rect": lambda: D.uniform(shape=D.rect(size_mm=(6.0, 2.0)), angle_rad=math.radians(90)),
              "fold": lambda: fold_template(fold_type="S+", width_mm=3.0, length_mm=8.0, material=PRESETS["thermal"],
@@ -562,10 +567,11 @@ def test_the_fit_check_before_slicing_passes_every_part_whose_paths_fit(shape_na
                                   bed_size_mm=(float(hi[0] - lo[0]), float(hi[1] - lo[1])),
                                   max_z_mm=0.1 + first + PROFILES["marlin"].z_hop_mm)
     plan_moves(toolpaths, profile, line_width_mm=0.2, layer_height_mm=0.1)  # the tightest placement fits
-    fits = dict(line_width_mm=0.2, spacing_mm=0.2, layers=2, layer_height_mm=0.1)
+    fits = dict(line_width_mm=0.2, spacing_mm=0.2, min_path_mm=1.0, layers=2, layer_height_mm=0.1)
     check_fits_before_slicing(field.shape, profile, **fits)
     small = dataclasses.replace(profile, bed_size_mm=(profile.bed_size_mm[0] / 2, profile.bed_size_mm[1]))
-    with pytest.raises(ValueError, match="printer.bed_size_mm|printer.origin_mm"):
-        check_fits_before_slicing(field.shape, small, **fits)
+    if shape_name not in ("star", "rect"):
+        with pytest.raises(ValueError, match="printer.bed_size_mm|printer.origin_mm"):
+            check_fits_before_slicing(field.shape, small, **fits)
     with pytest.raises(ValueError, match="printer.max_z_mm"):
         check_fits_before_slicing(field.shape, profile, **dict(fits, layers=3))

@@ -122,15 +122,19 @@ def _per_path(value, n_paths: int, default: float, name: str, *, positive: bool)
 
 
 def check_fits_before_slicing(shape, profile: PrinterProfile, *, line_width_mm: float, spacing_mm: float,
-                              layers: int, layer_height_mm: float) -> None:
+                              min_path_mm: float, layers: int, layer_height_mm: float) -> None:
     """Refuse, before the slice, a part that cannot fit on the bed (the ValueError of ``plan_moves``):
-    the layer stack's heights exactly, and in the plane the box of the shape less what its paths may
-    leave unprinted, the parts narrower than a line (a star's thin points) and a spacing more. Review:
-    a 400 mm fold was refused only after its 31 s slice. A part this passes may still be refused by
-    ``plan_moves``, on its paths' own box."""
+    the layer stack's heights exactly, and in the plane the box of what the paths certainly print: the
+    shape less every part of it narrower than a line and two min_path (a star's points, a spike whose
+    lines across are shorter than min_path: review, a 45 deg field's lines stopped 1.3 mm short of a
+    spike's tip, and a first version, which took only a line width off, refused a part that fitted),
+    and a spacing more. Review: a 400 mm fold was refused only after its 31 s slice. A part this passes
+    may still be refused by ``plan_moves``, on its paths' own box."""
     z_path = (np.arange(int(layers)) + 1.0) * layer_height_mm + (profile.first_layer_height_mm - layer_height_mm)
-    printable = shape.buffer(-0.5 * line_width_mm)
-    if printable.is_empty:
+    printable = shape.buffer(-(0.5 * line_width_mm + min_path_mm))
+    if printable.is_empty:  # the heights only: a point in the middle of the bed
+        middle = 0.5 * np.asarray(profile.bed_size_mm, dtype=float)[None, :]
+        _check_fits(middle, z_path, profile, (0.0, 0.0))
         return
     xmin, ymin, xmax, ymax = printable.bounds
     lo = np.array([xmin, ymin]) + spacing_mm
