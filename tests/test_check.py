@@ -311,7 +311,7 @@ def test_hyrel_second_head_set_up_properly_passes_and_a_path_without_its_m722_wa
 def test_a_file_cut_short_fails_against_its_header_totals(profile, tmp_path):
     """Review: the first 90 kB of a radial disk's file (an interrupted copy to the printer) passed, with
     only the heater warning, though it ended mid-number with most paths and a layer missing. The header
-    states the printed length, paths and layers; the checker sums them from the moves independently.
+    states the printed length and layers; the checker sums them from the moves independently.
     The whole file passes (its summed length within 1e-4 of the stated one on 315 written files); cut at
     a third, two thirds or just before its last path's end it fails; cut only of its final line break it
     passes with a warning."""
@@ -330,3 +330,13 @@ def test_a_file_cut_short_fails_against_its_header_totals(profile, tmp_path):
         assert not result.ok and "cut-short" in {f.code for f in result.findings}, cut
     no_break = check_gcode(text[:-1])
     assert no_break.ok and "no-final-newline" in {f.code for f in no_break.findings}
+    # second review: a comment above the header, CRLF line ends, a command the user appended after the end
+    # sequence: the whole file passes, and each cut just after the last printing move fails
+    after_last_print = text.index("\n", last_print) + 1
+    for whole, cut in ((text, text[:after_last_print]),
+                       ("; my note\n" + text, "; my note\n" + text[:after_last_print]),
+                       (text.replace("\n", "\r\n"), text[:after_last_print].replace("\n", "\r\n")),
+                       (text + "G0 Z20 F300\n", None)):
+        assert check_gcode(whole).ok, check_gcode(whole).summary()
+        if cut is not None:
+            assert "cut-short" in {f.code for f in check_gcode(cut).findings if f.severity == "error"}
