@@ -7,7 +7,9 @@ argument and the valid choices; never a traceback), 1 on an internal failure. Th
 from __future__ import annotations
 
 import argparse
+import contextvars
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -21,9 +23,12 @@ class BadInput(ValueError):
     """A command-line argument that cannot be used."""
 
 
+_ARGV: contextvars.ContextVar = contextvars.ContextVar("argv", default=())  # the arguments main parses
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # argparse's own errors: same format and status as ours
-        if message.endswith("expected one argument"):
+        if message.endswith("expected one argument") and any(re.match(r"-[\d.]", a) for a in _ARGV.get()):
             # argparse reads a value starting with '-' as an option (review: `--speeds -1,2`)
             message += " (a value starting with '-' is written --option=VALUE)"
         raise BadInput(f"{message} (see `{self.prog} --help`)")
@@ -177,7 +182,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .scene import SceneError
 
     try:
-        args = _parser().parse_args(list(sys.argv[1:] if argv is None else argv))
+        argv = list(sys.argv[1:] if argv is None else argv)
+        _ARGV.set(tuple(argv))
+        args = _parser().parse_args(argv)
         if args.command == "run":
             return _cmd_scene(args, want_override=args.only)
         if args.command == "predict":

@@ -245,8 +245,8 @@ def calibration_report(scene: Scene, cal, profile, job, name: str = "calibration
     from .plot import figure_png
 
     warnings = []
-    printed = [key for key in ("fold", "pattern", "ridge") if getattr(scene, key) is not None]
-    if given and printed and not scene.calibration_only:
+    printed = scene.source_tables  # (not the default fold a scene without one is given: review)
+    if given and printed:
         # (review: a fold's scene given to calibrate wrote the grid as NAME.gcode, over the fold's G-code
         # in the same --out, without a word)
         warnings.append(f"calibrate prints the calibration grid only: the scene's [{printed[0]}] is not printed, "

@@ -168,6 +168,8 @@ class Scene:
     # the [printer] keys the scene file set (besides profile): what `calibrate --printer P` keeps on P's
     # stock profile (not compared: a dumped scene sets them all)
     printer_keys: tuple[str, ...] = field(default=(), compare=False)
+    # the [fold], [pattern] or [ridge] table the scene file gave (none: the default fold is filled in)
+    source_tables: tuple[str, ...] = field(default=(), compare=False)
 
     @property
     def layers(self) -> int:
@@ -493,6 +495,7 @@ def scene_from_dict(data: dict, *, base_dir: Path = Path("."), default_name: str
         slice=slice_config, printer=printer,
         calibration=_build(CalibrationConfig, data.get("calibration", {}), "calibration"),
         outputs=outputs, base_dir=base_dir, calibration_only="calibration" in data and not sources,
+        source_tables=tuple(sources),
         printer_keys=tuple(key for key in data.get("printer", {}) if key != "profile"),
     )
     _check_paths_layer(scene)

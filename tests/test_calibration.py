@@ -203,15 +203,18 @@ def test_property_any_fitting_grid_is_counted_and_clean(speeds, spacings, primin
 def test_calibrating_with_a_folds_scene_says_the_fold_is_not_printed(tmp_path, capsys):
     """Review: `icfprint calibrate s_plus_thermal.toml` wrote the calibration grid as s_plus_thermal.gcode,
     in the same --out over that fold's own G-code, and ignored [fold] without a word. The report and the
-    summary now say so; a calibration scene, and a bare `calibrate` (the default scene's printer and
-    ink), warn of nothing."""
+    summary now say so; a calibration scene, a scene of only a printer (whose default fold is filled
+    in, review) and a bare `calibrate` (the default scene's printer and ink) warn of nothing."""
     import json
     from pathlib import Path
 
     from icfprint.cli import main
 
     root = Path(__file__).resolve().parents[1] / "patterns"
-    for scene, warned in ((root / "s_plus_thermal.toml", True), (root / "calibration.toml", False), (None, False)):
+    printer_only = tmp_path / "printer_only.toml"
+    printer_only.write_text('[printer]\nprofile = "marlin"\n')
+    for scene, warned in ((root / "s_plus_thermal.toml", True), (root / "calibration.toml", False),
+                          (printer_only, False), (None, False)):
         out = tmp_path / (scene.stem if scene else "bare")
         assert main(["calibrate", *([str(scene)] if scene else []), "--out", str(out)]) == 0
         text = capsys.readouterr().out
