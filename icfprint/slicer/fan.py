@@ -519,7 +519,9 @@ def fan_lines(fan: Fan, shape, *, phase: float, narrowest: float, widest: float,
             uneven = _lasting(near_minus != near_plus, radii, shortest)
             if uneven.any():
                 normal = np.array([-u[1], u[0]])  # towards the next ray (angle increasing)
-                near_minus, near_plus = near_minus.copy(), near_plus.copy()
+                # even where the unevenness does not last (no shift there), cut to the edge where it does
+                mean = 0.5 * (near_minus + near_plus)
+                near_minus, near_plus = np.where(uneven, near_minus, mean), np.where(uneven, near_plus, mean)
                 near_minus[uneven], near_plus[uneven] = _to_the_edge(points[uneven], normal, near_minus[uneven],
                                                                      near_plus[uneven], shape)
                 shift = band_centre_shifts(radii, near_minus, near_plus, width)
