@@ -893,10 +893,9 @@ def fill_streamlines(grid: FieldGrid, shape, *, spacing: float, line_width: floa
     # 99.83 / 2.49 % coverage / overlap, with a 1.5 x 2 mm hole half a spacing off it too 99.97 / 7.94 %,
     # every line bent; now 100.0 / 0.0 and 99.69 / 0.91 % (tests/test_slicer.py). Not a closed ring
     # round a hole (an azimuthal annulus's inner rim): the lines follow it all round, as they follow the
-    # outer rim, and its front and the outer one meet half-way; started after it, a 3 mm annulus about a
-    # 1.37 mm hole printed 12 paths for 9 at variable width, at twice the director error. Not at
-    # variable width at all, whose widths take up a phase mismatch: there the plate with both holes
-    # went 99.91 / 0.04 -> 99.67 / 0.63 % (review).
+    # outer rim, and its front and the outer one meet half-way (started after it, a 3.52 mm annulus
+    # about a 0.83 mm hole went 99.98 / 2.86 -> 99.68 / 2.32 %). Not at variable width, whose widths take
+    # up a phase mismatch: there the plate with both holes went 99.91 / 0.04 -> 99.67 / 0.63 % (review).
     on_hole = [holes_after_outer and not is_ring(line) and _on_hole_edge(line, shape) for line in queue]
     holes_later = [line for line, later in zip(queue, on_hole) if later]
     if holes_later and len(holes_later) < len(queue):
