@@ -614,3 +614,26 @@ def test_band_centre_shifts_fill_the_band_keep_to_the_near_side_and_ramp():
     assert shift[0] == pytest.approx(0.0) and shift[-1] == pytest.approx(0.03)
     assert np.all(np.abs(np.diff(shift)) <= BAND_SHIFT_SLOPE * np.diff(r) + 1e-12)
     assert shift[np.searchsorted(r, 2.0)] == pytest.approx(0.015, abs=0.002)  # the ramp is centred on the step
+
+
+@pytest.mark.parametrize("shape, centre", [
+    (D.rect(size_mm=(10, 6)), (0.0, 0.0)), (D.rect(size_mm=(10, 6)), (5.0, 0.0)),
+    (shapely.box(0, 0, 8, 8).difference(shapely.box(2, 2, 6, 8)), (4.0, 4.0))], ids=["corner", "mid-edge", "U"])
+def test_shifted_rays_start_unshifted_and_do_not_cross(shape, centre):
+    """Second review of the band centring: a ray from a centre on the edge was shifted at the centre and
+    its start moved back past it onto the edge, and rays crossed there (1-3 pairs, both layers); a ray
+    entering across an edge (a U-shape about a centre in its notch) took a half-width shift from the
+    edge's rounding at its entry vertex, ramped 0.5 mm into the ray (99.52 -> 99.40 %). Each ray's shift
+    now starts from 0 at its start, and none is taken at a vertex on the edge. No crossings (segment test,
+    both layers); the U prints as before the centring (shapely share 99.51 %, overlap 1.27 %)."""
+    from icfprint.slicer.fill import crossing_pairs
+
+    field = D.radial(shape=shape, centre_mm=centre)
+    tp = slice_field(field, SliceSettings(variable_width=True, layers=2))
+    for layer in (0, 1):
+        assert not crossing_pairs([tp.path(p)[:, :2] for p in np.flatnonzero(tp.layer == layer)]), layer
+    if centre == (4.0, 4.0):
+        bands = _segment_bands(slice_field(field, SliceSettings(variable_width=True)))
+        union = shapely.union_all(bands)
+        assert shapely.intersection(union, shape).area / shape.area >= 0.9950
+        assert sum(b.area for b in bands) / union.area - 1.0 <= 0.0130

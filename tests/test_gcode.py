@@ -575,3 +575,19 @@ def test_the_fit_check_before_slicing_passes_every_part_whose_paths_fit(shape_na
             check_fits_before_slicing(field.shape, small, **fits)
     with pytest.raises(ValueError, match="printer.max_z_mm"):
         check_fits_before_slicing(field.shape, profile, **dict(fits, layers=3))
+
+
+def test_the_fit_check_before_slicing_takes_a_strip_narrower_than_two_spacings_at_its_middle():
+    """Second review: a 20 x 0.3 mm strip at min_path 0, placed with its one path on the bed's far edge,
+    was refused before its slice: its box less a spacing each side put both corners 0.1 mm past that
+    path. Where the box is less than two spacings across, its middle is used."""
+    from icfprint import director as D
+    from icfprint.gcode.plan import check_fits_before_slicing
+    from icfprint.slicer import SliceSettings, slice_field
+
+    shape = box(0, 0, 20, 0.3)
+    toolpaths = slice_field(D.uniform(shape=shape, angle_rad=0.0), SliceSettings(min_path_mm=0.0))
+    profile = dataclasses.replace(PROFILES["marlin"], origin_mm=(90.0, 199.8))
+    plan_moves(toolpaths, profile, line_width_mm=0.2, layer_height_mm=0.1)
+    check_fits_before_slicing(shape, profile, line_width_mm=0.2, spacing_mm=0.2, min_path_mm=0.0, layers=1,
+                              layer_height_mm=0.1)

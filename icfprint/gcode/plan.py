@@ -136,10 +136,13 @@ def check_fits_before_slicing(shape, profile: PrinterProfile, *, line_width_mm: 
         middle = 0.5 * np.asarray(profile.bed_size_mm, dtype=float)[None, :]
         _check_fits(middle, z_path, profile, (0.0, 0.0))
         return
-    xmin, ymin, xmax, ymax = printable.bounds
-    lo = np.array([xmin, ymin]) + spacing_mm
-    hi = np.array([xmax, ymax]) - spacing_mm
-    corners = np.stack([lo, np.maximum(hi, lo)])
+    low, high = np.array(printable.bounds[:2]), np.array(printable.bounds[2:])
+    lo, hi = low + spacing_mm, high - spacing_mm
+    # less than two spacings across: its middle (review: a 0.3 mm strip at min_path 0 was refused, its
+    # box's spacing-in corners both beyond its one path)
+    narrow = hi < lo
+    lo[narrow] = hi[narrow] = 0.5 * (low + high)[narrow]
+    corners = np.stack([lo, hi])
     origin = profile.origin_mm if profile.origin_mm is not None else default_origin(corners, profile.bed_size_mm)
     _check_fits(corners + np.asarray(origin, dtype=float), z_path, profile, origin)
 

@@ -438,43 +438,34 @@ def _to_the_edge(points: np.ndarray, normal: np.ndarray, near_minus, near_plus, 
     return tuple(out)
 
 
-def _ends_on_the_edge(points: np.ndarray, widths: np.ndarray, shape, *, first: bool
-                      ) -> tuple[np.ndarray, np.ndarray]:
-    """``points`` and their ``widths`` with the last end (and the first, if ``first``: the stretch enters
-    from the edge) on the shape's edge: a shifted ray meets the edge a little before or after the
-    unshifted one did, so vertices past the edge are cut off at it, and an end short of it is moved on
-    along its segment to it."""
+def _last_end_on_the_edge(points: np.ndarray, widths: np.ndarray, shape) -> tuple[np.ndarray, np.ndarray]:
+    """``points`` and their ``widths`` with the last end on the shape's edge: a shifted ray meets the edge a
+    little before or after the unshifted one did, so vertices past the edge are cut off at it, and an end
+    short of it is moved on along its segment to it. (The first end is not shifted: ``fan_lines``.)"""
     import shapely
-
-    def last_on_edge(pts, wid):
-        inside = shapely.contains_xy(shape, pts[:, 0], pts[:, 1]) | (
-            shapely.distance(shape.boundary, shapely.points(pts)) <= ON_SHAPE_MM)
-        if inside.all():  # short of the edge: on along the last segment
-            p, q = pts[-2], pts[-1]
-            ahead = q + EDGE_SEARCH_MM * (q - p) / max(float(np.hypot(*(q - p))), 1e-12)
-            hit = shapely.intersection(shapely.linestrings([p, ahead]), shape.boundary)
-            if not hit.is_empty:
-                found = shapely.get_coordinates(hit)
-                pts = pts.copy()
-                pts[-1] = found[np.argmin(np.hypot(*(found - q).T))]
-            return pts, wid
-        k = int(np.flatnonzero(inside)[-1]) if inside.any() else -1
-        if k < 0 or k == len(pts) - 1:
-            return pts, wid
-        hit = shapely.intersection(shapely.linestrings([pts[k], pts[k + 1]]), shape.boundary)
-        if hit.is_empty:
-            return pts, wid
-        found = shapely.get_coordinates(hit)
-        crossing = found[np.argmin(np.hypot(*(found - pts[k]).T))]
-        return np.vstack([pts[:k + 1], crossing]), np.append(wid[:k + 1], wid[k + 1])
 
     if len(points) < 2:
         return points, widths
-    points, widths = last_on_edge(points, widths)
-    if first and len(points) >= 2:
-        back, wback = last_on_edge(points[::-1], widths[::-1])
-        points, widths = back[::-1], wback[::-1]
-    return points, widths
+    inside = shapely.contains_xy(shape, points[:, 0], points[:, 1]) | (
+        shapely.distance(shape.boundary, shapely.points(points)) <= ON_SHAPE_MM)
+    if inside.all():  # short of the edge: on along the last segment
+        p, q = points[-2], points[-1]
+        ahead = q + EDGE_SEARCH_MM * (q - p) / max(float(np.hypot(*(q - p))), 1e-12)
+        hit = shapely.intersection(shapely.linestrings([p, ahead]), shape.boundary)
+        if not hit.is_empty:
+            found = shapely.get_coordinates(hit)
+            points = points.copy()
+            points[-1] = found[np.argmin(np.hypot(*(found - q).T))]
+        return points, widths
+    k = int(np.flatnonzero(inside)[-1]) if inside.any() else -1
+    if k < 0 or k == len(points) - 1:
+        return points, widths
+    hit = shapely.intersection(shapely.linestrings([points[k], points[k + 1]]), shape.boundary)
+    if hit.is_empty:
+        return points, widths
+    found = shapely.get_coordinates(hit)
+    crossing = found[np.argmin(np.hypot(*(found - points[k]).T))]
+    return np.vstack([points[:k + 1], crossing]), np.append(widths[:k + 1], widths[k + 1])
 
 
 def _width_steps(reaches) -> np.ndarray:
@@ -492,6 +483,8 @@ def fan_lines(fan: Fan, shape, *, phase: float, narrowest: float, widest: float,
     (default [narrowest, widest]), within which the vertices follow them. Stretches shorter than
     ``shortest`` (the line width; a ray grazing a corner) are left out: a bead shorter than it is wide is
     a blob."""
+    import shapely
+
     centre = np.asarray(fan.centre, dtype=float)
     low, high = (narrowest, widest) if printed is None else printed
     angles = 2.0 * np.pi * (np.arange(fan.rays) + fan.phase + phase) / fan.rays
@@ -516,7 +509,14 @@ def fan_lines(fan: Fan, shape, *, phase: float, narrowest: float, widest: float,
             width = np.clip(taper(radii), narrowest, widest)
             points = centre + radii[:, None] * u
             near_minus, near_plus = band_sides(radii, reaches, fan.rays)
-            uneven = _lasting(near_minus != near_plus, radii, shortest)
+            uneven = near_minus != near_plus
+            if uneven.any():
+                # not at a vertex on the edge (where a ray enters the shape): there the edge cuts one side
+                # to 0 and misses the other as rounding falls, and the ramp carried that half-width shift
+                # 0.5 mm into the ray (review: a U-shape about a centre in its notch, 99.52 -> 99.40 %)
+                at = np.flatnonzero(uneven)
+                uneven[at] = shapely.distance(shape.boundary, shapely.points(points[at])) > ON_SHAPE_MM
+            uneven = _lasting(uneven, radii, shortest)
             if uneven.any():
                 normal = np.array([-u[1], u[0]])  # towards the next ray (angle increasing)
                 # even where the unevenness does not last (no shift there), cut to the edge where it does
@@ -524,9 +524,11 @@ def fan_lines(fan: Fan, shape, *, phase: float, narrowest: float, widest: float,
                 near_minus, near_plus = np.where(uneven, near_minus, mean), np.where(uneven, near_plus, mean)
                 near_minus[uneven], near_plus[uneven] = _to_the_edge(points[uneven], normal, near_minus[uneven],
                                                                      near_plus[uneven], shape)
-                shift = band_centre_shifts(radii, near_minus, near_plus, width)
-                moved, moved_width = _ends_on_the_edge(points + shift[:, None] * normal, width, shape,
-                                                       first=a <= entry)
+                # from no shift at the ray's start: a ray from the centre stays on it (review: rays from a
+                # centre on the edge crossed there), and one entering across an edge starts on it
+                ramp = BAND_SHIFT_SLOPE * (radii - a)
+                shift = np.clip(band_centre_shifts(radii, near_minus, near_plus, width), -ramp, ramp)
+                moved, moved_width = _last_end_on_the_edge(points + shift[:, None] * normal, width, shape)
                 # (not where that cuts a ray min_path long, started so near the edge, under min_path)
                 if polyline_length(moved) >= min(min_path, exit_ - a) - 1e-9:
                     points, width = moved, moved_width
