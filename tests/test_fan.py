@@ -575,8 +575,8 @@ def test_a_ray_beside_a_missing_neighbour_prints_in_the_middle_of_its_band(shape
     has a nearer neighbour on one side than on the other, and printed on itself its band overlapped the
     near one's and left a slit beside the far one (a radial field about (3, 2) in a 10 x 6 mm rectangle:
     four stripe pairs). Shifted into the middle of its band (``band_centre_shifts``), measured with
-    shapely rectangles per segment: coverage / overlap 99.47 / 0.58 -> 99.54 / 0.49 % (rect), 99.19 /
-    1.63 -> 99.40 / 1.37 % (off-centre disk), 99.62 / 0.41 -> 99.69 / 0.33 % (square). The segments
+    shapely rectangles per segment: coverage / overlap 99.47 / 0.58 -> 99.57 / 0.47 % (rect), 99.19 /
+    1.63 -> 99.38 / 1.43 % (off-centre disk), 99.62 / 0.41 -> 99.70 / 0.32 % (square). The segments
     leave the director (radial) by 0.02-0.06 deg on average, at most the ramp's 5 deg and the turn the
     shift already has about the centre (measured 5.19-5.40 deg: 6 allowed); a centred disk is
     unchanged (no neighbour is missing)."""
