@@ -21,6 +21,12 @@ def printed_segment_width(width_from, width_to):
     return 0.5 * (np.asarray(width_from, dtype=float) + np.asarray(width_to, dtype=float))
 
 
+def layer_z(layer: np.ndarray, layer_height_mm: float) -> np.ndarray:
+    """Nozzle height of a layer: the top of the layer, (k + 1) x layer height (the G-code planner adds any
+    first-layer offset: ``gcode.plan.nozzle_heights``)."""
+    return (np.asarray(layer) + 1) * layer_height_mm
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
 class Toolpaths:
     points: np.ndarray  # (N, 2) float, vertex positions in mm (reference frame)

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..toolpaths import Toolpaths, printed_segment_width
+from ..toolpaths import Toolpaths, layer_z, printed_segment_width
 from .profiles import PrinterProfile
 
 PRINT, TRAVEL, ZMOVE = 0, 1, 2  # MovePlan.kind codes
@@ -121,6 +121,12 @@ def _per_path(value, n_paths: int, default: float, name: str, *, positive: bool)
     return arr
 
 
+def nozzle_heights(z_mm, profile: PrinterProfile, layer_height_mm: float) -> np.ndarray:
+    """The nozzle's printing heights of toolpath heights ``z_mm`` (``toolpaths.layer_z``): every layer
+    moved by the printer's first layer height less the layer height."""
+    return np.asarray(z_mm, dtype=float) + (profile.first_layer_height_mm - layer_height_mm)
+
+
 def check_fits_before_slicing(shape, profile: PrinterProfile, *, line_width_mm: float, spacing_mm: float,
                               min_path_mm: float, layers: int, layer_height_mm: float) -> None:
     """Refuse, before the slice, a part that cannot fit on the bed (the ValueError of ``plan_moves``):
@@ -130,7 +136,7 @@ def check_fits_before_slicing(shape, profile: PrinterProfile, *, line_width_mm: 
     spike's tip, and a first version, which took only a line width off, refused a part that fitted),
     and a spacing more. Review: a 400 mm fold was refused only after its 31 s slice. A part this passes
     may still be refused by ``plan_moves``, on its paths' own box."""
-    z_path = (np.arange(int(layers)) + 1.0) * layer_height_mm + (profile.first_layer_height_mm - layer_height_mm)
+    z_path = nozzle_heights(layer_z(np.arange(int(layers)), layer_height_mm), profile, layer_height_mm)
     printable = shape.buffer(-(0.5 * line_width_mm + min_path_mm))
     if printable.is_empty:  # the heights only: a point in the middle of the bed
         middle = 0.5 * np.asarray(profile.bed_size_mm, dtype=float)[None, :]
@@ -180,7 +186,7 @@ def plan_moves(toolpaths: Toolpaths, profile: PrinterProfile, *, line_width_mm: 
 
     origin = profile.origin_mm if profile.origin_mm is not None else default_origin(pts, profile.bed_size_mm)
     xy = pts + np.asarray(origin, dtype=float)
-    z_path = np.asarray(toolpaths.z_mm, dtype=float) + (profile.first_layer_height_mm - layer_height_mm)
+    z_path = nozzle_heights(toolpaths.z_mm, profile, layer_height_mm)
     _check_fits(xy, z_path, profile, origin)
 
     starts = np.asarray(toolpaths.starts, dtype=np.int64)

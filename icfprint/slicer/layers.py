@@ -6,15 +6,9 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..toolpaths import Toolpaths
+from ..toolpaths import Toolpaths, layer_z
 from .fill import densify, is_ring, polyline_length, valid_runs
 from .spacing import line_normals, stacked_normals
-
-
-def layer_z(layer: np.ndarray, layer_height_mm: float) -> np.ndarray:
-    """Nozzle height of a layer: the top of the layer, (k + 1) x layer height (the G-code planner adds any
-    first-layer offset)."""
-    return (np.asarray(layer) + 1) * layer_height_mm
 
 
 def director_error(points: np.ndarray, starts: np.ndarray, angle_function) -> np.ndarray:
