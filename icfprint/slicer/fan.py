@@ -357,15 +357,10 @@ def nearest_started(starts: np.ndarray, ray: int) -> tuple[np.ndarray, np.ndarra
 
 def ray_widths(radii: np.ndarray, reaches, rays: int, *, narrowest: float, widest: float) -> np.ndarray:
     """Widths (mm) of a ray's vertices at ``radii``: its band reaches the bisectors to the nearest
-    started ray on either side (``half_band``; ``reaches`` from ``nearest_started``; ``band_width`` where
-    both gaps are equal), clamped to [narrowest, widest]."""
-    radii = np.asarray(radii, dtype=float)
-    total = np.zeros(len(radii))
-    for reach in reaches:
-        # first d whose running minimum is <= r: the nearest started ray is d places away
-        places = np.searchsorted(-reach, -radii, side="left") + 1
-        total += half_band(radii, np.pi * places / rays)
-    return np.clip(total, narrowest, widest)
+    started ray on either side (``band_sides``; ``band_width`` where both gaps are equal), clamped to
+    [narrowest, widest]."""
+    near_minus, near_plus = band_sides(radii, reaches, rays)
+    return np.clip(near_minus + near_plus, narrowest, widest)
 
 
 EDGE_SEARCH_MM = 1.0  # how far past a shifted ray's end its edge is looked for (shifts are a fraction of that)
@@ -379,6 +374,7 @@ def band_sides(radii, reaches, rays: int) -> tuple[np.ndarray, np.ndarray]:
     the next), to the bisector with the nearest started ray there (``half_band`` of ``nearest_started``'s
     ``reaches``); ``ray_widths`` is their sum, clamped."""
     radii = np.asarray(radii, dtype=float)
+    # first d whose running minimum is <= r: the nearest started ray is d places away
     return tuple(half_band(radii, np.pi * (np.searchsorted(-reach, -radii, side="left") + 1) / rays)
                  for reach in reaches)
 
@@ -431,6 +427,7 @@ def _to_the_edge(points: np.ndarray, normal: np.ndarray, near_minus, near_plus, 
     at = shapely.points(points)
     out = []
     for near, sign in ((near_minus, -1.0), (near_plus, 1.0)):
+        # (a side with no started ray within half the fan reaches r tan(MAX_HALF_GAP): 1 m passes any edge)
         far = points + sign * np.minimum(near, 1e3)[:, None] * normal
         crossings = shapely.intersection(shapely.linestrings(np.stack([points, far], axis=1)), shape.boundary)
         to_edge = np.where(shapely.is_empty(crossings), np.inf, shapely.distance(at, crossings))
@@ -506,9 +503,9 @@ def fan_lines(fan: Fan, shape, *, phase: float, narrowest: float, widest: float,
 
             radii = _vertex_radii(a, exit_, step, _width_steps(reaches), taper, max_width_change,
                                   clamp=(max(narrowest, low), min(widest, high)))
-            width = np.clip(taper(radii), narrowest, widest)
-            points = centre + radii[:, None] * u
             near_minus, near_plus = band_sides(radii, reaches, fan.rays)
+            width = np.clip(near_minus + near_plus, narrowest, widest)  # (ray_widths)
+            points = centre + radii[:, None] * u
             uneven = near_minus != near_plus
             if uneven.any():
                 # not at a vertex on the edge (where a ray enters the shape): there the edge cuts one side
