@@ -7,7 +7,6 @@ argument and the valid choices; never a traceback), 1 on an internal failure. Th
 from __future__ import annotations
 
 import argparse
-import contextvars
 import json
 import re
 import sys
@@ -23,15 +22,18 @@ class BadInput(ValueError):
     """A command-line argument that cannot be used."""
 
 
-_ARGV: contextvars.ContextVar = contextvars.ContextVar("argv", default=())  # the arguments main parses
-
-
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # argparse's own errors: same format and status as ours
-        if message.endswith("expected one argument") and any(re.match(r"-[\d.]", a) for a in _ARGV.get()):
-            # argparse reads a value starting with '-' as an option (review: `--speeds -1,2`)
-            message += " (a value starting with '-' is written --option=VALUE)"
         raise BadInput(f"{message} (see `{self.prog} --help`)")
+
+
+def _negative_value_hint(message: str, argv: Sequence[str]) -> str:
+    """argparse reads a value starting with '-' as an option (review: `--speeds -1,2` was "expected one
+    argument"): where the arguments hold one, say how to write it."""
+    if "expected one argument" in message and any(re.match(r"-[\d.]", a) for a in argv):
+        return message.replace("expected one argument",
+                               "expected one argument (a value starting with '-' is written --option=VALUE)")
+    return message
 
 
 def _csv_list(convert):
@@ -183,7 +185,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         argv = list(sys.argv[1:] if argv is None else argv)
-        _ARGV.set(tuple(argv))
         args = _parser().parse_args(argv)
         if args.command == "run":
             return _cmd_scene(args, want_override=args.only)
@@ -199,7 +200,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help / --version
         return int(exc.code or 0)
     except (BadInput, SceneError, OutputError, ValueError) as exc:
-        sys.stderr.write(f"error: {_one_line(exc)}\n")
+        sys.stderr.write(f"error: {_negative_value_hint(_one_line(exc), argv)}\n")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         sys.stderr.write("error: interrupted; no output file was written\n")
