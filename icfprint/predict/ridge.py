@@ -213,11 +213,19 @@ def min_thin_flank_mm(f: float, a: float) -> float:
 
 def flank_to_axis_mm(r0: float, a: float) -> float:
     """The length (mm) of a flank at fold angle ``a`` from the ridge (radius r0) to the cone's axis, which
-    it reaches where it runs inwards (cos a > 0); inf where it runs outwards. A thin-sheet profile must
-    decay within it as within a finite flank (review: at a = 1 deg the thin model called itself valid,
-    decaying over 9 mm on a 1 mm cone, where the FE model's domain stops short of the axis)."""
+    it reaches where it runs inwards (cos a > 0; S24: Rbar = R0 - |s| cos a); inf where it runs outwards.
+    A thin-sheet profile must decay within it as within a finite flank (review: at a = 1 deg the thin
+    model called itself valid, decaying over 9 mm on a 1 mm cone, where the FE model's domain stops short
+    of the axis)."""
     c = math.cos(a)
     return r0 / c if c > 0.0 else math.inf
+
+
+def decays_before_the_axis(r0: float, f: float, a: float) -> bool:
+    """Whether a thin-sheet profile's 5 decay lengths (``min_thin_flank_mm``) fit on a flank before it
+    reaches the cone's axis (``flank_to_axis_mm``): one comparison for ``thin_sheet_notes`` and
+    ``choose_ridge_model``."""
+    return flank_to_axis_mm(r0, a) >= min_thin_flank_mm(f, a)
 
 
 def thin_sheet_notes(model: str, r0: float, f: float, alphas, flanks) -> list[str]:
@@ -234,7 +242,7 @@ def thin_sheet_notes(model: str, r0: float, f: float, alphas, flanks) -> list[st
             notes.append(f"flank {' and '.join(map(str, short))} shorter than 5 decay lengths "
                          f"f/sqrt(sin alpha) (f = {f:.4g} mm): the {model} model's infinite-flank "
                          "assumption fails; use fe")
-    to_axis = [i + 1 for i, a in enumerate(alphas) if flank_to_axis_mm(r0, a) < min_thin_flank_mm(f, a)]
+    to_axis = [i + 1 for i, a in enumerate(alphas) if not decays_before_the_axis(r0, f, a)]
     if to_axis:
         notes.append(f"flank {' and '.join(map(str, to_axis))} reaches the cone's axis (R0/cos alpha) within 5 "
                      f"decay lengths f/sqrt(sin alpha) (f = {f:.4g} mm): the {model} model's profile does not "
@@ -818,7 +826,7 @@ def choose_ridge_model(*, radius_mm, thickness_mm, alpha, flank_lengths_mm=None,
         if flanks is not None and flanks[i] < shortest:
             thin_blockers.append(f"flank {i + 1} ({flanks[i]:.3g} mm) is shorter than 5 decay lengths "
                                  f"f/sqrt(sin a{i + 1}) = {shortest:.3g} mm")
-        if flank_to_axis_mm(r0, a) < shortest:
+        if not decays_before_the_axis(r0, f, a):
             thin_blockers.append(f"flank {i + 1} reaches the cone's axis ({flank_to_axis_mm(r0, a):.3g} mm) "
                                  f"within 5 decay lengths f/sqrt(sin a{i + 1}) = {shortest:.3g} mm")
     if not thin_blockers:
