@@ -281,7 +281,7 @@ def test_paths_cut_between_chunks_paint_what_whole_paths_paint(monkeypatch, cove
     """paint cuts its chunks inside paths (one serpentine path of a 40 x 40 mm square painted whole took
     3.4 GB). A pass running across a cut must stay one pass, a path's second pass over a pixel (the
     hairpin's return, a spiral's next turn) a second one: with chunks of one segment up to a few
-    hundred, every count equals the paint of whole paths in one chunk, and the error sums to round-off."""
+    hundred, every count equals the paint of whole paths in one chunk, and the error sums to float32 round-off."""
     import icfprint.slicer.quality as quality
 
     field = D.uniform(shape=D.rect(size_mm=(10.0, 4.0)), angle_rad=0.1)
@@ -299,5 +299,6 @@ def test_paths_cut_between_chunks_paint_what_whole_paths_paint(monkeypatch, cove
     monkeypatch.setattr(quality, "_CHUNK_COVERS", covers_per_chunk)
     cut = painted()
     assert np.array_equal(cut.passes, whole.passes) and np.array_equal(cut.covers, whole.covers)
-    assert np.allclose(cut.error_sum, whole.error_sum, rtol=1e-12, atol=1e-15)
+    # the error sums are float32 (paint): a pixel's few dozen additions each round to 6e-8 of the sum
+    assert np.allclose(cut.error_sum, whole.error_sum, rtol=2e-6, atol=1e-9)
     assert whole.passes.max() >= 2  # the hairpin and the spiral come back over themselves

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -2529,3 +2530,26 @@ def test_continued_ends_are_the_pieces_extend_to_boundary_adds():
     assert continued_ends(old, old.copy()) == []
     short = old[:2]
     assert len(continued_ends(short, np.vstack([before, short]))) == 1
+
+
+def _resident_mb() -> float:
+    with open("/proc/self/statm") as statm:
+        return int(statm.read().split()[1]) * 4096 / 2 ** 20  # pages resident x the 4 kB page
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc_trim and /proc are Linux's")
+def test_release_freed_memory_returns_a_fragmented_heap():
+    """The slice frees most of what it allocates, but the heap keeps freed blocks below the mmap threshold
+    while a live block sits above them (release_freed_memory's docstring: 713 MB held, 27 MB live, after a
+    100 mm slice). 120 MB of 100 kB arrays (heap-allocated: under glibc's 128 kB threshold), one in 40
+    kept: at most 3 MB stays live, so trimming must give back most of the 117 MB freed; without the trim
+    it stays resident (measured 121 MB held)."""
+    from icfprint.slicer import release_freed_memory
+
+    blocks = [np.ones(12_500) for _ in range(1200)]  # 100 kB each, touched
+    kept = blocks[::40]
+    del blocks
+    held = _resident_mb()
+    release_freed_memory()
+    assert held - _resident_mb() > 60.0
+    assert all(block[0] == 1.0 for block in kept)  # what is live stays

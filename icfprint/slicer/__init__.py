@@ -481,9 +481,31 @@ def _sliced(field, settings: SliceSettings, progress):
     odd = _with_ends_past_the_edge(odd, field.shape, s) if two else even
     layers = [even if k % 2 == 0 else odd for k in range(s.layers)]
     toolpaths = assemble(layers, layer_height_mm=s.layer_height_mm, angle_function=field.angle)
+    release_freed_memory()
     if progress is not None:
         progress(1.0)
     return toolpaths
+
+
+def release_freed_memory() -> None:
+    """Give the memory the slice freed back to the system (glibc's ``malloc_trim``; elsewhere nothing).
+
+    The slice frees most of what it allocates, but glibc serves blocks of up to 32 MB from its heap (its
+    mmap threshold rises to the largest block freed) and gives the heap back only from the top, and the
+    quality raster (a 100 x 100 mm shape's: 20 M pixels, 0.3 GB) and the G-code
+    writer come after it: a 100 mm radial square at constant width held 713 MB after its slice with 27 MB
+    of it live, and peaked at 1024 MB in its raster; 796 MB (the slice's own peak) with the heap trimmed.
+    """
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("c")
+    try:
+        trim = ctypes.CDLL(name).malloc_trim if name else None
+    except (OSError, AttributeError):  # not glibc (macOS, musl without it, Windows)
+        return
+    if trim is not None:
+        trim(0)
 
 
 def raster_line_width(toolpaths, line_width_mm: float | None = None) -> float:

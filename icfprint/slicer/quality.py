@@ -40,8 +40,10 @@ from ..toolpaths import printed_segment_width
 
 PIXELS_PER_LINE = 9  # Vector Slicer's raster: pixel = line width / 9
 PIXEL_PHASE = (5 ** 0.5 - 1) / 2  # pixel centres' offset from the raster's corner (pixels), see paint
-MAX_PIXELS = 6.0e7  # int32 passes + int32 covers + float64 error sums: ~1 GB
-_CHUNK_COVERS = 1_000_000  # candidate (pixel, segment) pairs per chunk: ~ 15 temporaries x 8 MB
+MAX_PIXELS = 6.0e7  # int32 passes + int32 covers + float32 error sums + bool inside: 0.8 GB
+# candidate (pixel, segment) pairs per chunk: ~ 15 temporaries x 2 MB. A 100 mm radial square's raster
+# peaked at 0.43 GB traced with 1 M, 0.36 GB with 250 k or 125 k, in the same 16-18 s
+_CHUNK_COVERS = 250_000
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -50,7 +52,7 @@ class PaintedRaster:
     pixel_mm: float
     inside: np.ndarray  # (nx, ny) bool
     passes: np.ndarray  # (nx, ny) int, times painted
-    error_sum: np.ndarray  # (nx, ny) float, sum of director errors (rad) of the covers of each pixel
+    error_sum: np.ndarray  # (nx, ny) float32, sum of director errors (rad) of the covers of each pixel
     covers: np.ndarray  # (nx, ny) int, number of (pixel, segment) covers
 
 
@@ -216,7 +218,9 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
     ny = int(np.ceil((ymax + margin - origin[1]) / pixel_mm)) + 1
     inside = rasterise_polygon(shape, origin, pixel_mm, (nx, ny))
     passes = np.zeros(nx * ny, dtype=np.int32)
-    error_sum = np.zeros(nx * ny, dtype=np.float64)
+    # float32: a pixel sums a few dozen errors of at most pi/2, and the mean over pixels is summed in
+    # float64 (raster_metrics); float64 sums were 160 MB of a 100 x 100 mm shape's 0.33 GB raster
+    error_sum = np.zeros(nx * ny, dtype=np.float32)
     covers = np.zeros(nx * ny, dtype=np.int32)
     if len(starts) < 2:
         return PaintedRaster(origin=origin, pixel_mm=pixel_mm, inside=inside, passes=passes.reshape(nx, ny),
