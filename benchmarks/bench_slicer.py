@@ -56,7 +56,7 @@ def measure(field, settings):
     t0 = time.perf_counter()
     tp = slice_field(field, settings)
     t1 = time.perf_counter()
-    q = slice_quality(tp, field)
+    q = slice_quality(tp, field, line_width_mm=settings.line_width_mm)  # the report's pixel
     t2 = time.perf_counter()
     return q, t1 - t0, t2 - t1
 
@@ -111,7 +111,7 @@ def end_caps_table(quick: bool):
             tp = slice_field(field, settings)
             cells = []
             for round_ends in (False, True):
-                m = layer_metrics(tp, field, layer=0, round_ends=round_ends)  # the report's pixel
+                m = layer_metrics(tp, field, layer=0, line_width_mm=settings.line_width_mm, round_ends=round_ends)
                 cells.append(f"{100 * m['coverage']:.2f} / {100 * m['overlap']:.2f} / {m['angle_error_deg']:.2f}")
             print(f"| {name} | {label} | {cells[0]} | {cells[1]} |", flush=True)
 
@@ -310,16 +310,14 @@ def speed(baseline: float):
             print(f"| {name}{label} | {target:.0f} | {runs} | {median:.2f} | {min(times):.2f}-{max(times):.2f} | "
                   f"{median / baseline:.1f} | {tr:.2f} | {q['paths']} | "
                   f"{100 * q['coverage']:.1f} | {100 * q['overlap']:.1f} | {q['angle_error_deg']:.2f} |", flush=True)
-    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    # Variable width prints the radial pattern as a fan of rays (slicer.fan): after the peak above,
-    # since its quality raster (20 M pixels) alone holds about 1 GB
+    # Variable width prints the radial pattern as a fan of rays (slicer.fan)
     field = cases[1][1]()
     q, ts, tr = measure(field, SliceSettings(variable_width=True))
     print(f"| radial 100 x 100 mm, variable width (the fan) | 20 | 1 | {ts:.2f} | {ts:.2f}-{ts:.2f} | "
           f"{ts / baseline:.1f} | {tr:.2f} | {q['paths']} | {100 * q['coverage']:.1f} | "
           f"{100 * q['overlap']:.1f} | {q['angle_error_deg']:.2f} |", flush=True)
-    print(f"\npeak resident memory of this process: {peak_mb:.0f} MB (target <= 1024 MB) before the variable-width row, "
-          f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0:.0f} MB after it")
+    print(f"\npeak resident memory of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0:.0f} MB "
+          "(target <= 1024 MB)")
 
 
 def measure_slice(field, settings) -> float:
@@ -348,7 +346,8 @@ def overshoot_scan() -> None:
         for variable in (False, True):
             cells = []
             for f in OVERSHOOT_RATIOS:
-                q = slice_quality(slice_field(field, SliceSettings(variable_width=variable, end_overshoot=f)), field)
+                s = SliceSettings(variable_width=variable, end_overshoot=f)
+                q = slice_quality(slice_field(field, s), field, line_width_mm=s.line_width_mm)
                 cells.append(f"{100 * q['coverage']:.2f} / {100 * q['overlap']:.2f} / {100 * q['spill']:.2f}")
             print(f"| {name} | {'variable' if variable else 'constant'} | " + " | ".join(cells) + " |")
 
@@ -372,7 +371,7 @@ def layers_table(quick: bool) -> None:
             tp = slice_field(field, settings)
             cells = []
             for layer in (0, 1):
-                m = layer_metrics(tp, field, layer=layer)
+                m = layer_metrics(tp, field, layer=layer, line_width_mm=settings.line_width_mm)
                 cells.append(f"{int((tp.layer == layer).sum())}, {100 * m['coverage']:.2f} / "
                              f"{100 * m['overlap']:.2f} / {m['angle_error_deg']:.2f}")
             stacked = stacked_share(tp, 0, 1, spacing_mm=settings.spacing_mm)
