@@ -8,6 +8,7 @@ bent towards an even spacing), ``order`` (links, travel), ``layers`` (stacking),
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -496,16 +497,20 @@ def release_freed_memory() -> None:
     writer come after it: a 100 mm radial square at constant width held 713 MB after its slice with 27 MB
     of it live, and peaked at 1024 MB in its raster; 796 MB (the slice's own peak) with the heap trimmed.
     """
-    import ctypes
-    import ctypes.util
-
-    name = ctypes.util.find_library("c")
-    try:
-        trim = ctypes.CDLL(name).malloc_trim if name else None
-    except (OSError, AttributeError):  # not glibc (macOS, musl without it, Windows)
-        return
+    trim = _malloc_trim()
     if trim is not None:
         trim(0)
+
+
+@functools.cache
+def _malloc_trim():
+    """glibc's ``malloc_trim`` among the process's symbols, or None (macOS, musl, Windows)."""
+    import ctypes
+
+    try:
+        return ctypes.CDLL(None).malloc_trim
+    except (OSError, AttributeError, TypeError):
+        return None
 
 
 def raster_line_width(toolpaths, line_width_mm: float | None = None) -> float:
