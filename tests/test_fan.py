@@ -49,17 +49,55 @@ def _custom(angle, shape):
     lambda: D.azimuthal(shape=D.disk(radius_mm=5.0)),
     lambda: D.uniform(shape=D.disk(radius_mm=5.0), angle_rad=0.3),
     lambda: D.arc_strip(length_mm=10.0, width_mm=2.0),
-    # a spiral: 0.1 rad off radial everywhere
+    # spirals: 0.1 and 0.003 rad off radial everywhere (the tolerance is a mean of 0.1 deg, 0.0017 rad)
     lambda: _custom(lambda x, y: np.arctan2(y, x) + 0.1, D.disk(radius_mm=5.0)),
-    # radial but for a 1e-4 rad ripple: not within the 1e-6 rad the fan needs
-    lambda: _custom(lambda x, y: np.arctan2(y, x) + 1e-4 * np.sin(3.0 * x), D.disk(radius_mm=5.0)),
-    # radial at pixel centres, interpolated between them
+    lambda: _custom(lambda x, y: np.arctan2(y, x) + 0.003, D.disk(radius_mm=5.0)),
+    # radial but for a 0.4 mm square turned 90 deg: 0.35 deg on average over the disk
+    lambda: _custom(lambda x, y: np.where((np.abs(x - 3.0) < 0.2) & (np.abs(y) < 0.2), 0.5 * np.pi, np.arctan2(y, x)),
+                    D.disk(radius_mm=5.0)),
+    # radial at 0.5 mm pixel centres, interpolated between them: 0.22 deg off on average
     lambda: D.from_grid(theta=np.arctan2(*np.meshgrid(np.linspace(-4.75, 4.75, 20), np.linspace(-4.75, 4.75, 20),
                                                       indexing="xy")[::-1]).T,
                         mask=np.ones((20, 20), bool), pixel_mm=0.5, origin_mm=(-4.75, -4.75)),
 ])
 def test_radial_centre_is_none_for_fields_that_are_not_radial(make):
     assert radial_centre(_grid(make())) is None
+
+
+def _pixel_radial_disk(pixel_mm, centre=(0.0, 0.0), radius=5.0):
+    """A radial disk as a grid pattern: theta at pixel centres, the mask the pixels within the radius."""
+    n = int(round(2.0 * radius / pixel_mm)) + 2
+    c = (np.arange(n) - 0.5 * (n - 1)) * pixel_mm
+    x, y = np.meshgrid(c, c, indexing="ij")
+    return D.from_grid(theta=np.arctan2(y - centre[1], x - centre[0]), mask=x ** 2 + y ** 2 <= radius ** 2,
+                       pixel_mm=pixel_mm, origin_mm=(c[0], c[0]))
+
+
+@pytest.mark.parametrize("make, centre", [
+    # radial but for a 1e-4 rad ripple, and a spiral 0.001 rad (0.057 deg) off radial: within the mean
+    (lambda: _custom(lambda x, y: np.arctan2(y, x) + 1e-4 * np.sin(3.0 * x), D.disk(radius_mm=5.0)), (0.0, 0.0)),
+    (lambda: _custom(lambda x, y: np.arctan2(y, x) + 0.001, D.disk(radius_mm=5.0)), (0.0, 0.0)),
+    # radial disks from pixels, interpolated between them: 0.014-0.06 deg off on average
+    (lambda: _pixel_radial_disk(0.1), (0.0, 0.0)),
+    (lambda: _pixel_radial_disk(0.2, centre=(0.3, 0.17)), (0.3, 0.17)),
+])
+def test_radial_centre_is_found_for_fields_radial_to_a_small_mean_deviation(make, centre):
+    """The fitted centre of a field within the tolerance's mean deviation of radial (a pixel pattern's
+    interpolation moves it 0.1-0.5 um: the fit weighs every inside cell alike)."""
+    assert radial_centre(_grid(make())) == pytest.approx(centre, abs=2e-3)
+
+
+def test_a_radial_disk_loaded_from_pixels_prints_as_the_analytic_disk_does():
+    """A radial pattern from a grid file (0.1 mm pixels, r = 5 mm) is printed as a fan and meets issue 6's
+    variable-width targets on the report's raster, which scores the rays against the grid's own
+    interpolated director (measured 99.78 / 0.26 / 0.96; its streamlines 99.32 / 3.09 / 1.41, the analytic
+    disk's fan 99.83 / 0.28 / 0.96)."""
+    field = _pixel_radial_disk(0.1)
+    tp = slice_field(field, SliceSettings(variable_width=True))
+    q = slice_quality(tp, field, line_width_mm=0.2)
+    assert q["method"] == "radial fan"
+    assert q["coverage"] >= 0.995 and q["overlap"] <= 0.02 and q["angle_error_deg"] <= 1.0, q
+    assert q["min_path_mm"] >= 1.0
 
 
 @pytest.mark.parametrize("rays", [3, 6, 48, 192])

@@ -28,9 +28,10 @@ whose new rays rarely need an early start to reach min_path before the edge (``r
 of radius R centred on c the floor is (w_lo / 4R)(1 + 2x^2) / x for a top level that starts at x R:
 least, 0.97 deg at 0.12 mm and R = 5 mm, for x = 1 / sqrt 2.
 
-A ray runs along the director exactly, so the fan is used only where the field is radial to round-off
-(``radial_centre``), and only at variable width: at constant width the spacing within a level varies
-by 2 x, which one width cannot follow.
+A ray runs along the line from the centre, so the fan is used only where the field is radial to within
+a small mean deviation (``radial_centre``: to round-off when analytic, to its interpolation when loaded
+from pixels), and only at variable width: at constant width the spacing within a level varies by 2 x,
+which one width cannot follow.
 """
 from __future__ import annotations
 
@@ -46,11 +47,20 @@ from .grid import FieldGrid
 # The most rays that meet at the centre: the core's rays overlap each other within
 # w_lo / (2 tan(pi / m)) of it (35 um for 3 rays at 0.12 mm, 0.125 mm for 7).
 FAN_MAX_CORE_RAYS = 7
-# rad: the largest angle between the director and the ray from the fitted centre that still counts as
-# radial. The grid holds an analytic field to round-off (1e-15); a radial pattern loaded from pixels is
-# interpolated between them (errors of 1e-3 and more) and is sliced as streamlines.
-RADIAL_TOLERANCE_RAD = 1e-6
+# rad: the largest mean, over the inside cells, of the angle between the director and the line from the
+# fitted centre that still counts as radial. The fan's rays run along those lines, so their mean
+# director error exceeds what they would score on an exactly radial field by about this mean. An
+# analytic field deviates by round-off (1e-15); a radial disk loaded from pixels by the interpolation
+# between them (r = 5 mm, centred or not: 0.0002-0.0008 deg at 0.05 mm pixels, 0.014 at 0.1 mm, 0.05-0.06
+# at 0.2 mm; 0.22-0.34 at 0.5 mm, kept as streamlines). At 0.1 mm pixels its streamlines printed
+# 99.32 / 3.09 / 1.41 (coverage % / overlap % / error deg), its fan 99.78 / 0.26 / 0.96, the analytic
+# disk's fan 99.83 / 0.28 / 0.96. Turned away: a spiral 0.01 rad off radial (0.57 deg), a 0.4 mm square
+# of the disk's director turned 90 deg (0.35 deg).
+RADIAL_TOLERANCE_RAD = math.radians(0.1)
 RADIAL_SAMPLE_CELLS = 4096  # cells ``radial_centre`` fits and tests first
+# the sample's test allows this x the tolerance: its mean of a deviation concentrated at a few cells (at
+# the centre of a pixel pattern, where pixels disagree most) is that much less exact
+RADIAL_SAMPLE_SLACK = 3.0
 # mm: where new rays start, their neighbours' width steps down over this length, centred on the start
 # (a jump cannot be drawn: the step's segment prints the mean of its two widths). Its hole and overlap
 # are two rectangles of WIDTH_STEP_MM / 2 x w_lo / 4 per neighbour; 10 um is ten times the shortest step
@@ -118,21 +128,23 @@ def band_width(radius, rays):
 
 
 def radial_centre(grid: FieldGrid, *, tolerance_rad: float = RADIAL_TOLERANCE_RAD) -> tuple[float, float] | None:
-    """The centre c of the field sampled on ``grid`` if the director at every inside cell points along
-    the line from c (a radial field, any shape, c inside it or not), else None.
+    """The centre c of the field sampled on ``grid`` if the director at the inside cells points along the
+    line from c (a radial field, any shape, c inside it or not) to within a mean deviation of
+    ``tolerance_rad``, else None.
 
     c is the least-squares meeting point of the director lines through the cell centres; the test is then
-    the angle between each director and the direction from c, at the cells farther than a cell from c
-    (at c itself the director is a convention). Fitted and tested on a sample of the cells first, so
-    that a field that is not radial is turned away at a fraction of the cost (0.6 s for the 4 M cells of
-    a 100 mm radial square)."""
+    the mean angle between each director and the direction from c, over the cells farther than a cell
+    from c (at c itself the director is a convention). Fitted and tested on a sample of the cells first,
+    so that a field that is not radial is turned away at a fraction of the cost (0.6 s for the 4 M cells
+    of a 100 mm radial square)."""
     i, j = np.nonzero(grid.inside)
     if len(i) < 3:
         return None
     sample = np.linspace(0, len(i) - 1, min(len(i), RADIAL_SAMPLE_CELLS)).astype(np.int64)
-    centre = _fitted_centre(grid, i[sample], j[sample], tolerance_rad)
-    if centre is None or len(sample) == len(i):
-        return centre
+    if len(sample) == len(i):
+        return _fitted_centre(grid, i, j, tolerance_rad)
+    if _fitted_centre(grid, i[sample], j[sample], RADIAL_SAMPLE_SLACK * tolerance_rad) is None:
+        return None
     return _fitted_centre(grid, i, j, tolerance_rad)
 
 
@@ -155,7 +167,7 @@ def _fitted_centre(grid: FieldGrid, i: np.ndarray, j: np.ndarray, tolerance_rad:
     if not tested.any():
         return None
     off = wrap_line_angle(psi[tested] - np.arctan2(away[tested, 1], away[tested, 0]))
-    if np.max(np.abs(off)) > tolerance_rad:
+    if np.mean(np.abs(off)) > tolerance_rad:
         return None
     return (float(centre[0] + mean[0]), float(centre[1] + mean[1]))
 
