@@ -78,8 +78,9 @@ class SliceSettings:
       between the link and the director along it stays below this; ``link_max_mm`` -- the longest link.
     * ``serpentine`` -- also join neighbouring lines that end on the same edge by a U-turn link along it
       (``order.link_paths``): far fewer starts and stops, but each turn runs across the director.
-    * ``radial_fan`` -- variable width on a radial field (a +1 splay defect, ``fan.radial_centre``):
-      print straight rays whose number doubles at fixed radii (``fan``) instead of streamlines.
+    * ``radial_fan`` -- variable width on a radial field (a +1 splay defect, ``fan.radial_centre``; to
+      within 0.1 deg on average, so a radial pattern loaded from pixels too): print straight rays whose
+      number doubles at fixed radii (``fan``) instead of streamlines.
     * ``bend_max_turn_deg`` -- constant width: the traced lines are bent towards an even spacing
       (``bend.bend_lines``), adding at most this angle to the director on average (length-weighted mean
       of the segments' own turn less the director's turn across the move); 0 prints the streamlines
