@@ -120,6 +120,9 @@ def _discard(paths) -> None:
             Path(path).unlink(missing_ok=True)
 
 
+ENCODE_CHUNK_CHARS = 1 << 24  # write_files encodes text 16 M characters at a time
+
+
 def write_files(out_dir: str | Path, files: Mapping[str, bytes | str]) -> list[Path]:
     """Write ``files`` (name -> content) into ``out_dir`` atomically as a group; return the paths."""
     out = prepare_out_dir(out_dir)
@@ -131,11 +134,15 @@ def write_files(out_dir: str | Path, files: Mapping[str, bytes | str]) -> list[P
     staged: list[tuple[str, Path]] = []
     try:
         for name, content in files.items():
-            data = content.encode("utf-8") if isinstance(content, str) else content
             fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=out)
             staged.append((tmp, out / name))
             with os.fdopen(fd, "wb") as handle:
-                handle.write(data)
+                if isinstance(content, str):
+                    # a slice at a time: encoded whole, a 0.66 GB G-code text needed a second 0.66 GB
+                    for k in range(0, len(content), ENCODE_CHUNK_CHARS):
+                        handle.write(content[k:k + ENCODE_CHUNK_CHARS].encode("utf-8"))
+                else:
+                    handle.write(content)
                 handle.flush()
                 os.fsync(handle.fileno())
     except OSError as exc:

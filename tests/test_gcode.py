@@ -322,6 +322,33 @@ def test_output_is_byte_identical_and_checker_clean():
         assert check_gcode(t1).ok  # dialect read from the header
 
 
+@pytest.mark.parametrize("dialect", sorted(PROFILES))
+def test_the_text_does_not_depend_on_how_the_moves_are_chunked(monkeypatch, dialect):
+    """write_gcode formats the moves a chunk at a time. With chunks of 1, 2, 5 and 7 moves (every event
+    row -- primes, suck-backs, comments, the flow change, the end after the last move -- at a chunk's
+    first or last row somewhere) the text equals the one of a single chunk, which holds every print move
+    and comment once."""
+    import icfprint.gcode.writer as writer
+
+    profile = dataclasses.replace(PROFILES[dialect], first_layer_height_mm=0.15)
+    tp = serpentine(n_lines=4, layers=3, pts_per_line=3,
+                    widths=(lambda p: 0.2 + 0.02 * np.sin(p[:, 0])) if dialect == "marlin" else None)
+    plan = plan_moves(tp, profile, line_width_mm=W, layer_height_mm=H, priming_s=np.linspace(0.0, 0.3, tp.n_paths))
+
+    def text():
+        return write_gcode(plan, profile, params={"k": 1.0}, title="chunks",
+                           path_comments={0: "first", 5: "middle", tp.n_paths - 1: "last"})
+
+    monkeypatch.setattr(writer, "WRITE_CHUNK_MOVES", 10 ** 9)
+    whole = text()
+    for chunk in (1, 2, 5, 7):
+        monkeypatch.setattr(writer, "WRITE_CHUNK_MOVES", chunk)
+        assert text() == whole, chunk
+    lines = whole.splitlines()
+    assert sum(line.startswith("G1 X") for line in lines) == int(np.sum(np.diff(tp.starts) - 1))
+    assert sum("; first" == line or "; middle" == line or "; last" == line for line in lines) == 3
+
+
 def test_user_strings_cannot_smuggle_commands():
     profile = PROFILES["marlin"]
     plan = plan_moves(serpentine(), profile, line_width_mm=W, layer_height_mm=H)

@@ -1137,3 +1137,16 @@ def test_failed_run_after_a_good_one_in_the_same_folder(earlier_output, tmp_path
     code, _, err = cli(["run", scene, "--out", out])
     assert_bad_input(code, err, ["printer.bed_size_mm"])
     assert snapshot(out) == before
+
+
+def test_write_files_writes_long_text_whole_in_slices(tmp_path, monkeypatch):
+    """write_files encodes a text a slice at a time (a 0.66 GB G-code text encoded whole needed a second
+    0.66 GB): with slices of 3 characters, multi-byte characters among them, the file holds the text's
+    UTF-8 bytes exactly, and bytes are written as given."""
+    from icfprint import output
+
+    monkeypatch.setattr(output, "ENCODE_CHUNK_CHARS", 3)
+    text = "G1 X1 ; é ü — 漢字\n" * 7 + "end"
+    written = output.write_files(tmp_path, {"a.gcode": text, "b.bin": b"\x00\xff raw"})
+    assert written[0].read_bytes() == text.encode("utf-8")
+    assert written[1].read_bytes() == b"\x00\xff raw"

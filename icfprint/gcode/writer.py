@@ -1,6 +1,6 @@
 """MovePlan → G-code text (vectorised, deterministic: identical input gives identical bytes).
 
-Move lines are built for all moves at once from object arrays of formatted numbers (``fmt``):
+Move lines are built a chunk of moves at a time from object arrays of formatted numbers (``fmt``):
 X/Y/Z at 0.1 µm (4 decimals), F in mm/min at 0.1, marlin E at 10⁻⁷ mm of plunger. E values are
 rounded on the running sum and differenced, so the rounding error of the total plunger travel stays
 below 10⁻⁷ mm however many segments there are (no drift from a million rounded increments). F is
@@ -25,6 +25,7 @@ from .profiles import PrinterProfile
 
 XY_DECIMALS = 4  # 0.1 um: at 1 um, the 0.05 mm segments of variable-width paths turned by up to 1.1 deg
 F_DECIMALS = 1
+WRITE_CHUNK_MOVES = 100_000  # moves formatted at once (write_gcode): their temporaries stay ~50 MB
 E_DECIMALS = 7  # a 0.05 mm segment at 0.2 x 0.1 mm moves the plunger 5.6e-5 mm: 1e-6 steps were +-1 % of its width
 
 
@@ -45,25 +46,48 @@ def plan_statistics(plan: MovePlan) -> dict:
     }
 
 
-def _move_lines(plan: MovePlan) -> np.ndarray:
-    kind = plan.kind
-    n = len(kind)
-    x = format_fixed(plan.end_mm[:, 0], XY_DECIMALS)
-    y = format_fixed(plan.end_mm[:, 1], XY_DECIMALS)
+def _feeds(plan: MovePlan) -> tuple[np.ndarray, np.ndarray]:
+    """Each move's feed in 10^-F_DECIMALS mm/min, and where its line states F: where the feed changes,
+    and for marlin also on each path's first print move and on the move after each suck-back (the prime
+    and the suck-back set the modal F to their own)."""
     feed = np.rint(plan.feed_mm_s * 60.0 * 10 ** F_DECIMALS).astype(np.int64)
-    changed = np.ones(n, dtype=bool)
-    changed[1:] = feed[1:] != feed[:-1]
+    states = np.ones(len(feed), dtype=bool)
+    states[1:] = feed[1:] != feed[:-1]
+    if plan.dialect == "marlin":
+        states[plan.first_print] = True
+        after = plan.last_print + 1
+        states[after[after < len(feed)]] = True
+    return feed, states
+
+
+def _e_steps(plan: MovePlan) -> np.ndarray:
+    """marlin: each print move's E in 10^-E_DECIMALS mm, rounded on the running sum and differenced (the
+    total's rounding error stays under one unit however many moves); 0 on other moves."""
+    is_print = plan.kind == PRINT
+    cum = np.rint(np.cumsum(plan.e_mm[is_print]) * 10 ** E_DECIMALS).astype(np.int64)
+    steps = np.zeros(len(plan.kind), dtype=np.int64)
+    steps[is_print] = np.diff(cum, prepend=0)
+    return steps
+
+
+def _move_lines(plan: MovePlan, rows: slice, feed: np.ndarray, states: np.ndarray, e_steps: np.ndarray) -> np.ndarray:
+    """The G-code lines of the moves ``rows`` (``feed`` and ``states``: ``_feeds``; ``e_steps``: ``_e_steps``)."""
+    kind = plan.kind[rows]
+    end = plan.end_mm[rows]
+    n = len(kind)
+    x = format_fixed(end[:, 0], XY_DECIMALS)
+    y = format_fixed(end[:, 1], XY_DECIMALS)
+    show = states[rows]
     f_part = np.full(n, "", dtype=object)
-    f_part[changed] = " F" + format_scaled(feed[changed], F_DECIMALS)
+    f_part[show] = " F" + format_scaled(feed[rows][show], F_DECIMALS)
     lines = np.empty(n, dtype=object)
     is_z = kind == ZMOVE
-    lines[is_z] = "G0 Z" + format_fixed(plan.end_mm[is_z, 2], XY_DECIMALS) + f_part[is_z]
+    lines[is_z] = "G0 Z" + format_fixed(end[is_z, 2], XY_DECIMALS) + f_part[is_z]
     is_travel = kind == TRAVEL
     lines[is_travel] = "G0 X" + x[is_travel] + " Y" + y[is_travel] + f_part[is_travel]
     is_print = kind == PRINT
     if plan.dialect == "marlin":
-        cum = np.rint(np.cumsum(plan.e_mm[is_print]) * 10 ** E_DECIMALS).astype(np.int64)
-        de = np.diff(cum, prepend=0)
+        de = e_steps[rows][is_print]
         lines[is_print] = "G1 X" + x[is_print] + " Y" + y[is_print] + " E" + format_scaled(de, E_DECIMALS) + f_part[is_print]
     else:
         lines[is_print] = "G1 X" + x[is_print] + " Y" + y[is_print] + f_part[is_print] + " E1"
@@ -149,19 +173,6 @@ def write_gcode(plan: MovePlan, profile: PrinterProfile, *, params: Mapping[str,
         header.append(f";   {sanitize_comment(key)} = {format_param(value)}")
     header.append("; end of header")
 
-    body = _move_lines(plan)
-    if plan.dialect == "marlin":
-        # the prime moves change the modal F: restate F on each path's first print move
-        first = plan.first_print
-        need_f = np.array([" F" not in s for s in body[first]], dtype=bool)
-        feeds = np.rint(plan.feed_mm_s[first] * 60.0 * 10 ** F_DECIMALS).astype(np.int64)
-        body[first[need_f]] = body[first[need_f]] + " F" + format_scaled(feeds[need_f], F_DECIMALS)
-        # ... and the move after each suck-back (a travel or Z move) too
-        after = plan.last_print + 1
-        after = after[after < len(body)]
-        need = np.array([" F" not in s for s in body[after]], dtype=bool)
-        feeds = np.rint(plan.feed_mm_s[after] * 60.0 * 10 ** F_DECIMALS).astype(np.int64)
-        body[after[need]] = body[after[need]] + " F" + format_scaled(feeds[need], F_DECIMALS)
     at_prime, prime, at_unprime, unprime = _event_lines(plan, profile)
     at_flow, flow = _flow_change(plan, profile)
     positions = np.concatenate([at_unprime, at_flow, at_prime])
@@ -175,13 +186,28 @@ def write_gcode(plan: MovePlan, profile: PrinterProfile, *, params: Mapping[str,
         values = np.concatenate([unprime, flow, comments, prime])
     # stable order for events at the same row: unprime of the previous path, flow, comment, prime
     order = np.argsort(positions, kind="stable")
-    body = np.insert(body, positions[order], values[order])
+    positions, values = positions[order], values[order]
     # hyrel: the first M221 sets the first layer's height (plan.py meters layer 0's ink at it; a plan
     # always has a path, plan_moves refuses an empty one)
     start = dialects.start_lines(profile, line_width_mm=plan.line_width_mm,
                                  layer_height_mm=profile.first_layer_height_mm)
     end = dialects.end_lines(profile)
-    return "\n".join(header + start + body.tolist() + end) + "\n"
+    feed, states = _feeds(plan)
+    e_steps = _e_steps(plan)
+    # The moves are formatted a chunk at a time, each chunk joined into one string at once: the
+    # formatting's temporaries (object arrays of strings, ~10 x the text they make) then stay bounded.
+    # Whole, a 3.1 M-move plan (a 15 mm disk in 64 layers) peaked 1 GB above the plan for its 98 MB of
+    # text, in 3.9 s; in chunks 10 MB, in 2.5 s.
+    body = []
+    for r0 in range(0, plan.n_moves, WRITE_CHUNK_MOVES):
+        r1 = min(r0 + WRITE_CHUNK_MOVES, plan.n_moves)
+        lines = _move_lines(plan, slice(r0, r1), feed, states, e_steps)
+        # events go before the row they name; those after the last move, at the end of the last chunk
+        lo = np.searchsorted(positions, r0, side="left")
+        hi = np.searchsorted(positions, r1, side="left") if r1 < plan.n_moves else len(positions)
+        lines = np.insert(lines, positions[lo:hi] - r0, values[lo:hi])
+        body.append("\n".join(lines.tolist()))
+    return "\n".join(header + start + body + end) + "\n"
 
 
 def gcode_summary(plan: MovePlan, *, text: str | None = None) -> dict:
