@@ -170,6 +170,22 @@ def run_shape(scene: Scene, results: Mapping[str, Any]):
     return fold_mesh(results["geometry"], results["equilibrium"])
 
 
+def check_raster_fits(shape, settings) -> None:
+    """Refuse, before the slice, a shape whose quality raster (the report's metrics, pixels of
+    line_width_mm / 9) would exceed ``quality.MAX_PIXELS``: a 200 mm square at 0.2 mm lines was refused
+    only after its 75 s slice, at 2.4 GB (scale audit)."""
+    from .slicer.quality import MAX_PIXELS, PIXELS_PER_LINE, raster_pixels, raster_too_large
+
+    pixel = settings.line_width_mm / PIXELS_PER_LINE
+    widest = settings.line_width_mm * (settings.width_range[1] if settings.variable_width else 1.0)
+    xmin, ymin, xmax, ymax = shape.bounds
+    # the margin paint lays round the paths: the widest line and two pixels
+    margin = widest + 2.0 * pixel
+    pixels = raster_pixels(xmax - xmin, ymax - ymin, pixel, margin)
+    if pixels > MAX_PIXELS:
+        raise ValueError(raster_too_large(xmax - xmin, ymax - ymin, pixels, pixel, margin))
+
+
 def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
     """Toolpaths and their measured quality (the report's slice section)."""
     import time
@@ -189,6 +205,7 @@ def run_slice(scene: Scene, results: Mapping[str, Any]) -> dict:
                                       layer_height_mm=settings.layer_height_mm)
         except ValueError as exc:
             raise LaterStageInput("plan", str(exc)) from exc
+    check_raster_fits(field.shape, settings)
     stage_progress = STAGE_PROGRESS.get()
 
     def share(lo, hi):  # the stage's bar from lo to hi while one part runs

@@ -1150,3 +1150,32 @@ def test_write_files_writes_long_text_whole_in_slices(tmp_path, monkeypatch):
     written = output.write_files(tmp_path, {"a.gcode": text, "b.bin": b"\x00\xff raw"})
     assert written[0].read_bytes() == text.encode("utf-8")
     assert written[1].read_bytes() == b"\x00\xff raw"
+
+
+def test_a_part_too_large_for_the_quality_raster_is_refused_before_its_slice(tmp_path):
+    """The report's quality raster (pixels of line_width_mm / 9) holds at most quality.MAX_PIXELS: a 200 mm
+    square at 0.2 mm lines was refused only after its 75 s slice, at 2.4 GB (scale audit). Now before it
+    (the run's time limit, 40 s, is under the slice's), with nothing written, naming slice.line_width_mm;
+    and the remedies it names are the least that pass: the line width it gives fits and a micrometre
+    less does not, the square it gives fits and a millimetre more does not."""
+    import shapely
+
+    from icfprint.slicer import SliceSettings
+    from icfprint.stages import check_raster_fits
+
+    scene = tmp_path / "big.toml"
+    scene.write_text('name = "big"\n[pattern]\nkind = "radial"\ncentre_mm = [100, 100]\n'
+                     'shape = { kind = "rect", size_mm = [200, 200] }\n[slice]\nline_width_mm = 0.2\n')
+    out = tmp_path / "out"
+    code, _, err = cli(["run", scene, "--out", out, "--only", "paths"])
+    assert_bad_input(code, err, ["slice.line_width_mm"])
+    assert snapshot(out) == {}
+    width = float(re.search(r"slice\.line_width_mm >= ([0-9.]+) mm", err).group(1))
+    side = float(re.search(r"within ([0-9.]+) x", err).group(1))
+    square = shapely.box(0.0, 0.0, 200.0, 200.0)
+    check_raster_fits(square, SliceSettings(line_width_mm=width, spacing_mm=width))
+    with pytest.raises(ValueError, match="quality raster"):
+        check_raster_fits(square, SliceSettings(line_width_mm=width - 0.001, spacing_mm=width))
+    check_raster_fits(shapely.box(0.0, 0.0, side, side), SliceSettings())
+    with pytest.raises(ValueError, match="quality raster"):
+        check_raster_fits(shapely.box(0.0, 0.0, side + 1.0, side + 1.0), SliceSettings())

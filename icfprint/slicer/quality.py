@@ -56,6 +56,35 @@ class PaintedRaster:
     covers: np.ndarray  # (nx, ny) int, number of (pixel, segment) covers
 
 
+def raster_pixels(width_mm: float, height_mm: float, pixel_mm: float, margin_mm: float) -> float:
+    """About how many pixels ``paint`` lays over a box of width x height mm with ``margin_mm`` round it
+    (to within a pixel's row and column: where the raster starts is fixed by ``PIXEL_PHASE``)."""
+    return ((width_mm + 2.0 * margin_mm) / pixel_mm + 2.0) * ((height_mm + 2.0 * margin_mm) / pixel_mm + 2.0)
+
+
+def raster_too_large(width_mm: float, height_mm: float, pixels: float, pixel_mm: float, margin_mm: float) -> str:
+    """The error for a quality raster over MAX_PIXELS: what would fit, in the scene's own keys (the
+    margin scales with the line width, as the widest line and two pixels do)."""
+    line_width = PIXELS_PER_LINE * pixel_mm
+    margin_ratio = margin_mm / line_width
+
+    def fits(width: float, side_x: float, side_y: float) -> bool:
+        pixel = width / PIXELS_PER_LINE
+        return raster_pixels(side_x, side_y, pixel, margin_ratio * width) <= MAX_PIXELS
+
+    # pixels scale with (size / pixel)^2: from that estimate, the least line width (to a micrometre) and the
+    # largest square (to a millimetre) that fit
+    least = math.ceil(line_width * math.sqrt(pixels / MAX_PIXELS) * 1000.0) / 1000.0
+    while not fits(least, width_mm, height_mm):
+        least += 0.001
+    side = math.floor(math.sqrt(MAX_PIXELS) * pixel_mm)
+    while side > 1 and not fits(line_width, side, side):
+        side -= 1
+    return (f"quality raster of {pixels:.3g} pixels of {pixel_mm:.3g} mm (slice.line_width_mm / {PIXELS_PER_LINE}) "
+            f"exceeds {MAX_PIXELS:.0e}: a {width_mm:.4g} x {height_mm:.4g} mm part needs slice.line_width_mm >= "
+            f"{least:.3f} mm, or at slice.line_width_mm = {line_width:g} mm a part within {side:g} x {side:g} mm")
+
+
 def rasterise_polygon(shape, origin: tuple[float, float], pixel: float, size: tuple[int, int]) -> np.ndarray:
     """Boolean mask of pixel centres inside a shapely (Multi)Polygon, by even-odd scanline fill.
 
@@ -212,8 +241,7 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
                    for bound, low in ((sx, xmin), (sy, ymin)))
     pixels = ((xmax + margin - origin[0]) / pixel_mm + 1) * ((ymax + margin - origin[1]) / pixel_mm + 1)
     if not np.isfinite(pixels) or pixels > MAX_PIXELS:
-        raise ValueError(f"quality raster of {pixels:.3g} pixels of {pixel_mm:.3g} mm (slice.line_width_mm / 9) "
-                         f"exceeds {MAX_PIXELS:.0e}: the shape is too large for this slice.line_width_mm")
+        raise ValueError(raster_too_large(xmax - xmin, ymax - ymin, pixels, pixel_mm, margin))
     nx = int(np.ceil((xmax + margin - origin[0]) / pixel_mm)) + 1
     ny = int(np.ceil((ymax + margin - origin[1]) / pixel_mm)) + 1
     inside = rasterise_polygon(shape, origin, pixel_mm, (nx, ny))
