@@ -394,8 +394,13 @@ def test_bad_printer_settings_raise_with_names():
 
 def test_bed_too_small_says_by_how_much():
     small = dataclasses.replace(PROFILES["hyrel-30m"], bed_size_mm=(8.0, 50.0))
-    with pytest.raises(ValueError, match=r"too large by 2\.000 mm"):
+    with pytest.raises(ValueError, match=r"too large by 2\.000 mm") as refused:
         plan_moves(serpentine(), small, line_width_mm=W, layer_height_mm=H)
+    assert "end_overshoot" not in str(refused.value)  # 2 mm over: not the path ends
+    # within a line width of the bed (a shape the bed's size, its oblique ends past the edge: scale audit)
+    snug = dataclasses.replace(PROFILES["hyrel-30m"], bed_size_mm=(9.9, 50.0))
+    with pytest.raises(ValueError, match=r"too large by 0\.100 mm, under a line width.*slice\.end_overshoot"):
+        plan_moves(serpentine(), snug, line_width_mm=W, layer_height_mm=H)
     off = dataclasses.replace(PROFILES["hyrel-30m"], origin_mm=(195.0, 10.0))
     with pytest.raises(ValueError, match=r"off the 0\.\.200 mm bed by 5\.000 mm"):
         plan_moves(serpentine(), off, line_width_mm=W, layer_height_mm=H)
@@ -598,7 +603,8 @@ def test_the_fit_check_before_slicing_passes_every_part_whose_paths_fit(shape_na
     check_fits_before_slicing(field.shape, profile, **fits)
     small = dataclasses.replace(profile, bed_size_mm=(profile.bed_size_mm[0] / 2, profile.bed_size_mm[1]))
     if shape_name not in ("star", "rect"):
-        with pytest.raises(ValueError, match="printer.bed_size_mm|printer.origin_mm"):
+        # (a box from inside the part: "at least" that long, scale audit)
+        with pytest.raises(ValueError, match="printer.bed_size_mm: .*is at least|printer.origin_mm"):
             check_fits_before_slicing(field.shape, small, **fits)
     with pytest.raises(ValueError, match="printer.max_z_mm"):
         check_fits_before_slicing(field.shape, profile, **dict(fits, layers=3))

@@ -150,7 +150,7 @@ def check_fits_before_slicing(shape, profile: PrinterProfile, *, line_width_mm: 
     lo[narrow] = hi[narrow] = 0.5 * (low + high)[narrow]
     corners = np.stack([lo, hi])
     origin = profile.origin_mm if profile.origin_mm is not None else default_origin(corners, profile.bed_size_mm)
-    _check_fits(corners + np.asarray(origin, dtype=float), z_path, profile, origin)
+    _check_fits(corners + np.asarray(origin, dtype=float), z_path, profile, origin, at_least=True)
 
 
 def default_origin(points: np.ndarray, bed_size_mm: tuple[float, float]) -> tuple[float, float]:
@@ -187,7 +187,7 @@ def plan_moves(toolpaths: Toolpaths, profile: PrinterProfile, *, line_width_mm: 
     origin = profile.origin_mm if profile.origin_mm is not None else default_origin(pts, profile.bed_size_mm)
     xy = pts + np.asarray(origin, dtype=float)
     z_path = nozzle_heights(toolpaths.z_mm, profile, layer_height_mm)
-    _check_fits(xy, z_path, profile, origin)
+    _check_fits(xy, z_path, profile, origin, line_width_mm=float(np.max(toolpaths.width_mm)))
 
     starts = np.asarray(toolpaths.starts, dtype=np.int64)
     n_vert = len(xy)
@@ -331,16 +331,26 @@ def plan_moves(toolpaths: Toolpaths, profile: PrinterProfile, *, line_width_mm: 
 Z_FIT_TOLERANCE_MM = 1e-9
 
 
-def _check_fits(xy: np.ndarray, z_path: np.ndarray, profile: PrinterProfile, origin) -> None:
-    """The translated part lies on the bed and below max Z, or a ValueError says by how much it misses."""
+def _check_fits(xy: np.ndarray, z_path: np.ndarray, profile: PrinterProfile, origin, *, at_least: bool = False,
+                line_width_mm: float | None = None) -> None:
+    """The translated part lies on the bed and below max Z, or a ValueError says by how much it misses.
+
+    ``at_least``: ``xy`` bound the part from inside (``check_fits_before_slicing``), and the message says
+    so. ``line_width_mm``: the paths' own points, some of which may end past the shape's edge."""
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     size = hi - lo
     bed = np.asarray(profile.bed_size_mm)
     problems = []  # (the key at fault, what is wrong)
     for axis, name in enumerate("xy"):
         if size[axis] > bed[axis]:
-            problems.append(("printer.bed_size_mm", f"the part is {size[axis]:.3f} mm long in {name} but the bed is "
-                             f"only {bed[axis]:g} mm (too large by {size[axis] - bed[axis]:.3f} mm)"))
+            over = size[axis] - bed[axis]
+            why = ""
+            if line_width_mm is not None and over <= line_width_mm:
+                # a shape the bed's size (scale audit: a 200 mm square on a 200 mm bed, refused by 0.137 mm)
+                why = (", under a line width: path ends past the shape's edge may be all of it; slice.end_overshoot "
+                       "moves oblique ends past the edge, 0 ends them on it")
+            problems.append(("printer.bed_size_mm", f"the part is {'at least ' if at_least else ''}{size[axis]:.3f} "
+                             f"mm long in {name} but the bed is only {bed[axis]:g} mm (too large by {over:.3f} mm{why})"))
         elif lo[axis] < 0 or hi[axis] > bed[axis]:
             over = max(-lo[axis], hi[axis] - bed[axis])
             problems.append(("printer.origin_mm", f"with printer.origin_mm = [{origin[0]:g}, {origin[1]:g}] the "
