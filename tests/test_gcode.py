@@ -16,6 +16,7 @@ from shapely.ops import unary_union
 
 from icfprint.gcode import PROFILES, check_gcode, gcode_summary, line_cross_section, plan_moves, write_gcode
 from icfprint.gcode.fmt import format_fixed, sanitize_comment
+from icfprint.gcode.plan import merged_straight_runs
 from icfprint.gcode.profiles import resolve_profile
 from icfprint.toolpaths import Toolpaths
 
@@ -168,11 +169,70 @@ def test_the_marlin_header_says_how_to_read_widths_from_e():
             area = float(params["E"]) * bore / (length * flow)
             read.append(height + (area - math.pi * height ** 2 / 4) / height)
             tolerance.append((area / height * 1.5e-4 + 1e-7 * bore / (flow * height)) / length)
-    seg = tp.segment_mask()
-    start = np.flatnonzero(seg)
-    sliced = 0.5 * (tp.width_mm[start] + tp.width_mm[start + 1])
+    # the moves are the sliced segments merged where a path runs straight at one width (tested below)
+    _, width, starts = merged_straight_runs(tp.points, tp.width_mm, tp.starts)
+    inside = np.ones(len(width) - 1, dtype=bool)
+    inside[starts[1:-1] - 1] = False
+    start = np.flatnonzero(inside)
+    sliced = 0.5 * (width[start] + width[start + 1])
     assert len(read) == len(sliced)
     assert np.all(np.abs(np.array(read) - sliced) <= np.array(tolerance) + 1e-9)
+
+
+@pytest.mark.parametrize("case", ["variable uniform", "constant uniform", "variable arc", "constant fold", "variable fan"])
+def test_merged_moves_print_the_same_lines_at_the_same_widths(case):
+    """plan_moves merges a path's segments where it runs straight at one width (a 100 mm square of straight
+    variable-width lines was 1.5 M moves, scale audit). Against the sliced toolpaths, independently of the
+    merge: every sliced vertex lies within 0.1 um of its path's merged polyline (shapely), every merged
+    move advances, the total length is the same to 1e-6 (a chord is shorter than the run it replaces by
+    about 8 h^2 / 3L, h <= 0.05 um its vertices' distance from it: 1e-8 mm on a 0.5 mm run), and each
+    sliced segment prints at the width of the merged move over it (within 2e-4 mm: every vertex of a
+    run is within 1e-4 of the run's first).
+    Straight lines at one width merge (at most 64 moves into one); the fan's widths change along each
+    ray, so its rays keep most of their vertices."""
+    from icfprint import director as D
+    from icfprint.folds import fold_template
+    from icfprint.gcode.plan import MERGE_MAX_MOVES
+    from icfprint.materials import PRESETS
+    from icfprint.slicer import SliceSettings, slice_field
+
+    field, variable = {
+        "variable uniform": (lambda: D.uniform(shape=D.rect(size_mm=(6.0, 3.0)), angle_rad=0.3), True),
+        "constant uniform": (lambda: D.uniform(shape=D.rect(size_mm=(6.0, 3.0)), angle_rad=0.3), False),
+        "variable arc": (lambda: D.arc_strip(length_mm=4.0, width_mm=1.0), True),
+        "constant fold": (lambda: fold_template(fold_type="S+", width_mm=2.0, length_mm=5.0,
+                                                material=PRESETS["thermal"], layers=1, layer_height_mm=0.1).field, False),
+        "variable fan": (lambda: D.radial(shape=D.disk(radius_mm=2.0)), True)}[case]
+    tp = slice_field(field(), SliceSettings(variable_width=variable))
+    xy, width, starts = merged_straight_runs(tp.points, tp.width_mm, tp.starts)
+    assert len(starts) == len(tp.starts) and len(xy) <= len(tp.points)
+    total = 0.0
+    for p in range(tp.n_paths):
+        sliced = tp.points[tp.starts[p]:tp.starts[p + 1]]
+        merged = xy[starts[p]:starts[p + 1]]
+        assert np.array_equal(merged[[0, -1]], sliced[[0, -1]])
+        line = LineString(merged)
+        assert max(line.distance(Point(q)) for q in sliced) <= 1e-4
+        along = np.array([line.project(Point(q)) for q in sliced])
+        assert np.all(np.diff(along) >= -1e-9)  # the sliced vertices in order along the merged path
+        total += line.length
+        # the width of the merged move over each sliced segment's middle
+        w = width[starts[p]:starts[p + 1]]
+        move_w = 0.5 * (w[:-1] + w[1:])
+        cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(merged, axis=0), axis=1))])
+        mid = 0.5 * (along[:-1] + along[1:])
+        over = np.clip(np.searchsorted(cum, mid, side="right") - 1, 0, len(move_w) - 1)
+        sliced_w = 0.5 * (tp.width_mm[tp.starts[p]:tp.starts[p + 1] - 1] + tp.width_mm[tp.starts[p] + 1:tp.starts[p + 1]])
+        assert np.all(np.abs(move_w[over] - sliced_w) <= 2e-4 + 1e-12), p
+        assert len(sliced) - 1 <= MERGE_MAX_MOVES * (len(merged) - 1)
+    assert total == pytest.approx(float(tp.path_lengths().sum()), rel=1e-6)
+    # measured: 2684 -> 1827 vertices (the widths drift along lines this short), 990 -> 45
+    if case == "variable uniform":
+        assert len(xy) < 0.75 * len(tp.points)
+    if case == "constant uniform":
+        assert len(xy) < 0.1 * len(tp.points)
+    if case == "variable fan":
+        assert len(xy) > 0.8 * len(tp.points)
 
 
 def test_marlin_e_is_line_volume_over_bore_area():
@@ -345,7 +405,7 @@ def test_the_text_does_not_depend_on_how_the_moves_are_chunked(monkeypatch, dial
         monkeypatch.setattr(writer, "WRITE_CHUNK_MOVES", chunk)
         assert text() == whole, chunk
     lines = whole.splitlines()
-    assert sum(line.startswith("G1 X") for line in lines) == int(np.sum(np.diff(tp.starts) - 1))
+    assert sum(line.startswith("G1 X") for line in lines) == int(np.sum(plan.path >= 0))
     assert sum("; first" == line or "; middle" == line or "; last" == line for line in lines) == 3
 
 

@@ -160,6 +160,33 @@ def default_origin(points: np.ndarray, bed_size_mm: tuple[float, float]) -> tupl
     return (float(bed_size_mm[0] / 2.0 - centre[0]), float(bed_size_mm[1] / 2.0 - centre[1]))
 
 
+# Print moves are merged where a path runs straight at one width (``merged_straight_runs``): vertices
+# within half the 0.1 um the writer rounds X and Y to of the merged chord, widths within 0.1 um of the
+# run's first (0.05 % of a 0.2 mm line), at most this many moves into one. The slicer's vertices (a
+# quarter spacing apart, 0.033 mm on variable-width lines) made a 100 mm square of straight lines at
+# variable width 1.5 M moves and 49 MB of G-code (scale audit), and firmware plans moves that short
+# poorly. A 30 mm square at 45 deg: 91 230 -> 10 320 vertices at variable width (33 491 with widths
+# within 1 nm: they drift along the lines), 45 364 -> 1 028 at constant width; a radial fan, whose
+# widths grow along each ray, and curved lines keep theirs (32 061 -> 31 896; an azimuthal disk 19 605 ->
+# 19 094).
+MERGE_DEVIATION_MM = 5e-5
+MERGE_WIDTH_MM = 1e-4
+MERGE_MAX_MOVES = 64
+
+
+def merged_straight_runs(xy: np.ndarray, width: np.ndarray, starts: np.ndarray):
+    """(xy, width, starts) of the paths with the vertices inside straight runs of one width left out
+    (``kernels.straight_runs``): the same lines, ink and widths in fewer moves."""
+    from ..slicer.kernels import straight_runs
+
+    keep = straight_runs(np.ascontiguousarray(xy, dtype=float), np.ascontiguousarray(width, dtype=float),
+                         np.ascontiguousarray(starts, dtype=np.int64), MERGE_DEVIATION_MM, MERGE_WIDTH_MM,
+                         MERGE_MAX_MOVES)
+    counts = np.add.reduceat(keep, starts[:-1]) if len(starts) > 1 else np.zeros(0, dtype=np.int64)
+    new_starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    return xy[keep], width[keep], new_starts
+
+
 def plan_moves(toolpaths: Toolpaths, profile: PrinterProfile, *, line_width_mm: float, layer_height_mm: float,
                priming_s=None, print_speed_mm_s=None) -> MovePlan:
     """Plan every move of a print: travel (with Z-hop), print moves and per-path priming.
@@ -189,28 +216,31 @@ def plan_moves(toolpaths: Toolpaths, profile: PrinterProfile, *, line_width_mm: 
     z_path = nozzle_heights(toolpaths.z_mm, profile, layer_height_mm)
     _check_fits(xy, z_path, profile, origin, line_width_mm=float(np.max(toolpaths.width_mm)))
 
-    starts = np.asarray(toolpaths.starts, dtype=np.int64)
+    xy, width, starts = merged_straight_runs(xy, np.asarray(toolpaths.width_mm, dtype=float),
+                                             np.asarray(toolpaths.starts, dtype=np.int64))
     n_vert = len(xy)
     n_seg = n_vert - n_paths
-    seg_mask = toolpaths.segment_mask()
+    seg_mask = np.ones(n_vert - 1, dtype=bool)
+    seg_mask[starts[1:-1] - 1] = False
     seg_from = np.flatnonzero(seg_mask)  # vertex index where each segment starts
     seg_path = np.repeat(np.arange(n_paths), np.diff(starts) - 1)
     seg_len = np.linalg.norm(xy[seg_from + 1] - xy[seg_from], axis=1)
-    width = np.asarray(toolpaths.width_mm, dtype=float)
     seg_width = printed_segment_width(width[seg_from], width[seg_from + 1])
     layer = np.asarray(toolpaths.layer, dtype=np.int64)
     h_path = np.where(layer == 0, profile.first_layer_height_mm, layer_height_mm)
 
     if profile.dialect == "marlin":
-        h_vertex = h_path[np.repeat(np.arange(n_paths), np.diff(starts))]
-        short = width < h_vertex - 1e-12
+        # every vertex as sliced (merging leaves vertices out, within MERGE_WIDTH_MM of those kept)
+        sliced_width, sliced_starts = np.asarray(toolpaths.width_mm, dtype=float), np.asarray(toolpaths.starts)
+        h_vertex = h_path[np.repeat(np.arange(n_paths), np.diff(sliced_starts))]
+        short = sliced_width < h_vertex - 1e-12
         if np.any(short):
             # name the height that fails: the first layer's own (printer.first_layer_height_mm) can differ
-            worst = int(np.argmax(h_vertex - width))
-            which = "printer.first_layer_height_mm" if layer[np.searchsorted(starts, worst, side="right") - 1] == 0 \
+            worst = int(np.argmax(h_vertex - sliced_width))
+            which = "printer.first_layer_height_mm" if layer[np.searchsorted(sliced_starts, worst, side="right") - 1] == 0 \
                 else "the layer height (fold.layer_height_mm or pattern.layer_height_mm)"
             raise ValueError("line widths must be >= the layer height for the rounded-rectangle cross-section "
-                             f"(width {width[worst]:g} mm under {which} = {h_vertex[worst]:g} mm)")
+                             f"(width {sliced_width[worst]:g} mm under {which} = {h_vertex[worst]:g} mm)")
         area = line_cross_section(seg_width, h_path[seg_path]) * profile.flow_multiplier
         nominal_area = line_cross_section(line_width_mm, h_path) * profile.flow_multiplier
     else:  # Repetrel meters W x Z per mm, Z the height M221 last set: the first layer's own (see dialects)
@@ -323,7 +353,7 @@ def plan_moves(toolpaths: Toolpaths, profile: PrinterProfile, *, line_width_mm: 
         path_z_mm=z_path, path_speed_mm_s=speed, priming_s=prime_s, prime_time_s=prime_time, prime_e_mm=prime_e, prime_pulses=prime_pulses,
         unprime_pulses=unprime_pulses, unpriming_s=float(profile.unpriming_s), prime_volume_mm3=prime_volume, origin_mm=(float(origin[0]), float(origin[1])),
         line_width_mm=float(line_width_mm), layer_height_mm=float(layer_height_mm),
-        width_range_mm=(float(width.min()), float(width.max())), start_mm=start)
+        width_range_mm=(float(np.min(toolpaths.width_mm)), float(np.max(toolpaths.width_mm))), start_mm=start)
 
 
 # mm: a layer stack and hop that reach max_z_mm exactly still fit: 24 layers of 0.1 mm and a 0.6 mm hop

@@ -849,3 +849,46 @@ class PointCells:
         """(x0, y0, cell, nx, ny, start, entries): the arguments the cell-list kernels take after the
         points."""
         return self.x0, self.y0, self.cell, self.nx, self.ny, self.start, self.entries
+
+
+@compiled
+def straight_runs(points, width, starts, tolerance, width_tolerance, max_run):
+    """Vertices to keep so that each path's moves merge where it runs straight at one width: greedily
+    from each kept vertex a, the farthest c (at most ``max_run`` vertices on) such that every vertex
+    between lies within ``tolerance`` of the chord a-c, every segment advances along it, and every vertex
+    width up to c is within ``width_tolerance`` of a's. First and last vertices are always kept."""
+    keep = np.zeros(len(points), dtype=np.bool_)
+    for p in range(len(starts) - 1):
+        first, last = starts[p], starts[p + 1] - 1
+        keep[first] = True
+        keep[last] = True
+        a = first
+        while a < last:
+            best = a + 1
+            c = a + 2
+            while c <= last and c - a <= max_run:
+                if abs(width[c] - width[a]) > width_tolerance or abs(width[c - 1] - width[a]) > width_tolerance:
+                    break
+                cx, cy = points[c, 0] - points[a, 0], points[c, 1] - points[a, 1]
+                chord = math.sqrt(cx * cx + cy * cy)
+                if chord == 0.0:
+                    break
+                ok = True
+                for i in range(a + 1, c + 1):
+                    # each segment goes forward along the chord, and each vertex between lies near it
+                    sx, sy = points[i, 0] - points[i - 1, 0], points[i, 1] - points[i - 1, 1]
+                    if sx * cx + sy * cy <= 0.0:
+                        ok = False
+                        break
+                    if i < c:
+                        px, py = points[i, 0] - points[a, 0], points[i, 1] - points[a, 1]
+                        if abs(px * cy - py * cx) > tolerance * chord:
+                            ok = False
+                            break
+                if not ok:
+                    break
+                best = c
+                c += 1
+            keep[best] = True
+            a = best
+    return keep
