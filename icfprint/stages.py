@@ -528,7 +528,9 @@ def run_plan(scene: Scene, results: Mapping[str, Any]):
                       layer_height_mm=scene.layer_height_mm)
     toolpaths = results["slice"]["toolpaths"]
     notes = [note for note in (constant_width_note(scene), bend_budget_note(scene, toolpaths)) if note]
-    text = write_gcode(plan, scene.printer, params=flat_parameters(scene), title=scene.name, notes=notes)
+    # the writer is most of the stage (a 100 mm part in 40 layers: 35 s), and its bar moves with it
+    text = write_gcode(plan, scene.printer, params=flat_parameters(scene), title=scene.name, notes=notes,
+                       progress=STAGE_PROGRESS.get())
     return plan, text
 
 

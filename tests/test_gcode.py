@@ -395,15 +395,20 @@ def test_the_text_does_not_depend_on_how_the_moves_are_chunked(monkeypatch, dial
                     widths=(lambda p: 0.2 + 0.02 * np.sin(p[:, 0])) if dialect == "marlin" else None)
     plan = plan_moves(tp, profile, line_width_mm=W, layer_height_mm=H, priming_s=np.linspace(0.0, 0.3, tp.n_paths))
 
+    calls = []
+
     def text():
+        calls.clear()
         return write_gcode(plan, profile, params={"k": 1.0}, title="chunks",
-                           path_comments={0: "first", 5: "middle", tp.n_paths - 1: "last"})
+                           path_comments={0: "first", 5: "middle", tp.n_paths - 1: "last"}, progress=calls.append)
 
     monkeypatch.setattr(writer, "WRITE_CHUNK_MOVES", 10 ** 9)
     whole = text()
     for chunk in (1, 2, 5, 7):
         monkeypatch.setattr(writer, "WRITE_CHUNK_MOVES", chunk)
         assert text() == whole, chunk
+        # the progress: once a chunk, rising to 1
+        assert len(calls) == -(-plan.n_moves // chunk) and np.all(np.diff(calls) > 0) and calls[-1] == 1.0
     lines = whole.splitlines()
     assert sum(line.startswith("G1 X") for line in lines) == int(np.sum(plan.path >= 0))
     assert sum("; first" == line or "; middle" == line or "; last" == line for line in lines) == 3

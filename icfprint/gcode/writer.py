@@ -131,12 +131,13 @@ def _flow_change(plan: MovePlan, profile: PrinterProfile) -> tuple[np.ndarray, n
 
 
 def write_gcode(plan: MovePlan, profile: PrinterProfile, *, params: Mapping[str, object], title: str,
-                path_comments: Mapping[int, str] | None = None, notes: Sequence[str] = ()) -> str:
+                path_comments: Mapping[int, str] | None = None, notes: Sequence[str] = (), progress=None) -> str:
     """Complete G-code text of ``plan`` for ``profile``'s dialect (ends with a newline).
 
     ``params``: flat ordered mapping of the scene's resolved parameters, written one per header line.
     ``path_comments``: optional {path index: text} written as ``; text`` before that path's block
     (the calibration print labels its samples this way). ``notes``: header lines ``; note: text``.
+    ``progress(fraction)`` is called after each chunk of moves.
     """
     if not isinstance(plan, MovePlan):
         raise ValueError(f"plan must be a MovePlan, got {type(plan).__name__}")
@@ -207,6 +208,8 @@ def write_gcode(plan: MovePlan, profile: PrinterProfile, *, params: Mapping[str,
         hi = np.searchsorted(positions, r1, side="left") if r1 < plan.n_moves else len(positions)
         lines = np.insert(lines, positions[lo:hi] - r0, values[lo:hi])
         body.append("\n".join(lines.tolist()))
+        if progress is not None:
+            progress(r1 / plan.n_moves)
     return "\n".join(header + start + body + end) + "\n"
 
 
