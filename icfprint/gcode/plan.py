@@ -366,7 +366,8 @@ def _check_fits(xy: np.ndarray, z_path: np.ndarray, profile: PrinterProfile, ori
     """The translated part lies on the bed and below max Z, or a ValueError says by how much it misses.
 
     ``at_least``: ``xy`` bound the part from inside (``check_fits_before_slicing``), and the message says
-    so. ``line_width_mm``: the paths' own points, some of which may end past the shape's edge."""
+    so. ``line_width_mm`` (the widest line), where ``xy`` are the paths' own points: a part over the bed by
+    less is said to be perhaps only by its path ends past the shape's edge."""
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     size = hi - lo
     bed = np.asarray(profile.bed_size_mm)

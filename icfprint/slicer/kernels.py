@@ -3,8 +3,9 @@ with ``director_at`` and ``clearance_at``), stamping accepted lines into the fil
 (``stamp_disks``, ``stamp_disks_where``), the neighbour-seed probes (``first_blocked``), the gap probes
 (``first_side_hits``), bilinear grid lookups (``bilinear``), ``densify``, raster lookups, polyline
 lengths, the segments of different lines that cross (``crossing_owner_pairs``), whether a link meets
-any of a set of segments (``segment_meets_any``), the 2-opt move test (``first_two_opt_gain``) and the
-nearest point within a bound on a cell list (``point_cells``, ``nearest_within``).
+any of a set of segments (``segment_meets_any``), the 2-opt move test (``first_two_opt_gain``), the
+nearest point within a bound on a cell list (``point_cells``, ``nearest_within``), and the straight runs
+of a path that the G-code plan merges into one move each (``straight_runs``).
 
 Jobard-Lefer filling is sequential by nature (each new line must see every line accepted before it), so these
 loops cannot be vectorised across lines; in Python and numpy (thousands of calls on short arrays) they were a

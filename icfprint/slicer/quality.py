@@ -66,6 +66,8 @@ def raster_too_large(width_mm: float, height_mm: float, pixels: float, pixel_mm:
     """The error for a quality raster over MAX_PIXELS: what would fit, in the scene's own keys (the
     margin scales with the line width, as the widest line and two pixels do)."""
     line_width = PIXELS_PER_LINE * pixel_mm
+    if not (math.isfinite(pixels) and math.isfinite(width_mm) and math.isfinite(height_mm)):
+        return f"quality raster of {pixels:.3g} pixels: the part's bounds are not finite"
     margin_ratio = margin_mm / line_width
 
     def fits(width: float, side_x: float, side_y: float) -> bool:
