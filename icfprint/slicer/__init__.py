@@ -482,20 +482,22 @@ def _sliced(field, settings: SliceSettings, progress):
     odd = _with_ends_past_the_edge(odd, field.shape, s) if two else even
     layers = [even if k % 2 == 0 else odd for k in range(s.layers)]
     toolpaths = assemble(layers, layer_height_mm=s.layer_height_mm, angle_function=field.angle)
-    release_freed_memory()
     if progress is not None:
         progress(1.0)
     return toolpaths
 
 
 def release_freed_memory() -> None:
-    """Give the memory the slice freed back to the system (glibc's ``malloc_trim``; elsewhere nothing).
+    """Give the memory a slice freed back to the system (glibc's ``malloc_trim``; elsewhere nothing), before
+    the quality raster (``layer_metrics``).
 
     The slice frees most of what it allocates, but glibc serves blocks of up to 32 MB from its heap (its
     mmap threshold rises to the largest block freed) and gives the heap back only from the top, and the
-    quality raster (a 100 x 100 mm shape's: 20 M pixels, 0.3 GB) and the G-code
-    writer come after it: a 100 mm radial square at constant width held 713 MB after its slice with 27 MB
-    of it live, and peaked at 1024 MB in its raster; 796 MB (the slice's own peak) with the heap trimmed.
+    quality raster (a 100 x 100 mm shape's: 20 M pixels, 0.3 GB) comes after it: a 100 mm radial square
+    at constant width held 713 MB after its slice with 27 MB of it live, and peaked at 1024 MB in its
+    raster; 796 MB (the slice's own peak) with the heap trimmed. Not at the end of the slice itself: the
+    next slice in the process then faults its heap in afresh (the 40 x 13 mm fold, sliced seven times:
+    median 0.83-1.07 s against 0.80-0.81 s).
     """
     trim = _malloc_trim()
     if trim is not None:
@@ -524,6 +526,7 @@ def layer_metrics(toolpaths, field, *, layer: int, line_width_mm: float | None =
     pixels of ``raster_line_width / 9``; ``round_ends`` paints path ends as Vector Slicer does, and
     ``progress(fraction)`` follows the painting (``quality.paint``)."""
     line_width_mm = raster_line_width(toolpaths, line_width_mm)
+    release_freed_memory()
     sel = np.flatnonzero(toolpaths.layer == layer)
     starts = toolpaths.starts
     idx = np.concatenate([np.arange(starts[p], starts[p + 1]) for p in sel])
