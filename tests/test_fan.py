@@ -52,6 +52,10 @@ def _custom(angle, shape):
     # spirals: 0.1 and 0.003 rad off radial everywhere (the tolerance is a mean of 0.1 deg, 0.0017 rad)
     lambda: _custom(lambda x, y: np.arctan2(y, x) + 0.1, D.disk(radius_mm=5.0)),
     lambda: _custom(lambda x, y: np.arctan2(y, x) + 0.003, D.disk(radius_mm=5.0)),
+    # radial but for a 1.5 mm square turned 90 deg on a disk of radius 40 mm: 0.04 deg on average, but
+    # 90 deg off beyond the core (review)
+    lambda: _custom(lambda x, y: np.where((np.abs(x - 20.0) < 0.75) & (np.abs(y) < 0.75), 0.5 * np.pi,
+                                          np.arctan2(y, x)), D.disk(radius_mm=40.0)),
     # radial but for a 0.4 mm square turned 90 deg: 0.35 deg on average over the disk
     lambda: _custom(lambda x, y: np.where((np.abs(x - 3.0) < 0.2) & (np.abs(y) < 0.2), 0.5 * np.pi, np.arctan2(y, x)),
                     D.disk(radius_mm=5.0)),
@@ -85,6 +89,24 @@ def test_radial_centre_is_found_for_fields_radial_to_a_small_mean_deviation(make
     """The fitted centre of a field within the tolerance's mean deviation of radial (a pixel pattern's
     interpolation moves it 0.1-0.5 um: the fit weighs every inside cell alike)."""
     assert radial_centre(_grid(make())) == pytest.approx(centre, abs=2e-3)
+
+
+def test_a_pixel_pattern_radial_about_its_corner_has_its_centre_on_the_corner():
+    """A 6 mm square radial about its corner, from 0.1 mm pixels: the fitted centre lands micrometres off
+    the corner (review: 2.9 um outside), and is put on it (``_onto_a_near_edge``), so the square prints
+    as the fan an analytic corner field does (measured 99.64 / 2.07 / 0.79 against its streamlines'
+    99.39 / 2.40 / 1.12)."""
+    px = 0.1
+    k = np.arange(70)  # pixel centres at -0.5 + 0.1 k mm; the mask's pixels k = 5..65 are 0..6 mm
+    i, j = np.meshgrid(k, k, indexing="ij")
+    x, y = -0.5 + px * i, -0.5 + px * j
+    corner = (-0.5 * px, -0.5 * px)  # the mask's corner: pixel squares reach half a pixel past their centres
+    inside = (i >= 5) & (i <= 65) & (j >= 5) & (j <= 65)
+    field = D.from_grid(theta=np.arctan2(y - corner[1], x - corner[0]), mask=inside, pixel_mm=px, origin_mm=(-0.5, -0.5))
+    settings = SliceSettings(variable_width=True)
+    assert fan_centre(field, _grid(field), settings) == pytest.approx(corner, abs=1e-12)
+    q = slice_quality(slice_field(field, settings), field, line_width_mm=0.2)
+    assert q["method"] == "radial fan"
 
 
 def test_a_radial_disk_loaded_from_pixels_prints_as_the_analytic_disk_does():

@@ -47,6 +47,10 @@ FAN_MAX_WEDGE_SHARE = 0.03
 # 97.79 / 5.26 / 1.07 against 99.22 / 2.49 / 1.74; a 60 deg triangle 98.49 / 2.25 / 0.49 against 99.24 /
 # 1.74 / 0.90)
 FAN_MIN_EDGE_ANGLE_DEG = 75.0
+# mm: a fitted radial centre this near the shape's edge is put on it (``_onto_a_near_edge``): a twentieth
+# of a 0.2 mm line, above a pixel pattern's fitting error (0.1-4 um), where a centre just inside the edge
+# would start rays towards it shorter than any print
+FAN_CENTRE_SNAP_MM = 0.01
 FOLLOW_EDGE_MAX_DETOUR_RATIO = 2.0  # x line width: the longest detour along the edge (fill.follow_the_edge)
 GRID_CELLS_PER_SPACING = 4  # field sampled at spacing/4 (0.05 mm at 0.2 mm lines)
 # An offset layer printing less than this x the even layer's length is not used: where the offset fits
@@ -110,6 +114,7 @@ def fan_centre(field, grid, settings: SliceSettings):
     centre = radial_centre(grid)
     if centre is None:
         return None
+    centre = _onto_a_near_edge(field.shape, centre)
     point = shapely.Point(centre)
     # A centre on the shape's edge (within ON_SHAPE_MM: a fitted corner lands 1e-14 mm off it, either
     # side) starts every ray inwards, none towards a near edge
@@ -140,6 +145,29 @@ def fan_centre(field, grid, settings: SliceSettings):
                     < math.radians(FAN_MIN_EDGE_ANGLE_DEG)):
         return None
     return centre
+
+
+def _onto_a_near_edge(shape, centre: tuple[float, float]) -> tuple[float, float]:
+    """``centre`` moved onto the shape's edge where it is within FAN_CENTRE_SNAP_MM of it: onto the nearest
+    corner of the edge within that, else the nearest point. A centre fitted to a pixel pattern lands
+    0.1-4 um off its true place (review: a 6 mm square radial about its corner, at 0.1 mm pixels, fitted
+    2.9 um outside the corner, and a half disk about the middle of its flat edge 0.14 um outside: both
+    printed as streamlines, where their analytic fields print better as fans)."""
+    import shapely
+    from shapely.ops import nearest_points
+
+    point = shapely.Point(centre)
+    boundary = shape.boundary
+    if boundary.distance(point) >= FAN_CENTRE_SNAP_MM:
+        return centre
+    corners = shapely.get_coordinates(boundary)
+    gap = np.hypot(corners[:, 0] - centre[0], corners[:, 1] - centre[1])
+    if gap.min() < FAN_CENTRE_SNAP_MM:
+        x, y = corners[int(np.argmin(gap))]
+    else:
+        nearest = nearest_points(boundary, point)[0]
+        x, y = nearest.x, nearest.y
+    return (float(x), float(y))
 
 
 def plan_layer_fan(field, grid, settings: SliceSettings):

@@ -57,6 +57,13 @@ FAN_MAX_CORE_RAYS = 7
 # disk's fan 99.83 / 0.28 / 0.96. Turned away: a spiral 0.01 rad off radial (0.57 deg), a 0.4 mm square
 # of the disk's director turned 90 deg (0.35 deg).
 RADIAL_TOLERANCE_RAD = math.radians(0.1)
+# ... and the largest angle at any cell farther than RADIAL_CORE_CELLS cells (2 spacings) from the centre:
+# the mean alone let a 1.5 mm square turned 90 deg through on a disk of radius 40 mm (review), whose
+# rays would cross it 90 deg off. A pixel pattern's interpolation deviates most near the centre, where
+# the pixels around it disagree (a 5 mm disk at 0.1 mm pixels: 5.2 deg within a pixel of it, 0.68 deg
+# beyond three, 0.54 deg beyond ten; at 0.2 mm pixels 1.13 deg beyond two, 8.5 within one)
+RADIAL_MAX_TOLERANCE_RAD = math.radians(3.0)
+RADIAL_CORE_CELLS = 8
 RADIAL_SAMPLE_CELLS = 4096  # cells ``radial_centre`` fits and tests first
 # the sample's test allows this x the tolerance: its mean of a deviation concentrated at a few cells (at
 # the centre of a pixel pattern, where pixels disagree most) is that much less exact
@@ -134,7 +141,8 @@ def radial_centre(grid: FieldGrid, *, tolerance_rad: float = RADIAL_TOLERANCE_RA
 
     c is the least-squares meeting point of the director lines through the cell centres; the test is then
     the mean angle between each director and the direction from c, over the cells farther than a cell
-    from c (at c itself the director is a convention). Fitted and tested on a sample of the cells first,
+    from c (at c itself the director is a convention), and the largest, over the cells farther than
+    ``RADIAL_CORE_CELLS`` (within ``RADIAL_MAX_TOLERANCE_RAD``). Fitted and tested on a sample of the cells first,
     so that a field that is not radial is turned away at a fraction of the cost (0.6 s for the 4 M cells
     of a 100 mm radial square)."""
     i, j = np.nonzero(grid.inside)
@@ -166,8 +174,12 @@ def _fitted_centre(grid: FieldGrid, i: np.ndarray, j: np.ndarray, tolerance_rad:
     tested = np.hypot(away[:, 0], away[:, 1]) > grid.cell_mm
     if not tested.any():
         return None
-    off = wrap_line_angle(psi[tested] - np.arctan2(away[tested, 1], away[tested, 0]))
-    if np.mean(np.abs(off)) > tolerance_rad:
+    distance = np.hypot(away[:, 0], away[:, 1])
+    off = np.abs(wrap_line_angle(psi[tested] - np.arctan2(away[tested, 1], away[tested, 0])))
+    if np.mean(off) > tolerance_rad:
+        return None
+    beyond_core = distance[tested] > RADIAL_CORE_CELLS * grid.cell_mm
+    if beyond_core.any() and np.max(off[beyond_core]) > RADIAL_MAX_TOLERANCE_RAD:
         return None
     return (float(centre[0] + mean[0]), float(centre[1] + mean[1]))
 
