@@ -1179,3 +1179,35 @@ def test_a_part_too_large_for_the_quality_raster_is_refused_before_its_slice(tmp
     check_raster_fits(shapely.box(0.0, 0.0, side, side), SliceSettings())
     with pytest.raises(ValueError, match="quality raster"):
         check_raster_fits(shapely.box(0.0, 0.0, side + 1.0, side + 1.0), SliceSettings())
+
+
+def test_the_line_width_the_raster_message_names_fits_the_paths_it_slices(monkeypatch):
+    """The pre-slice raster check counts the path ends moved past the edge (``end_overshoot``): at the line
+    width its message names, the sliced paths' own raster fits too (review: a 172.3 mm square at the
+    width named, 0.201 mm, passed the check and failed in the raster after its slice). With the limit
+    lowered to 3e4 pixels, a 4 mm square of oblique lines (every end moved past the edge) is refused at
+    0.2 mm lines, and at the named width both the check and the report's raster pass."""
+    import shapely
+
+    from icfprint import director as D
+    from icfprint.slicer import SliceSettings, layer_metrics, slice_field
+    from icfprint.slicer import quality
+    from icfprint.stages import check_raster_fits
+
+    monkeypatch.setattr(quality, "MAX_PIXELS", 3.0e4)
+    field = D.uniform(shape=D.rect(size_mm=(4.0, 4.0)), angle_rad=math.radians(35.0))
+    with pytest.raises(ValueError, match="quality raster") as refused:
+        check_raster_fits(field.shape, SliceSettings())
+    width = float(re.search(r"slice\.line_width_mm >= ([0-9.]+) mm", str(refused.value)).group(1))
+    for overshoot in (0.5, 1.0):
+        settings = SliceSettings(line_width_mm=width, spacing_mm=width, min_path_mm=0.5, end_overshoot=overshoot)
+        if overshoot == 1.0:  # the farther ends need a wider line: the check says so before the slice
+            try:
+                check_raster_fits(field.shape, settings)
+            except ValueError as exc:
+                width = float(re.search(r"slice\.line_width_mm >= ([0-9.]+) mm", str(exc)).group(1))
+                settings = SliceSettings(line_width_mm=width, spacing_mm=width, min_path_mm=0.5, end_overshoot=1.0)
+        check_raster_fits(field.shape, settings)
+        toolpaths = slice_field(field, settings)
+        assert toolpaths.points[:, 0].max() > 4.0  # ends past the edge
+        layer_metrics(toolpaths, field, layer=0, line_width_mm=width)  # the raster fits

@@ -84,7 +84,8 @@ def raster_too_large(width_mm: float, height_mm: float, pixels: float, pixel_mm:
         side -= 1
     return (f"quality raster of {pixels:.3g} pixels of {pixel_mm:.3g} mm (slice.line_width_mm / {PIXELS_PER_LINE}) "
             f"exceeds {MAX_PIXELS:.0e}: a {width_mm:.4g} x {height_mm:.4g} mm part needs slice.line_width_mm >= "
-            f"{least:.3f} mm, or at slice.line_width_mm = {line_width:g} mm a part within {side:g} x {side:g} mm")
+            f"{least:.3f} mm (and slice.spacing_mm to match), or at slice.line_width_mm = {line_width:g} mm a part "
+            f"within {side:g} x {side:g} mm")
 
 
 def rasterise_polygon(shape, origin: tuple[float, float], pixel: float, size: tuple[int, int]) -> np.ndarray:
