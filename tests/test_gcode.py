@@ -169,7 +169,8 @@ def test_the_marlin_header_says_how_to_read_widths_from_e():
             area = float(params["E"]) * bore / (length * flow)
             read.append(height + (area - math.pi * height ** 2 / 4) / height)
             tolerance.append((area / height * 1.5e-4 + 1e-7 * bore / (flow * height)) / length)
-    # the moves are the sliced segments merged where a path runs straight at one width (tested below)
+    # the moves are the sliced segments merged where a path runs straight at one width (the merge is
+    # tested against the sliced paths below; here the header's formula)
     _, width, starts = merged_straight_runs(tp.points, tp.width_mm, tp.starts)
     inside = np.ones(len(width) - 1, dtype=bool)
     inside[starts[1:-1] - 1] = False
@@ -212,7 +213,7 @@ def test_merged_moves_print_the_same_lines_at_the_same_widths(case):
         merged = xy[starts[p]:starts[p + 1]]
         assert np.array_equal(merged[[0, -1]], sliced[[0, -1]])
         line = LineString(merged)
-        assert max(line.distance(Point(q)) for q in sliced) <= 1e-4
+        assert max(line.distance(Point(q)) for q in sliced) <= 5e-5 + 1e-12  # MERGE_DEVIATION_MM
         along = np.array([line.project(Point(q)) for q in sliced])
         assert np.all(np.diff(along) >= -1e-9)  # the sliced vertices in order along the merged path
         total += line.length
@@ -224,7 +225,9 @@ def test_merged_moves_print_the_same_lines_at_the_same_widths(case):
         over = np.clip(np.searchsorted(cum, mid, side="right") - 1, 0, len(move_w) - 1)
         sliced_w = 0.5 * (tp.width_mm[tp.starts[p]:tp.starts[p + 1] - 1] + tp.width_mm[tp.starts[p] + 1:tp.starts[p + 1]])
         assert np.all(np.abs(move_w[over] - sliced_w) <= 2e-4 + 1e-12), p
-        assert len(sliced) - 1 <= MERGE_MAX_MOVES * (len(merged) - 1)
+        # the kept vertices are sliced ones, in order: at most MERGE_MAX_MOVES segments between two
+        kept = [int(np.flatnonzero(np.all(sliced == q, axis=1))[0]) for q in merged]
+        assert np.all(np.diff(kept) >= 1) and np.all(np.diff(kept) <= MERGE_MAX_MOVES)
     assert total == pytest.approx(float(tp.path_lengths().sum()), rel=1e-6)
     # measured: 2684 -> 1827 vertices (the widths drift along lines this short), 990 -> 45
     if case == "variable uniform":
@@ -462,9 +465,9 @@ def test_bed_too_small_says_by_how_much():
     with pytest.raises(ValueError, match=r"too large by 2\.000 mm") as refused:
         plan_moves(serpentine(), small, line_width_mm=W, layer_height_mm=H)
     assert "end_overshoot" not in str(refused.value)  # 2 mm over: not the path ends
-    # within a line width of the bed (a shape the bed's size, its oblique ends past the edge: scale audit)
+    # within two line widths of the bed (a shape the bed's size, its oblique ends past the edge: scale audit)
     snug = dataclasses.replace(PROFILES["hyrel-30m"], bed_size_mm=(9.9, 50.0))
-    with pytest.raises(ValueError, match=r"too large by 0\.100 mm, under a line width.*slice\.end_overshoot"):
+    with pytest.raises(ValueError, match=r"too large by 0\.100 mm, under two line widths.*slice\.end_overshoot"):
         plan_moves(serpentine(), snug, line_width_mm=W, layer_height_mm=H)
     off = dataclasses.replace(PROFILES["hyrel-30m"], origin_mm=(195.0, 10.0))
     with pytest.raises(ValueError, match=r"off the 0\.\.200 mm bed by 5\.000 mm"):

@@ -299,6 +299,7 @@ def test_paths_cut_between_chunks_paint_what_whole_paths_paint(monkeypatch, cove
     monkeypatch.setattr(quality, "_CHUNK_COVERS", covers_per_chunk)
     cut = painted()
     assert np.array_equal(cut.passes, whole.passes) and np.array_equal(cut.covers, whole.covers)
-    # the error sums are float32 (paint): a pixel's few dozen additions each round to 6e-8 of the sum
-    assert np.allclose(cut.error_sum, whole.error_sum, rtol=2e-6, atol=1e-9)
+    # the error sums are float32 (paint): each addition rounds to 6e-8 of the running sum, and a pixel
+    # here takes at most a few dozen (k x 6e-8 for k of them; 1e-5 leaves room for 160)
+    assert np.allclose(cut.error_sum, whole.error_sum, rtol=1e-5, atol=1e-9)
     assert whole.passes.max() >= 2  # the hairpin and the spiral come back over themselves

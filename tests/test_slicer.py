@@ -2533,11 +2533,19 @@ def test_continued_ends_are_the_pieces_extend_to_boundary_adds():
 
 
 def _resident_mb() -> float:
+    import os
+
     with open("/proc/self/statm") as statm:
-        return int(statm.read().split()[1]) * 4096 / 2 ** 20  # pages resident x the 4 kB page
+        return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20  # pages resident x page size
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc_trim and /proc are Linux's")
+def _has_malloc_trim() -> bool:
+    from icfprint.slicer import _malloc_trim
+
+    return sys.platform.startswith("linux") and _malloc_trim() is not None
+
+
+@pytest.mark.skipif(not _has_malloc_trim(), reason="glibc's malloc_trim and /proc are Linux's (musl has no malloc_trim)")
 def test_release_freed_memory_returns_a_fragmented_heap():
     """The slice frees most of what it allocates, but the heap keeps freed blocks below the mmap threshold
     while a live block sits above them (release_freed_memory's docstring: 713 MB held, 27 MB live, after a

@@ -10,7 +10,8 @@ Move sequence for each path ``p`` (rows of the plan, in order)::
     travel  G0 X Y to the path's first vertex
     [lower] G0 Z to the path's layer height  (only when the travel hops)
     prime   (an event before the first print move; not a row)
-    print   G1 X Y along the path, one row per segment
+    print   G1 X Y along the path, one row per segment (segments of a straight run at one width
+            merged into one: ``merged_straight_runs``)
     unprime (an event after the last print move; not a row)
 
 and one final lift after the last path. A travel hops when it is at least
@@ -29,8 +30,8 @@ Ink per print move:
   layer 0, S = flow multiplier), the rectangle Repetrel meters after ``M221`` (Hyrel wiki, "Flow Rate":
   width × height × distance; the writer sets M221 again before layer 1 where the heights differ).
 * ``marlin``: V = A(w, h)·S·L with Slic3r's rounded-rectangle cross-section
-  A = (w − h)·h + π(h/2)² (``line_cross_section``), w = the mean of the segment's two vertices' widths
-  (``toolpaths.printed_segment_width``), h = the layer's height; plunger travel E = V / (π d²/4),
+  A = (w − h)·h + π(h/2)² (``line_cross_section``), w = the mean of the move's two end vertices' widths
+  (``toolpaths.printed_segment_width``; every vertex a merged move leaves out is within 0.1 µm of them), h = the layer's height; plunger travel E = V / (π d²/4),
   d = ``syringe_diameter_mm``.
 """
 from __future__ import annotations
@@ -179,6 +180,8 @@ def merged_straight_runs(xy: np.ndarray, width: np.ndarray, starts: np.ndarray):
     (``kernels.straight_runs``): the same lines, ink and widths in fewer moves."""
     from ..slicer.kernels import straight_runs
 
+    if not (np.all(np.isfinite(xy)) and np.all(np.isfinite(width))):  # NaN compares false: it would merge away
+        raise ValueError("paths to merge must have finite coordinates and widths")
     keep = straight_runs(np.ascontiguousarray(xy, dtype=float), np.ascontiguousarray(width, dtype=float),
                          np.ascontiguousarray(starts, dtype=np.int64), MERGE_DEVIATION_MM, MERGE_WIDTH_MM,
                          MERGE_MAX_MOVES)
@@ -376,9 +379,9 @@ def _check_fits(xy: np.ndarray, z_path: np.ndarray, profile: PrinterProfile, ori
         if size[axis] > bed[axis]:
             over = size[axis] - bed[axis]
             why = ""
-            if line_width_mm is not None and over <= line_width_mm:
+            if line_width_mm is not None and over <= 2.0 * line_width_mm:  # an end each side, each <= w
                 # a shape the bed's size (scale audit: a 200 mm square on a 200 mm bed, refused by 0.137 mm)
-                why = (", under a line width: path ends past the shape's edge may be all of it; slice.end_overshoot "
+                why = (", under two line widths: path ends past the shape's edge may be all of it; slice.end_overshoot "
                        "moves oblique ends past the edge, 0 ends them on it")
             problems.append(("printer.bed_size_mm", f"the part is {'at least ' if at_least else ''}{size[axis]:.3f} "
                              f"mm long in {name} but the bed is only {bed[axis]:g} mm (too large by {over:.3f} mm{why})"))

@@ -25,7 +25,7 @@ from .profiles import PrinterProfile
 
 XY_DECIMALS = 4  # 0.1 um: at 1 um, the 0.05 mm segments of variable-width paths turned by up to 1.1 deg
 F_DECIMALS = 1
-WRITE_CHUNK_MOVES = 100_000  # moves formatted at once (write_gcode): their temporaries stay ~50 MB
+WRITE_CHUNK_MOVES = 100_000  # moves formatted at once (write_gcode): their temporaries stay tens of MB
 E_DECIMALS = 7  # a 0.05 mm segment at 0.2 x 0.1 mm moves the plunger 5.6e-5 mm: 1e-6 steps were +-1 % of its width
 
 

@@ -538,9 +538,11 @@ def _malloc_trim():
     import ctypes
 
     try:
-        return ctypes.CDLL(None).malloc_trim
+        trim = ctypes.CDLL(None).malloc_trim
     except (OSError, AttributeError, TypeError):
         return None
+    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int  # int malloc_trim(size_t pad)
+    return trim
 
 
 def raster_line_width(toolpaths, line_width_mm: float | None = None) -> float:
