@@ -31,8 +31,8 @@ Ink per print move:
   width × height × distance; the writer sets M221 again before layer 1 where the heights differ).
 * ``marlin``: V = A(w, h)·S·L with Slic3r's rounded-rectangle cross-section
   A = (w − h)·h + π(h/2)² (``line_cross_section``), w = the mean of the move's two end vertices' widths
-  (``toolpaths.printed_segment_width``; every vertex a merged move leaves out is within 0.1 µm of them), h = the layer's height; plunger travel E = V / (π d²/4),
-  d = ``syringe_diameter_mm``.
+  (``toolpaths.printed_segment_width``; every vertex a merged move leaves out is within 0.1 µm of them),
+  h = the layer's height; plunger travel E = V / (π d²/4), d = ``syringe_diameter_mm``.
 """
 from __future__ import annotations
 
