@@ -184,8 +184,8 @@ def test_the_marlin_header_says_how_to_read_widths_from_e():
 def test_merged_moves_print_the_same_lines_at_the_same_widths(case):
     """plan_moves merges a path's segments where it runs straight at one width (a 100 mm square of straight
     variable-width lines was 1.5 M moves, scale audit). Against the sliced toolpaths, independently of the
-    merge: every sliced vertex lies within 0.1 um of its path's merged polyline (shapely), every merged
-    move advances, the total length is the same to 1e-6 (a chord is shorter than the run it replaces by
+    merge: every sliced vertex lies within 0.05 um of its path's merged polyline (shapely), every merged
+    move advances, every merged move replaces at most 64 sliced ones, the total length is the same to 1e-6 (a chord is shorter than the run it replaces by
     about 8 h^2 / 3L, h <= 0.05 um its vertices' distance from it: 1e-8 mm on a 0.5 mm run), and each
     sliced segment prints at the width of the merged move over it (within 2e-4 mm: every vertex of a
     run is within 1e-4 of the run's first).
