@@ -564,11 +564,36 @@ def load_scene(path: str | Path) -> Scene:
 MAX_SCENE_BYTES = 16 * 2**20
 
 
+READ_CHUNK_BYTES = 1 << 24  # read_limited reads a stream 16 MiB at a time
+
+
 def read_limited(path: Path, limit: int) -> bytes | None:
-    """The file's bytes, or None when it is longer than ``limit`` (a FIFO or /dev/zero never ends)."""
+    """The file's bytes, or None when it is longer than ``limit`` (a FIFO or /dev/zero never ends).
+
+    A regular file is read as long as it is; a stream in chunks, so that what is held is what was read.
+    ``read(limit + 1)`` reserved the whole limit at once (1 GiB for ``check``), and with little memory to
+    spare ``check /dev/zero`` failed with a MemoryError instead of refusing the file; a stream that
+    exhausts the memory before its end is refused as too long."""
+    import os
+    import stat
+
     with open(path, "rb") as handle:
-        data = handle.read(limit + 1)
-    return None if len(data) > limit else data
+        if stat.S_ISREG(os.fstat(handle.fileno()).st_mode):
+            size = os.fstat(handle.fileno()).st_size
+            if size > limit:
+                return None
+            data = handle.read(size + 1)  # one byte more: a file that grew meanwhile
+            return None if len(data) > limit else data
+        data = bytearray()
+        try:
+            while len(data) <= limit:
+                chunk = handle.read(min(READ_CHUNK_BYTES, limit + 1 - len(data)))
+                if not chunk:
+                    break
+                data += chunk
+        except MemoryError:
+            return None
+    return None if len(data) > limit else bytes(data)
 
 
 def _safe_stem(stem: str) -> str:

@@ -1211,3 +1211,28 @@ def test_the_line_width_the_raster_message_names_fits_the_paths_it_slices(monkey
         toolpaths = slice_field(field, settings)
         assert toolpaths.points[:, 0].max() > 4.0  # ends past the edge
         layer_metrics(toolpaths, field, layer=0, line_width_mm=width)  # the raster fits
+
+
+def test_read_limited_holds_only_what_it_read(tmp_path, monkeypatch):
+    """read_limited: a regular file at the limit is read whole, one byte over is refused; a stream is read
+    in chunks (here of 3 bytes) up to the limit, so an endless one (/dev/zero) is refused without the
+    whole limit reserved at once (``check /dev/zero`` under a memory cap raised a MemoryError: CI), and
+    a stream that ends within the limit is read whole."""
+    import threading
+
+    from icfprint import scene
+
+    monkeypatch.setattr(scene, "READ_CHUNK_BYTES", 3)
+    exact = tmp_path / "exact.gcode"
+    exact.write_bytes(b"G1 X1\n")
+    assert scene.read_limited(exact, 6) == b"G1 X1\n"
+    assert scene.read_limited(exact, 5) is None
+    assert scene.read_limited(Path("/dev/zero"), 10) is None
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    writer = threading.Thread(target=lambda: fifo.write_bytes(b"G1 X2 Y3\n"))
+    writer.start()
+    try:
+        assert scene.read_limited(fifo, 100) == b"G1 X2 Y3\n"
+    finally:
+        writer.join(timeout=10)
