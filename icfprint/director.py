@@ -489,7 +489,9 @@ def load_npz(path) -> DirectorField:
     """Grid pattern from an .npz with keys theta (radians, (nx, ny), axis 0 = x), mask, pixel_mm, origin_mm."""
     path = os.fspath(path)
     if not os.path.isfile(path):
-        raise ValueError(f"grid file {path!r} does not exist")
+        # (a device such as /dev/zero exists but is no file: "does not exist" misled)
+        what = "is not a regular file" if os.path.exists(path) else "does not exist"
+        raise ValueError(f"grid file {path!r} {what}: give an .npz file or a Vector Slicer pattern folder")
     with open(path, "rb") as f:
         magic = f.read(4)
     # An .npz is a zip archive. numpy takes anything else for a pickle, and a text file was reported as

@@ -1236,3 +1236,14 @@ def test_read_limited_holds_only_what_it_read(tmp_path, monkeypatch):
         assert scene.read_limited(fifo, 100) == b"G1 X2 Y3\n"
     finally:
         writer.join(timeout=10)
+
+
+def test_a_device_as_a_grid_file_is_named_as_no_regular_file(tmp_path):
+    """pattern.file = /dev/zero (it exists, but is no file or folder) is bad input that says so; it read
+    "does not exist"."""
+    scene = tmp_path / "z.toml"
+    scene.write_text('name = "z"\n[pattern]\nkind = "grid"\nfile = "/dev/zero"\n[outputs]\nwant = ["paths"]\n')
+    code, _, err = cli(["run", scene, "--out", tmp_path / "out"])
+    assert_bad_input(code, err, ["/dev/zero"])
+    assert "is not a regular file" in err
+    assert snapshot(tmp_path / "out") == {}
