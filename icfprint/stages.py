@@ -174,17 +174,16 @@ def check_raster_fits(shape, settings) -> None:
     """Refuse, before the slice, a shape whose quality raster (the report's metrics, pixels of
     line_width_mm / 9) would exceed ``quality.MAX_PIXELS``: a 200 mm square at 0.2 mm lines was refused
     only after its 75 s slice, at 2.4 GB (scale audit)."""
-    from .slicer.quality import MAX_PIXELS, PIXELS_PER_LINE, raster_pixels, raster_too_large
-
     from .slicer.ends import farthest_overshoot_mm
+    from .slicer.quality import MAX_PIXELS, PIXELS_PER_LINE, raster_margin_mm, raster_pixels, raster_too_large
 
     pixel = settings.line_width_mm / PIXELS_PER_LINE
     widest = settings.line_width_mm * (settings.width_range[1] if settings.variable_width else 1.0)
     xmin, ymin, xmax, ymax = shape.bounds
-    # the margin paint lays round the paths (the widest line and two pixels), beyond the farthest any
-    # path end is moved past the edge (review: without it, a 172.3 mm square at the line width the
-    # message named passed here and failed in the raster after its slice)
-    margin = widest + 2.0 * pixel + float(farthest_overshoot_mm(settings.end_overshoot, widest))
+    # the margin paint lays round the paths, beyond the farthest any path end is moved past the edge
+    # (review: without it, a 172.3 mm square at the line width the message named passed here and failed
+    # in the raster after its slice)
+    margin = raster_margin_mm(widest, pixel) + float(farthest_overshoot_mm(settings.end_overshoot, widest))
     pixels = raster_pixels(xmax - xmin, ymax - ymin, pixel, margin)
     if pixels > MAX_PIXELS:
         raise ValueError(raster_too_large(xmax - xmin, ymax - ymin, pixels, pixel, margin))

@@ -56,6 +56,11 @@ class PaintedRaster:
     covers: np.ndarray  # (nx, ny) int, number of (pixel, segment) covers
 
 
+def raster_margin_mm(widest_mm: float, pixel_mm: float) -> float:
+    """The margin ``paint`` lays round the paths' box: the widest line and two pixels."""
+    return widest_mm + 2.0 * pixel_mm
+
+
 def raster_pixels(width_mm: float, height_mm: float, pixel_mm: float, margin_mm: float) -> float:
     """About how many pixels ``paint`` lays over a box of width x height mm with ``margin_mm`` round it
     (to within a pixel's row and column: where the raster starts is fixed by ``PIXEL_PHASE``)."""
@@ -229,7 +234,7 @@ def paint(points, widths, starts, shape, angle_function, *, pixel_mm: float, mar
     if not (np.isfinite(pixel_mm) and pixel_mm > 0):
         raise ValueError(f"pixel_mm must be > 0, got {pixel_mm!r}")
     w_max = float(widths.max()) if len(widths) else 0.0
-    margin = w_max + 2 * pixel_mm if margin_mm is None else margin_mm
+    margin = raster_margin_mm(w_max, pixel_mm) if margin_mm is None else margin_mm
     sx, sy, xmax, ymax = shape.bounds
     xmin, ymin = sx, sy
     if len(points):
