@@ -56,8 +56,7 @@ def _parser() -> argparse.ArgumentParser:
 
     p = _Parser(prog="icfprint", description="LCE director patterns to G-code, with fold shape predictions.")
     p.add_argument("--version", action="version", version=f"icfprint {__version__}")
-    # the metavar lists the commands, so that a missing one is refused with the valid choices
-    sub = p.add_subparsers(dest="command", metavar="{run,predict,slice,calibrate,check,bench}", parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
     def scene_cmd(name: str, help_: str, optional_scene: bool):
@@ -92,6 +91,8 @@ def _parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="accuracy-vs-time tables")
     bench.add_argument("--quick", action="store_true", help="a reduced benchmark (seconds)")
+    # the metavar lists the commands (as added above), so that a missing one is refused with the valid choices
+    sub.metavar = "{" + ",".join(sub.choices) + "}"
     return p
 
 
