@@ -578,8 +578,9 @@ def read_limited(path: Path, limit: int) -> bytes | None:
     import stat
 
     with open(path, "rb") as handle:
-        if stat.S_ISREG(os.fstat(handle.fileno()).st_mode):
-            size = os.fstat(handle.fileno()).st_size
+        info = os.fstat(handle.fileno())
+        if stat.S_ISREG(info.st_mode):
+            size = info.st_size
             if size > limit:
                 return None
             data = handle.read(size + 1)  # one byte more: a file that grew meanwhile

@@ -171,10 +171,10 @@ def _fitted_centre(grid: FieldGrid, i: np.ndarray, j: np.ndarray, tolerance_rad:
         return None
     centre = np.linalg.solve(a, b)
     away = rel - centre
-    tested = np.hypot(away[:, 0], away[:, 1]) > grid.cell_mm
+    distance = np.hypot(away[:, 0], away[:, 1])
+    tested = distance > grid.cell_mm
     if not tested.any():
         return None
-    distance = np.hypot(away[:, 0], away[:, 1])
     off = np.abs(wrap_line_angle(psi[tested] - np.arctan2(away[tested, 1], away[tested, 0])))
     if np.mean(off) > tolerance_rad:
         return None
